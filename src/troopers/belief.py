@@ -1,0 +1,152 @@
+"""A sub-team's belief map with an incrementally maintained frontier set.
+
+Cells are unknown / free / occupied (``int8`` -1 / 0 / 1, DESIGN section 2). A *frontier cell* is
+a known-free cell with at least one unknown 8-neighbour (Yamauchi 1997; Renzaglia & Martinelli
+2010, section II); cells outside the map are known occupied. The frontier set is kept as a dense
+list with a per-cell index so that adding, removing and listing cost only the cells touched:
+after a scan only the newly known cells and their 8 neighbours are re-tested.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+from numba import njit
+
+from .grid import UNKNOWN
+
+__all__ = ["BeliefMap", "frontier_mask"]
+
+
+@njit(cache=True, inline="always")
+def _is_frontier(known: np.ndarray, r: int, c: int) -> bool:
+    if known[r, c] != 0:
+        return False
+    h, w = known.shape
+    for dr in range(-1, 2):
+        rr = r + dr
+        if rr < 0 or rr >= h:
+            continue
+        for dc in range(-1, 2):
+            cc = c + dc
+            if cc < 0 or cc >= w:
+                continue
+            if known[rr, cc] < 0:
+                return True
+    return False
+
+
+@njit(cache=True, inline="always")
+def _retest(known: np.ndarray, fr_idx: np.ndarray, fr_list: np.ndarray, n_fr: int, r: int, c: int) -> int:
+    w = known.shape[1]
+    now = _is_frontier(known, r, c)
+    k = fr_idx[r, c]
+    if now and k < 0:
+        fr_idx[r, c] = n_fr
+        fr_list[n_fr] = r * w + c
+        n_fr += 1
+    elif not now and k >= 0:
+        n_fr -= 1
+        last = fr_list[n_fr]
+        fr_list[k] = last
+        fr_idx[last // w, last % w] = k
+        fr_idx[r, c] = -1
+    return n_fr
+
+
+@njit(cache=True)
+def update_frontiers(
+    known: np.ndarray, fr_idx: np.ndarray, fr_list: np.ndarray, n_fr: int, cells: np.ndarray, n_cells: int
+) -> int:
+    """Re-test the frontier status of ``cells[:n_cells]`` (flat indices) and their neighbours."""
+    h, w = known.shape
+    for k in range(n_cells):
+        r0 = cells[k] // w
+        c0 = cells[k] % w
+        for r in range(max(0, r0 - 1), min(h, r0 + 2)):
+            for c in range(max(0, c0 - 1), min(w, c0 + 2)):
+                n_fr = _retest(known, fr_idx, fr_list, n_fr, r, c)
+    return n_fr
+
+
+@njit(cache=True)
+def _merge(dst: np.ndarray, src: np.ndarray, fr_idx: np.ndarray, fr_list: np.ndarray, n_fr: int) -> int:
+    h, w = dst.shape
+    for r in range(h):
+        for c in range(w):
+            if dst[r, c] < 0 and src[r, c] >= 0:
+                dst[r, c] = src[r, c]
+    for r in range(h):
+        for c in range(w):
+            n_fr = _retest(dst, fr_idx, fr_list, n_fr, r, c)
+    return n_fr
+
+
+class BeliefMap:
+    """What one sub-team knows: the ``int8`` map and its frontier set.
+
+    Examples
+    --------
+    >>> b = BeliefMap((3, 4))
+    >>> b.known[1, 1] = 0
+    >>> b.mark_changed(np.array([1 * 4 + 1]))
+    >>> b.frontier_rc().tolist()
+    [[1, 1]]
+    """
+
+    def __init__(self, shape: tuple[int, int]):
+        h, w = shape
+        self.known = np.full((h, w), UNKNOWN, dtype=np.int8)
+        self._fr_idx = np.full((h, w), -1, dtype=np.int32)
+        self._fr_list = np.empty(h * w, dtype=np.int32)
+        self.n_frontier = 0
+
+    @property
+    def shape(self) -> tuple[int, int]:
+        return self.known.shape  # type: ignore[return-value]
+
+    def mark_changed(self, cells: np.ndarray, n: int | None = None) -> None:
+        """Re-test the frontier around flat cell indices that just became known."""
+        n = len(cells) if n is None else n
+        self.n_frontier = update_frontiers(self.known, self._fr_idx, self._fr_list, self.n_frontier, cells, n)
+
+    def is_frontier(self, rows: np.ndarray, cols: np.ndarray) -> np.ndarray:
+        """Frontier status of the given cells (vectorised look-up)."""
+        return self._fr_idx[rows, cols] >= 0
+
+    @property
+    def frontier_index(self) -> np.ndarray:
+        """``int32 [row, col]``: position in the frontier list, -1 for non-frontier cells."""
+        return self._fr_idx
+
+    def frontier_flat(self) -> np.ndarray:
+        """Flat indices of the frontier cells, in list order (a view; do not modify)."""
+        return self._fr_list[: self.n_frontier]
+
+    def frontier_rc(self) -> np.ndarray:
+        """``(n, 2)`` array of ``(row, col)`` of the frontier cells."""
+        flat = self.frontier_flat()
+        w = self.shape[1]
+        return np.stack([flat // w, flat % w], axis=1)
+
+    def merge(self, other: "BeliefMap") -> None:
+        """Union of knowledge: take every cell ``other`` knows and this map does not."""
+        self.n_frontier = _merge(self.known, other.known, self._fr_idx, self._fr_list, self.n_frontier)
+
+    def copy(self) -> "BeliefMap":
+        new = BeliefMap.__new__(BeliefMap)
+        new.known = self.known.copy()
+        new._fr_idx = self._fr_idx.copy()
+        new._fr_list = self._fr_list.copy()
+        new.n_frontier = self.n_frontier
+        return new
+
+
+def frontier_mask(known: np.ndarray) -> np.ndarray:
+    """Full-map reference: boolean mask of frontier cells of an ``int8`` belief (tests only)."""
+    unknown = np.pad(known < 0, 1, constant_values=False)
+    h, w = known.shape
+    any_unknown = np.zeros((h, w), dtype=bool)
+    for dr in (-1, 0, 1):
+        for dc in (-1, 0, 1):
+            any_unknown |= unknown[1 + dr : 1 + dr + h, 1 + dc : 1 + dc + w]
+    return (known == 0) & any_unknown

@@ -1,0 +1,24 @@
+"""One hierarchy for every error a user can cause.
+
+The command line turns any :class:`TroopersError` into one clear message and exit code 2.
+"""
+
+from __future__ import annotations
+
+__all__ = ["TroopersError", "MapFormatError", "ScenarioError", "StartPositionError"]
+
+
+class TroopersError(Exception):
+    """Base class of errors caused by bad input (a file, a parameter, a position)."""
+
+
+class MapFormatError(TroopersError):
+    """A map file is missing, malformed, or describes no usable map."""
+
+
+class ScenarioError(TroopersError):
+    """A scenario or parameter value is invalid (names the key and what is allowed)."""
+
+
+class StartPositionError(TroopersError):
+    """A robot would start inside a wall, outside the map, or nowhere free."""

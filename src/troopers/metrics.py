@@ -1,0 +1,153 @@
+"""The result of a run: time series and the summary metrics, all in simulated time.
+
+Metrics follow DESIGN section 2 (and Explore-Bench's T_90 / T_total): the explored fraction of the
+free area reachable from the starts over time; the times to 50, 90 and 99 % and to completion;
+path length per robot; the overlap rate (each robot's own sensed area summed over the area sensed
+by anyone, minus 1) and the coverage spread across robots (coefficient of variation of the own
+sensed areas); stalls; role changes; wall contacts; the termination reason. Wall-clock time is
+reported apart, and is the only field that differs between two runs with the same seed.
+"""
+
+from __future__ import annotations
+
+import json
+import math
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import TYPE_CHECKING, Any
+
+import numpy as np
+
+from ._files import atomic_write_text
+from .grid import Grid
+
+if TYPE_CHECKING:
+    from .sim import Simulation
+
+__all__ = ["Series", "Result", "first_time_at"]
+
+
+class Series:
+    """Per-step records: time, explored fraction, positions (metres) and roles."""
+
+    def __init__(self, n_robots: int):
+        self.t: list[float] = []
+        self.explored: list[float] = []
+        self.xy: list[np.ndarray] = []
+        self.roles: list[np.ndarray] = []
+
+    def record(self, sim: "Simulation") -> None:
+        self.t.append(sim.t)
+        self.explored.append(sim.n_explored / sim._n_reach_free)
+        self.xy.append(sim.xy_world)
+        self.roles.append(sim.roles.copy())
+
+
+def first_time_at(t: np.ndarray, fraction: np.ndarray, level: float) -> float | None:
+    """First time at which ``fraction`` reaches ``level``; None if it never does."""
+    hit = np.flatnonzero(fraction >= level - 1e-12)
+    return float(t[hit[0]]) if len(hit) else None
+
+
+def _num(x: float | None, nd: int = 6) -> float | None:
+    return None if x is None else round(float(x), nd)
+
+
+@dataclass
+class Result:
+    """Everything a run produced.
+
+    Attributes
+    ----------
+    summary
+        The summary metrics (also readable as attributes: ``result.t_90``).
+    t, explored
+        Simulated time [s] and explored fraction at every step.
+    trajectories
+        ``(steps + 1, robots, 2)`` positions in world metres.
+    roles
+        ``(steps + 1, robots)`` role per step (1 leader, 0 trooper).
+    belief
+        The union of the sub-teams' final maps (``int8`` -1 / 0 / 1).
+    grid
+        The ground truth.
+    """
+
+    summary: dict[str, Any]
+    t: np.ndarray
+    explored: np.ndarray
+    trajectories: np.ndarray
+    roles: np.ndarray
+    belief: np.ndarray
+    grid: Grid
+    events: list[dict] = field(default_factory=list)
+
+    def __getattr__(self, name: str) -> Any:
+        summary = self.__dict__.get("summary", {})
+        if name in summary:
+            return summary[name]
+        raise AttributeError(name)
+
+    @property
+    def coverage(self) -> tuple[np.ndarray, np.ndarray]:
+        """``(t, explored_fraction)`` arrays."""
+        return self.t, self.explored
+
+    @classmethod
+    def from_sim(cls, sim: "Simulation", wall_clock_s: float) -> "Result":
+        s = sim.series
+        t = np.asarray(s.t)
+        ex = np.asarray(s.explored)
+        own = sim.own_count.astype(np.float64)
+        summary: dict[str, Any] = {
+            "strategy": sim.policy.name,
+            "map": sim.grid.name,
+            "seed": sim.seed,
+            "robots": sim.n_robots,
+            "sensor_range": sim.config.sensor_range,
+            "dt": sim.config.dt,
+            "t_max": sim.config.t_max,
+            "termination": sim.termination or "running",
+            "sim_time": _num(sim.t),
+            "steps": sim.steps,
+            "explored_fraction": _num(ex[-1]),
+            "t_50": _num(first_time_at(t, ex, 0.5)),
+            "t_90": _num(first_time_at(t, ex, 0.9)),
+            "t_99": _num(first_time_at(t, ex, 0.99)),
+            "t_complete": _num(sim.t) if sim.termination == "complete" else None,
+            "path_length": [_num(v, 4) for v in sim.travelled],
+            "path_length_total": _num(sim.travelled.sum(), 4),
+            "overlap_rate": _num(own.sum() / sim.n_seen - 1.0 if sim.n_seen else 0.0),
+            "coverage_spread": _num(own.std() / own.mean() if own.mean() > 0 else 0.0),
+            "stalls": sim.stalls,
+            "stall_time_total": _num(sim.stall_time_total()),
+            "role_changes": sim.role_changes,
+            "leaders_max": sim.leaders_max,
+            "wall_contacts": int(sim.contacts.sum()),
+            "wall_clock_s": round(wall_clock_s, 4),
+            "events": list(sim.events),
+        }
+        belief = np.max(np.stack([b.known for b in sim.beliefs]), axis=0) if sim.beliefs else None
+        return cls(summary=summary, t=t, explored=ex, trajectories=np.asarray(s.xy),
+                   roles=np.asarray(s.roles), belief=belief, grid=sim.grid, events=list(sim.events))
+
+    def summary_json(self) -> str:
+        return json.dumps(self.summary, indent=2, allow_nan=False) + "\n"
+
+    def coverage_csv(self) -> str:
+        lines = ["t,explored_fraction"]
+        lines += [f"{t:.6g},{f:.6f}" for t, f in zip(self.t, self.explored)]
+        return "\n".join(lines) + "\n"
+
+    def save(self, out_dir: str | Path) -> Path:
+        """Write ``summary.json`` and ``coverage.csv`` into ``out_dir`` (each atomically)."""
+        out = Path(out_dir)
+        out.mkdir(parents=True, exist_ok=True)
+        atomic_write_text(out / "summary.json", self.summary_json())
+        atomic_write_text(out / "coverage.csv", self.coverage_csv())
+        return out
+
+    def is_finite(self) -> bool:
+        """True when no trajectory value or summary number is NaN or infinite."""
+        nums = [v for v in self.summary.values() if isinstance(v, float)]
+        return bool(np.isfinite(self.trajectories).all()) and all(math.isfinite(v) for v in nums)

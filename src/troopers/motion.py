@@ -1,0 +1,144 @@
+"""Robot motion: the damped double integrator with speed cap, and a path follower.
+
+Troopers (Renzaglia & Martinelli 2010, eq. 7, unit mass) obey ``dv/dt = F - nu * v`` with
+``|v| <= v_max``; planned robots (the leader, the ``nearest`` baseline) travel along a polyline of
+way points at ``v_max``. Both are integrated for all robots in one compiled kernel per step, and
+both clip every move with the exact segment test of :mod:`troopers.segment` against the ground
+truth: a move that would enter an occupied cell stops at the last free point, the velocity into
+the wall is zeroed, and the contact is counted. Positions are in cell coordinates, velocities in
+m/s, forces in m/s^2.
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+from numba import njit
+
+from .segment import NO_HIT, segment_hit
+
+__all__ = ["integrate_forces", "follow_paths", "move_clipped"]
+
+_EPS = 1e-6  # how far inside its last free cell a clipped robot stops (cells)
+
+
+@njit(cache=True)
+def move_clipped(truth: np.ndarray, x0: float, y0: float, x1: float, y1: float) -> tuple[float, float, int]:
+    """Move from ``(x0, y0)`` towards ``(x1, y1)``; stop before the first occupied cell.
+
+    Returns the reached point and the blocked axis (-1: no contact; 0: x; 1: y; 2: both).
+    """
+    t, axis, cx, cy = segment_hit(truth, x0, y0, x1, y1, False)
+    if t == NO_HIT:
+        return x1, y1, -1
+    x = x0 + t * (x1 - x0)
+    y = y0 + t * (y1 - y0)
+    x = min(max(x, cx + _EPS), cx + 1 - _EPS)
+    y = min(max(y, cy + _EPS), cy + 1 - _EPS)
+    return x, y, axis if axis >= 0 else 2
+
+
+@njit(cache=True)
+def integrate_forces(
+    truth: np.ndarray,
+    xy: np.ndarray,
+    vel: np.ndarray,
+    force: np.ndarray,
+    robots: np.ndarray,
+    nu: float,
+    v_max: float,
+    dt: float,
+    resolution: float,
+    contacts: np.ndarray,
+    travelled: np.ndarray,
+) -> None:
+    """One semi-implicit Euler step of ``dv/dt = F - nu v``, ``|v| <= v_max``, for ``robots``.
+
+    Updates ``xy`` (cells), ``vel`` (m/s), ``contacts`` and ``travelled`` (metres) in place.
+    """
+    for k in range(robots.shape[0]):
+        i = robots[k]
+        vx = vel[i, 0] + dt * (force[i, 0] - nu * vel[i, 0])
+        vy = vel[i, 1] + dt * (force[i, 1] - nu * vel[i, 1])
+        if not (math.isfinite(vx) and math.isfinite(vy)):
+            vx = 0.0
+            vy = 0.0
+        speed = math.hypot(vx, vy)
+        if speed > v_max:
+            vx *= v_max / speed
+            vy *= v_max / speed
+        x0 = xy[i, 0]
+        y0 = xy[i, 1]
+        x, y, axis = move_clipped(truth, x0, y0, x0 + vx * dt / resolution, y0 + vy * dt / resolution)
+        if axis >= 0:
+            contacts[i] += 1
+            if axis != 1:
+                vx = 0.0
+            if axis != 0:
+                vy = 0.0
+        travelled[i] += math.hypot(x - x0, y - y0) * resolution
+        xy[i, 0] = x
+        xy[i, 1] = y
+        vel[i, 0] = vx
+        vel[i, 1] = vy
+
+
+@njit(cache=True)
+def follow_paths(
+    truth: np.ndarray,
+    xy: np.ndarray,
+    vel: np.ndarray,
+    wp: np.ndarray,
+    wp_next: np.ndarray,
+    wp_end: np.ndarray,
+    robots: np.ndarray,
+    v_max: float,
+    dt: float,
+    resolution: float,
+    contacts: np.ndarray,
+    travelled: np.ndarray,
+) -> None:
+    """Move ``robots`` along their way points ``wp[wp_next[i]:wp_end[i]]`` by ``v_max * dt``.
+
+    Every way point reached is dropped (``wp_next`` advances), so a robot never aims behind
+    itself. A blocked move (impossible on a path planned over known-free cells, but checked) stops
+    the robot, drops its remaining way points and counts a contact.
+    """
+    for k in range(robots.shape[0]):
+        i = robots[k]
+        budget = v_max * dt / resolution
+        x = xy[i, 0]
+        y = xy[i, 1]
+        vx = 0.0
+        vy = 0.0
+        while budget > 1e-12 and wp_next[i] < wp_end[i]:
+            tx = wp[wp_next[i], 0]
+            ty = wp[wp_next[i], 1]
+            d = math.hypot(tx - x, ty - y)
+            if d <= budget:
+                nx, ny = tx, ty
+            else:
+                nx = x + (tx - x) * budget / d
+                ny = y + (ty - y) * budget / d
+            if d > 0:
+                vx = (tx - x) / d * v_max
+                vy = (ty - y) / d * v_max
+            cx, cy, axis = move_clipped(truth, x, y, nx, ny)
+            travelled[i] += math.hypot(cx - x, cy - y) * resolution
+            x, y = cx, cy
+            if axis >= 0:
+                contacts[i] += 1
+                wp_next[i] = wp_end[i]
+                vx = 0.0
+                vy = 0.0
+                break
+            if d <= budget:
+                wp_next[i] += 1
+                budget -= d
+            else:
+                budget = 0.0
+        xy[i, 0] = x
+        xy[i, 1] = y
+        vel[i, 0] = vx
+        vel[i, 1] = vy

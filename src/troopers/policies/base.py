@@ -1,0 +1,64 @@
+"""The small protocol every strategy implements.
+
+A policy reads the simulation's state (read-only by convention) and returns an :class:`Action`
+for the step; only :mod:`troopers.sim` changes the state. A robot is either driven by a force
+(the damped double integrator of :mod:`troopers.motion`), or follows its way points at
+``v_max``, or stands still.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+from typing import TYPE_CHECKING, Protocol, runtime_checkable
+
+import numpy as np
+
+if TYPE_CHECKING:
+    from ..sim import Simulation
+
+__all__ = ["Action", "Policy", "TROOPER", "LEADER"]
+
+TROOPER = 0
+LEADER = 1
+
+
+@dataclass
+class Action:
+    """What the team does in one step.
+
+    Attributes
+    ----------
+    follow
+        ``bool (n,)``: robots that travel along their way points this step.
+    force
+        ``float (n, 2)`` in m/s^2, or None: the force on each robot not in ``follow`` (robots with
+        a zero force still coast and are damped). None: robots not in ``follow`` stand still.
+    paths
+        New way points (``(k, 2)`` cell coordinates) replacing a robot's current ones.
+    idle
+        ``bool (n,)``: robots that found no reachable frontier (lets the run end ``complete``).
+    roles
+        ``int (n,)`` of :data:`LEADER` / :data:`TROOPER`, or None when the strategy has no roles.
+    damping
+        Viscous coefficient ``nu`` (1/s) of the force-driven robots: ``dv/dt = force - nu v``.
+    """
+
+    follow: np.ndarray
+    force: np.ndarray | None = None
+    paths: dict[int, np.ndarray] = field(default_factory=dict)
+    idle: np.ndarray | None = None
+    roles: np.ndarray | None = None
+    damping: float = 0.0
+
+
+@runtime_checkable
+class Policy(Protocol):
+    """A multi-robot exploration strategy."""
+
+    name: str
+
+    def reset(self, sim: "Simulation", rng: np.random.Generator) -> None:
+        """Prepare for a new episode (called after the first scan)."""
+
+    def act(self, sim: "Simulation") -> Action:
+        """Decide the team's motion for the next step."""

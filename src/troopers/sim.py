@@ -1,0 +1,323 @@
+"""The episode loop: ``reset(seed)`` -> ``step()`` ... -> :class:`~troopers.metrics.Result`.
+
+Each step runs decide -> move -> sense -> share -> measure (DESIGN section 5). Only this module
+changes the state; policies read it. Termination reasons (DESIGN section 2):
+
+``complete``
+    no reachable frontier is left in any sub-team's map;
+``stalled``
+    every robot is stalled and no new cell has become known for ``stall_time``;
+``timeout``
+    ``t >= t_max``;
+``failed``
+    every robot is lost.
+"""
+
+from __future__ import annotations
+
+import math
+import time
+from dataclasses import dataclass, fields
+from typing import Callable
+
+import numpy as np
+
+from .belief import BeliefMap
+from .errors import ScenarioError
+from .grid import Grid
+from .metrics import Result, Series
+from .motion import follow_paths, integrate_forces
+from .planning import Planner
+from .policies.base import Action, Policy
+from .sensing import disc_cell_count, sense
+from .team import Deployment, components, deploy, reachable_free
+
+__all__ = ["SimConfig", "Simulation"]
+
+
+@dataclass(frozen=True)
+class SimConfig:
+    """Simulator settings (units in brackets); every value is checked when built.
+
+    Attributes
+    ----------
+    sensor_range
+        Sensor radius [m]. The paper uses 1.5, 2 and 2.5 m.
+    dt
+        Time step [s].
+    t_max
+        Simulated time limit [s].
+    v_max
+        Speed cap [m/s]; the paper's robots have 1 m/s.
+    stall_time, stall_distance
+        A robot is stalled when it moved less than ``stall_distance`` [m] in the last
+        ``stall_time`` [s] while its map still has a frontier.
+    comm_range
+        Communication range [m]; ``inf`` (the paper's base case) makes one sub-team.
+    """
+
+    sensor_range: float = 2.0
+    dt: float = 0.1
+    t_max: float = 600.0
+    v_max: float = 1.0
+    stall_time: float = 5.0
+    stall_distance: float = 0.2
+    comm_range: float = math.inf
+
+    def __post_init__(self) -> None:
+        for f in fields(self):
+            value = getattr(self, f.name)
+            unit = {"dt": "seconds", "t_max": "seconds", "stall_time": "seconds", "v_max": "m/s"}.get(f.name, "metres")
+            if not isinstance(value, (int, float)) or isinstance(value, bool) or math.isnan(value) or value <= 0:
+                raise ScenarioError(f"{f.name} = {value!r}: must be a number > 0 ({unit})")
+            if math.isinf(value) and f.name != "comm_range":
+                raise ScenarioError(f"{f.name} = {value!r}: must be finite ({unit})")
+        if self.dt > self.t_max:
+            raise ScenarioError(f"dt = {self.dt} is longer than t_max = {self.t_max}")
+
+
+class Simulation:
+    """A team exploring a ground-truth map with a policy.
+
+    Parameters
+    ----------
+    grid
+        The ground truth.
+    deployment
+        Where the team starts (resolved with the seed at :meth:`reset`).
+    policy
+        The strategy (see :mod:`troopers.policies`).
+    config
+        Simulator settings.
+
+    Examples
+    --------
+    >>> from troopers.maps import builtin_map
+    >>> from troopers.policies import make_policy
+    >>> sim = Simulation(builtin_map("open"), Deployment(((1.0, 1.0),), robots=2), make_policy("nearest"))
+    >>> result = sim.run(seed=1)
+    >>> result.summary["termination"], result.summary["explored_fraction"] > 0.99
+    ('complete', True)
+    """
+
+    def __init__(self, grid: Grid, deployment: Deployment, policy: Policy, config: SimConfig | None = None):
+        self.grid = grid
+        self.deployment = deployment
+        self.policy = policy
+        self.config = config or SimConfig()
+        self.n_robots = deployment.robots
+        self.resolution = grid.resolution
+        self.sensor_cells = self.config.sensor_range / grid.resolution
+        self.truth = grid.occupied.astype(np.int8)
+        self.planner = Planner(grid.shape)
+        self._stall_steps = max(1, int(round(self.config.stall_time / self.config.dt)))
+        self.seed: int | None = None
+
+    # ----------------------------------------------------------------- state a policy may read
+    def belief_of(self, robot: int) -> BeliefMap:
+        """The belief map of ``robot``'s sub-team."""
+        return self.beliefs[self.team_of[robot]]
+
+    @property
+    def path_remaining(self) -> np.ndarray:
+        """Way points left per robot."""
+        return self._wp_end - self._wp_next
+
+    @property
+    def xy_world(self) -> np.ndarray:
+        """Robot positions in world metres."""
+        return self.grid.to_world(self.xy)
+
+    # ---------------------------------------------------------------------------- the loop
+    def reset(self, seed: int = 0) -> None:
+        """Deploy the team (with ``seed``), make the first scan and reset every counter."""
+        self.seed = int(seed)
+        deploy_ss, policy_ss = np.random.SeedSequence(self.seed).spawn(2)
+        n = self.n_robots
+        starts = deploy(self.grid, self.deployment, np.random.default_rng(deploy_ss))
+        self.xy = self.grid.to_cell_coords(starts)
+        self.vel = np.zeros((n, 2))
+        self.active = np.ones(n, dtype=bool)
+        self.team_of = np.zeros(n, dtype=np.int64)
+        self.beliefs = [BeliefMap(self.grid.shape)]
+        start_rc = np.floor(self.xy[:, ::-1]).astype(np.int64)
+        self._reach_free = reachable_free(self.grid, start_rc)
+        self._n_reach_free = int(self._reach_free.sum())
+        self._seen = np.zeros(self.grid.shape, dtype=np.uint8)
+        self._own_bits = np.zeros((n, self.grid.shape[0], (self.grid.shape[1] + 7) // 8), dtype=np.uint8)
+        self.own_count = np.zeros(n, dtype=np.int64)
+        self.n_seen = 0
+        self.n_explored = 0
+        self._new_cells = np.empty(n * disc_cell_count(self.sensor_cells), dtype=np.int64)
+        self.travelled = np.zeros(n)
+        self.contacts = np.zeros(n, dtype=np.int64)
+        self._wp = np.empty((0, 2))
+        self._wp_next = np.zeros(n, dtype=np.int64)
+        self._wp_end = np.zeros(n, dtype=np.int64)
+        self.roles = np.zeros(n, dtype=np.int64)
+        self.stalled = np.zeros(n, dtype=bool)
+        self._hist = np.empty((self._stall_steps, n, 2))
+        self.t = 0.0
+        self.steps = 0
+        self.termination: str | None = None
+        self.events: list[dict] = []
+        self._stall_started = np.zeros(n)
+        self._stall_total = 0.0
+        self.stalls = 0
+        self.role_changes = 0
+        self.leaders_max = 0
+        self._last_new_t = 0.0
+        self._sense()
+        self._share()
+        self.series = Series(n)
+        self.series.record(self)
+        self.policy.reset(self, np.random.default_rng(policy_ss))
+        self._wall_start = time.perf_counter()
+
+    def step(self) -> bool:
+        """Advance one time step; returns True when the episode has ended."""
+        if self.termination is not None:
+            return True
+        cfg = self.config
+        action = self.policy.act(self)
+        self._apply_roles(action)
+        self._set_paths(action.paths)
+        follow = np.flatnonzero(action.follow & self.active)
+        follow_paths(self.truth, self.xy, self.vel, self._wp, self._wp_next, self._wp_end, follow,
+                     cfg.v_max, cfg.dt, self.resolution, self.contacts, self.travelled)
+        others = self.active & ~action.follow
+        if action.force is not None:
+            integrate_forces(self.truth, self.xy, self.vel, np.asarray(action.force, dtype=np.float64),
+                             np.flatnonzero(others), float(action.damping), cfg.v_max, cfg.dt,
+                             self.resolution, self.contacts, self.travelled)
+        else:
+            self.vel[others] = 0.0
+        self.vel[~self.active] = 0.0
+        self.t = (self.steps + 1) * cfg.dt
+        self.steps += 1
+        if self._sense() > 0:
+            self._last_new_t = self.t
+        self._share()
+        self._update_stalls()
+        self.series.record(self)
+        self._check_end(action)
+        return self.termination is not None
+
+    def run(self, seed: int = 0, on_step: Callable[["Simulation"], None] | None = None) -> Result:
+        """Reset with ``seed`` and step until the episode ends; returns the result."""
+        self.reset(seed)
+        while not self.step():
+            if on_step is not None:
+                on_step(self)
+        return self.result()
+
+    def result(self) -> Result:
+        """The result of the episode so far."""
+        return Result.from_sim(self, wall_clock_s=time.perf_counter() - self._wall_start)
+
+    # ------------------------------------------------------------------------ the pieces
+    def _sense(self) -> int:
+        total_new = 0
+        for team, belief in enumerate(self.beliefs):
+            robots = np.flatnonzero(self.active & (self.team_of == team))
+            if len(robots) == 0:
+                continue
+            n_new, n_seen, n_expl = sense(self.truth, belief.known, self._seen, self._reach_free,
+                                          self._own_bits, self.own_count, self.xy, robots,
+                                          self.sensor_cells, self._new_cells)
+            belief.mark_changed(self._new_cells, n_new)
+            self.n_seen += n_seen
+            self.n_explored += n_expl
+            total_new += n_new
+        return total_new
+
+    def _share(self) -> None:
+        """Regroup into sub-teams; merged sub-teams unite their maps, split ones copy them."""
+        labels = components(self.xy_world, self.active, self.config.comm_range)
+        live = labels >= 0
+        if np.array_equal(labels[live], self.team_of[live]) and self._teams_consistent(labels):
+            return
+        old_users: dict[int, int] = {}
+        for lb in np.unique(labels[live]):
+            for o in np.unique(self.team_of[labels == lb]):
+                old_users[int(o)] = old_users.get(int(o), 0) + 1
+        new_beliefs: list[BeliefMap] = []
+        for lb in np.unique(labels[live]):
+            olds = [int(o) for o in np.unique(self.team_of[labels == lb])]
+            base = self.beliefs[olds[0]]
+            belief = base if old_users[olds[0]] == 1 else base.copy()
+            old_users[olds[0]] -= 1
+            for o in olds[1:]:
+                belief.merge(self.beliefs[o])
+            new_beliefs.append(belief)
+        self.beliefs = new_beliefs
+        self.team_of = np.where(live, labels, 0)
+
+    def _teams_consistent(self, labels: np.ndarray) -> bool:
+        return len(self.beliefs) == int(labels.max(initial=-1)) + 1
+
+    def _set_paths(self, paths: dict[int, np.ndarray]) -> None:
+        if not paths:
+            return
+        keep = [i for i in range(self.n_robots) if i not in paths]
+        chunks = [self._wp[self._wp_next[i] : self._wp_end[i]] for i in keep]
+        owners = keep + list(paths)
+        chunks += [np.asarray(paths[i], dtype=np.float64).reshape(-1, 2) for i in paths]
+        lengths = np.array([len(c) for c in chunks], dtype=np.int64)
+        starts = np.concatenate([[0], np.cumsum(lengths)[:-1]])
+        self._wp = np.concatenate(chunks) if chunks else np.empty((0, 2))
+        self._wp_next[owners] = starts
+        self._wp_end[owners] = starts + lengths
+
+    def _apply_roles(self, action: Action) -> None:
+        if action.roles is None:
+            return
+        roles = np.where(self.active, action.roles, 0)
+        for i in np.flatnonzero(roles != self.roles):
+            self.role_changes += 1
+            self.events.append({"t": round(self.t, 9), "kind": "role", "robot": int(i),
+                                "role": "leader" if roles[i] else "trooper"})
+        self.roles = roles
+        self.leaders_max = max(self.leaders_max, int(roles.sum()))
+
+    def _update_stalls(self) -> None:
+        k = self.steps % self._stall_steps
+        if self.steps >= self._stall_steps:
+            moved = np.hypot(*(self.xy - self._hist[k]).T) * self.resolution
+            has_frontier = np.array([self.belief_of(i).n_frontier > 0 for i in range(self.n_robots)])
+            now = self.active & has_frontier & (moved < self.config.stall_distance)
+            for i in np.flatnonzero(now & ~self.stalled):
+                self.stalls += 1
+                self._stall_started[i] = self.t
+                self.events.append({"t": round(self.t, 9), "kind": "stall", "robot": int(i)})
+            for i in np.flatnonzero(~now & self.stalled):
+                self._stall_total += self.t - self._stall_started[i]
+            self.stalled = now
+        self._hist[k] = self.xy
+
+    def stall_time_total(self) -> float:
+        """Summed duration of all stalls so far [s], counting open ones up to now."""
+        return self._stall_total + float(np.sum(self.t - self._stall_started[self.stalled]))
+
+    def _no_reachable_frontier(self) -> bool:
+        for team, belief in enumerate(self.beliefs):
+            robots = np.flatnonzero(self.active & (self.team_of == team))
+            if len(robots) == 0 or belief.n_frontier == 0:
+                continue
+            cells = np.floor(self.xy[robots][:, ::-1]).astype(np.int64)
+            if self.planner.any_reachable_frontier(belief.known, belief.frontier_index, cells):
+                return False
+        return True
+
+    def _check_end(self, action: Action) -> None:
+        cfg = self.config
+        if not self.active.any():
+            self.termination = "failed"
+        elif all(b.n_frontier == 0 for b in self.beliefs):
+            self.termination = "complete"
+        elif action.idle is not None and action.idle[self.active].all() and self._no_reachable_frontier():
+            self.termination = "complete"
+        elif self.stalled[self.active].all() and self.t - self._last_new_t >= cfg.stall_time:
+            self.termination = "complete" if self._no_reachable_frontier() else "stalled"
+        elif self.t >= cfg.t_max - 1e-9:
+            self.termination = "timeout"

@@ -1,0 +1,127 @@
+"""The team: deployment, the communication graph and its sub-teams.
+
+Robots within ``comm_range`` of one another are linked; each connected component of that graph is
+a sub-team whose members share one belief map (Renzaglia & Martinelli 2010, section III-C: the only
+requirement is good communication inside each sub-team). With the default unlimited range the
+whole team is one sub-team, the paper's base case.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+import numpy as np
+from scipy import ndimage
+from scipy.sparse.csgraph import connected_components
+
+from .errors import StartPositionError
+from .grid import Grid
+
+__all__ = ["Deployment", "deploy", "reachable_free", "components"]
+
+
+@dataclass(frozen=True)
+class Deployment:
+    """Where the team starts, in world metres.
+
+    Either one point per robot (``points`` of length ``robots``), or a single point around which
+    the whole team is drawn at distinct free cells within ``spread`` metres, using the seed.
+    """
+
+    points: tuple[tuple[float, float], ...]
+    robots: int
+    spread: float = 1.0
+
+    def __post_init__(self) -> None:
+        if self.robots < 1:
+            raise StartPositionError(f"robots = {self.robots}: must be >= 1")
+        if len(self.points) not in (1, self.robots):
+            raise StartPositionError(
+                f"{len(self.points)} start points for {self.robots} robots: give one point "
+                "(the team deploys around it) or one point per robot"
+            )
+        if not (self.spread > 0 and math.isfinite(self.spread)):
+            raise StartPositionError(f"start spread = {self.spread}: must be > 0 (metres)")
+
+
+def _check_free(grid: Grid, x: float, y: float) -> tuple[int, int]:
+    r, c = grid.world_to_cell(x, y)
+    if not grid.inside(r, c):
+        raise StartPositionError(
+            f"start ({x:g}, {y:g}) m is outside the map "
+            f"(x in [{grid.origin[0]:g}, {grid.origin[0] + grid.width_m:g}], "
+            f"y in [{grid.origin[1]:g}, {grid.origin[1] + grid.height_m:g}])"
+        )
+    if grid.occupied[r, c]:
+        raise StartPositionError(f"start ({x:g}, {y:g}) m is inside a wall of map '{grid.name}'")
+    return r, c
+
+
+def deploy(grid: Grid, deployment: Deployment, rng: np.random.Generator) -> np.ndarray:
+    """Resolve a deployment to ``(robots, 2)`` world positions (metres).
+
+    Explicit points are used as given (each must be free). A single point spreads the team over
+    distinct free cells within ``spread`` of it that are connected to the point's cell, drawn
+    with ``rng``; the robots stand at cell centres.
+    """
+    if len(deployment.points) == deployment.robots:
+        for x, y in deployment.points:
+            _check_free(grid, x, y)
+        return np.array(deployment.points, dtype=np.float64)
+    x, y = deployment.points[0]
+    r0, c0 = _check_free(grid, x, y)
+    n = int(math.ceil(deployment.spread / grid.resolution))
+    rows = slice(max(0, r0 - n), min(grid.shape[0], r0 + n + 1))
+    cols = slice(max(0, c0 - n), min(grid.shape[1], c0 + n + 1))
+    labels, _ = ndimage.label(grid.free[rows, cols])
+    rr, cc = np.nonzero(labels == labels[r0 - rows.start, c0 - cols.start])
+    rr = rr + rows.start
+    cc = cc + cols.start
+    centres = grid.to_world(np.stack([cc + 0.5, rr + 0.5], axis=1))
+    near = np.hypot(centres[:, 0] - x, centres[:, 1] - y) <= deployment.spread
+    centres = centres[near]
+    if len(centres) < deployment.robots:
+        raise StartPositionError(
+            f"only {len(centres)} free cells within {deployment.spread:g} m of ({x:g}, {y:g}): "
+            f"cannot place {deployment.robots} robots"
+        )
+    pick = rng.choice(len(centres), size=deployment.robots, replace=False)
+    return centres[np.sort(pick)]
+
+
+def reachable_free(grid: Grid, starts_rc: np.ndarray) -> np.ndarray:
+    """Free cells 4-connected to any start cell: the base of the explored fraction."""
+    labels, _ = ndimage.label(grid.free)
+    keep = np.unique(labels[starts_rc[:, 0], starts_rc[:, 1]])
+    return np.isin(labels, keep[keep > 0])
+
+
+def components(xy: np.ndarray, active: np.ndarray, comm_range: float) -> np.ndarray:
+    """Sub-team label per robot: connected components of the graph of links within ``comm_range``.
+
+    Inactive (lost) robots get label -1. Labels are numbered by their lowest robot index, so a
+    partition that does not change keeps its labels.
+
+    Examples
+    --------
+    >>> xy = np.array([[0.0, 0.0], [1.0, 0.0], [5.0, 0.0]])
+    >>> components(xy, np.array([True, True, True]), 2.0).tolist()
+    [0, 0, 1]
+    """
+    n = len(xy)
+    labels = np.full(n, -1, dtype=np.int64)
+    idx = np.flatnonzero(active)
+    if len(idx) == 0:
+        return labels
+    if math.isinf(comm_range):
+        labels[idx] = 0
+        return labels
+    d = np.hypot(*(xy[idx, None, :] - xy[None, idx, :]).transpose(2, 0, 1))
+    adj = d <= comm_range
+    _, lab = connected_components(adj, directed=False)
+    first: dict[int, int] = {}
+    for k, lb in enumerate(lab):
+        first.setdefault(int(lb), len(first))
+        labels[idx[k]] = first[int(lb)]
+    return labels
