@@ -1,0 +1,155 @@
+"""The ``troopers`` command.
+
+Any bad input (a missing or malformed map, a start in a wall, a non-positive range, an unknown
+strategy or key) ends with one clear message on stderr and exit code 2, and writes nothing.
+"""
+
+from __future__ import annotations
+
+import json
+import math
+import os
+import shutil
+import sys
+import tempfile
+import time
+from pathlib import Path
+from typing import Annotated, Optional
+
+import typer
+from rich.console import Console
+from rich.table import Table
+
+from .errors import TroopersError
+from .metrics import Result
+from .scenario import DEFAULT_SCENARIO, Scenario, build_simulation, load_scenario
+
+__all__ = ["app", "main"]
+
+app = typer.Typer(add_completion=False, no_args_is_help=True, pretty_exceptions_enable=False,
+                  help="Multi-robot exploration of unknown environments (Renzaglia & Martinelli, SSRR 2010).")
+_err = Console(stderr=True)
+
+
+class _UsageError(TroopersError):
+    pass
+
+
+def _parse_point(text: str) -> tuple[float, float]:
+    try:
+        x, y = (float(v) for v in text.split(","))
+    except ValueError:
+        raise _UsageError(f"--start {text!r}: expected X,Y in metres, e.g. --start 1.0,2.5") from None
+    if not (math.isfinite(x) and math.isfinite(y)):
+        raise _UsageError(f"--start {text!r}: coordinates must be finite numbers")
+    return x, y
+
+
+def _publish(files_dir: Path, out: Path) -> None:
+    """Move every file of ``files_dir`` into ``out`` (each rename is atomic)."""
+    out.mkdir(parents=True, exist_ok=True)
+    for f in sorted(files_dir.iterdir()):
+        os.replace(f, out / f.name)
+
+
+def _default_out() -> Path:
+    base = Path("runs") / time.strftime("%Y%m%d-%H%M%S")
+    out, k = base, 1
+    while out.exists():
+        k += 1
+        out = base.with_name(f"{base.name}-{k}")
+    return out
+
+
+def _print_summary(result: Result, out: Path, console: Console) -> None:
+    s = result.summary
+    table = Table(title=f"troopers run: {s['strategy']} on {s['map']}", show_header=False, box=None)
+    fmt = lambda v: "-" if v is None else (f"{v:g}" if isinstance(v, float) else str(v))  # noqa: E731
+    rows = [("termination", s["termination"]), ("explored", f"{100 * s['explored_fraction']:.2f} %"),
+            ("sim time", f"{s['sim_time']:g} s ({s['steps']} steps)"), ("t_90 / t_99", f"{fmt(s['t_90'])} / {fmt(s['t_99'])} s"),
+            ("path length", f"{s['path_length_total']:g} m total"), ("overlap rate", fmt(s["overlap_rate"])),
+            ("stalls", fmt(s["stalls"])), ("wall contacts", fmt(s["wall_contacts"])),
+            ("wall clock", f"{s['wall_clock_s']:.2f} s"), ("written to", str(out))]
+    for k, v in rows:
+        table.add_row(k, str(v))
+    console.print(table)
+
+
+@app.command()
+def run(
+    scenario: Annotated[Optional[Path], typer.Argument(help="Scenario file (TOML); default: the built-in default scenario.")] = None,
+    map: Annotated[Optional[str], typer.Option("--map", help="Map: ROS YAML, image, built-in name or gen:KIND:SEED.")] = None,
+    resolution: Annotated[Optional[float], typer.Option(help="Metres per cell, for plain image maps.")] = None,
+    strategy: Annotated[Optional[str], typer.Option(help="Strategy name (nearest, ...).")] = None,
+    robots: Annotated[Optional[int], typer.Option(help="Team size.")] = None,
+    start: Annotated[Optional[list[str]], typer.Option(help="X,Y in metres; once: the team deploys around it; repeated: one per robot.")] = None,
+    sensor_range: Annotated[Optional[float], typer.Option(help="Sensor radius (m).")] = None,
+    dt: Annotated[Optional[float], typer.Option(help="Time step (s).")] = None,
+    t_max: Annotated[Optional[float], typer.Option(help="Simulated time limit (s).")] = None,
+    seed: Annotated[Optional[int], typer.Option(help="Random seed (deployment and strategy).")] = None,
+    out: Annotated[Optional[Path], typer.Option(help="Output folder (default runs/<timestamp>).")] = None,
+    figures: Annotated[bool, typer.Option(help="Write map.png and coverage.png (needs matplotlib).")] = True,
+    as_json: Annotated[bool, typer.Option("--json", help="Print the summary as JSON.")] = False,
+    quiet: Annotated[bool, typer.Option("--quiet", "-q", help="Print nothing but errors.")] = False,
+) -> None:
+    """Run one exploration mission and write summary.json, coverage.csv and figures."""
+    base: Scenario = load_scenario(scenario) if scenario is not None else DEFAULT_SCENARIO
+    starts = tuple(_parse_point(s) for s in start) if start else None
+    if map is not None and starts is None:
+        starts = ()  # a new map: deploy around its most open point unless told otherwise
+    sc = base.replace(map=map, map_resolution=resolution, strategy=strategy, robots=robots,
+                      starts=starts, sensor_range=sensor_range, dt=dt, t_max=t_max, seed=seed)
+    sim = build_simulation(sc)
+    result = sim.run(seed=sc.seed)
+    out_dir = out or _default_out()
+    with tempfile.TemporaryDirectory(prefix=".troopers-") as tmp:
+        result.save(tmp)
+        if figures:
+            try:
+                from .viz import save_figures
+            except ImportError:
+                if not quiet:
+                    _err.print("note: matplotlib is not installed, no figures written (pip install 'troopers[viz]')")
+            else:
+                save_figures(result, tmp)
+        try:
+            _publish(Path(tmp), out_dir)
+        except OSError as exc:
+            raise _UsageError(f"cannot write to {out_dir}: {exc.strerror or exc}") from None
+    if as_json:
+        sys.stdout.write(result.summary_json())
+    elif not quiet:
+        _print_summary(result, out_dir, Console())
+
+
+@app.callback()
+def _root() -> None:
+    """troopers: multi-robot exploration with leaders and troopers."""
+
+
+def main(argv: list[str] | None = None) -> int:
+    """Entry point: runs the app, turning bad input into exit code 2 with one message."""
+    try:
+        app(args=argv, standalone_mode=False)
+    except TroopersError as exc:
+        _err.print(f"[bold red]error:[/] {exc}", highlight=False)
+        return 2
+    except KeyboardInterrupt:
+        _err.print("interrupted; nothing written")
+        return 130
+    except typer.Exit as exc:
+        return exc.exit_code
+    except Exception as exc:  # click usage errors
+        import click
+
+        if isinstance(exc, click.exceptions.ClickException):
+            exc.show()
+            return 2
+        if isinstance(exc, click.exceptions.Abort):
+            return 130
+        raise
+    return 0
+
+
+if __name__ == "__main__":  # pragma: no cover
+    sys.exit(main())

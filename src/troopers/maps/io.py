@@ -1,0 +1,531 @@
+"""Reading and writing occupancy maps: ROS ``map_server`` YAML, plain images, named specs.
+
+Pixel rule (nav2 ``map_io`` semantics)
+-------------------------------------
+A pixel's grey value ``v`` is the mean of its colour channels (alpha is ignored, except in
+``scale`` mode where a pixel that is not fully opaque is unknown). With ``vmax`` the largest value
+of the image's bit depth (255 or 65535), its occupancy probability is::
+
+    p = (vmax - v) / vmax   if negate == 0
+    p = v / vmax            if negate == 1
+
+* ``trinary`` and ``scale``: occupied when ``p > occupied_thresh``, free when
+  ``p < free_thresh`` (both strict), otherwise unknown.
+* ``raw``: the byte value ``v`` (0..255; 16-bit images are scaled to that range) is itself an
+  occupancy percentage: values above 100 (255 is ROS's -1) are unknown, values
+  ``>= 100 * occupied_thresh`` are occupied, the rest (0 included) are free. ``negate`` does not
+  apply.
+
+The ground-truth :class:`~troopers.grid.Grid` has no unknown state: **unknown cells become
+occupied**, because a robot can neither enter nor see through space the map does not describe.
+Image rows are flipped so that the image's bottom row becomes grid row 0.
+
+Every problem with a file raises :class:`~troopers.errors.MapFormatError` naming the file and
+what is wrong with it.
+"""
+
+from __future__ import annotations
+
+import io as _io
+import json
+import math
+import os
+import tempfile
+from collections.abc import Callable, Mapping
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+import yaml
+from PIL import Image, UnidentifiedImageError
+
+from ..errors import MapFormatError
+from ..grid import FREE, OCCUPIED, UNKNOWN, Grid
+from .builtin import BUILTIN_MAPS, builtin_map, builtin_names
+from .generate import GENERATORS, generate
+
+__all__ = [
+    "IMAGE_SUFFIXES",
+    "ROS_KEYS",
+    "YAML_SUFFIXES",
+    "classify_image",
+    "load_map",
+    "read_image_map",
+    "read_ros_map",
+    "write_ros_map",
+]
+
+ROS_KEYS = frozenset({"image", "resolution", "origin", "mode", "negate", "occupied_thresh", "free_thresh"})
+"""The keys a ROS ``map_server`` YAML may contain; any other key is an error."""
+
+YAML_SUFFIXES = frozenset({".yaml", ".yml"})
+IMAGE_SUFFIXES = frozenset(
+    {".png", ".pgm", ".ppm", ".pbm", ".pnm", ".jpg", ".jpeg", ".bmp", ".gif", ".tif", ".tiff", ".webp"}
+)
+
+_MODES = ("trinary", "scale", "raw")
+_WRITE_FREE = 254
+_WRITE_OCCUPIED = 0
+_WRITE_FREE_THRESH = 0.196
+_WRITE_OCCUPIED_THRESH = 0.65
+
+
+# --------------------------------------------------------------------------- pixel rule
+
+
+def _pixels(img: Image.Image, where: str) -> tuple[np.ndarray, np.ndarray | None, int]:
+    """Grey-level sum over colour channels, alpha (or None), and the per-channel maximum.
+
+    The returned ``grey`` is an int64 array holding the *sum* of the colour channels; divide by
+    ``channels * vmax`` for a shade in [0, 1]. ``channels`` is folded into the returned maximum.
+    """
+    mode = img.mode
+    if mode == "1":
+        img, mode = img.convert("L"), "L"
+    elif mode in ("P", "PA"):
+        has_alpha = mode == "PA" or "transparency" in img.info
+        img = img.convert("RGBA" if has_alpha else "RGB")
+        mode = img.mode
+    elif mode in ("CMYK", "YCbCr", "LAB", "HSV", "RGBX", "RGBa", "La"):
+        img = img.convert("RGBA" if mode in ("RGBa", "La") else "RGB")
+        mode = img.mode
+    arr = np.asarray(img)
+    if mode == "L":
+        return arr.astype(np.int64), None, 255
+    if mode == "LA":
+        return arr[..., 0].astype(np.int64), arr[..., 1].astype(np.int64), 255
+    if mode in ("RGB", "RGBA"):
+        grey = arr[..., :3].astype(np.int64).sum(axis=-1)
+        alpha = arr[..., 3].astype(np.int64) if mode == "RGBA" else None
+        return grey, alpha, 3 * 255
+    if mode.startswith("I;16") or mode == "I":
+        vals = arr.astype(np.int64)
+        if vals.size and (vals.min() < 0 or vals.max() > 65535):
+            raise MapFormatError(f"{where}: pixel values outside 0..65535 are not supported")
+        return vals, None, 65535
+    raise MapFormatError(f"{where}: unsupported pixel format {mode!r}")
+
+
+def classify_image(
+    img: Image.Image,
+    *,
+    mode: str = "trinary",
+    negate: bool = False,
+    occupied_thresh: float = 0.65,
+    free_thresh: float = 0.25,
+    where: str = "image",
+) -> np.ndarray:
+    """Classify every pixel as free, occupied or unknown (nav2 rule, see the module docstring).
+
+    Parameters
+    ----------
+    img
+        A Pillow image of any grey, colour, palette or 16-bit mode.
+    mode
+        ``"trinary"``, ``"scale"`` or ``"raw"``.
+    negate
+        Invert the grey-to-probability mapping (``trinary`` / ``scale`` only).
+    occupied_thresh, free_thresh
+        Probability thresholds; the comparisons are strict.
+    where
+        A name for error messages.
+
+    Returns
+    -------
+    numpy.ndarray
+        ``int8`` array in *grid* orientation (row 0 = the image's bottom row) holding
+        :data:`~troopers.grid.FREE`, :data:`~troopers.grid.OCCUPIED` or
+        :data:`~troopers.grid.UNKNOWN`.
+
+    Raises
+    ------
+    MapFormatError
+        For an unknown mode or an unsupported pixel format.
+    """
+    if mode not in _MODES:
+        raise MapFormatError(f"{where}: unknown mode {mode!r}; expected one of {', '.join(_MODES)}")
+    grey, alpha, vmax = _pixels(img, where)
+    out = np.full(grey.shape, UNKNOWN, dtype=np.int8)
+    if mode == "raw":
+        v = np.rint(grey * 255.0 / vmax).astype(np.int64)
+        known = v <= 100
+        occ = known & (v >= 100.0 * occupied_thresh)
+        out[known] = FREE
+        out[occ] = OCCUPIED
+    else:
+        p = (grey if negate else vmax - grey) / vmax
+        out[p > occupied_thresh] = OCCUPIED
+        out[p < free_thresh] = FREE
+        if mode == "scale" and alpha is not None:
+            out[alpha < 255] = UNKNOWN
+    return np.ascontiguousarray(out[::-1])
+
+
+def _open_image(path: Path) -> Image.Image:
+    if not path.exists():
+        raise MapFormatError(f"{path}: image file not found")
+    if not path.is_file():
+        raise MapFormatError(f"{path}: image path is not a file")
+    try:
+        with Image.open(path) as img:
+            img.load()
+            return img.copy()
+    except (UnidentifiedImageError, OSError, ValueError, SyntaxError, Image.DecompressionBombError) as exc:
+        raise MapFormatError(f"{path}: not an image Pillow can read ({exc})") from None
+
+
+def _to_grid(classes: np.ndarray, resolution: float, origin: tuple[float, float], name: str, where: str) -> Grid:
+    occupied = classes != FREE
+    if occupied.all():
+        raise MapFormatError(f"{where}: map has no free cell")
+    return Grid(occupied, resolution=resolution, origin=origin, name=name)
+
+
+# --------------------------------------------------------------------------- value checks
+
+
+def _number(where: str, key: str, value: Any) -> float:
+    if isinstance(value, bool):
+        raise MapFormatError(f"{where}: {key} must be a number, got {value!r}")
+    if isinstance(value, str):
+        try:
+            value = float(value)
+        except ValueError:
+            raise MapFormatError(f"{where}: {key} must be a number, got {value!r}") from None
+    if not isinstance(value, (int, float)):
+        raise MapFormatError(f"{where}: {key} must be a number, got {value!r}")
+    v = float(value)
+    if not math.isfinite(v):
+        raise MapFormatError(f"{where}: {key} must be finite, got {value!r}")
+    return v
+
+
+def _check_resolution(where: str, value: Any) -> float:
+    v = _number(where, "resolution", value)
+    if v <= 0:
+        raise MapFormatError(f"{where}: resolution must be > 0 (metres per pixel), got {value!r}")
+    return v
+
+
+def _check_thresholds(where: str, occupied_thresh: Any, free_thresh: Any) -> tuple[float, float]:
+    occ = _number(where, "occupied_thresh", occupied_thresh)
+    free = _number(where, "free_thresh", free_thresh)
+    for key, v in (("occupied_thresh", occ), ("free_thresh", free)):
+        if not 0.0 <= v <= 1.0:
+            raise MapFormatError(f"{where}: {key} must be in [0, 1], got {v}")
+    if free >= occ:
+        raise MapFormatError(f"{where}: free_thresh ({free}) must be less than occupied_thresh ({occ})")
+    return occ, free
+
+
+def _check_origin(where: str, value: Any, allow_yaw: bool = True) -> tuple[float, float]:
+    if not isinstance(value, (list, tuple)) or len(value) not in ((2, 3) if allow_yaw else (2,)):
+        raise MapFormatError(f"{where}: origin must be a list [x, y, yaw], got {value!r}")
+    x = _number(where, "origin x", value[0])
+    y = _number(where, "origin y", value[1])
+    if len(value) == 3:
+        yaw = _number(where, "origin yaw", value[2])
+        if abs(yaw) > 1e-9:
+            raise MapFormatError(f"{where}: origin yaw must be 0 (rotated maps are not supported), got {yaw}")
+    return x, y
+
+
+def _check_negate(where: str, value: Any) -> bool:
+    if value in (0, 1) and not isinstance(value, float):  # 0, 1, False, True
+        return bool(value)
+    raise MapFormatError(f"{where}: negate must be 0 or 1, got {value!r}")
+
+
+# --------------------------------------------------------------------------- readers
+
+
+def read_ros_map(yaml_path: str | os.PathLike[str]) -> Grid:
+    """Read a ROS ``map_server`` map (a YAML file beside an image).
+
+    Parameters
+    ----------
+    yaml_path
+        The YAML file. Required keys: ``image`` (path relative to the YAML's folder, or absolute),
+        ``resolution`` (m/pixel, > 0), ``origin`` (``[x, y, yaw]`` of the lower-left pixel, yaw 0).
+        Optional: ``mode`` (``trinary`` default, ``scale``, ``raw``), ``negate`` (0/1, default 0),
+        ``occupied_thresh`` (default 0.65), ``free_thresh`` (default 0.25). Any other key is an
+        error.
+
+    Returns
+    -------
+    Grid
+        Named after the YAML file's stem; unknown pixels are occupied.
+
+    Raises
+    ------
+    MapFormatError
+        When the YAML or the image is missing or malformed, or the map has no free cell.
+
+    Examples
+    --------
+    >>> grid = read_ros_map("maps/office.yaml")  # doctest: +SKIP
+    """
+    path = Path(yaml_path)
+    where = str(path)
+    if not path.exists():
+        raise MapFormatError(f"{where}: map file not found")
+    if not path.is_file():
+        raise MapFormatError(f"{where}: map path is not a file")
+    try:
+        text = path.read_text(encoding="utf-8")
+    except (OSError, UnicodeDecodeError) as exc:
+        raise MapFormatError(f"{where}: cannot read map file ({exc})") from None
+    try:
+        data = yaml.safe_load(text)
+    except yaml.YAMLError as exc:
+        raise MapFormatError(f"{where}: YAML syntax error: {exc}") from None
+    if not isinstance(data, Mapping):
+        raise MapFormatError(f"{where}: expected a YAML mapping of map keys, got {type(data).__name__}")
+    unknown = sorted(str(k) for k in data if k not in ROS_KEYS)
+    if unknown:
+        raise MapFormatError(
+            f"{where}: unknown key(s) {', '.join(unknown)}; allowed: {', '.join(sorted(ROS_KEYS))}"
+        )
+    for key in ("image", "resolution", "origin"):
+        if key not in data:
+            raise MapFormatError(f"{where}: missing required key {key!r}")
+    image = data["image"]
+    if not isinstance(image, str) or not image.strip():
+        raise MapFormatError(f"{where}: image must be a file name, got {image!r}")
+    resolution = _check_resolution(where, data["resolution"])
+    origin = _check_origin(where, data["origin"])
+    mode = data.get("mode", "trinary")
+    if mode not in _MODES:
+        raise MapFormatError(f"{where}: unknown mode {mode!r}; expected one of {', '.join(_MODES)}")
+    negate = _check_negate(where, data.get("negate", 0))
+    occ_t, free_t = _check_thresholds(where, data.get("occupied_thresh", 0.65), data.get("free_thresh", 0.25))
+    image_path = Path(image)
+    if not image_path.is_absolute():
+        image_path = path.parent / image_path
+    img = _open_image(image_path)
+    classes = classify_image(
+        img, mode=mode, negate=negate, occupied_thresh=occ_t, free_thresh=free_t, where=str(image_path)
+    )
+    return _to_grid(classes, resolution, origin, path.stem, where)
+
+
+def read_image_map(
+    path: str | os.PathLike[str],
+    resolution: float,
+    origin: tuple[float, float] = (0.0, 0.0),
+    negate: bool = False,
+    occupied_thresh: float = 0.65,
+    free_thresh: float = 0.196,
+) -> Grid:
+    """Read a plain image as a map, with the ``trinary`` pixel rule of :func:`read_ros_map`.
+
+    Parameters
+    ----------
+    path
+        PNG, PGM, JPEG or any image Pillow reads.
+    resolution
+        Metres per pixel, > 0.
+    origin
+        World ``(x, y)`` of the image's lower-left corner.
+    negate
+        Dark means free instead of occupied.
+    occupied_thresh, free_thresh
+        Probability thresholds (strict comparisons).
+
+    Returns
+    -------
+    Grid
+        Named after the file's stem; unknown pixels are occupied.
+
+    Raises
+    ------
+    MapFormatError
+        For a missing or unreadable image, a bad parameter, or a map with no free cell.
+    """
+    p = Path(path)
+    where = str(p)
+    res = _check_resolution(where, resolution)
+    org = _check_origin(where, origin, allow_yaw=False)
+    occ_t, free_t = _check_thresholds(where, occupied_thresh, free_thresh)
+    neg = _check_negate(where, negate)
+    img = _open_image(p)
+    classes = classify_image(img, mode="trinary", negate=neg, occupied_thresh=occ_t, free_thresh=free_t, where=where)
+    return _to_grid(classes, res, org, p.stem, where)
+
+
+# --------------------------------------------------------------------------- writer
+
+
+def _atomic_write(target: Path, write: Callable[[_io.BufferedWriter], None]) -> None:
+    fd, tmp = tempfile.mkstemp(dir=target.parent, prefix=f".{target.name}.", suffix=".tmp")
+    try:
+        with os.fdopen(fd, "wb") as fh:
+            write(fh)
+            fh.flush()
+            os.fsync(fh.fileno())
+        os.replace(tmp, target)
+    except BaseException:
+        try:
+            os.unlink(tmp)
+        except FileNotFoundError:
+            pass
+        raise
+
+
+def write_ros_map(grid: Grid, yaml_path: str | os.PathLike[str], image_name: str | None = None) -> Path:
+    """Write ``grid`` as a ROS ``map_server`` map: an 8-bit image and its YAML.
+
+    Free cells are written 254 and occupied cells 0 (the Grid has no unknown cells, so the
+    conventional 205 never appears); the YAML says ``mode: trinary``, ``negate: 0``,
+    ``occupied_thresh: 0.65``, ``free_thresh: 0.196`` and ``origin: [x, y, 0.0]``. Each file is
+    written to a temporary file in the same folder and renamed into place, so an interrupted write
+    leaves no half-written file; the image is written before the YAML that names it.
+
+    Parameters
+    ----------
+    grid
+        The map.
+    yaml_path
+        Where to write the YAML (its folder must exist).
+    image_name
+        Image file name relative to the YAML's folder; default: the YAML's stem with ``.png``.
+        A ``.pgm`` name writes a PGM.
+
+    Returns
+    -------
+    pathlib.Path
+        ``yaml_path``.
+
+    Raises
+    ------
+    MapFormatError
+        When the image name has an unsupported suffix or the folder does not exist.
+    """
+    ypath = Path(yaml_path)
+    if not ypath.parent.is_dir():
+        raise MapFormatError(f"{ypath}: folder {ypath.parent} does not exist")
+    name = image_name if image_name is not None else ypath.with_suffix(".png").name
+    ipath = ypath.parent / name
+    fmt = {".png": "PNG", ".pgm": "PPM"}.get(ipath.suffix.lower())
+    if fmt is None:
+        raise MapFormatError(f"{ipath}: image name must end in .png or .pgm")
+    if not ipath.parent.is_dir():
+        raise MapFormatError(f"{ipath}: folder {ipath.parent} does not exist")
+    pixels = np.where(grid.occupied[::-1], _WRITE_OCCUPIED, _WRITE_FREE).astype(np.uint8)
+    img = Image.fromarray(pixels)  # 2-D uint8 -> mode "L"
+    _atomic_write(ipath, lambda fh: img.save(fh, format=fmt))
+    ox, oy = grid.origin
+    text = (
+        f"image: {json.dumps(name)}\n"
+        "mode: trinary\n"
+        f"resolution: {float(grid.resolution)!r}\n"
+        f"origin: [{float(ox)!r}, {float(oy)!r}, 0.0]\n"
+        "negate: 0\n"
+        f"occupied_thresh: {_WRITE_OCCUPIED_THRESH!r}\n"
+        f"free_thresh: {_WRITE_FREE_THRESH!r}\n"
+    )
+    _atomic_write(ypath, lambda fh: fh.write(text.encode("utf-8")))
+    return ypath
+
+
+# --------------------------------------------------------------------------- dispatcher
+
+
+def _parse_value(text: str) -> Any:
+    if "," in text:
+        return tuple(_parse_value(t) for t in text.split(",") if t.strip())
+    try:
+        return int(text)
+    except ValueError:
+        pass
+    try:
+        return float(text)
+    except ValueError:
+        return text
+
+
+def _load_generated(spec: str) -> Grid:
+    parts = spec.split(":")
+    usage = "expected gen:KIND:SEED[:key=value...], e.g. gen:rooms:3"
+    if len(parts) < 3:
+        raise MapFormatError(f"map spec {spec!r}: {usage}")
+    kind, seed_text = parts[1], parts[2]
+    try:
+        seed = int(seed_text)
+    except ValueError:
+        raise MapFormatError(f"map spec {spec!r}: seed {seed_text!r} is not an integer; {usage}") from None
+    params: dict[str, Any] = {}
+    for item in parts[3:]:
+        key, sep, value = item.partition("=")
+        if not sep or not key:
+            raise MapFormatError(f"map spec {spec!r}: parameter {item!r} is not key=value; {usage}")
+        params[key.strip()] = _parse_value(value.strip())
+    return generate(kind, seed, **params)
+
+
+def load_map(
+    spec: str | os.PathLike[str],
+    *,
+    resolution: float | None = None,
+    origin: tuple[float, float] = (0.0, 0.0),
+) -> Grid:
+    """Load a map from a file, a built-in scene name or a generator spec.
+
+    Parameters
+    ----------
+    spec
+        One of
+
+        * a ``.yaml`` / ``.yml`` path: a ROS map (:func:`read_ros_map`);
+        * an image path (``.png``, ``.pgm``, ``.jpg`` ...): :func:`read_image_map`, which needs
+          ``resolution``;
+        * a built-in scene name (:func:`~troopers.maps.builtin.builtin_names`);
+        * ``"gen:KIND:SEED"`` with optional ``":key=value"`` parameters, e.g. ``"gen:rooms:3"``
+          or ``"gen:cave:7:fill=0.4"`` (:func:`~troopers.maps.generate.generate`).
+    resolution
+        Metres per pixel of a plain image (ignored otherwise).
+    origin
+        World ``(x, y)`` of a plain image's lower-left corner (ignored otherwise).
+
+    Returns
+    -------
+    Grid
+        The map.
+
+    Raises
+    ------
+    MapFormatError
+        For anything that is not a readable map; an unknown name lists the built-in names.
+
+    Examples
+    --------
+    >>> load_map("cup").name
+    'cup'
+    >>> load_map("gen:rooms:3").name
+    'rooms-seed3'
+    """
+    text = os.fspath(spec)
+    if not isinstance(text, str):
+        raise MapFormatError(f"map spec must be a path or a name, got {spec!r}")
+    if not isinstance(spec, os.PathLike):
+        if text.startswith("gen:"):
+            return _load_generated(text)
+        if text in BUILTIN_MAPS:
+            return builtin_map(text)
+    path = Path(text)
+    suffix = path.suffix.lower()
+    if suffix in YAML_SUFFIXES:
+        return read_ros_map(path)
+    if suffix in IMAGE_SUFFIXES:
+        if resolution is None:
+            raise MapFormatError(f"{path}: --resolution is needed for a plain image (metres per pixel)")
+        return read_image_map(path, resolution, origin=origin)
+    if path.is_file():
+        raise MapFormatError(
+            f"{path}: unsupported map file type {suffix or '(no suffix)'!r}; "
+            f"use a .yaml ROS map or an image ({', '.join(sorted(IMAGE_SUFFIXES))})"
+        )
+    raise MapFormatError(
+        f"unknown map {text!r}: not a map file, a built-in map ({', '.join(builtin_names())}) "
+        f"or a generator spec gen:KIND:SEED (kinds: {', '.join(GENERATORS)})"
+    )

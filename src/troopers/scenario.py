@@ -1,0 +1,204 @@
+"""Scenario files (TOML), validated into a frozen dataclass, and building a run from them.
+
+A scenario names the map, the team, the strategy and the simulator settings::
+
+    seed = 0
+    dt = 0.1            # s
+    t_max = 600.0       # s
+
+    [map]
+    source = "paper-fig3"   # built-in name, a ROS YAML / image path (relative to this file),
+                            # or "gen:KIND:SEED"
+    # resolution = 0.05     # m/cell, plain images only
+
+    [team]
+    robots = 3
+    start = [1.0, 1.0]      # m; the team deploys around it (within `spread`), or
+    # starts = [[1.0, 1.0], [1.5, 1.0], [1.0, 1.5]]   # one point per robot
+    spread = 1.0            # m
+    sensor_range = 2.0      # m
+
+    [strategy]
+    name = "nearest"
+
+Every key is checked; an unknown key is an error, never ignored. Errors name the file, the key
+path, the value and what is allowed.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import math
+import tomllib
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+from scipy import ndimage
+
+from .errors import ScenarioError, TroopersError
+from .grid import Grid
+from .maps import load_map
+from .metrics import Result
+from .policies import make_policy, strategy_names
+from .sim import SimConfig, Simulation
+from .team import Deployment
+
+__all__ = ["Scenario", "DEFAULT_SCENARIO", "load_scenario", "build_simulation", "run_scenario", "auto_start"]
+
+
+@dataclass(frozen=True)
+class Scenario:
+    """A complete description of one run (see the module docstring for the file format).
+
+    ``starts`` empty means: deploy around the most open point of the map's largest free region.
+    """
+
+    map: str = "paper-fig3"
+    map_resolution: float | None = None
+    robots: int = 3
+    starts: tuple[tuple[float, float], ...] = ((1.0, 1.0),)
+    spread: float = 1.0
+    sensor_range: float = 2.0
+    strategy: str = "nearest"
+    params: tuple[tuple[str, Any], ...] = ()
+    seed: int = 0
+    dt: float = 0.1
+    t_max: float = 600.0
+    v_max: float = 1.0
+    stall_time: float = 5.0
+    stall_distance: float = 0.2
+    comm_range: float = math.inf
+    source: str | None = field(default=None, compare=False)
+
+    def __post_init__(self) -> None:
+        where = f"{self.source}: " if self.source else ""
+        if not isinstance(self.robots, int) or isinstance(self.robots, bool) or self.robots < 1:
+            raise ScenarioError(f"{where}team.robots = {self.robots!r}: must be an integer >= 1")
+        if not isinstance(self.seed, int) or isinstance(self.seed, bool) or self.seed < 0:
+            raise ScenarioError(f"{where}seed = {self.seed!r}: must be an integer >= 0")
+        if self.strategy not in strategy_names():
+            raise ScenarioError(
+                f"{where}strategy.name = {self.strategy!r}: unknown; choose one of {', '.join(strategy_names())}"
+            )
+        if self.starts and len(self.starts) not in (1, self.robots):
+            raise ScenarioError(
+                f"{where}team.starts has {len(self.starts)} points for {self.robots} robots: "
+                "give one point (the team deploys around it) or one per robot"
+            )
+        for p in self.starts:
+            if len(p) != 2 or not all(isinstance(v, (int, float)) and math.isfinite(v) for v in p):
+                raise ScenarioError(f"{where}team.start = {list(p)!r}: must be two numbers [x, y] (metres)")
+        if self.map_resolution is not None and not self.map_resolution > 0:
+            raise ScenarioError(f"{where}map.resolution = {self.map_resolution!r}: must be > 0 (metres per cell)")
+        if not (isinstance(self.spread, (int, float)) and self.spread > 0):
+            raise ScenarioError(f"{where}team.spread = {self.spread!r}: must be > 0 (metres)")
+        try:
+            self.sim_config()
+        except ScenarioError as exc:
+            key = str(exc).split(" ", 1)[0]
+            prefix = "team." if key in ("sensor_range", "v_max", "comm_range") else ""
+            raise ScenarioError(f"{where}{prefix}{exc}") from None
+
+    def sim_config(self) -> SimConfig:
+        return SimConfig(sensor_range=self.sensor_range, dt=self.dt, t_max=self.t_max, v_max=self.v_max,
+                         stall_time=self.stall_time, stall_distance=self.stall_distance,
+                         comm_range=self.comm_range)
+
+    def replace(self, **changes: Any) -> "Scenario":
+        """A copy with ``changes`` applied (and validated); None values are ignored."""
+        return dataclasses.replace(self, **{k: v for k, v in changes.items() if v is not None})
+
+
+DEFAULT_SCENARIO = Scenario()
+
+_TOP = {"seed", "dt", "t_max", "stall_time", "stall_distance", "map", "team", "strategy"}
+_MAP = {"source", "resolution"}
+_TEAM = {"robots", "start", "starts", "spread", "sensor_range", "v_max", "comm_range"}
+
+
+def _table(data: dict, key: str, allowed: set[str], where: str) -> dict:
+    value = data.get(key, {})
+    if not isinstance(value, dict):
+        raise ScenarioError(f"{where}: {key} must be a table ([{key}]), got {value!r}")
+    for k in value:
+        if k not in allowed:
+            raise ScenarioError(f"{where}: unknown key {key}.{k}; allowed: {', '.join(sorted(allowed))}")
+    return value
+
+
+def load_scenario(path: str | Path) -> Scenario:
+    """Read and validate a scenario file; raises :class:`ScenarioError` naming the problem."""
+    path = Path(path)
+    where = str(path)
+    try:
+        data = tomllib.loads(path.read_text(encoding="utf-8"))
+    except FileNotFoundError:
+        raise ScenarioError(f"{where}: scenario file not found") from None
+    except (OSError, UnicodeDecodeError) as exc:
+        raise ScenarioError(f"{where}: cannot read scenario file ({exc})") from None
+    except tomllib.TOMLDecodeError as exc:
+        raise ScenarioError(f"{where}: not valid TOML ({exc})") from None
+    for k in data:
+        if k not in _TOP:
+            raise ScenarioError(f"{where}: unknown key {k}; allowed: {', '.join(sorted(_TOP))}")
+    m = _table(data, "map", _MAP, where)
+    team = _table(data, "team", _TEAM, where)
+    strat = data.get("strategy", {})
+    if not isinstance(strat, dict):
+        raise ScenarioError(f"{where}: strategy must be a table ([strategy]), got {strat!r}")
+    kw: dict[str, Any] = {k: data[k] for k in ("seed", "dt", "t_max", "stall_time", "stall_distance") if k in data}
+    if "source" in m:
+        src = m["source"]
+        if not isinstance(src, str):
+            raise ScenarioError(f"{where}: map.source = {src!r}: must be a string")
+        candidate = path.parent / src
+        kw["map"] = str(candidate) if candidate.suffix and candidate.exists() else src
+    if "resolution" in m:
+        kw["map_resolution"] = m["resolution"]
+    if "start" in team and "starts" in team:
+        raise ScenarioError(f"{where}: give team.start or team.starts, not both")
+    if "start" in team:
+        kw["starts"] = (tuple(team["start"]),)
+    if "starts" in team:
+        kw["starts"] = tuple(tuple(p) for p in team["starts"])
+    for k in ("robots", "spread", "sensor_range", "v_max", "comm_range"):
+        if k in team:
+            kw[k] = team[k]
+    params = dict(strat)
+    if "name" in params:
+        kw["strategy"] = params.pop("name")
+    kw["params"] = tuple(sorted(params.items()))
+    try:
+        scenario = Scenario(source=where, **kw)
+    except TypeError as exc:
+        raise ScenarioError(f"{where}: {exc}") from None
+    make_policy(scenario.strategy, **dict(scenario.params))  # reject unknown strategy parameters now
+    return scenario
+
+
+def auto_start(grid: Grid) -> tuple[float, float]:
+    """The most open point (farthest from any obstacle) of the largest 4-connected free region."""
+    labels, n = ndimage.label(grid.free)
+    if n == 0:
+        raise TroopersError(f"map '{grid.name}' has no free cell")
+    sizes = np.bincount(labels.ravel())[1:]
+    region = labels == 1 + int(np.argmax(sizes))
+    clearance = ndimage.distance_transform_edt(region)
+    r, c = np.unravel_index(int(np.argmax(clearance)), region.shape)
+    return grid.cell_center(int(r), int(c))
+
+
+def build_simulation(scenario: Scenario) -> Simulation:
+    """Load the map, build the policy and the simulator for ``scenario`` (validates everything)."""
+    grid = load_map(scenario.map, resolution=scenario.map_resolution)
+    starts = scenario.starts or (auto_start(grid),)
+    deployment = Deployment(points=starts, robots=scenario.robots, spread=scenario.spread)
+    policy = make_policy(scenario.strategy, **dict(scenario.params))
+    return Simulation(grid, deployment, policy, scenario.sim_config())
+
+
+def run_scenario(scenario: Scenario) -> Result:
+    """Build and run ``scenario`` with its seed."""
+    return build_simulation(scenario).run(seed=scenario.seed)

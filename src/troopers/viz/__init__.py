@@ -1,0 +1,7 @@
+"""Figures of a run (optional extra ``troopers[viz]``: matplotlib)."""
+
+from __future__ import annotations
+
+from .figures import plot_coverage, plot_map, save_figures
+
+__all__ = ["plot_map", "plot_coverage", "save_figures"]

@@ -1,0 +1,95 @@
+"""The paper's figures for one run: the final map (Renzaglia & Martinelli 2010, fig. 1: explored,
+unexplored, frontier; starts as black dots, final positions in blue, trajectories in red) and the
+explored fraction over time (figs. 5 and 7). Functions take ``ax=None`` and return their artists.
+"""
+
+from __future__ import annotations
+
+from pathlib import Path
+from typing import TYPE_CHECKING, Any
+
+import numpy as np
+
+from ..belief import frontier_mask
+
+if TYPE_CHECKING:
+    from ..metrics import Result
+
+__all__ = ["plot_map", "plot_coverage", "save_figures"]
+
+
+def _axes(ax: Any) -> Any:
+    if ax is None:
+        import matplotlib.pyplot as plt
+
+        _, ax = plt.subplots(figsize=(6, 6))
+    return ax
+
+
+def plot_map(result: "Result", ax: Any = None) -> list[Any]:
+    """Final belief with trajectories, starts (black), final positions (blue) and leaders (star)."""
+    ax = _axes(ax)
+    g = result.grid
+    rgb = np.ones(g.shape + (3,))
+    rgb[:] = (0.78, 0.78, 0.80)  # unexplored
+    known = result.belief
+    rgb[known == 0] = (1.0, 1.0, 1.0)
+    rgb[(known < 0) & g.occupied] = (0.55, 0.55, 0.58)
+    rgb[known == 1] = (0.05, 0.05, 0.05)
+    rgb[frontier_mask(known)] = (1.0, 0.55, 0.0)
+    x0, y0 = g.origin
+    extent = (x0, x0 + g.width_m, y0, y0 + g.height_m)
+    artists = [ax.imshow(rgb, origin="lower", extent=extent, interpolation="nearest")]
+    traj = result.trajectories
+    for i in range(traj.shape[1]):
+        artists += ax.plot(traj[:, i, 0], traj[:, i, 1], color="tab:red", lw=1.0, alpha=0.9)
+    artists.append(ax.scatter(traj[0, :, 0], traj[0, :, 1], c="black", s=18, zorder=3, label="start"))
+    artists.append(ax.scatter(traj[-1, :, 0], traj[-1, :, 1], c="tab:blue", s=24, zorder=3, label="final"))
+    leaders = result.roles[-1] == 1
+    if leaders.any():
+        artists.append(ax.scatter(traj[-1, leaders, 0], traj[-1, leaders, 1], marker="*", s=140,
+                                  facecolors="none", edgecolors="tab:blue", zorder=4, label="leader"))
+    s = result.summary
+    ax.set_title(f"{s['strategy']} on {s['map']}: {s['termination']}, "
+                 f"{100 * s['explored_fraction']:.1f} % at t = {s['sim_time']:g} s", fontsize=9)
+    ax.set_xlabel("x (m)")
+    ax.set_ylabel("y (m)")
+    ax.set_aspect("equal")
+    ax.legend(loc="upper right", fontsize=7, framealpha=0.85)
+    return artists
+
+
+def plot_coverage(result: "Result", ax: Any = None, label: str | None = None) -> list[Any]:
+    """Explored fraction of the reachable free area over simulated time (as the paper's fig. 5)."""
+    ax = _axes(ax)
+    artists = ax.plot(result.t, 100 * result.explored, lw=1.5, label=label or result.summary["strategy"])
+    ax.set_xlabel("time (s)")
+    ax.set_ylabel("explored (%)")
+    ax.set_ylim(0, 101)
+    ax.grid(alpha=0.3)
+    ax.legend(loc="lower right", fontsize=8)
+    return artists
+
+
+def save_figures(result: "Result", out_dir: str | Path) -> list[Path]:
+    """Write ``map.png`` and ``coverage.png`` into ``out_dir``; returns their paths."""
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    from .._files import atomic_write_bytes
+    import io
+
+    out = Path(out_dir)
+    written = []
+    for name, plot, size in (("map.png", plot_map, (6, 6)), ("coverage.png", plot_coverage, (6, 3.5))):
+        fig, ax = plt.subplots(figsize=size)
+        plot(result, ax=ax)
+        fig.tight_layout()
+        buf = io.BytesIO()
+        fig.savefig(buf, format="png", dpi=120)
+        plt.close(fig)
+        atomic_write_bytes(out / name, buf.getvalue())
+        written.append(out / name)
+    return written

@@ -1,0 +1,108 @@
+"""Dijkstra to the nearest frontier against scipy's csgraph on the same graph."""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+from hypothesis import given, settings, strategies as st
+from scipy.sparse import coo_matrix
+from scipy.sparse.csgraph import dijkstra
+
+from troopers.belief import BeliefMap, frontier_mask
+from troopers.planning import Planner
+from troopers.segment import segment_free
+
+
+def random_belief(rng, h, w):
+    known = rng.choice(np.array([-1, 0, 1], np.int8), size=(h, w), p=[0.25, 0.6, 0.15])
+    return known
+
+
+def csgraph_distances(known, start):
+    """Reference: 8-connected known-free graph, diagonals only where both side cells are free."""
+    h, w = known.shape
+    free = known == 0
+    rows, cols, vals = [], [], []
+    for r in range(h):
+        for c in range(w):
+            if not free[r, c]:
+                continue
+            for dr, dc in ((0, 1), (1, 0), (1, 1), (1, -1)):
+                rr, cc = r + dr, c + dc
+                if not (0 <= rr < h and 0 <= cc < w and free[rr, cc]):
+                    continue
+                if dr and dc and not (free[r, cc] and free[rr, c]):
+                    continue
+                rows.append(r * w + c)
+                cols.append(rr * w + cc)
+                vals.append(math.sqrt(2) if dr and dc else 1.0)
+    g = coo_matrix((vals, (rows, cols)), shape=(h * w, h * w)).tocsr()
+    return dijkstra(g, directed=False, indices=start[0] * w + start[1]).reshape(h, w)
+
+
+@settings(max_examples=25, deadline=None)
+@given(st.integers(0, 100_000))
+def test_distances_match_csgraph(seed):
+    rng = np.random.default_rng(seed)
+    known = random_belief(rng, 15, 18)
+    free = np.argwhere(known == 0)
+    start = tuple(free[rng.integers(len(free))])
+    planner = Planner(known.shape)
+    got = planner.distances(known, start)
+    ref = csgraph_distances(known, start)
+    assert np.array_equal(np.isinf(got), np.isinf(ref))
+    assert np.allclose(got[np.isfinite(ref)], ref[np.isfinite(ref)])
+
+
+@settings(max_examples=25, deadline=None)
+@given(st.integers(0, 100_000))
+def test_nearest_frontier_is_closest_by_path_length_and_path_is_free(seed):
+    rng = np.random.default_rng(seed)
+    known = random_belief(rng, 15, 18)
+    b = BeliefMap(known.shape)
+    b.known[:] = known
+    b.mark_changed(np.arange(known.size))
+    free = np.argwhere(known == 0)
+    r0, c0 = free[rng.integers(len(free))]
+    x, y = c0 + rng.random(), r0 + rng.random()
+    planner = Planner(known.shape)
+    ref = csgraph_distances(known, (r0, c0))
+    fr = frontier_mask(known)
+    target, wps = planner.plan(b.known, b.frontier_index, (x, y))
+    reachable = fr & np.isfinite(ref)
+    if not reachable.any():
+        assert target == -1 and wps is None
+        return
+    w = known.shape[1]
+    assert fr[target // w, target % w]
+    assert math.isclose(ref[target // w, target % w], ref[reachable].min())
+    # way points end at the target's centre and every leg stays on known-free cells
+    assert tuple(wps[-1]) == (target % w + 0.5, target // w + 0.5)
+    legs = np.vstack([[x, y], wps])
+    for (ax, ay), (bx, by) in zip(legs[:-1], legs[1:]):
+        assert segment_free(known, ax, ay, bx, by)
+
+
+def test_shortened_path_in_open_room_is_straight():
+    known = np.zeros((30, 30), np.int8)
+    known[:, 29] = -1  # frontier along column 28
+    b = BeliefMap(known.shape)
+    b.known[:] = known
+    b.mark_changed(np.arange(known.size))
+    target, wps = Planner(known.shape).plan(b.known, b.frontier_index, (2.5, 15.5))
+    assert target == 15 * 30 + 28
+    assert len(wps) == 1
+
+
+def test_path_goes_around_a_wall():
+    known = np.zeros((20, 20), np.int8)
+    known[0:15, 10] = 1
+    known[:, 19] = -1
+    b = BeliefMap(known.shape)
+    b.known[:] = known
+    b.mark_changed(np.arange(known.size))
+    planner = Planner(known.shape)
+    target, wps = planner.plan(b.known, b.frontier_index, (5.5, 2.5))
+    assert len(wps) >= 2 and wps[:, 1].max() >= 15.0  # passes above the wall's end
+    assert planner.distance_to(target) > 13

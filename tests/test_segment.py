@@ -1,0 +1,75 @@
+"""The exact segment test against dense sampling along the segment."""
+
+from __future__ import annotations
+
+import numpy as np
+from hypothesis import given, settings, strategies as st
+
+from troopers.segment import NO_HIT, segment_free, segment_hit
+
+from .conftest import random_truth
+
+
+def sampled_cells(x0, y0, x1, y1, n=4001):
+    t = np.linspace(0.0, 1.0, n)
+    xs = x0 + t * (x1 - x0)
+    ys = y0 + t * (y1 - y0)
+    return np.floor(ys).astype(int), np.floor(xs).astype(int)
+
+
+coord = st.floats(min_value=0.0, max_value=19.999, allow_nan=False)
+
+
+@settings(max_examples=300, deadline=None)
+@given(st.integers(0, 10_000), coord, coord, coord, coord)
+def test_no_blocked_cell_is_missed(seed, x0, y0, x1, y1):
+    grid = random_truth(np.random.default_rng(seed), 20, 20, 0.15)
+    grid[int(y0), int(x0)] = 0
+    rows, cols = sampled_cells(x0, y0, x1, y1)
+    sampled_blocked = bool(grid[rows, cols].any())
+    t, axis, cx, cy = segment_hit(grid, x0, y0, x1, y1, False)
+    if sampled_blocked:
+        assert t != NO_HIT
+    if t == NO_HIT:
+        assert not sampled_blocked
+        assert (cx, cy) == (int(np.floor(x1)), int(np.floor(y1)))
+    else:
+        # the reported last free cell is free and the hit point lies on its boundary
+        assert grid[cy, cx] == 0
+        px, py = x0 + t * (x1 - x0), y0 + t * (y1 - y0)
+        assert cx - 1e-9 <= px <= cx + 1 + 1e-9 and cy - 1e-9 <= py <= cy + 1 + 1e-9
+
+
+def test_corner_between_diagonal_obstacles_blocks():
+    grid = np.zeros((4, 4), np.int8)
+    grid[1, 2] = grid[2, 1] = 1  # touch only at the corner (2, 2)
+    assert not segment_free(grid, 1.5, 1.5, 2.5, 2.5)
+    assert not segment_free(grid, 2.5, 2.5, 1.5, 1.5)
+    grid[2, 1] = 0
+    assert not segment_free(grid, 1.5, 1.5, 2.5, 2.5)  # one side cell is enough to block
+    grid[1, 2] = 0
+    assert segment_free(grid, 1.5, 1.5, 2.5, 2.5)
+
+
+def test_segment_on_integer_boundaries_is_exact():
+    # 2.4 m / 0.05 m is 47.999... in floating point; in cell coordinates boundaries are integers
+    grid = np.zeros((3, 60), np.int8)
+    grid[1, 48] = 1
+    assert segment_free(grid, 40.5, 1.5, 47.999, 1.5)
+    assert not segment_free(grid, 40.5, 1.5, 48.0, 1.5)
+    t, axis, cx, cy = segment_hit(grid, 40.5, 1.5, 50.5, 1.5, False)
+    assert axis == 0 and (cx, cy) == (47, 1)
+    assert abs((40.5 + t * 10.0) - 48.0) < 1e-12
+
+
+def test_outside_the_grid_blocks():
+    grid = np.zeros((5, 5), np.int8)
+    assert not segment_free(grid, 2.5, 2.5, 6.0, 2.5)
+    assert not segment_free(grid, 2.5, 2.5, 2.5, -0.5)
+
+
+def test_skip_last_ignores_target_cell_only():
+    grid = np.zeros((3, 6), np.int8)
+    grid[1, 4] = 1
+    assert segment_hit(grid, 0.5, 1.5, 4.5, 1.5, True)[0] == NO_HIT
+    assert segment_hit(grid, 0.5, 1.5, 5.5, 1.5, True)[0] != NO_HIT

@@ -1,0 +1,91 @@
+"""Line-of-sight sensing against brute-force per-cell oracles."""
+
+from __future__ import annotations
+
+import numpy as np
+from hypothesis import given, settings, strategies as st
+
+from troopers.sensing import disc_cell_count, sense, visible_cells_oracle
+
+from .conftest import random_truth
+
+
+def scan(truth, positions, radius, own_bits=None):
+    h, w = truth.shape
+    belief = np.full((h, w), -1, np.int8)
+    seen = np.zeros((h, w), np.uint8)
+    reach = truth == 0
+    n = len(positions)
+    own = np.zeros((n, h, (w + 7) // 8), np.uint8) if own_bits is None else own_bits
+    count = np.zeros(n, np.int64)
+    buf = np.empty(n * disc_cell_count(radius), np.int64)
+    xy = np.asarray(positions, float)
+    sense(truth, belief, seen, reach, own, count, xy, np.arange(n), radius, buf)
+    return belief, seen, count
+
+
+def hidden_by_sampling(truth, x, y, r, c, n=400):
+    """True when dense samples of the segment to the cell centre fall in an occupied cell."""
+    t = np.linspace(0, 1, n)[:-1]
+    xs = x + t * (c + 0.5 - x)
+    ys = y + t * (r + 0.5 - y)
+    rows, cols = np.floor(ys).astype(int), np.floor(xs).astype(int)
+    other = (rows != r) | (cols != c)
+    return bool(truth[rows[other], cols[other]].any())
+
+
+@settings(max_examples=40, deadline=None)
+@given(st.integers(0, 100_000), st.floats(3.0, 12.0), st.floats(0.05, 0.35))
+def test_no_hidden_cell_is_ever_marked(seed, radius, density):
+    rng = np.random.default_rng(seed)
+    truth = random_truth(rng, 40, 40, density)
+    free = np.argwhere(truth == 0)
+    r0, c0 = free[rng.integers(len(free))]
+    x, y = c0 + rng.random(), r0 + rng.random()
+    belief, _, _ = scan(truth, [(x, y)], radius)
+    for r, c in np.argwhere(belief >= 0):
+        if abs(r - r0) <= 1 and abs(c - c0) <= 1:
+            continue  # the 8 touching cells are always sensed
+        assert (c + 0.5 - x) ** 2 + (r + 0.5 - y) ** 2 <= radius**2
+        assert not hidden_by_sampling(truth, x, y, r, c), (r, c)
+    assert np.array_equal(belief[belief >= 0], truth[belief >= 0])
+
+
+def test_open_space_scan_covers_the_disc():
+    truth = np.zeros((101, 101), np.int8)
+    for radius in (25.0, 40.0):
+        x = y = 50.3
+        belief, _, count = scan(truth, [(x, y)], radius)
+        rr, cc = np.mgrid[0:101, 0:101]
+        disc = (cc + 0.5 - x) ** 2 + (rr + 0.5 - y) ** 2 <= radius**2
+        assert (belief[disc] >= 0).mean() >= 0.995
+        assert count[0] == (belief >= 0).sum()
+
+
+def test_touching_cells_are_always_sensed():
+    truth = np.zeros((10, 10), np.int8)
+    truth[4, 4] = truth[6, 6] = 1
+    belief, _, _ = scan(truth, [(5.5, 5.5)], 1.0)
+    assert (belief[4:7, 4:7] >= 0).all()
+
+
+def test_incremental_scans_equal_full_rescans():
+    rng = np.random.default_rng(7)
+    truth = random_truth(rng, 50, 50, 0.12)
+    free = np.argwhere(truth == 0)
+    h, w = truth.shape
+    own = np.zeros((1, h, (w + 7) // 8), np.uint8)
+    belief = np.full((h, w), -1, np.int8)
+    seen = np.zeros((h, w), np.uint8)
+    count = np.zeros(1, np.int64)
+    buf = np.empty(disc_cell_count(8.0), np.int64)
+    expected = np.zeros((h, w), bool)
+    for _ in range(15):
+        r, c = free[rng.integers(len(free))]
+        xy = np.array([[c + rng.random(), r + rng.random()]])
+        n_new, _, _ = sense(truth, belief, seen, truth == 0, own, count, xy, np.array([0]), 8.0, buf)
+        before = expected.copy()
+        expected |= visible_cells_oracle(truth, xy[0, 0], xy[0, 1], 8.0)
+        assert np.array_equal(belief >= 0, expected)
+        assert n_new == (expected & ~before).sum()
+        assert count[0] == expected.sum()

@@ -1,0 +1,103 @@
+"""The episode loop: invariants, termination, determinism, bad starts, the real maps."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+from troopers.errors import ScenarioError, StartPositionError
+from troopers.grid import Grid
+from troopers.maps import builtin_map, load_map
+from troopers.policies import make_policy
+from troopers.sim import SimConfig, Simulation
+from troopers.team import Deployment
+
+
+def two_rooms() -> Grid:
+    occ = np.zeros((60, 100), bool)
+    occ[0, :] = occ[-1, :] = occ[:, 0] = occ[:, -1] = True
+    occ[:, 50] = True
+    occ[25:35, 50] = False  # a door
+    occ[10:50, 75] = True
+    return Grid(occ, 0.05, name="two-rooms")
+
+
+def sealed() -> Grid:
+    g = two_rooms()
+    occ = g.occupied.copy()
+    occ[:, 50] = True  # the right room can never be reached
+    return Grid(occ, 0.05, name="sealed")
+
+
+def test_invariants_hold_every_step():
+    grid = two_rooms()
+    sim = Simulation(grid, Deployment(((0.5, 0.5),), robots=3, spread=0.3), make_policy("nearest"),
+                     SimConfig(sensor_range=1.0))
+    sim.reset(4)
+    fractions = [sim.series.explored[-1]]
+    while not sim.step():
+        cells = np.floor(sim.xy).astype(int)
+        assert not grid.occupied[cells[:, 1], cells[:, 0]].any()
+        fractions.append(sim.series.explored[-1])
+    f = np.asarray(fractions)
+    assert (f >= 0).all() and (f <= 1).all() and (np.diff(f) >= 0).all()
+    r = sim.result()
+    assert r.termination == "complete" and r.explored_fraction >= 0.99 and r.wall_contacts == 0
+    assert r.t_50 <= r.t_90 <= r.t_99 <= r.t_complete == r.sim_time
+    assert r.is_finite()
+
+
+def test_same_seed_same_result_bit_for_bit_and_seeds_differ():
+    grid = two_rooms()
+    sim = Simulation(grid, Deployment(((0.5, 0.5),), robots=2), make_policy("nearest"))
+    a, b, c = sim.run(seed=5), sim.run(seed=5), sim.run(seed=6)
+    strip = lambda s: {k: v for k, v in s.items() if k != "wall_clock_s"}  # noqa: E731
+    assert strip(a.summary) == strip(b.summary)
+    assert np.array_equal(a.trajectories, b.trajectories) and np.array_equal(a.explored, b.explored)
+    assert not np.array_equal(a.trajectories[0], c.trajectories[0])  # seeded deployment differs
+
+
+def test_unreachable_region_still_completes():
+    r = Simulation(sealed(), Deployment(((0.5, 0.5),), robots=2), make_policy("nearest")).run(seed=0)
+    assert r.termination == "complete" and r.explored_fraction >= 0.99
+
+
+def test_timeout_and_reasons():
+    r = Simulation(two_rooms(), Deployment(((0.5, 0.5),), robots=1), make_policy("nearest"),
+                   SimConfig(t_max=3.0)).run(seed=0)
+    assert r.termination == "timeout" and r.sim_time == pytest.approx(3.0) and r.t_complete is None
+
+
+@pytest.mark.parametrize("start, match", [((2.51, 0.5), "inside a wall"), ((50.0, 1.0), "outside the map")])
+def test_bad_starts_are_rejected_with_a_clear_message(start, match):
+    sim = Simulation(two_rooms(), Deployment((start,), robots=2), make_policy("nearest"))
+    with pytest.raises(StartPositionError, match=match):
+        sim.reset(0)
+
+
+@pytest.mark.parametrize("key", ["sensor_range", "dt", "t_max", "stall_time", "comm_range"])
+def test_non_positive_settings_are_rejected(key):
+    with pytest.raises(ScenarioError, match=key):
+        SimConfig(**{key: -1.0})
+
+
+def test_overlap_rate_counts_redundant_sensing():
+    grid = builtin_map("open")
+    one = Simulation(grid, Deployment(((1.0, 1.0),), robots=1), make_policy("nearest")).run(seed=0)
+    assert one.overlap_rate == pytest.approx(0.0)
+    two = Simulation(grid, Deployment(((1.0, 1.0),), robots=2), make_policy("nearest")).run(seed=0)
+    assert two.overlap_rate > 0.0
+
+
+REAL = {"dungeon-easy-1": (26.03, 20.38), "dungeon-medium-2": (25.23, 20.38), "dungeon-complex-1": (3.62, 8.38)}
+
+
+@pytest.mark.parametrize("name", sorted(REAL))
+def test_nearest_completes_real_maps(shared_maps, name):
+    grid = load_map(str(shared_maps / f"{name}.yaml"))
+    sim = Simulation(grid, Deployment((REAL[name],), robots=3), make_policy("nearest"),
+                     SimConfig(sensor_range=2.5, t_max=1500.0))
+    r = sim.run(seed=1)
+    assert r.termination == "complete"
+    assert r.explored_fraction >= 0.99
+    assert r.wall_contacts == 0
