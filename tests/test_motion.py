@@ -66,3 +66,32 @@ def test_path_follower_moves_along_polyline_at_v_max():
     assert math.isclose(travelled[0], total * 0.05, rel_tol=1e-9)
     assert steps == math.ceil(total / 2.0)  # 1 m/s for 0.1 s = 2 cells of 0.05 m per step
     assert tuple(xy[0]) == (8.5, 2.5)
+
+
+@settings(max_examples=60, deadline=None)
+@given(st.integers(0, 1_000_000))
+def test_following_a_planned_path_never_touches_a_wall(seed):
+    """Path validation is at least as strict as motion, even for segments through exact corners."""
+    from troopers.belief import BeliefMap
+    from troopers.planning import Planner
+
+    rng = np.random.default_rng(seed)
+    truth = random_truth(rng, 40, 40, 0.25)
+    b = BeliefMap(truth.shape)
+    b.known[:] = truth
+    b.known[rng.random(truth.shape) < 0.05] = -1
+    b.known[truth == 1] = 1
+    b.mark_changed(np.arange(truth.size))
+    free = np.argwhere(b.known == 0)
+    r, c = free[rng.integers(len(free))]
+    xy = np.array([[c + rng.random(), r + rng.random()]])
+    target, wps = Planner(truth.shape).plan(b.known, b.frontier_index, (xy[0, 0], xy[0, 1]))
+    if target < 0:
+        return
+    contacts = np.zeros(1, np.int64)
+    nxt, end = np.array([0]), np.array([len(wps)])
+    for _ in range(10_000):
+        if nxt[0] >= end[0]:
+            break
+        follow_paths(truth, xy, np.zeros((1, 2)), wps, nxt, end, np.array([0]), 1.0, 0.1, 0.05, contacts, np.zeros(1))
+    assert contacts[0] == 0 and nxt[0] == end[0]

@@ -11,7 +11,7 @@ from scipy.sparse.csgraph import dijkstra
 
 from troopers.belief import BeliefMap, frontier_mask
 from troopers.planning import Planner
-from troopers.segment import segment_free
+from troopers.segment import EPS_PLAN, segment_free
 
 
 def random_belief(rng, h, w):
@@ -81,7 +81,7 @@ def test_nearest_frontier_is_closest_by_path_length_and_path_is_free(seed):
     assert tuple(wps[-1]) == (target % w + 0.5, target // w + 0.5)
     legs = np.vstack([[x, y], wps])
     for (ax, ay), (bx, by) in zip(legs[:-1], legs[1:]):
-        assert segment_free(known, ax, ay, bx, by)
+        assert segment_free(known, ax, ay, bx, by, EPS_PLAN)
 
 
 def test_shortened_path_in_open_room_is_straight():

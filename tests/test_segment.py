@@ -5,7 +5,7 @@ from __future__ import annotations
 import numpy as np
 from hypothesis import given, settings, strategies as st
 
-from troopers.segment import NO_HIT, segment_free, segment_hit
+from troopers.segment import EPS_MOVE, EPS_PLAN, NO_HIT, segment_free, segment_hit
 
 from .conftest import random_truth
 
@@ -27,7 +27,7 @@ def test_no_blocked_cell_is_missed(seed, x0, y0, x1, y1):
     grid[int(y0), int(x0)] = 0
     rows, cols = sampled_cells(x0, y0, x1, y1)
     sampled_blocked = bool(grid[rows, cols].any())
-    t, axis, cx, cy = segment_hit(grid, x0, y0, x1, y1, False)
+    t, axis, cx, cy = segment_hit(grid, x0, y0, x1, y1, False, EPS_MOVE)
     if sampled_blocked:
         assert t != NO_HIT
     if t == NO_HIT:
@@ -43,33 +43,33 @@ def test_no_blocked_cell_is_missed(seed, x0, y0, x1, y1):
 def test_corner_between_diagonal_obstacles_blocks():
     grid = np.zeros((4, 4), np.int8)
     grid[1, 2] = grid[2, 1] = 1  # touch only at the corner (2, 2)
-    assert not segment_free(grid, 1.5, 1.5, 2.5, 2.5)
-    assert not segment_free(grid, 2.5, 2.5, 1.5, 1.5)
+    assert not segment_free(grid, 1.5, 1.5, 2.5, 2.5, EPS_MOVE)
+    assert not segment_free(grid, 2.5, 2.5, 1.5, 1.5, EPS_MOVE)
     grid[2, 1] = 0
-    assert not segment_free(grid, 1.5, 1.5, 2.5, 2.5)  # one side cell is enough to block
+    assert not segment_free(grid, 1.5, 1.5, 2.5, 2.5, EPS_MOVE)  # one side cell is enough to block
     grid[1, 2] = 0
-    assert segment_free(grid, 1.5, 1.5, 2.5, 2.5)
+    assert segment_free(grid, 1.5, 1.5, 2.5, 2.5, EPS_MOVE)
 
 
 def test_segment_on_integer_boundaries_is_exact():
     # 2.4 m / 0.05 m is 47.999... in floating point; in cell coordinates boundaries are integers
     grid = np.zeros((3, 60), np.int8)
     grid[1, 48] = 1
-    assert segment_free(grid, 40.5, 1.5, 47.999, 1.5)
-    assert not segment_free(grid, 40.5, 1.5, 48.0, 1.5)
-    t, axis, cx, cy = segment_hit(grid, 40.5, 1.5, 50.5, 1.5, False)
+    assert segment_free(grid, 40.5, 1.5, 47.999, 1.5, EPS_MOVE)
+    assert not segment_free(grid, 40.5, 1.5, 48.0, 1.5, EPS_MOVE)
+    t, axis, cx, cy = segment_hit(grid, 40.5, 1.5, 50.5, 1.5, False, EPS_MOVE)
     assert axis == 0 and (cx, cy) == (47, 1)
     assert abs((40.5 + t * 10.0) - 48.0) < 1e-12
 
 
 def test_outside_the_grid_blocks():
     grid = np.zeros((5, 5), np.int8)
-    assert not segment_free(grid, 2.5, 2.5, 6.0, 2.5)
-    assert not segment_free(grid, 2.5, 2.5, 2.5, -0.5)
+    assert not segment_free(grid, 2.5, 2.5, 6.0, 2.5, EPS_MOVE)
+    assert not segment_free(grid, 2.5, 2.5, 2.5, -0.5, EPS_MOVE)
 
 
 def test_skip_last_ignores_target_cell_only():
     grid = np.zeros((3, 6), np.int8)
     grid[1, 4] = 1
-    assert segment_hit(grid, 0.5, 1.5, 4.5, 1.5, True)[0] == NO_HIT
-    assert segment_hit(grid, 0.5, 1.5, 5.5, 1.5, True)[0] != NO_HIT
+    assert segment_hit(grid, 0.5, 1.5, 4.5, 1.5, True, EPS_MOVE)[0] == NO_HIT
+    assert segment_hit(grid, 0.5, 1.5, 5.5, 1.5, True, EPS_MOVE)[0] != NO_HIT

@@ -2,9 +2,13 @@
 
 Cells are unknown / free / occupied (``int8`` -1 / 0 / 1, DESIGN section 2). A *frontier cell* is
 a known-free cell with at least one unknown 8-neighbour (Yamauchi 1997; Renzaglia & Martinelli
-2010, section II); cells outside the map are known occupied. The frontier set is kept as a dense
-list with a per-cell index so that adding, removing and listing cost only the cells touched:
-after a scan only the newly known cells and their 8 neighbours are re-tested.
+2010, section II) through which a robot could pass: a diagonal unknown neighbour whose two side
+cells are both known occupied does not count. Robots never cut corners, so such a cell (the inside
+corner of an L-shaped wall, say) can neither be entered nor seen from the free cell; counting it
+would leave a frontier in every concave corner that only a robot standing in the corner could
+resolve. Cells outside the map are known occupied. The frontier set is kept as a dense list with a
+per-cell index so that adding, removing and listing cost only the cells touched: after a scan only
+the newly known cells and their 8 neighbours are re-tested.
 """
 
 from __future__ import annotations
@@ -18,6 +22,12 @@ __all__ = ["BeliefMap", "frontier_mask"]
 
 
 @njit(cache=True, inline="always")
+def _occupied_or_outside(known: np.ndarray, r: int, c: int) -> bool:
+    h, w = known.shape
+    return r < 0 or r >= h or c < 0 or c >= w or known[r, c] == 1
+
+
+@njit(cache=True, inline="always")
 def _is_frontier(known: np.ndarray, r: int, c: int) -> bool:
     if known[r, c] != 0:
         return False
@@ -28,9 +38,11 @@ def _is_frontier(known: np.ndarray, r: int, c: int) -> bool:
             continue
         for dc in range(-1, 2):
             cc = c + dc
-            if cc < 0 or cc >= w:
+            if cc < 0 or cc >= w or known[rr, cc] >= 0:
                 continue
-            if known[rr, cc] < 0:
+            if dr == 0 or dc == 0:
+                return True
+            if not (_occupied_or_outside(known, r, cc) and _occupied_or_outside(known, rr, c)):
                 return True
     return False
 
@@ -143,10 +155,15 @@ class BeliefMap:
 
 def frontier_mask(known: np.ndarray) -> np.ndarray:
     """Full-map reference: boolean mask of frontier cells of an ``int8`` belief (tests only)."""
-    unknown = np.pad(known < 0, 1, constant_values=False)
     h, w = known.shape
-    any_unknown = np.zeros((h, w), dtype=bool)
+    unknown = np.pad(known < 0, 1, constant_values=False)
+    blocked = np.pad(known == 1, 1, constant_values=True)
+    out = np.zeros((h, w), dtype=bool)
     for dr in (-1, 0, 1):
         for dc in (-1, 0, 1):
-            any_unknown |= unknown[1 + dr : 1 + dr + h, 1 + dc : 1 + dc + w]
-    return (known == 0) & any_unknown
+            u = unknown[1 + dr : 1 + dr + h, 1 + dc : 1 + dc + w]
+            if dr and dc:
+                sealed = blocked[1 : 1 + h, 1 + dc : 1 + dc + w] & blocked[1 + dr : 1 + dr + h, 1 : 1 + w]
+                u = u & ~sealed
+            out |= u
+    return (known == 0) & out

@@ -16,7 +16,7 @@ import math
 import numpy as np
 from numba import njit
 
-from .segment import NO_HIT, segment_hit
+from .segment import EPS_MOVE, NO_HIT, segment_hit
 
 __all__ = ["integrate_forces", "follow_paths", "move_clipped"]
 
@@ -29,7 +29,7 @@ def move_clipped(truth: np.ndarray, x0: float, y0: float, x1: float, y1: float) 
 
     Returns the reached point and the blocked axis (-1: no contact; 0: x; 1: y; 2: both).
     """
-    t, axis, cx, cy = segment_hit(truth, x0, y0, x1, y1, False)
+    t, axis, cx, cy = segment_hit(truth, x0, y0, x1, y1, False, EPS_MOVE)
     if t == NO_HIT:
         return x1, y1, -1
     x = x0 + t * (x1 - x0)

@@ -22,7 +22,7 @@ import math
 import numpy as np
 from numba import njit
 
-from .segment import segment_free
+from .segment import EPS_PLAN, segment_free
 
 __all__ = ["Planner"]
 
@@ -151,7 +151,7 @@ def _trace(parent: np.ndarray, target: int) -> np.ndarray:
 @njit(cache=True)
 def _visible(known: np.ndarray, x: float, y: float, cell: int) -> bool:
     w = known.shape[1]
-    return segment_free(known, x, y, cell % w + 0.5, cell // w + 0.5)
+    return segment_free(known, x, y, cell % w + 0.5, cell // w + 0.5, EPS_PLAN)
 
 
 @njit(cache=True)

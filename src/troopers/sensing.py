@@ -15,7 +15,7 @@ from __future__ import annotations
 import numpy as np
 from numba import njit
 
-from .segment import NO_HIT, segment_hit
+from .segment import EPS_MOVE, NO_HIT, segment_hit
 
 __all__ = ["sense", "visible_cells_oracle", "disc_cell_count"]
 
@@ -95,7 +95,7 @@ def sense(
                 if not touching:
                     if ddx * ddx + ddy * ddy > r2:
                         continue
-                    if segment_hit(truth, x, y, c + 0.5, r + 0.5, True)[0] != NO_HIT:
+                    if segment_hit(truth, x, y, c + 0.5, r + 0.5, True, EPS_MOVE)[0] != NO_HIT:
                         continue
                 own_bits[i, r, c >> 3] |= np.uint8(1 << (c & 7))
                 own_count[i] += 1
@@ -132,5 +132,5 @@ def visible_cells_oracle(truth: np.ndarray, x: float, y: float, radius: float) -
                 continue
             if (c + 0.5 - x) ** 2 + (r + 0.5 - y) ** 2 > radius * radius:
                 continue
-            out[r, c] = segment_hit(truth, x, y, c + 0.5, r + 0.5, True)[0] == NO_HIT
+            out[r, c] = segment_hit(truth, x, y, c + 0.5, r + 0.5, True, EPS_MOVE)[0] == NO_HIT
     return out

@@ -54,6 +54,8 @@ class SimConfig:
         ``stall_time`` [s] while its map still has a frontier.
     comm_range
         Communication range [m]; ``inf`` (the paper's base case) makes one sub-team.
+    losses
+        Faults: ``(robot, t)`` pairs; the robot stops, stops sensing and goes silent at ``t`` [s].
     """
 
     sensor_range: float = 2.0
@@ -63,9 +65,17 @@ class SimConfig:
     stall_time: float = 5.0
     stall_distance: float = 0.2
     comm_range: float = math.inf
+    losses: tuple[tuple[int, float], ...] = ()
 
     def __post_init__(self) -> None:
+        for robot, t in self.losses:
+            if not isinstance(robot, int) or isinstance(robot, bool) or robot < 0:
+                raise ScenarioError(f"lose {robot!r}@{t!r}: the robot must be an index >= 0")
+            if not (isinstance(t, (int, float)) and math.isfinite(t) and t >= 0):
+                raise ScenarioError(f"lose {robot!r}@{t!r}: the time must be a number >= 0 (seconds)")
         for f in fields(self):
+            if f.name == "losses":
+                continue
             value = getattr(self, f.name)
             unit = {"dt": "seconds", "t_max": "seconds", "stall_time": "seconds", "v_max": "m/s"}.get(f.name, "metres")
             if not isinstance(value, (int, float)) or isinstance(value, bool) or math.isnan(value) or value <= 0:
@@ -110,6 +120,9 @@ class Simulation:
         self.sensor_cells = self.config.sensor_range / grid.resolution
         self.truth = grid.occupied.astype(np.int8)
         self.planner = Planner(grid.shape)
+        for robot, _ in self.config.losses:
+            if robot >= self.n_robots:
+                raise ScenarioError(f"lose {robot}@...: there are only {self.n_robots} robots (0-{self.n_robots - 1})")
         self._stall_steps = max(1, int(round(self.config.stall_time / self.config.dt)))
         self.seed: int | None = None
 
@@ -157,6 +170,7 @@ class Simulation:
         self.roles = np.zeros(n, dtype=np.int64)
         self.stalled = np.zeros(n, dtype=bool)
         self._hist = np.empty((self._stall_steps, n, 2))
+        self._hist[0] = self.xy
         self.t = 0.0
         self.steps = 0
         self.termination: str | None = None
@@ -179,6 +193,7 @@ class Simulation:
         if self.termination is not None:
             return True
         cfg = self.config
+        self._apply_losses()
         action = self.policy.act(self)
         self._apply_roles(action)
         self._set_paths(action.paths)
@@ -269,10 +284,22 @@ class Simulation:
         self._wp_next[owners] = starts
         self._wp_end[owners] = starts + lengths
 
+    def _apply_losses(self) -> None:
+        for robot, t in self.config.losses:
+            if self.active[robot] and self.t >= t - 1e-9:
+                self.active[robot] = False
+                self.vel[robot] = 0.0
+                self.stalled[robot] = False
+                self.events.append({"t": round(self.t, 9), "kind": "lost", "robot": int(robot)})
+
     def _apply_roles(self, action: Action) -> None:
         if action.roles is None:
             return
         roles = np.where(self.active, action.roles, 0)
+        if self.steps == 0:  # the initial assignment is not a change
+            self.roles = roles
+            self.leaders_max = int(roles.sum())
+            return
         for i in np.flatnonzero(roles != self.roles):
             self.role_changes += 1
             self.events.append({"t": round(self.t, 9), "kind": "role", "robot": int(i),
@@ -284,7 +311,7 @@ class Simulation:
         k = self.steps % self._stall_steps
         if self.steps >= self._stall_steps:
             moved = np.hypot(*(self.xy - self._hist[k]).T) * self.resolution
-            has_frontier = np.array([self.belief_of(i).n_frontier > 0 for i in range(self.n_robots)])
+            has_frontier = np.array([b.n_frontier > 0 for b in self.beliefs])[self.team_of]
             now = self.active & has_frontier & (moved < self.config.stall_distance)
             for i in np.flatnonzero(now & ~self.stalled):
                 self.stalls += 1

@@ -6,11 +6,15 @@ from typing import Any, Callable
 
 from ..errors import ScenarioError
 from .base import LEADER, TROOPER, Action, Policy
+from .field import PotentialField
+from .leader import LeaderTroopers
 from .nearest import NearestFrontier
 
 __all__ = ["Action", "Policy", "LEADER", "TROOPER", "STRATEGIES", "make_policy", "strategy_names"]
 
 STRATEGIES: dict[str, Callable[..., Policy]] = {
+    "leader": LeaderTroopers,
+    "field": PotentialField,
     "nearest": NearestFrontier,
 }
 

@@ -1,0 +1,187 @@
+"""Potential-field forces on troopers, equations (1)-(7) of Renzaglia & Martinelli (SSRR 2010).
+
+For a trooper at ``q`` (metres)::
+
+    F_rep(q, q_i) = k_rep (1/rho - 1/rho0) (q - q_i) / rho^3     if rho <= rho0, else 0   (2)
+    F_rep(q)      = sum over the other robots + the closest known obstacle point          (3)
+    F_att(q)      = k_att (q_goal - q) rho_goal^2                                         (6)
+
+with separate ``k_rep``, ``rho0`` for robots and for obstacles (``rho0_obs << rho0_rob``, eq. 4),
+``q_goal`` the closest frontier cell (Euclidean) of the trooper's own sub-team map, and the
+viscous term ``-nu v`` of eq. (7) applied by the integrator (:mod:`troopers.motion`). Robots are
+repelled by every other active robot, leaders included, and by the closest point of any known
+occupied cell (or the map's edge) within ``rho0_obs``. The singularity at ``rho -> 0`` is guarded:
+distances are floored at :data:`RHO_MIN` and every repulsive term is capped at ``f_max``, so no
+NaN or infinity can arise. The attraction keeps the direction and law of eq. (6) but its magnitude
+saturates at ``f_att_max``: with the speed cap any force above ``nu v_max`` already saturates the
+speed, and a bounded pull lets the obstacle repulsion win near a wall however far the frontier is,
+so troopers do not touch walls.
+
+References
+----------
+A. Renzaglia and A. Martinelli, "Potential field based approach for coordinate exploration with a
+multi-robot team", IEEE SSRR 2010, section III-B.
+O. Khatib, "Real-time obstacle avoidance for manipulators and mobile robots", IJRR 1986.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, fields
+
+import numpy as np
+from numba import njit
+
+from .errors import ScenarioError
+
+__all__ = ["FieldParams", "trooper_forces", "RHO_MIN"]
+
+RHO_MIN = 1e-3  # m: distances below this are treated as this (singularity guard)
+
+
+@dataclass(frozen=True)
+class FieldParams:
+    """Parameters of the troopers' potential field (the paper gives no values; these defaults
+    explore the paper's 10 m x 10 m scenes collision-free, see ``docs/parameters.md``).
+
+    Attributes
+    ----------
+    k_att
+        Attraction gain [1/(m^2 s^2)]: ``F_att = k_att (q_goal - q) rho^2``. 1 makes a frontier
+        1 m away pull with 1 m/s^2 and one 3 m away saturate the speed cap.
+    k_rep_rob
+        Robot repulsion gain [m^3/s^2]; 1 balances the attraction at about half of ``rho0_rob``.
+    rho0_rob
+        Robot repulsion range [m]; 1.5 m spreads a team of sensors of 1.5-2.5 m radius.
+    k_rep_obs
+        Obstacle repulsion gain [m^3/s^2]; 0.3 keeps troopers off walls without blocking doors.
+    rho0_obs
+        Obstacle repulsion range [m]; 0.4 m, well below ``rho0_rob`` (eq. 4).
+    nu
+        Viscous coefficient [1/s] of eq. (7); 2 damps oscillations within about a second.
+    f_max
+        Cap on each repulsive term [m/s^2] (the singularity guard).
+    f_att_max
+        Cap on the attraction [m/s^2]; 10 is five times ``nu v_max`` (the speed saturates anyway)
+        and is met by the obstacle repulsion about 0.2 m from a wall.
+    """
+
+    k_att: float = 1.0
+    k_rep_rob: float = 1.0
+    rho0_rob: float = 1.5
+    k_rep_obs: float = 0.3
+    rho0_obs: float = 0.4
+    nu: float = 2.0
+    f_max: float = 100.0
+    f_att_max: float = 10.0
+
+    def __post_init__(self) -> None:
+        for f in fields(self):
+            v = getattr(self, f.name)
+            if not isinstance(v, (int, float)) or isinstance(v, bool) or not math.isfinite(v) or v < 0:
+                raise ScenarioError(f"{f.name} = {v!r}: must be a finite number >= 0")
+        for name in ("rho0_rob", "rho0_obs", "f_max", "f_att_max"):
+            if getattr(self, name) <= 0:
+                unit = "metres" if name.startswith("rho") else "m/s^2"
+                raise ScenarioError(f"{name} = {getattr(self, name)!r}: must be > 0 ({unit})")
+        if self.rho0_obs >= self.rho0_rob:
+            raise ScenarioError(
+                f"rho0_obs = {self.rho0_obs} m must be smaller than rho0_rob = {self.rho0_rob} m "
+                "(the paper's condition (4): obstacle repulsion only avoids collisions)"
+            )
+
+
+@njit(cache=True, inline="always")
+def _repulse(k: float, rho0: float, rho: float, dx: float, dy: float, f_max: float) -> tuple[float, float]:
+    r = max(rho, RHO_MIN)
+    mag = k * (1.0 / r - 1.0 / rho0) / (r * r)  # |(q - q_i) / rho^3| = 1 / rho^2
+    mag = min(mag, f_max)
+    if rho < RHO_MIN:
+        return mag, 0.0  # coincident points: push along +x, deterministically
+    return mag * dx / rho, mag * dy / rho
+
+
+@njit(cache=True)
+def trooper_forces(
+    known: np.ndarray,
+    frontier: np.ndarray,
+    n_frontier: int,
+    xy: np.ndarray,
+    active: np.ndarray,
+    troopers: np.ndarray,
+    resolution: float,
+    k_att: float,
+    k_rep_rob: float,
+    rho0_rob: float,
+    k_rep_obs: float,
+    rho0_obs: float,
+    f_max: float,
+    f_att_max: float,
+    out: np.ndarray,
+) -> None:
+    """Write the field force [m/s^2] on each robot of ``troopers`` into ``out``.
+
+    ``known`` and ``frontier[:n_frontier]`` (flat indices) are the troopers' sub-team map;
+    ``xy`` are all robots' positions in cell coordinates and ``active`` says which can be sensed.
+    """
+    h, w = known.shape
+    n = xy.shape[0]
+    win = int(math.ceil(rho0_obs / resolution)) + 1
+    for k in range(troopers.shape[0]):
+        i = troopers[k]
+        qx = xy[i, 0] * resolution
+        qy = xy[i, 1] * resolution
+        fx = 0.0
+        fy = 0.0
+        for j in range(n):
+            if j == i or not active[j]:
+                continue
+            dx = qx - xy[j, 0] * resolution
+            dy = qy - xy[j, 1] * resolution
+            rho = math.sqrt(dx * dx + dy * dy)
+            if rho <= rho0_rob:
+                ax, ay = _repulse(k_rep_rob, rho0_rob, rho, dx, dy, f_max)
+                fx += ax
+                fy += ay
+        # closest known obstacle point (cells outside the map count as obstacles)
+        cx = int(math.floor(xy[i, 0]))
+        cy = int(math.floor(xy[i, 1]))
+        best = np.inf
+        bx = 0.0
+        by = 0.0
+        for r in range(cy - win, cy + win + 1):
+            for c in range(cx - win, cx + win + 1):
+                if 0 <= r < h and 0 <= c < w and known[r, c] != 1:
+                    continue
+                px = min(max(qx, c * resolution), (c + 1) * resolution)
+                py = min(max(qy, r * resolution), (r + 1) * resolution)
+                d2 = (qx - px) ** 2 + (qy - py) ** 2
+                if d2 < best:
+                    best = d2
+                    bx = px
+                    by = py
+        rho = math.sqrt(best)
+        if rho <= rho0_obs:
+            ax, ay = _repulse(k_rep_obs, rho0_obs, rho, qx - bx, qy - by, f_max)
+            fx += ax
+            fy += ay
+        # attraction to the closest frontier cell (Euclidean), eq. (6)
+        best = np.inf
+        gx = 0.0
+        gy = 0.0
+        for m in range(n_frontier):
+            f = frontier[m]
+            px = (f % w + 0.5) * resolution
+            py = (f // w + 0.5) * resolution
+            d2 = (px - qx) ** 2 + (py - qy) ** 2
+            if d2 < best:
+                best = d2
+                gx = px
+                gy = py
+        if n_frontier > 0:
+            rho = math.sqrt(best)
+            scale = min(k_att * best, f_att_max / rho) if rho > 0 else 0.0
+            fx += scale * (gx - qx)
+            fy += scale * (gy - qy)
+        out[i, 0] = fx
+        out[i, 1] = fy

@@ -1,0 +1,117 @@
+"""``leader``: the method of Renzaglia & Martinelli (SSRR 2010).
+
+One robot, the leader, always drives to its closest frontier by path length along a shortest
+collision-free path (section III-A), so local minima cannot stop the exploration; the others are
+troopers in the potential field (section III-B, :mod:`troopers.fields`). With local leaders
+(section III-C), a fixed hierarchy ranks the robots by index (0 highest): a trooper that detects
+no leader within ``r_lead`` becomes a local leader, and when two leaders are within ``r_lead`` the
+lower-ranked one becomes a trooper again. The highest-ranked active robot is the permanent leader
+(robot 0 unless it is lost, in which case the hierarchy elects the next). The constraints
+``rho0_rob < r_lead <= comm_range`` (eqs. 8, 9) are enforced.
+"""
+
+from __future__ import annotations
+
+import math
+from typing import TYPE_CHECKING
+
+import numpy as np
+from numba import njit
+
+from ..errors import ScenarioError
+from ..fields import FieldParams
+from .base import LEADER, TROOPER, Action
+from .field import field_forces
+from .planned import FrontierChaser
+
+if TYPE_CHECKING:
+    from ..sim import Simulation
+
+__all__ = ["LeaderTroopers", "assign_roles"]
+
+
+@njit(cache=True)
+def assign_roles(xy: np.ndarray, active: np.ndarray, roles: np.ndarray, r_lead: float, local: bool) -> np.ndarray:
+    """The hierarchy of section III-C, applied in rank order (robot index; 0 highest).
+
+    ``xy`` and ``r_lead`` share a unit. Returns the new roles; inactive robots are troopers.
+    """
+    n = xy.shape[0]
+    out = np.zeros(n, dtype=np.int64)
+    permanent = True
+    for i in range(n):
+        if not active[i]:
+            continue
+        if permanent:
+            out[i] = 1
+            permanent = False
+            continue
+        if not local:
+            continue
+        near_leader = False
+        for j in range(i):
+            if out[j] == 1 and math.hypot(xy[i, 0] - xy[j, 0], xy[i, 1] - xy[j, 1]) <= r_lead:
+                near_leader = True
+                break
+        if not near_leader:
+            out[i] = 1  # a trooper alone becomes a leader; a leader stays one
+        elif roles[i] == 1:
+            out[i] = 0  # a higher-ranked leader is within r_lead: give up leadership
+    return out
+
+
+class LeaderTroopers:
+    """The paper's strategy; the field parameters are those of :class:`~troopers.fields.FieldParams`.
+
+    Parameters
+    ----------
+    r_lead
+        Leader detection radius [m] (default 6 m: well above ``rho0_rob``, eq. 8, and within a
+        10 m scene so that a spread-out team forms sub-teams).
+    single_leader
+        Turn local leaders off: robot 0 (or its successor) is the only leader.
+    **field
+        ``k_att``, ``k_rep_rob``, ``rho0_rob``, ``k_rep_obs``, ``rho0_obs``, ``nu``, ``f_max``,
+        ``f_att_max``.
+    """
+
+    name = "leader"
+
+    def __init__(self, r_lead: float = 6.0, single_leader: bool = False, **field: float):
+        self.params = FieldParams(**field)
+        if not (isinstance(r_lead, (int, float)) and math.isfinite(r_lead) and r_lead > 0):
+            raise ScenarioError(f"r_lead = {r_lead!r}: must be a finite number > 0 (metres)")
+        if r_lead <= self.params.rho0_rob:
+            raise ScenarioError(
+                f"r_lead = {r_lead} m must exceed rho0_rob = {self.params.rho0_rob} m (the paper's condition (8))"
+            )
+        if not isinstance(single_leader, bool):
+            raise ScenarioError(f"single_leader = {single_leader!r}: must be true or false")
+        self.r_lead = float(r_lead)
+        self.single_leader = single_leader
+
+    def reset(self, sim: "Simulation", rng: np.random.Generator) -> None:
+        if self.r_lead > sim.config.comm_range:
+            raise ScenarioError(
+                f"r_lead = {self.r_lead} m exceeds comm_range = {sim.config.comm_range} m "
+                "(the paper's condition (9): R_com >= r_lead)"
+            )
+        self._chaser = FrontierChaser(sim.n_robots)
+        self._force = np.zeros((sim.n_robots, 2))
+        self.roles = np.zeros(sim.n_robots, dtype=np.int64)
+
+    def act(self, sim: "Simulation") -> Action:
+        roles = assign_roles(sim.xy_world, sim.active, self.roles, self.r_lead, not self.single_leader)
+        self._chaser.forget(np.flatnonzero(roles != self.roles))
+        self.roles = roles
+        leaders = np.flatnonzero(roles == LEADER)
+        troopers = np.flatnonzero((roles == TROOPER) & sim.active)
+        paths, idle = self._chaser.update(sim, leaders)
+        self._force[:] = 0.0
+        field_forces(sim, self.params, troopers, self._force)
+        # a sub-team whose leaders all found no reachable frontier may be done: let the sim check
+        done_teams = {int(t) for t in np.unique(sim.team_of[leaders])
+                      if idle[leaders[sim.team_of[leaders] == t]].all()}
+        idle_all = np.isin(sim.team_of, list(done_teams)) & sim.active
+        return Action(follow=(roles == LEADER) & ~idle, force=self._force, paths=paths, idle=idle_all,
+                      roles=roles, damping=self.params.nu)
