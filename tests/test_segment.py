@@ -73,3 +73,18 @@ def test_skip_last_ignores_target_cell_only():
     grid[1, 4] = 1
     assert segment_hit(grid, 0.5, 1.5, 4.5, 1.5, True, EPS_MOVE)[0] == NO_HIT
     assert segment_hit(grid, 0.5, 1.5, 5.5, 1.5, True, EPS_MOVE)[0] != NO_HIT
+
+
+@settings(max_examples=400, deadline=None)
+@given(st.integers(0, 10_000), st.integers(2, 12), st.integers(2, 12), st.integers(-4, 4), st.integers(-4, 4),
+       st.floats(0.0, 1.0))
+def test_motion_along_a_validated_segment_is_never_blocked(seed, ax, ay, kx, ky, s):
+    """Segments between cell centres with odd direction ratios cross exact lattice corners; a
+    move from any (rounded) point of a segment that planning validated must pass too."""
+    grid = random_truth(np.random.default_rng(seed), 16, 16, 0.3)
+    x0, y0 = ax + 0.5, ay + 0.5
+    x1, y1 = min(max(x0 + 2 * kx + 1, 0.5), 15.5), min(max(y0 + 2 * ky + 1, 0.5), 15.5)
+    if not segment_free(grid, x0, y0, x1, y1, EPS_PLAN):
+        return
+    px, py = x0 + s * (x1 - x0), y0 + s * (y1 - y0)
+    assert segment_hit(grid, px, py, x1, y1, False, EPS_MOVE)[0] == NO_HIT
