@@ -5,7 +5,7 @@ from __future__ import annotations
 import numpy as np
 from hypothesis import given, settings, strategies as st
 
-from troopers.sensing import disc_cell_count, sense, visible_cells_oracle
+from troopers.sensing import FACE_INSET, disc_cell_count, sense, visible_cells_oracle
 
 from .conftest import random_truth
 
@@ -24,19 +24,30 @@ def scan(truth, positions, radius, own_bits=None):
     return belief, seen, count
 
 
-def hidden_by_sampling(truth, x, y, r, c, n=400):
-    """True when dense samples of the segment to the cell centre fall in an occupied cell."""
-    t = np.linspace(0, 1, n)[:-1]
-    xs = x + t * (c + 0.5 - x)
-    ys = y + t * (r + 0.5 - y)
+def clear_by_sampling(truth, x, y, px, py, r, c, n=300):
+    """True when dense samples of the segment to point ``(px, py)`` meet no occupied cell but ``[r, c]``."""
+    t = np.linspace(0, 1, n)
+    xs = x + t * (px - x)
+    ys = y + t * (py - y)
     rows, cols = np.floor(ys).astype(int), np.floor(xs).astype(int)
     other = (rows != r) | (cols != c)
-    return bool(truth[rows[other], cols[other]].any())
+    return not truth[rows[other], cols[other]].any()
+
+
+def surface_visible(truth, x, y, r, c):
+    """Some point of cell ``[r, c]`` (its centre or just inside its faces) is in line of sight."""
+    u = np.linspace(0.02, 0.98, 25)
+    d = FACE_INSET
+    pts = [(c + 0.5, r + 0.5)] + [(c + a, r + d) for a in u] + [(c + a, r + 1 - d) for a in u] \
+        + [(c + d, r + a) for a in u] + [(c + 1 - d, r + a) for a in u]
+    return any(clear_by_sampling(truth, x, y, px, py, r, c) for px, py in pts)
 
 
 @settings(max_examples=40, deadline=None)
 @given(st.integers(0, 100_000), st.floats(3.0, 12.0), st.floats(0.05, 0.35))
 def test_no_hidden_cell_is_ever_marked(seed, radius, density):
+    """Free cells are marked only with a clear line to their centre; occupied ones only when
+    some part of them is in view (a wall surface hit by a line of sight)."""
     rng = np.random.default_rng(seed)
     truth = random_truth(rng, 40, 40, density)
     free = np.argwhere(truth == 0)
@@ -47,8 +58,23 @@ def test_no_hidden_cell_is_ever_marked(seed, radius, density):
         if abs(r - r0) <= 1 and abs(c - c0) <= 1:
             continue  # the 8 touching cells are always sensed
         assert (c + 0.5 - x) ** 2 + (r + 0.5 - y) ** 2 <= radius**2
-        assert not hidden_by_sampling(truth, x, y, r, c), (r, c)
+        if truth[r, c] == 0:
+            assert clear_by_sampling(truth, x, y, c + 0.5, r + 0.5, r, c), (r, c)
+        else:
+            assert surface_visible(truth, x, y, r, c), (r, c)
     assert np.array_equal(belief[belief >= 0], truth[belief >= 0])
+
+
+def test_walls_are_seen_along_their_surface():
+    """From 0.4 m off a straight wall the wall cells far to the side are still sensed."""
+    truth = np.zeros((30, 60), np.int8)
+    truth[20, :] = 1
+    belief, _, _ = scan(truth, [(30.3, 12.2)], 25.0)
+    cols = np.arange(60)
+    inside = (cols + 0.5 - 30.3) ** 2 + (20.5 - 12.2) ** 2 <= 25.0**2
+    assert (belief[20][inside] == 1).all()  # every wall cell in range, down to grazing angles
+    centre_only = [c for c in range(60) if inside[c] and abs(c + 0.5 - 30.3) > 20.5 - 12.2]
+    assert centre_only  # those cells' centres are hidden behind their neighbours
 
 
 def test_open_space_scan_covers_the_disc():

@@ -1,28 +1,57 @@
 """Line-of-sight range sensor (DESIGN section 2; Renzaglia & Martinelli 2010, section II).
 
 A cell is sensed by a robot when its centre lies within the sensor radius and the segment from the
-robot to that centre crosses no occupied cell (the exact test of :mod:`troopers.segment`); an
-occupied cell reached by a line of sight is sensed as occupied. The 8 cells touching the robot's
-own are always sensed, so a frontier that a robot reaches is resolved.
+robot to that centre crosses no occupied cell (the exact test of :mod:`troopers.segment`). An
+occupied cell is sensed (as occupied) also when the middle of one of its faces turned towards the
+robot is in line of sight (aimed :data:`FACE_INSET` inside the face, so that rays grazing along
+a wall do not count): that is the wall surface a range sensor's rays hit, and it lets a
+robot see a wall it runs along at a grazing angle, whose cell centres lie behind their
+neighbours. The 8 cells touching the robot's own are always sensed, so a frontier that a robot
+reaches is resolved.
 
-The scan visits only the robot's window and skips cells the robot has already sensed itself (the
-ground truth is static, so sensing them again can change nothing). Per-step cost therefore grows
-with what is newly in view, never with the size of the map.
+The scan visits only the robot's disc and skips cells the robot has already sensed itself (the
+ground truth is static and each cell's test depends on that cell alone, so sensing it again could
+change nothing). Per-step cost therefore grows with what is in view, never with the map.
 """
 
 from __future__ import annotations
+
+import math
 
 import numpy as np
 from numba import njit
 
 from .segment import EPS_MOVE, NO_HIT, segment_hit
 
-__all__ = ["sense", "visible_cells_oracle", "disc_cell_count"]
+__all__ = ["sense", "visible_cells_oracle", "disc_cell_count", "FACE_INSET"]
 
 
 @njit(cache=True, inline="always")
-def _own_test(own_bits: np.ndarray, i: int, r: int, c: int) -> bool:
-    return (own_bits[i, r, c >> 3] >> (c & 7)) & 1 == 1
+def _clear(truth: np.ndarray, x: float, y: float, tx: float, ty: float) -> bool:
+    """No occupied cell on the segment before the cell containing ``(tx, ty)``."""
+    return segment_hit(truth, x, y, tx, ty, True, EPS_MOVE)[0] == NO_HIT
+
+
+FACE_INSET = 0.05  # cells: how far inside a face the sensor aims at it (no grazing-angle hits)
+
+
+@njit(cache=True)
+def _in_sight(truth: np.ndarray, x: float, y: float, r: int, c: int) -> bool:
+    """Line of sight from ``(x, y)`` to the centre of ``[r, c]`` or, for an obstacle, to a point
+    just inside the middle of a face turned towards the robot."""
+    if _clear(truth, x, y, c + 0.5, r + 0.5):
+        return True
+    if truth[r, c] == 0:
+        return False
+    if x < c and _clear(truth, x, y, c + FACE_INSET, r + 0.5):
+        return True
+    if x > c + 1 and _clear(truth, x, y, c + 1 - FACE_INSET, r + 0.5):
+        return True
+    if y < r and _clear(truth, x, y, c + 0.5, r + FACE_INSET):
+        return True
+    if y > r + 1 and _clear(truth, x, y, c + 0.5, r + 1 - FACE_INSET):
+        return True
+    return False
 
 
 @njit(cache=True)
@@ -62,7 +91,7 @@ def sense(
         Sensor radius in cells.
     new_cells
         ``int64`` buffer for flat indices of cells that became known in ``belief``; must hold
-        every cell of the robots' windows.
+        every cell of the robots' discs (:func:`disc_cell_count` per robot).
 
     Returns
     -------
@@ -74,28 +103,29 @@ def sense(
     n_new = 0
     n_seen = 0
     n_expl = 0
-    ir = int(np.ceil(radius)) + 1
+    ir = int(math.ceil(radius)) + 1
     for k in range(robots.shape[0]):
         i = robots[k]
         x = xy[i, 0]
         y = xy[i, 1]
-        cx = int(np.floor(x))
-        cy = int(np.floor(y))
-        r_lo = max(0, cy - ir)
-        r_hi = min(h - 1, cy + ir)
-        c_lo = max(0, cx - ir)
-        c_hi = min(w - 1, cx + ir)
-        for r in range(r_lo, r_hi + 1):
+        cx = int(math.floor(x))
+        cy = int(math.floor(y))
+        for r in range(max(0, cy - ir), min(h - 1, cy + ir) + 1):
             ddy = r + 0.5 - y
+            rest = r2 - ddy * ddy
+            c_lo, c_hi = 1, 0
+            if rest >= 0.0:  # the disc's span of cell centres on this row
+                half = math.sqrt(rest)
+                c_lo = max(0, int(math.ceil(x - 0.5 - half)))
+                c_hi = min(w - 1, int(math.floor(x - 0.5 + half)))
+            if abs(r - cy) <= 1:  # the cells touching the robot's own are always in
+                c_lo = min(c_lo, max(0, cx - 1))
+                c_hi = max(c_hi, min(w - 1, cx + 1))
             for c in range(c_lo, c_hi + 1):
-                if _own_test(own_bits, i, r, c):
+                if (own_bits[i, r, c >> 3] >> (c & 7)) & 1:
                     continue
-                ddx = c + 0.5 - x
-                touching = abs(r - cy) <= 1 and abs(c - cx) <= 1
-                if not touching:
-                    if ddx * ddx + ddy * ddy > r2:
-                        continue
-                    if segment_hit(truth, x, y, c + 0.5, r + 0.5, True, EPS_MOVE)[0] != NO_HIT:
+                if abs(r - cy) > 1 or abs(c - cx) > 1:
+                    if (c + 0.5 - x) ** 2 + ddy * ddy > r2 or not _in_sight(truth, x, y, r, c):
                         continue
                 own_bits[i, r, c >> 3] |= np.uint8(1 << (c & 7))
                 own_count[i] += 1
@@ -118,19 +148,13 @@ def disc_cell_count(radius: float) -> int:
 
 
 def visible_cells_oracle(truth: np.ndarray, x: float, y: float, radius: float) -> np.ndarray:
-    """Brute-force reference: the boolean mask of cells one scan from ``(x, y)`` senses.
+    """Full-rescan reference: the boolean mask of the cells one scan from ``(x, y)`` senses.
 
-    Tests every cell of the map with its own line of sight; for tests only.
+    Every cell of the disc is tested afresh (there are no own-sensed bits to skip).
     """
     h, w = truth.shape
-    out = np.zeros((h, w), dtype=bool)
-    cx, cy = int(np.floor(x)), int(np.floor(y))
-    for r in range(h):
-        for c in range(w):
-            if abs(r - cy) <= 1 and abs(c - cx) <= 1:
-                out[r, c] = True
-                continue
-            if (c + 0.5 - x) ** 2 + (r + 0.5 - y) ** 2 > radius * radius:
-                continue
-            out[r, c] = segment_hit(truth, x, y, c + 0.5, r + 0.5, True, EPS_MOVE)[0] == NO_HIT
-    return out
+    belief = np.full((h, w), -1, dtype=np.int8)
+    sense(truth, belief, np.zeros((h, w), np.uint8), np.zeros((h, w), np.bool_),
+          np.zeros((1, h, (w + 7) // 8), np.uint8), np.zeros(1, np.int64), np.array([[x, y]], dtype=np.float64),
+          np.array([0]), radius, np.empty(disc_cell_count(radius), np.int64))
+    return belief >= 0
