@@ -6,10 +6,8 @@ strategy or key) ends with one clear message on stderr and exit code 2, and writ
 
 from __future__ import annotations
 
-import json
 import math
 import os
-import shutil
 import sys
 import tempfile
 import time
@@ -45,6 +43,14 @@ def _parse_point(text: str) -> tuple[float, float]:
     return x, y
 
 
+def _parse_loss(text: str) -> tuple[int, float]:
+    try:
+        robot, t = text.split("@")
+        return int(robot), float(t)
+    except ValueError:
+        raise _UsageError(f"--lose {text!r}: expected ROBOT@T, e.g. --lose 0@30 (robot 0 lost at 30 s)") from None
+
+
 def _publish(files_dir: Path, out: Path) -> None:
     """Move every file of ``files_dir`` into ``out`` (each rename is atomic)."""
     out.mkdir(parents=True, exist_ok=True)
@@ -68,7 +74,8 @@ def _print_summary(result: Result, out: Path, console: Console) -> None:
     rows = [("termination", s["termination"]), ("explored", f"{100 * s['explored_fraction']:.2f} %"),
             ("sim time", f"{s['sim_time']:g} s ({s['steps']} steps)"), ("t_90 / t_99", f"{fmt(s['t_90'])} / {fmt(s['t_99'])} s"),
             ("path length", f"{s['path_length_total']:g} m total"), ("overlap rate", fmt(s["overlap_rate"])),
-            ("stalls", fmt(s["stalls"])), ("wall contacts", fmt(s["wall_contacts"])),
+            ("stalls", fmt(s["stalls"])), ("role changes", f"{s['role_changes']} (at most {s['leaders_max']} leaders)"),
+            ("wall contacts", fmt(s["wall_contacts"])),
             ("wall clock", f"{s['wall_clock_s']:.2f} s"), ("written to", str(out))]
     for k, v in rows:
         table.add_row(k, str(v))
@@ -80,13 +87,26 @@ def run(
     scenario: Annotated[Optional[Path], typer.Argument(help="Scenario file (TOML); default: the built-in default scenario.")] = None,
     map: Annotated[Optional[str], typer.Option("--map", help="Map: ROS YAML, image, built-in name or gen:KIND:SEED.")] = None,
     resolution: Annotated[Optional[float], typer.Option(help="Metres per cell, for plain image maps.")] = None,
-    strategy: Annotated[Optional[str], typer.Option(help="Strategy name (nearest, ...).")] = None,
+    strategy: Annotated[Optional[str], typer.Option(help="Strategy: leader (the paper's), field, nearest.")] = None,
     robots: Annotated[Optional[int], typer.Option(help="Team size.")] = None,
     start: Annotated[Optional[list[str]], typer.Option(help="X,Y in metres; once: the team deploys around it; repeated: one per robot.")] = None,
     sensor_range: Annotated[Optional[float], typer.Option(help="Sensor radius (m).")] = None,
     dt: Annotated[Optional[float], typer.Option(help="Time step (s).")] = None,
     t_max: Annotated[Optional[float], typer.Option(help="Simulated time limit (s).")] = None,
     seed: Annotated[Optional[int], typer.Option(help="Random seed (deployment and strategy).")] = None,
+    k_att: Annotated[Optional[float], typer.Option(help="Attraction gain k_att (eq. 6).", rich_help_panel="Potential field")] = None,
+    k_rep_rob: Annotated[Optional[float], typer.Option(help="Robot repulsion gain (eq. 2).", rich_help_panel="Potential field")] = None,
+    rho0_rob: Annotated[Optional[float], typer.Option(help="Robot repulsion range (m).", rich_help_panel="Potential field")] = None,
+    k_rep_obs: Annotated[Optional[float], typer.Option(help="Obstacle repulsion gain (eq. 2).", rich_help_panel="Potential field")] = None,
+    rho0_obs: Annotated[Optional[float], typer.Option(help="Obstacle repulsion range (m).", rich_help_panel="Potential field")] = None,
+    nu: Annotated[Optional[float], typer.Option(help="Viscous coefficient (1/s, eq. 7).", rich_help_panel="Potential field")] = None,
+    r_lead: Annotated[Optional[float], typer.Option(help="Leader detection radius (m).", rich_help_panel="Leaders")] = None,
+    single_leader: Annotated[Optional[bool], typer.Option("--single-leader/--local-leaders", help="Turn local leaders off (on by default).", rich_help_panel="Leaders")] = None,
+    comm_range: Annotated[Optional[float], typer.Option(help="Communication range (m); default unlimited.", rich_help_panel="Team")] = None,
+    v_max: Annotated[Optional[float], typer.Option(help="Speed cap (m/s).", rich_help_panel="Team")] = None,
+    stall_time: Annotated[Optional[float], typer.Option(help="Stall window (s).", rich_help_panel="Team")] = None,
+    stall_distance: Annotated[Optional[float], typer.Option(help="Stall distance (m).", rich_help_panel="Team")] = None,
+    lose: Annotated[Optional[list[str]], typer.Option(help="Fault: ROBOT@T loses robot ROBOT at T seconds (repeatable).", rich_help_panel="Team")] = None,
     out: Annotated[Optional[Path], typer.Option(help="Output folder (default runs/<timestamp>).")] = None,
     figures: Annotated[bool, typer.Option(help="Write map.png and coverage.png (needs matplotlib).")] = True,
     as_json: Annotated[bool, typer.Option("--json", help="Print the summary as JSON.")] = False,
@@ -97,8 +117,15 @@ def run(
     starts = tuple(_parse_point(s) for s in start) if start else None
     if map is not None and starts is None:
         starts = ()  # a new map: deploy around its most open point unless told otherwise
+    given = {"k_att": k_att, "k_rep_rob": k_rep_rob, "rho0_rob": rho0_rob, "k_rep_obs": k_rep_obs,
+             "rho0_obs": rho0_obs, "nu": nu, "r_lead": r_lead, "single_leader": single_leader}
+    params = dict(base.params) if strategy is None or strategy == base.strategy else {}
+    params.update({k: v for k, v in given.items() if v is not None})
+    losses = tuple(_parse_loss(v) for v in lose) if lose else None
     sc = base.replace(map=map, map_resolution=resolution, strategy=strategy, robots=robots,
-                      starts=starts, sensor_range=sensor_range, dt=dt, t_max=t_max, seed=seed)
+                      starts=starts, sensor_range=sensor_range, dt=dt, t_max=t_max, seed=seed,
+                      params=tuple(sorted(params.items())), comm_range=comm_range, v_max=v_max,
+                      stall_time=stall_time, stall_distance=stall_distance, losses=losses)
     sim = build_simulation(sc)
     result = sim.run(seed=sc.seed)
     out_dir = out or _default_out()

@@ -19,8 +19,14 @@ A scenario names the map, the team, the strategy and the simulator settings::
     sensor_range = 2.0      # m
 
     [strategy]
-    name = "nearest"
+    name = "leader"         # leader, field or nearest
+    r_lead = 6.0            # any parameter of the strategy (see docs/parameters.md)
 
+    [faults]
+    lose = [[0, 30.0]]      # robot 0 is lost at t = 30 s
+
+Top-level ``stall_time`` [s] and ``stall_distance`` [m], and ``team.v_max`` [m/s] and
+``team.comm_range`` [m] set the simulator (:class:`~troopers.sim.SimConfig`).
 Every key is checked; an unknown key is an error, never ignored. Errors name the file, the key
 path, the value and what is allowed.
 """
@@ -61,7 +67,7 @@ class Scenario:
     starts: tuple[tuple[float, float], ...] = ((1.0, 1.0),)
     spread: float = 1.0
     sensor_range: float = 2.0
-    strategy: str = "nearest"
+    strategy: str = "leader"
     params: tuple[tuple[str, Any], ...] = ()
     seed: int = 0
     dt: float = 0.1
@@ -70,6 +76,7 @@ class Scenario:
     stall_time: float = 5.0
     stall_distance: float = 0.2
     comm_range: float = math.inf
+    losses: tuple[tuple[int, float], ...] = ()
     source: str | None = field(default=None, compare=False)
 
     def __post_init__(self) -> None:
@@ -104,7 +111,7 @@ class Scenario:
     def sim_config(self) -> SimConfig:
         return SimConfig(sensor_range=self.sensor_range, dt=self.dt, t_max=self.t_max, v_max=self.v_max,
                          stall_time=self.stall_time, stall_distance=self.stall_distance,
-                         comm_range=self.comm_range)
+                         comm_range=self.comm_range, losses=self.losses)
 
     def replace(self, **changes: Any) -> "Scenario":
         """A copy with ``changes`` applied (and validated); None values are ignored."""
@@ -113,7 +120,8 @@ class Scenario:
 
 DEFAULT_SCENARIO = Scenario()
 
-_TOP = {"seed", "dt", "t_max", "stall_time", "stall_distance", "map", "team", "strategy"}
+_TOP = {"seed", "dt", "t_max", "stall_time", "stall_distance", "map", "team", "strategy", "faults"}
+_FAULTS = {"lose"}
 _MAP = {"source", "resolution"}
 _TEAM = {"robots", "start", "starts", "spread", "sensor_range", "v_max", "comm_range"}
 
@@ -145,6 +153,7 @@ def load_scenario(path: str | Path) -> Scenario:
             raise ScenarioError(f"{where}: unknown key {k}; allowed: {', '.join(sorted(_TOP))}")
     m = _table(data, "map", _MAP, where)
     team = _table(data, "team", _TEAM, where)
+    faults = _table(data, "faults", _FAULTS, where)
     strat = data.get("strategy", {})
     if not isinstance(strat, dict):
         raise ScenarioError(f"{where}: strategy must be a table ([strategy]), got {strat!r}")
@@ -166,6 +175,11 @@ def load_scenario(path: str | Path) -> Scenario:
     for k in ("robots", "spread", "sensor_range", "v_max", "comm_range"):
         if k in team:
             kw[k] = team[k]
+    if "lose" in faults:
+        lose = faults["lose"]
+        if not isinstance(lose, list) or not all(isinstance(p, list) and len(p) == 2 for p in lose):
+            raise ScenarioError(f"{where}: faults.lose = {lose!r}: must be a list of [robot, t] pairs")
+        kw["losses"] = tuple((p[0], p[1]) for p in lose)
     params = dict(strat)
     if "name" in params:
         kw["strategy"] = params.pop("name")
