@@ -1,0 +1,106 @@
+"""The paper's strategy: the hierarchy of leaders, communication, faults, determinism."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+from troopers import Scenario, run_scenario
+from troopers.errors import ScenarioError
+from troopers.policies import make_policy
+from troopers.policies.leader import assign_roles
+from troopers.scenario import build_simulation
+
+
+def roles(xy, r_lead=6.0, previous=None, local=True, active=None):
+    xy = np.asarray(xy, float)
+    active = np.ones(len(xy), bool) if active is None else np.asarray(active)
+    previous = np.zeros(len(xy), np.int64) if previous is None else np.asarray(previous)
+    return assign_roles(xy, active, previous, r_lead, local).tolist()
+
+
+def test_hierarchy_of_section_3c():
+    assert roles([(0, 0), (1, 0), (2, 0)]) == [1, 0, 0]  # robot 0 leads, the rest are near it
+    assert roles([(0, 0), (1, 0), (10, 0)]) == [1, 0, 1]  # a robot with no leader within r_lead leads
+    assert roles([(0, 0), (10, 0), (11, 0)]) == [1, 1, 0]  # ... and its neighbour follows it
+    # two leaders within r_lead: the lower-ranked one becomes a trooper again
+    assert roles([(0, 0), (10, 0), (12, 0)], previous=[1, 1, 1]) == [1, 1, 0]
+    assert roles([(0, 0), (3, 0)], previous=[1, 1]) == [1, 0]
+    assert roles([(0, 0), (1, 0), (10, 0)], local=False) == [1, 0, 0]  # single leader
+
+
+def test_a_lost_leader_is_replaced_by_the_next_in_rank():
+    assert roles([(0, 0), (1, 0), (2, 0)], active=[False, True, True]) == [0, 1, 0]
+
+
+def test_paper_constraints_are_enforced():
+    with pytest.raises(ScenarioError, match=r"condition \(8\)"):
+        make_policy("leader", r_lead=1.0)  # r_lead must exceed rho0_rob
+    with pytest.raises(ScenarioError, match=r"condition \(9\)"):
+        build_simulation(Scenario(strategy="leader", comm_range=3.0)).reset(0)  # r_lead 6 > R_com 3
+    with pytest.raises(ScenarioError, match="k_att"):
+        make_policy("nearest", k_att=1.0)
+
+
+def test_leader_runs_are_deterministic_finite_and_collision_free():
+    sc = Scenario(map="cup", robots=4, strategy="leader", seed=3)
+    a, b = run_scenario(sc), run_scenario(sc)
+    strip = lambda s: {k: v for k, v in s.items() if k != "wall_clock_s"}  # noqa: E731
+    assert strip(a.summary) == strip(b.summary)
+    assert a.termination == "complete" and a.explored_fraction >= 0.99 and a.wall_contacts == 0
+    assert a.is_finite()
+    assert a.leaders_max >= 1
+
+
+def test_single_leader_switch_keeps_one_leader():
+    r = run_scenario(Scenario(map="office", robots=4, strategy="leader", seed=1,
+                              params=(("single_leader", True),)))
+    assert r.leaders_max == 1 and r.role_changes == 0 and r.termination == "complete"
+
+
+def test_short_communication_splits_the_team_into_led_sub_teams():
+    sc = Scenario(map="office", robots=4, strategy="leader", seed=2, comm_range=2.5,
+                  params=(("r_lead", 2.5), ("rho0_rob", 1.0), ("rho0_obs", 0.3)))
+    sim = build_simulation(sc)
+    decide = sim.policy.act
+    most_teams = [1]
+
+    def checked_act(s):
+        action = decide(s)
+        most_teams[0] = max(most_teams[0], len(s.beliefs))
+        for team in range(len(s.beliefs)):  # at every decision, every sub-team has a leader
+            assert action.roles[(s.team_of == team) & s.active].max() == 1
+        return action
+
+    sim.policy.act = checked_act
+    r = sim.run(seed=sc.seed)
+    most_teams = most_teams[0]
+    assert most_teams > 1 and r.leaders_max > 1
+    assert r.termination == "complete" and r.explored_fraction >= 0.99 and r.wall_contacts == 0
+    kinds = [(e["robot"], e["role"]) for e in r.events if e["kind"] == "role"]
+    assert any(role == "trooper" for _, role in kinds)  # local leaders give way when teams regroup
+
+
+def test_losing_robot_0_mid_run_still_completes():
+    sc = Scenario(map="paper-fig3", robots=3, strategy="leader", seed=4, losses=((0, 5.0),))
+    r = run_scenario(sc)
+    assert r.termination == "complete" and r.explored_fraction >= 0.99
+    lost = [e for e in r.events if e["kind"] == "lost"]
+    assert lost == [{"t": pytest.approx(5.0), "kind": "lost", "robot": 0}]
+    after = r.roles[r.t > 5.0 + 1e-9]
+    assert (after[:, 0] == 0).all() and (after[:, 1:].max(axis=1) == 1).all()  # always a leader left
+    assert r.trajectories[-1, 0].tolist() == pytest.approx(r.trajectories[51, 0].tolist())  # it stopped
+
+
+def test_losing_every_robot_fails():
+    r = run_scenario(Scenario(map="open", robots=2, strategy="leader", losses=((0, 1.0), (1, 2.0))))
+    assert r.termination == "failed"
+
+
+def test_field_stalls_in_a_trap_where_the_leader_completes():
+    base = Scenario(map="paper-fig6", robots=3, strategy="field", sensor_range=2.0, seed=0, t_max=300.0)
+    field = run_scenario(base)
+    leader = run_scenario(base.replace(strategy="leader"))
+    assert field.termination in ("stalled", "timeout") and field.explored_fraction < 0.99
+    assert field.stalls > 0 and field.wall_contacts == 0
+    assert leader.termination == "complete" and leader.explored_fraction >= 0.99
