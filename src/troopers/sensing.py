@@ -35,23 +35,31 @@ def _clear(truth: np.ndarray, x: float, y: float, tx: float, ty: float) -> bool:
 FACE_INSET = 0.05  # cells: how far inside a face the sensor aims at it (no grazing-angle hits)
 
 
+@njit(cache=True, inline="always")
+def _free(truth: np.ndarray, r: int, c: int) -> bool:
+    h, w = truth.shape
+    return 0 <= r < h and 0 <= c < w and truth[r, c] == 0
+
+
 @njit(cache=True)
 def _in_sight(truth: np.ndarray, x: float, y: float, r: int, c: int) -> bool:
     """Line of sight from ``(x, y)`` to the centre of ``[r, c]`` or, for an obstacle, to a point
-    just inside the middle of a face turned towards the robot."""
+    just inside the middle of an exposed face (one with free space behind it) turned towards the
+    robot. An obstacle with no exposed face is the inside of a wall: never seen, not traced."""
+    if truth[r, c] == 0:
+        return _clear(truth, x, y, c + 0.5, r + 0.5)
+    left = x < c and _free(truth, r, c - 1)
+    right = x > c + 1 and _free(truth, r, c + 1)
+    below = y < r and _free(truth, r - 1, c)
+    above = y > r + 1 and _free(truth, r + 1, c)
+    if not (left or right or below or above):
+        return False
     if _clear(truth, x, y, c + 0.5, r + 0.5):
         return True
-    if truth[r, c] == 0:
-        return False
-    if x < c and _clear(truth, x, y, c + FACE_INSET, r + 0.5):
-        return True
-    if x > c + 1 and _clear(truth, x, y, c + 1 - FACE_INSET, r + 0.5):
-        return True
-    if y < r and _clear(truth, x, y, c + 0.5, r + FACE_INSET):
-        return True
-    if y > r + 1 and _clear(truth, x, y, c + 0.5, r + 1 - FACE_INSET):
-        return True
-    return False
+    return ((left and _clear(truth, x, y, c + FACE_INSET, r + 0.5))
+            or (right and _clear(truth, x, y, c + 1 - FACE_INSET, r + 0.5))
+            or (below and _clear(truth, x, y, c + 0.5, r + FACE_INSET))
+            or (above and _clear(truth, x, y, c + 0.5, r + 1 - FACE_INSET)))
 
 
 @njit(cache=True)
