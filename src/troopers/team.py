@@ -26,12 +26,14 @@ class Deployment:
     """Where the team starts, in world metres.
 
     Either one point per robot (``points`` of length ``robots``), or a single point around which
-    the whole team is drawn at distinct free cells within ``spread`` metres, using the seed.
+    the whole team is drawn at distinct free cells within ``spread`` metres, using the seed;
+    cells at least ``clearance`` metres from any wall are preferred while there are enough.
     """
 
     points: tuple[tuple[float, float], ...]
     robots: int
     spread: float = 1.0
+    clearance: float = 0.25
 
     def __post_init__(self) -> None:
         if self.robots < 1:
@@ -72,15 +74,16 @@ def deploy(grid: Grid, deployment: Deployment, rng: np.random.Generator) -> np.n
     x, y = deployment.points[0]
     r0, c0 = _check_free(grid, x, y)
     n = int(math.ceil(deployment.spread / grid.resolution))
-    rows = slice(max(0, r0 - n), min(grid.shape[0], r0 + n + 1))
-    cols = slice(max(0, c0 - n), min(grid.shape[1], c0 + n + 1))
-    labels, _ = ndimage.label(grid.free[rows, cols])
-    rr, cc = np.nonzero(labels == labels[r0 - rows.start, c0 - cols.start])
-    rr = rr + rows.start
-    cc = cc + cols.start
-    centres = grid.to_world(np.stack([cc + 0.5, rr + 0.5], axis=1))
+    m = n + int(math.ceil(deployment.clearance / grid.resolution)) + 1  # margin for the clearance
+    r_lo, c_lo = max(0, r0 - m), max(0, c0 - m)
+    window = grid.free[r_lo : r0 + m + 1, c_lo : c0 + m + 1]
+    labels, _ = ndimage.label(window)
+    rr, cc = np.nonzero(labels == labels[r0 - r_lo, c0 - c_lo])
+    clear = ndimage.distance_transform_edt(np.pad(window, 1, constant_values=False))[1:-1, 1:-1][rr, cc]
+    centres = grid.to_world(np.stack([cc + c_lo + 0.5, rr + r_lo + 0.5], axis=1))
     near = np.hypot(centres[:, 0] - x, centres[:, 1] - y) <= deployment.spread
-    centres = centres[near]
+    roomy = near & (clear * grid.resolution >= deployment.clearance)
+    centres = centres[roomy] if roomy.sum() >= deployment.robots else centres[near]
     if len(centres) < deployment.robots:
         raise StartPositionError(
             f"only {len(centres)} free cells within {deployment.spread:g} m of ({x:g}, {y:g}): "
