@@ -66,16 +66,16 @@ class Scenario:
     robots: int = 3
     starts: tuple[tuple[float, float], ...] = ((1.0, 1.0),)
     spread: float = 1.0
-    sensor_range: float = 2.0
+    sensor_range: float = SimConfig.sensor_range
     strategy: str = "leader"
     params: tuple[tuple[str, Any], ...] = ()
     seed: int = 0
-    dt: float = 0.1
-    t_max: float = 600.0
-    v_max: float = 1.0
-    stall_time: float = 5.0
-    stall_distance: float = 0.2
-    comm_range: float = math.inf
+    dt: float = SimConfig.dt
+    t_max: float = SimConfig.t_max
+    v_max: float = SimConfig.v_max
+    stall_time: float = SimConfig.stall_time
+    stall_distance: float = SimConfig.stall_distance
+    comm_range: float = SimConfig.comm_range
     losses: tuple[tuple[int, float], ...] = ()
     source: str | None = field(default=None, compare=False)
 
