@@ -12,11 +12,12 @@ from troopers.policies.leader import assign_roles
 from troopers.scenario import build_simulation
 
 
-def roles(xy, r_lead=6.0, previous=None, local=True, active=None):
+def roles(xy, r_lead=6.0, previous=None, local=True, active=None, team=None):
     xy = np.asarray(xy, float)
     active = np.ones(len(xy), bool) if active is None else np.asarray(active)
     previous = np.zeros(len(xy), np.int64) if previous is None else np.asarray(previous)
-    return assign_roles(xy, active, previous, r_lead, local).tolist()
+    team = np.zeros(len(xy), np.int64) if team is None else np.asarray(team)
+    return assign_roles(xy, active, team, previous, r_lead, local).tolist()
 
 
 def test_hierarchy_of_section_3c():
@@ -27,6 +28,8 @@ def test_hierarchy_of_section_3c():
     assert roles([(0, 0), (10, 0), (12, 0)], previous=[1, 1, 1]) == [1, 1, 0]
     assert roles([(0, 0), (3, 0)], previous=[1, 1]) == [1, 0]
     assert roles([(0, 0), (1, 0), (10, 0)], local=False) == [1, 0, 0]  # single leader
+    # a leader behind a wall (another sub-team) is not detected
+    assert roles([(0, 0), (1, 0), (2, 0)], team=[0, 1, 1]) == [1, 1, 0]
 
 
 def test_a_lost_leader_is_replaced_by_the_next_in_rank():
@@ -104,3 +107,24 @@ def test_field_stalls_in_a_trap_where_the_leader_completes():
     assert field.termination in ("stalled", "timeout") and field.explored_fraction < 0.99
     assert field.stalls > 0 and field.wall_contacts == 0
     assert leader.termination == "complete" and leader.explored_fraction >= 0.99
+
+
+def test_walls_can_block_the_radio():
+    base = Scenario(map="office", robots=4, strategy="leader", seed=2, walls_block_links=True)
+    sim = build_simulation(base)
+    sim.reset(base.seed)
+    teams = 1
+    while not sim.step():
+        teams = max(teams, len(sim.beliefs))
+    r = sim.result()
+    assert teams > 1 and r.leaders_max > 1
+    assert r.termination == "complete" and r.explored_fraction >= 0.99
+
+
+def test_link_loss_is_seeded_and_changes_the_run():
+    base = Scenario(map="office", robots=4, strategy="leader", seed=2, comm_range=6.0, link_loss=0.5)
+    a, b = run_scenario(base), run_scenario(base)
+    assert a.events == b.events and a.sim_time == b.sim_time
+    assert a.termination == "complete"
+    with pytest.raises(ScenarioError, match="link_loss"):
+        Scenario(link_loss=1.5)

@@ -103,6 +103,8 @@ def run(
     r_lead: Annotated[Optional[float], typer.Option(help="Leader detection radius (m).", rich_help_panel="Leaders")] = None,
     single_leader: Annotated[Optional[bool], typer.Option("--single-leader/--local-leaders", help="Turn local leaders off (on by default).", rich_help_panel="Leaders")] = None,
     comm_range: Annotated[Optional[float], typer.Option(help="Communication range (m); default unlimited.", rich_help_panel="Team")] = None,
+    link_loss: Annotated[Optional[float], typer.Option(help="Probability that a link fails for a step.", rich_help_panel="Team")] = None,
+    walls_block_links: Annotated[Optional[bool], typer.Option("--walls-block-links/--links-through-walls", help="Radio needs a clear line of sight.", rich_help_panel="Team")] = None,
     v_max: Annotated[Optional[float], typer.Option(help="Speed cap (m/s).", rich_help_panel="Team")] = None,
     stall_time: Annotated[Optional[float], typer.Option(help="Stall window (s).", rich_help_panel="Team")] = None,
     stall_distance: Annotated[Optional[float], typer.Option(help="Stall distance (m).", rich_help_panel="Team")] = None,
@@ -125,7 +127,8 @@ def run(
     sc = base.replace(map=map, map_resolution=resolution, strategy=strategy, robots=robots,
                       starts=starts, sensor_range=sensor_range, dt=dt, t_max=t_max, seed=seed,
                       params=tuple(sorted(params.items())), comm_range=comm_range, v_max=v_max,
-                      stall_time=stall_time, stall_distance=stall_distance, losses=losses)
+                      stall_time=stall_time, stall_distance=stall_distance, losses=losses,
+                      link_loss=link_loss, walls_block_links=walls_block_links)
     sim = build_simulation(sc)
     result = sim.run(seed=sc.seed)
     out_dir = out or _default_out()

@@ -26,7 +26,8 @@ A scenario names the map, the team, the strategy and the simulator settings::
     lose = [[0, 30.0]]      # robot 0 is lost at t = 30 s
 
 Top-level ``stall_time`` [s] and ``stall_distance`` [m], and ``team.v_max`` [m/s] and
-``team.comm_range`` [m] set the simulator (:class:`~troopers.sim.SimConfig`).
+``team.comm_range`` [m], ``team.link_loss`` (probability per link and step) and
+``team.walls_block_links`` (true: no radio through walls) set the simulator (:class:`~troopers.sim.SimConfig`).
 Every key is checked; an unknown key is an error, never ignored. Errors name the file, the key
 path, the value and what is allowed.
 """
@@ -77,6 +78,8 @@ class Scenario:
     stall_distance: float = SimConfig.stall_distance
     comm_range: float = SimConfig.comm_range
     losses: tuple[tuple[int, float], ...] = ()
+    link_loss: float = SimConfig.link_loss
+    walls_block_links: bool = SimConfig.walls_block_links
     source: str | None = field(default=None, compare=False)
 
     def __post_init__(self) -> None:
@@ -105,13 +108,14 @@ class Scenario:
             self.sim_config()
         except ScenarioError as exc:
             key = str(exc).split(" ", 1)[0]
-            prefix = "team." if key in ("sensor_range", "v_max", "comm_range") else ""
+            prefix = "team." if key in ("sensor_range", "v_max", "comm_range", "link_loss", "walls_block_links") else ""
             raise ScenarioError(f"{where}{prefix}{exc}") from None
 
     def sim_config(self) -> SimConfig:
         return SimConfig(sensor_range=self.sensor_range, dt=self.dt, t_max=self.t_max, v_max=self.v_max,
                          stall_time=self.stall_time, stall_distance=self.stall_distance,
-                         comm_range=self.comm_range, losses=self.losses)
+                         comm_range=self.comm_range, losses=self.losses, link_loss=self.link_loss,
+                         walls_block_links=self.walls_block_links)
 
     def replace(self, **changes: Any) -> "Scenario":
         """A copy with ``changes`` applied (and validated); None values are ignored."""
@@ -123,7 +127,8 @@ DEFAULT_SCENARIO = Scenario()
 _TOP = {"seed", "dt", "t_max", "stall_time", "stall_distance", "map", "team", "strategy", "faults"}
 _FAULTS = {"lose"}
 _MAP = {"source", "resolution"}
-_TEAM = {"robots", "start", "starts", "spread", "sensor_range", "v_max", "comm_range"}
+_TEAM = {"robots", "start", "starts", "spread", "sensor_range", "v_max", "comm_range", "link_loss",
+         "walls_block_links"}
 
 
 def _table(data: dict, key: str, allowed: set[str], where: str) -> dict:
@@ -172,7 +177,7 @@ def load_scenario(path: str | Path) -> Scenario:
         kw["starts"] = (tuple(team["start"]),)
     if "starts" in team:
         kw["starts"] = tuple(tuple(p) for p in team["starts"])
-    for k in ("robots", "spread", "sensor_range", "v_max", "comm_range"):
+    for k in ("robots", "spread", "sensor_range", "v_max", "comm_range", "link_loss", "walls_block_links"):
         if k in team:
             kw[k] = team[k]
     if "lose" in faults:

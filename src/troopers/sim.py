@@ -30,7 +30,7 @@ from .motion import follow_paths, integrate_forces
 from .planning import Planner
 from .policies.base import Action, Policy
 from .sensing import disc_cell_count, sense
-from .team import Deployment, components, deploy, reachable_free
+from .team import Deployment, components, deploy, pairwise_line_of_sight, reachable_free
 
 __all__ = ["SimConfig", "Simulation"]
 
@@ -56,6 +56,10 @@ class SimConfig:
         Communication range [m]; ``inf`` (the paper's base case) makes one sub-team.
     losses
         Faults: ``(robot, t)`` pairs; the robot stops, stops sensing and goes silent at ``t`` [s].
+    link_loss
+        Probability in ``[0, 1)`` that a link fails for one step (drawn with the seed).
+    walls_block_links
+        When True, two robots can talk only with a clear line of sight between them.
     """
 
     sensor_range: float = 2.0
@@ -66,15 +70,21 @@ class SimConfig:
     stall_distance: float = 0.2
     comm_range: float = math.inf
     losses: tuple[tuple[int, float], ...] = ()
+    link_loss: float = 0.0
+    walls_block_links: bool = False
 
     def __post_init__(self) -> None:
+        if not (isinstance(self.link_loss, (int, float)) and 0.0 <= self.link_loss < 1.0):
+            raise ScenarioError(f"link_loss = {self.link_loss!r}: must be a probability in [0, 1)")
+        if not isinstance(self.walls_block_links, bool):
+            raise ScenarioError(f"walls_block_links = {self.walls_block_links!r}: must be true or false")
         for robot, t in self.losses:
             if not isinstance(robot, int) or isinstance(robot, bool) or robot < 0:
                 raise ScenarioError(f"lose {robot!r}@{t!r}: the robot must be an index >= 0")
             if not (isinstance(t, (int, float)) and math.isfinite(t) and t >= 0):
                 raise ScenarioError(f"lose {robot!r}@{t!r}: the time must be a number >= 0 (seconds)")
         for f in fields(self):
-            if f.name == "losses":
+            if f.name in ("losses", "link_loss", "walls_block_links"):
                 continue
             value = getattr(self, f.name)
             unit = {"dt": "seconds", "t_max": "seconds", "stall_time": "seconds", "v_max": "m/s"}.get(f.name, "metres")
@@ -145,7 +155,8 @@ class Simulation:
     def reset(self, seed: int = 0) -> None:
         """Deploy the team (with ``seed``), make the first scan and reset every counter."""
         self.seed = int(seed)
-        deploy_ss, policy_ss = np.random.SeedSequence(self.seed).spawn(2)
+        deploy_ss, policy_ss, link_ss = np.random.SeedSequence(self.seed).spawn(3)
+        self._link_rng = np.random.default_rng(link_ss)
         n = self.n_robots
         starts = deploy(self.grid, self.deployment, np.random.default_rng(deploy_ss))
         self.xy = self.grid.to_cell_coords(starts)
@@ -248,7 +259,7 @@ class Simulation:
 
     def _share(self) -> None:
         """Regroup into sub-teams; merged sub-teams unite their maps, split ones copy them."""
-        labels = components(self.xy_world, self.active, self.config.comm_range)
+        labels = components(self.xy_world, self.active, self.config.comm_range, self._usable_links())
         live = labels >= 0
         if np.array_equal(labels[live], self.team_of[live]) and self._teams_consistent(labels):
             return
@@ -267,6 +278,17 @@ class Simulation:
             new_beliefs.append(belief)
         self.beliefs = new_beliefs
         self.team_of = np.where(live, labels, 0)
+
+    def _usable_links(self) -> np.ndarray | None:
+        cfg = self.config
+        if cfg.link_loss == 0.0 and not cfg.walls_block_links:
+            return None
+        n = self.n_robots
+        usable = pairwise_line_of_sight(self.truth, self.xy) if cfg.walls_block_links else np.ones((n, n), bool)
+        if cfg.link_loss > 0.0:
+            lost = np.triu(self._link_rng.random((n, n)) < cfg.link_loss, 1)
+            usable &= ~(lost | lost.T)
+        return usable
 
     def _teams_consistent(self, labels: np.ndarray) -> bool:
         return len(self.beliefs) == int(labels.max(initial=-1)) + 1

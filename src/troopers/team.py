@@ -12,13 +12,15 @@ import math
 from dataclasses import dataclass
 
 import numpy as np
+from numba import njit
 from scipy import ndimage
 from scipy.sparse.csgraph import connected_components
 
 from .errors import StartPositionError
 from .grid import Grid
+from .segment import EPS_MOVE, NO_HIT, segment_hit
 
-__all__ = ["Deployment", "deploy", "reachable_free", "components"]
+__all__ = ["Deployment", "deploy", "reachable_free", "components", "pairwise_line_of_sight"]
 
 
 @dataclass(frozen=True)
@@ -100,11 +102,25 @@ def reachable_free(grid: Grid, starts_rc: np.ndarray) -> np.ndarray:
     return np.isin(labels, keep[keep > 0])
 
 
-def components(xy: np.ndarray, active: np.ndarray, comm_range: float) -> np.ndarray:
+@njit(cache=True)
+def pairwise_line_of_sight(truth: np.ndarray, xy: np.ndarray) -> np.ndarray:
+    """``(n, n)`` mask of robot pairs (cell coordinates ``xy``) whose segment crosses no wall."""
+    n = xy.shape[0]
+    out = np.ones((n, n), dtype=np.bool_)
+    for i in range(n):
+        for j in range(i + 1, n):
+            free = segment_hit(truth, xy[i, 0], xy[i, 1], xy[j, 0], xy[j, 1], False, EPS_MOVE)[0] == NO_HIT
+            out[i, j] = free
+            out[j, i] = free
+    return out
+
+
+def components(xy: np.ndarray, active: np.ndarray, comm_range: float, usable: np.ndarray | None = None) -> np.ndarray:
     """Sub-team label per robot: connected components of the graph of links within ``comm_range``.
 
-    Inactive (lost) robots get label -1. Labels are numbered by their lowest robot index, so a
-    partition that does not change keeps its labels.
+    ``usable`` optionally masks the links that work this step (walls, random loss). Inactive
+    (lost) robots get label -1. Labels are numbered by their lowest robot index, so a partition
+    that does not change keeps its labels.
 
     Examples
     --------
@@ -117,11 +133,13 @@ def components(xy: np.ndarray, active: np.ndarray, comm_range: float) -> np.ndar
     idx = np.flatnonzero(active)
     if len(idx) == 0:
         return labels
-    if math.isinf(comm_range):
+    if math.isinf(comm_range) and usable is None:
         labels[idx] = 0
         return labels
     d = np.hypot(*(xy[idx, None, :] - xy[None, idx, :]).transpose(2, 0, 1))
     adj = d <= comm_range
+    if usable is not None:
+        adj &= usable[np.ix_(idx, idx)]
     _, lab = connected_components(adj, directed=False)
     first: dict[int, int] = {}
     for k, lb in enumerate(lab):

@@ -5,7 +5,8 @@ collision-free path (section III-A), so local minima cannot stop the exploration
 troopers in the potential field (section III-B, :mod:`troopers.fields`). With local leaders
 (section III-C), a fixed hierarchy ranks the robots by index (0 highest): a trooper that detects
 no leader within ``r_lead`` becomes a local leader, and when two leaders are within ``r_lead`` the
-lower-ranked one becomes a trooper again. The highest-ranked active robot is the permanent leader
+lower-ranked one becomes a trooper again. Detecting a leader takes communication: only leaders
+of the robot's own sub-team count. The highest-ranked active robot is the permanent leader
 (robot 0 unless it is lost, in which case the hierarchy elects the next). The constraints
 ``rho0_rob < r_lead <= comm_range`` (eqs. 8, 9) are enforced.
 """
@@ -31,10 +32,14 @@ __all__ = ["LeaderTroopers", "assign_roles"]
 
 
 @njit(cache=True)
-def assign_roles(xy: np.ndarray, active: np.ndarray, roles: np.ndarray, r_lead: float, local: bool) -> np.ndarray:
+def assign_roles(
+    xy: np.ndarray, active: np.ndarray, team: np.ndarray, roles: np.ndarray, r_lead: float, local: bool
+) -> np.ndarray:
     """The hierarchy of section III-C, applied in rank order (robot index; 0 highest).
 
-    ``xy`` and ``r_lead`` share a unit. Returns the new roles; inactive robots are troopers.
+    A robot detects a leader when the leader is within ``r_lead`` and in its sub-team
+    (``team`` labels: robots that can talk). ``xy`` and ``r_lead`` share a unit. Returns the new
+    roles; inactive robots are troopers.
     """
     n = xy.shape[0]
     out = np.zeros(n, dtype=np.int64)
@@ -50,7 +55,7 @@ def assign_roles(xy: np.ndarray, active: np.ndarray, roles: np.ndarray, r_lead: 
             continue
         near_leader = False
         for j in range(i):
-            if out[j] == 1 and math.hypot(xy[i, 0] - xy[j, 0], xy[i, 1] - xy[j, 1]) <= r_lead:
+            if out[j] == 1 and team[j] == team[i] and math.hypot(xy[i, 0] - xy[j, 0], xy[i, 1] - xy[j, 1]) <= r_lead:
                 near_leader = True
                 break
         if not near_leader:
@@ -101,7 +106,7 @@ class LeaderTroopers:
         self.roles = np.zeros(sim.n_robots, dtype=np.int64)
 
     def act(self, sim: "Simulation") -> Action:
-        roles = assign_roles(sim.xy_world, sim.active, self.roles, self.r_lead, not self.single_leader)
+        roles = assign_roles(sim.xy_world, sim.active, sim.team_of, self.roles, self.r_lead, not self.single_leader)
         self._chaser.forget(np.flatnonzero(roles != self.roles))
         self.roles = roles
         leaders = np.flatnonzero(roles == LEADER)
