@@ -13,10 +13,13 @@ from .conftest import random_truth
 
 
 @settings(max_examples=30, deadline=None)
-@given(st.integers(0, 100_000))
-def test_random_forces_never_enter_walls(seed):
+@given(st.integers(0, 100_000), st.booleans())
+def test_random_forces_never_enter_walls(seed, walls_known):
+    """Strong random forces: no robot ever enters or crosses a wall. With the walls known, the
+    guarded move keeps robots off them (no contact); unknown walls are hit, clipped and counted."""
     rng = np.random.default_rng(seed)
     truth = random_truth(rng, 30, 30, 0.2)
+    known = truth if walls_known else np.zeros_like(truth)
     free = np.argwhere(truth == 0)
     n = 6
     pick = free[rng.choice(len(free), n, replace=False)]
@@ -27,13 +30,16 @@ def test_random_forces_never_enter_walls(seed):
     for _ in range(60):
         force = rng.normal(0, 20, (n, 2))
         before = xy.copy()
-        integrate_forces(truth, xy, vel, force, np.arange(n), 2.0, 1.0, 0.1, 0.05, contacts, travelled)
+        integrate_forces(truth, known, xy, vel, force, np.arange(n), 2.0, 1.0, 0.1, 0.05, contacts, travelled)
         assert (np.hypot(vel[:, 0], vel[:, 1]) <= 1.0 + 1e-9).all()
         cells = np.floor(xy).astype(int)
         assert (truth[cells[:, 1], cells[:, 0]] == 0).all()
         for (ax, ay), (bx, by) in zip(before, xy):  # the straight move itself crossed no wall
             assert move_clipped(truth, ax, ay, bx, by)[2] == -1
-    assert contacts.sum() > 0  # strong random forces do hit walls, and are counted
+    if walls_known:
+        assert contacts.sum() == 0 and travelled.sum() > 0
+    else:
+        assert contacts.sum() > 0
 
 
 def test_clipped_move_stops_before_the_wall_and_zeroes_normal_velocity():
@@ -42,7 +48,7 @@ def test_clipped_move_stops_before_the_wall_and_zeroes_normal_velocity():
     xy = np.array([[5.5, 2.5]])
     vel = np.array([[1.0, 0.5]])
     contacts = np.zeros(1, np.int64)
-    integrate_forces(truth, xy, vel, np.zeros((1, 2)), np.array([0]), 0.0, 10.0, 1.0, 0.05, contacts, np.zeros(1))
+    integrate_forces(truth, np.zeros_like(truth), xy, vel, np.zeros((1, 2)), np.array([0]), 0.0, 10.0, 1.0, 0.05, contacts, np.zeros(1))
     assert xy[0, 0] < 6.0 and contacts[0] == 1
     assert vel[0, 0] == 0.0 and vel[0, 1] == 0.5
 

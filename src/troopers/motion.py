@@ -5,8 +5,13 @@ Troopers (Renzaglia & Martinelli 2010, eq. 7, unit mass) obey ``dv/dt = F - nu *
 way points at ``v_max``. Both are integrated for all robots in one compiled kernel per step, and
 both clip every move with the exact segment test of :mod:`troopers.segment` against the ground
 truth: a move that would enter an occupied cell stops at the last free point, the velocity into
-the wall is zeroed, and the contact is counted. Positions are in cell coordinates, velocities in
-m/s, forces in m/s^2.
+the wall is zeroed, and the contact is counted. Force-driven robots also have a guarded move, as a
+robot's low-level controller would: a step is cut :data:`GUARD_M` short of the first cell that is
+not known free in the robot's map (a known wall or unknown space), with the velocity into it
+zeroed. The paper's singular repulsion keeps a trooper off walls in continuous time; with a
+finite step a stiff repulsion can bounce a trooper across a narrow gap, and the guard is what
+keeps it from touching the other side. Positions are in cell coordinates, velocities in m/s,
+forces in m/s^2.
 """
 
 from __future__ import annotations
@@ -18,9 +23,10 @@ from numba import njit
 
 from .segment import EPS_MOVE, NO_HIT, segment_hit
 
-__all__ = ["integrate_forces", "follow_paths", "move_clipped"]
+__all__ = ["integrate_forces", "follow_paths", "move_clipped", "GUARD_M"]
 
 _EPS = 1e-6  # how far inside its last free cell a clipped robot stops (cells)
+GUARD_M = 0.02  # m: how far short of a cell not known free a guarded move stops
 
 
 @njit(cache=True)
@@ -42,6 +48,7 @@ def move_clipped(truth: np.ndarray, x0: float, y0: float, x1: float, y1: float) 
 @njit(cache=True)
 def integrate_forces(
     truth: np.ndarray,
+    known: np.ndarray,
     xy: np.ndarray,
     vel: np.ndarray,
     force: np.ndarray,
@@ -55,8 +62,10 @@ def integrate_forces(
 ) -> None:
     """One semi-implicit Euler step of ``dv/dt = F - nu v``, ``|v| <= v_max``, for ``robots``.
 
-    Updates ``xy`` (cells), ``vel`` (m/s), ``contacts`` and ``travelled`` (metres) in place.
+    ``known`` is the robots' belief map (the guard's); updates ``xy`` (cells), ``vel`` (m/s),
+    ``contacts`` and ``travelled`` (metres) in place.
     """
+    guard = GUARD_M / resolution
     for k in range(robots.shape[0]):
         i = robots[k]
         vx = vel[i, 0] + dt * (force[i, 0] - nu * vel[i, 0])
@@ -70,7 +79,19 @@ def integrate_forces(
             vy *= v_max / speed
         x0 = xy[i, 0]
         y0 = xy[i, 1]
-        x, y, axis = move_clipped(truth, x0, y0, x0 + vx * dt / resolution, y0 + vy * dt / resolution)
+        x1 = x0 + vx * dt / resolution
+        y1 = y0 + vy * dt / resolution
+        t, axis, cx, cy = segment_hit(known, x0, y0, x1, y1, False, EPS_MOVE)
+        if t != NO_HIT:  # the guarded move: stop short of what is not known free
+            length = math.hypot(x1 - x0, y1 - y0)
+            ts = max(0.0, t - guard / length) if length > 0 else 0.0
+            x1 = min(max(x0 + ts * (x1 - x0), cx + _EPS), cx + 1 - _EPS)
+            y1 = min(max(y0 + ts * (y1 - y0), cy + _EPS), cy + 1 - _EPS)
+            if axis != 1:
+                vx = 0.0
+            if axis != 0:
+                vy = 0.0
+        x, y, axis = move_clipped(truth, x0, y0, x1, y1)
         if axis >= 0:
             contacts[i] += 1
             if axis != 1:

@@ -213,9 +213,11 @@ class Simulation:
                      cfg.v_max, cfg.dt, self.resolution, self.contacts, self.travelled)
         others = self.active & ~action.follow
         if action.force is not None:
-            integrate_forces(self.truth, self.xy, self.vel, np.asarray(action.force, dtype=np.float64),
-                             np.flatnonzero(others), float(action.damping), cfg.v_max, cfg.dt,
-                             self.resolution, self.contacts, self.travelled)
+            force = np.asarray(action.force, dtype=np.float64)
+            for team, belief in enumerate(self.beliefs):
+                integrate_forces(self.truth, belief.known, self.xy, self.vel, force,
+                                 np.flatnonzero(others & (self.team_of == team)), float(action.damping),
+                                 cfg.v_max, cfg.dt, self.resolution, self.contacts, self.travelled)
         else:
             self.vel[others] = 0.0
         self.vel[~self.active] = 0.0
