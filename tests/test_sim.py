@@ -57,9 +57,10 @@ def test_same_seed_same_result_bit_for_bit_and_seeds_differ():
     assert not np.array_equal(a.trajectories[0], c.trajectories[0])  # seeded deployment differs
 
 
-def test_unreachable_region_still_completes():
-    r = Simulation(sealed(), Deployment(((0.5, 0.5),), robots=2), make_policy("nearest")).run(seed=0)
-    assert r.termination == "complete" and r.explored_fraction >= 0.99
+@pytest.mark.parametrize("strategy", ["nearest", "leader"])
+def test_unreachable_region_still_completes(strategy):
+    r = Simulation(sealed(), Deployment(((0.5, 0.5),), robots=2), make_policy(strategy)).run(seed=0)
+    assert r.termination == "complete" and r.explored_fraction >= 0.99 and r.wall_contacts == 0
 
 
 def test_timeout_and_reasons():
