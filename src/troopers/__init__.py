@@ -8,6 +8,7 @@ sensing, and metrics in simulated time.
 
 from __future__ import annotations
 
+from .api import run
 from .errors import MapFormatError, ScenarioError, StartPositionError, TroopersError
 from .grid import Grid
 from .metrics import Result
@@ -19,6 +20,6 @@ __version__ = "0.1.0"
 
 __all__ = [
     "Grid", "Result", "Scenario", "SimConfig", "Simulation", "Deployment",
-    "load_scenario", "run_scenario",
+    "run", "load_scenario", "run_scenario",
     "TroopersError", "MapFormatError", "ScenarioError", "StartPositionError",
 ]

@@ -131,6 +131,25 @@ class Result:
         return cls(summary=summary, t=t, explored=ex, trajectories=np.asarray(s.xy),
                    roles=np.asarray(s.roles), belief=belief, grid=sim.grid, events=list(sim.events))
 
+    def to_frame(self) -> Any:
+        """The coverage series as a ``pandas.DataFrame`` (``t``, ``explored_fraction``).
+
+        Needs pandas (not a dependency of the core).
+        """
+        import pandas as pd
+
+        return pd.DataFrame({"t": self.t, "explored_fraction": self.explored})
+
+    def plot(self, axes: Any = None) -> list[Any]:
+        """The final map and the explored fraction over time side by side (needs matplotlib)."""
+        from .viz import plot_coverage, plot_map
+
+        if axes is None:
+            import matplotlib.pyplot as plt
+
+            _, axes = plt.subplots(1, 2, figsize=(11, 5))
+        return plot_map(self, ax=axes[0]) + plot_coverage(self, ax=axes[1])
+
     def summary_json(self) -> str:
         return json.dumps(self.summary, indent=2, allow_nan=False) + "\n"
 
