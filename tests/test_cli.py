@@ -85,3 +85,19 @@ def test_console_script_exit_code(tmp_path):
     proc = subprocess.run([sys.executable, "-m", "troopers.cli", "run", "--robots", "-3", "--out", str(tmp_path / "x")],
                           capture_output=True, text=True)
     assert proc.returncode == 2 and "robots" in proc.stderr and "Traceback" not in proc.stderr
+
+
+def test_maps_commands(tmp_path, capsys):
+    from troopers.maps import load_map
+
+    assert main(["maps", "list"]) == 0
+    assert "paper-fig3" in capsys.readouterr().out
+    assert main(["maps", "generate", "rooms", "--seed", "2", "--out", str(tmp_path / "r.yaml")]) == 0
+    g = load_map(str(tmp_path / "r.yaml"))
+    assert main(["maps", "convert", str(tmp_path / "r.yaml"), str(tmp_path / "c.yaml")]) == 0
+    assert (load_map(str(tmp_path / "c.yaml")).occupied == g.occupied).all()
+    pytest.importorskip("matplotlib")
+    assert main(["maps", "show", "office", "--out", str(tmp_path / "o.png")]) == 0
+    assert (tmp_path / "o.png").read_bytes()[:4] == b"\x89PNG"
+    assert main(["maps", "generate", "blob", "--out", str(tmp_path / "x.yaml")]) == 2
+    assert not (tmp_path / "x.yaml").exists()

@@ -152,6 +152,85 @@ def run(
         _print_summary(result, out_dir, Console())
 
 
+maps_app = typer.Typer(help="List, show, generate and convert maps.", no_args_is_help=True)
+app.add_typer(maps_app, name="maps")
+
+
+@maps_app.command("list")
+def maps_list() -> None:
+    """List the built-in scenes and the map generators."""
+    from .maps import GENERATORS, builtin_map, builtin_names
+
+    table = Table(title="built-in scenes (use as --map NAME)")
+    for col in ("name", "size (m)", "cells", "free"):
+        table.add_column(col)
+    for name in builtin_names():
+        g = builtin_map(name)
+        table.add_row(name, f"{g.width_m:g} x {g.height_m:g}", f"{g.shape[1]} x {g.shape[0]}", f"{100 * g.free.mean():.0f} %")
+    Console().print(table)
+    Console().print("generators (use as --map gen:KIND:SEED): " + ", ".join(sorted(GENERATORS)))
+
+
+@maps_app.command("show")
+def maps_show(
+    spec: Annotated[str, typer.Argument(help="Built-in name, map file or gen:KIND:SEED.")],
+    out: Annotated[Optional[Path], typer.Option(help="PNG to write (default NAME.png).")] = None,
+    resolution: Annotated[Optional[float], typer.Option(help="Metres per cell, for plain images.")] = None,
+) -> None:
+    """Draw a map, in metres, to a PNG."""
+    import io
+
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    from ._files import atomic_write_bytes
+    from .maps import load_map
+
+    g = load_map(spec, resolution=resolution)
+    target = out or Path(f"{Path(g.name).stem or 'map'}.png")
+    fig, ax = plt.subplots(figsize=(6, 6 * g.height_m / g.width_m + 0.5))
+    x0, y0 = g.origin
+    ax.imshow(~g.occupied, origin="lower", cmap="gray", extent=(x0, x0 + g.width_m, y0, y0 + g.height_m),
+              interpolation="nearest")
+    ax.set_title(f"{g.name}: {g.width_m:g} m x {g.height_m:g} m, {g.resolution:g} m/cell", fontsize=9)
+    ax.set_xlabel("x (m)")
+    ax.set_ylabel("y (m)")
+    buf = io.BytesIO()
+    fig.tight_layout()
+    fig.savefig(buf, format="png", dpi=110)
+    plt.close(fig)
+    atomic_write_bytes(target, buf.getvalue())
+    Console().print(f"wrote {target}")
+
+
+@maps_app.command("generate")
+def maps_generate(
+    kind: Annotated[str, typer.Argument(help="rooms, cave or obstacles.")],
+    out: Annotated[Path, typer.Option(help="ROS map YAML to write (a PNG is written beside it).")],
+    seed: Annotated[int, typer.Option(help="Generator seed.")] = 0,
+) -> None:
+    """Generate a seeded map and save it as a ROS map (YAML + PNG)."""
+    from .maps import generate, write_ros_map
+
+    write_ros_map(generate(kind, seed), out)
+    Console().print(f"wrote {out}")
+
+
+@maps_app.command("convert")
+def maps_convert(
+    source: Annotated[str, typer.Argument(help="Map file, built-in name or gen:KIND:SEED.")],
+    out: Annotated[Path, typer.Argument(help="ROS map YAML to write.")],
+    resolution: Annotated[Optional[float], typer.Option(help="Metres per cell, for plain images.")] = None,
+) -> None:
+    """Convert any map the tool reads into a ROS map (YAML + PNG)."""
+    from .maps import load_map, write_ros_map
+
+    write_ros_map(load_map(source, resolution=resolution), out)
+    Console().print(f"wrote {out}")
+
+
 @app.callback()
 def _root() -> None:
     """troopers: multi-robot exploration with leaders and troopers."""
