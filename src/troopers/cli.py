@@ -6,6 +6,7 @@ strategy or key) ends with one clear message on stderr and exit code 2, and writ
 
 from __future__ import annotations
 
+import json
 import math
 import os
 import sys
@@ -18,6 +19,7 @@ import typer
 from rich.console import Console
 from rich.table import Table
 
+from ._files import atomic_write_text
 from .errors import TroopersError
 from .metrics import Result
 from .scenario import DEFAULT_SCENARIO, Scenario, build_simulation, load_scenario
@@ -49,6 +51,49 @@ def _parse_loss(text: str) -> tuple[int, float]:
         return int(robot), float(t)
     except ValueError:
         raise _UsageError(f"--lose {text!r}: expected ROBOT@T, e.g. --lose 0@30 (robot 0 lost at 30 s)") from None
+
+
+def _run_with_progress(sim, sc: Scenario, show: bool) -> Result:
+    """Run the mission, with a progress bar in simulated time on a terminal."""
+    if not show:
+        return sim.run(seed=sc.seed)
+    from rich.progress import BarColumn, Progress, TextColumn, TimeElapsedColumn
+
+    columns = (TextColumn("[bold]{task.description}"), BarColumn(), TextColumn("{task.fields[info]}"),
+               TimeElapsedColumn())
+    with Progress(*columns, console=_err, transient=True) as bar:
+        task = bar.add_task(f"{sc.strategy} on {Path(sc.map).stem}", total=sc.t_max, info="")
+
+        def tick(s) -> None:
+            if s.steps % 20 == 0:
+                bar.update(task, completed=s.t,
+                           info=f"t = {s.t:.0f} s, {100 * s.n_explored / s._n_reach_free:.1f} % explored")
+
+        return sim.run(seed=sc.seed, on_step=tick)
+
+
+def _manifest(sc: Scenario) -> dict:
+    """What it takes to reproduce the run: the resolved scenario and the software versions."""
+    import dataclasses
+    import platform
+    from importlib import metadata
+
+    def plain(v):
+        if isinstance(v, float) and not math.isfinite(v):
+            return str(v)
+        if isinstance(v, tuple):
+            return [plain(x) for x in v]
+        return v
+
+    versions = {}
+    for pkg in ("troopers", "numpy", "numba", "scipy", "pyyaml", "pillow", "typer", "rich", "matplotlib"):
+        try:
+            versions[pkg] = metadata.version(pkg)
+        except metadata.PackageNotFoundError:
+            versions[pkg] = None
+    return {"scenario": {k: plain(v) for k, v in dataclasses.asdict(sc).items()},
+            "seed": sc.seed, "python": platform.python_version(), "platform": platform.platform(),
+            "versions": versions, "command": sys.argv}
 
 
 def _publish(files_dir: Path, out: Path) -> None:
@@ -130,22 +175,24 @@ def run(
                       stall_time=stall_time, stall_distance=stall_distance, losses=losses,
                       link_loss=link_loss, walls_block_links=walls_block_links)
     sim = build_simulation(sc)
-    result = sim.run(seed=sc.seed)
+    result = _run_with_progress(sim, sc, show=not (quiet or as_json) and _err.is_terminal)
     out_dir = out or _default_out()
-    with tempfile.TemporaryDirectory(prefix=".troopers-") as tmp:
-        result.save(tmp)
-        if figures:
-            try:
-                from .viz import save_figures
-            except ImportError:
-                if not quiet:
-                    _err.print("note: matplotlib is not installed, no figures written (pip install 'troopers[viz]')")
-            else:
-                save_figures(result, tmp)
-        try:
+    try:
+        out_dir.parent.mkdir(parents=True, exist_ok=True)
+        with tempfile.TemporaryDirectory(prefix=".troopers-", dir=out_dir.parent) as tmp:
+            result.save(tmp)
+            atomic_write_text(Path(tmp) / "manifest.json", json.dumps(_manifest(sc), indent=2) + "\n")
+            if figures:
+                try:
+                    from .viz import save_figures
+                except ImportError:
+                    if not quiet:
+                        _err.print("note: matplotlib is not installed, no figures written (pip install 'troopers[viz]')")
+                else:
+                    save_figures(result, tmp)
             _publish(Path(tmp), out_dir)
-        except OSError as exc:
-            raise _UsageError(f"cannot write to {out_dir}: {exc.strerror or exc}") from None
+    except OSError as exc:
+        raise _UsageError(f"cannot write to {out_dir}: {exc.strerror or exc}") from None
     if as_json:
         sys.stdout.write(result.summary_json())
     elif not quiet:
