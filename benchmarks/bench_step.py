@@ -2,17 +2,20 @@
 
 Run::
 
-    python benchmarks/bench_step.py            # full table (about 1-2 minutes on 2 cores)
-    python benchmarks/bench_step.py --quick    # 30 steps, fewer configurations
+    python benchmarks/bench_step.py                    # full table, nearest (1-2 minutes on 2 cores)
+    python benchmarks/bench_step.py --strategy leader  # the same for the paper's strategy
+    python benchmarks/bench_step.py --quick            # 30 steps, fewer configurations
     python benchmarks/bench_step.py --steps 200 --profile
 
 What is measured
 ----------------
 For every combination of team size (4, 10, 50 robots), sensor radius (25, 40 cells) and map
-size (200x200, 1000x1000, 2000x2000 cells at 0.05 m) the script builds a ``nearest``-frontier
-team, calls ``sim.reset(seed)`` and times each ``sim.step()`` (decide -> move -> sense -> share
--> measure) with ``time.perf_counter`` for ``--steps`` steps, stopping early if the episode ends.
-Numba compilation is excluded by one small warm-up episode of both simulators before any timing.
+size (200x200, 1000x1000, 2000x2000 cells at 0.05 m) the script builds a team running the
+strategy ``--strategy`` (``nearest``, the default: every robot chases its closest frontier;
+``leader``: the paper's leaders and potential-field troopers, default parameters), calls
+``sim.reset(seed)`` and times each ``sim.step()`` (decide -> move -> sense -> share -> measure)
+with ``time.perf_counter`` for ``--steps`` steps, stopping early if the episode ends. Numba
+compilation is excluded by one small warm-up episode of both simulators before any timing.
 
 The maps are one 200x200 pattern from ``troopers.maps.generate.obstacles`` tiled to the larger
 sizes (``--layout open``, the default, removes the frame lines between tiles so the whole tiled
@@ -25,8 +28,10 @@ size of the arrays differs.
 The reference (``FullRecomputeSimulation``) does the same kind of work each step the naive way:
 it re-tests every cell of every robot's sensor disc (its own-sensed bits are cleared over the
 robot's window before each scan), recomputes the frontier set from the whole belief map with
-``troopers.belief.frontier_mask``, and replans every robot every step with a full-map Dijkstra
-(``Planner.distances``) followed by an arg-min over all frontier cells. It follows its own
+``troopers.belief.frontier_mask``, and replans every planned robot every step with a full-map
+Dijkstra (``Planner.distances``) followed by an arg-min over all frontier cells: for ``nearest``
+every robot, for ``leader`` every leader (the troopers follow the potential field as in the
+strategy, whose per-step work has no incremental shortcut to replace). It follows its own
 trajectory; it is timed for fewer steps (``--ref-steps``) because it is slow.
 
 How to read the table
@@ -55,6 +60,7 @@ from __future__ import annotations
 
 import argparse
 import cProfile
+import dataclasses
 import gc
 import io
 import math
@@ -73,6 +79,7 @@ from troopers.maps.generate import START_POINT, obstacles
 from troopers.planning import shorten
 from troopers.policies import make_policy
 from troopers.policies.base import Action
+from troopers.policies.leader import LeaderTroopers
 from troopers.sensing import sense
 from troopers.sim import SimConfig, Simulation
 from troopers.team import Deployment
@@ -84,6 +91,7 @@ TEAMS = (4, 10, 50)
 RADII = (25, 40)  # sensor radius in cells
 SPREAD_M = 2.0  # deployment spread, enough distinct free cells for 50 robots
 T_MAX = 1e6  # never time out inside the benchmark
+STRATEGY_NAMES = ("nearest", "leader")
 
 
 # ----------------------------------------------------------------------------------- the maps
@@ -105,20 +113,21 @@ def tiled_grid(size: int, seed: int, layout: str) -> Grid:
 
 
 # ------------------------------------------------------------------------------ the reference
-class FullReplanNearest:
-    """Naive ``nearest``: every robot, every step, runs a full-map Dijkstra from its cell and
-    takes the closest frontier cell of the whole map."""
+class FullReplanChaser:
+    """Naive stand-in for :class:`troopers.policies.planned.FrontierChaser`: every robot it is
+    given, every step, runs a full-map Dijkstra from its cell and takes the closest frontier cell
+    of the whole map (no target is kept between steps)."""
 
-    name = "nearest-full-replan"
-
-    def reset(self, sim: Simulation, rng: np.random.Generator) -> None:
+    def __init__(self, n_robots: int):
         pass
 
-    def act(self, sim: Simulation) -> Action:
-        follow = sim.active.copy()
+    def forget(self, robots: np.ndarray) -> None:
+        pass
+
+    def update(self, sim: Simulation, robots: np.ndarray) -> tuple[dict[int, np.ndarray], np.ndarray]:
         idle = np.zeros(sim.n_robots, dtype=bool)
         paths: dict[int, np.ndarray] = {}
-        for i in np.flatnonzero(follow):
+        for i in robots:
             belief = sim.belief_of(int(i))
             x, y = float(sim.xy[i, 0]), float(sim.xy[i, 1])
             dist = sim.planner.distances(belief.known, (int(math.floor(y)), int(math.floor(x))))
@@ -129,7 +138,43 @@ class FullReplanNearest:
                 paths[int(i)] = np.empty((0, 2))
             else:
                 paths[int(i)] = shorten(belief.known, x, y, sim.planner.path_to(target))
+        return paths, idle
+
+
+class FullReplanNearest:
+    """Naive ``nearest``: every robot replans every step (:class:`FullReplanChaser`)."""
+
+    name = "nearest-full-replan"
+
+    def reset(self, sim: Simulation, rng: np.random.Generator) -> None:
+        self._chaser = FullReplanChaser(sim.n_robots)
+
+    def act(self, sim: Simulation) -> Action:
+        follow = sim.active.copy()
+        paths, idle = self._chaser.update(sim, np.flatnonzero(follow))
         return Action(follow=follow & ~idle, paths=paths, idle=idle)
+
+
+class FullReplanLeader(LeaderTroopers):
+    """Naive ``leader``: the same roles and trooper field, every leader replans every step
+    (:class:`FullReplanChaser`)."""
+
+    name = "leader-full-replan"
+
+    def reset(self, sim: Simulation, rng: np.random.Generator) -> None:
+        super().reset(sim, rng)
+        self._chaser = FullReplanChaser(sim.n_robots)
+
+
+def full_replan_policy(policy):
+    """The naive counterpart of ``policy`` (a ``nearest`` or ``leader`` strategy)."""
+    name = getattr(policy, "name", None)
+    if name == "nearest":
+        return FullReplanNearest()
+    if name == "leader":
+        return FullReplanLeader(r_lead=policy.r_lead, single_leader=policy.single_leader,
+                                **dataclasses.asdict(policy.params))
+    raise ValueError(f"the full-recompute reference implements {', '.join(STRATEGY_NAMES)} only, not {name!r}")
 
 
 class FullRecomputeSimulation(Simulation):
@@ -138,13 +183,12 @@ class FullRecomputeSimulation(Simulation):
     * sensing re-tests every cell of each robot's disc (the robot's own-sensed bits are cleared
       over its window, not over the map, before each scan);
     * the frontier set is rebuilt from the whole belief with :func:`frontier_mask`;
-    * the policy is :class:`FullReplanNearest` (the ``policy`` argument must be ``nearest``).
+    * the policy is the naive counterpart of ``policy`` (:func:`full_replan_policy`: ``nearest``
+      or ``leader``), whose planned robots replan every step with a full-map Dijkstra.
     """
 
     def __init__(self, grid: Grid, deployment: Deployment, policy, config: SimConfig | None = None):
-        if getattr(policy, "name", None) != "nearest":
-            raise ValueError("the full-recompute reference implements the 'nearest' policy only")
-        super().__init__(grid, deployment, FullReplanNearest(), config)
+        super().__init__(grid, deployment, full_replan_policy(policy), config)
 
     def _clear_own_window(self, i: int) -> None:
         h, w = self.grid.shape
@@ -203,10 +247,10 @@ class Timing:
         return float(np.percentile(self.ms, 90)) if self.ms else math.nan
 
 
-def build(cls, grid: Grid, robots: int, radius: int) -> Simulation:
+def build(cls, grid: Grid, robots: int, radius: int, strategy: str = "nearest") -> Simulation:
     deployment = Deployment((START_POINT,), robots=robots, spread=SPREAD_M)
     config = SimConfig(sensor_range=radius * RESOLUTION, t_max=T_MAX)
-    return cls(grid, deployment, make_policy("nearest"), config)
+    return cls(grid, deployment, make_policy(strategy), config)
 
 
 def time_steps(sim: Simulation, steps: int, seed: int) -> Timing:
@@ -223,11 +267,11 @@ def time_steps(sim: Simulation, steps: int, seed: int) -> Timing:
     return Timing(ms, int(sim.n_seen), sim.termination)
 
 
-def warm_up(seed: int, layout: str) -> None:
+def warm_up(seed: int, layout: str, strategy: str) -> None:
     """Run both simulators briefly so every numba kernel is compiled (or loaded) before timing."""
     grid = tiled_grid(TILE, seed, layout)
     for cls in (Simulation, FullRecomputeSimulation):
-        sim = build(cls, grid, 4, 25)
+        sim = build(cls, grid, 4, 25, strategy)
         sim.reset(seed)
         for _ in range(15):
             if sim.step():
@@ -245,6 +289,8 @@ def ref_steps_for(size: int, robots: int, args) -> int:
 # ------------------------------------------------------------------------------------ main
 def main(argv: list[str] | None = None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
+    ap.add_argument("--strategy", choices=STRATEGY_NAMES, default="nearest",
+                    help="strategy of the timed team and of its full-recompute reference (default nearest)")
     ap.add_argument("--quick", action="store_true", help="30 steps, teams 10 and 50, radius 40 only")
     ap.add_argument("--steps", type=int, default=None, help="incremental steps per row (default 100, quick 30)")
     ap.add_argument("--ref-steps", type=int, default=None,
@@ -262,8 +308,8 @@ def main(argv: list[str] | None = None) -> int:
 
     t_start = time.perf_counter()
     print(f"troopers per-step benchmark: layout={args.layout} seed={args.seed} steps={steps} "
-          f"resolution={RESOLUTION} m, policy=nearest, start={START_POINT} m spread={SPREAD_M} m")
-    warm_up(args.seed, args.layout)
+          f"resolution={RESOLUTION} m, policy={args.strategy}, start={START_POINT} m spread={SPREAD_M} m")
+    warm_up(args.seed, args.layout, args.strategy)
     grids = {size: tiled_grid(size, args.seed, args.layout) for size in MAP_SIZES}
 
     header = (f"{'robots':>6} {'radius':>6} {'map':>9} | {'inc med':>8} {'inc mean':>8} {'inc p90':>8} {'steps':>5} "
@@ -277,11 +323,11 @@ def main(argv: list[str] | None = None) -> int:
         for radius in radii:
             for size in MAP_SIZES:
                 grid = grids[size]
-                inc = time_steps(build(Simulation, grid, robots, radius), steps, args.seed)
+                inc = time_steps(build(Simulation, grid, robots, radius, args.strategy), steps, args.seed)
                 ref = None
                 ratio = math.nan
                 if not args.no_ref:
-                    ref = time_steps(build(FullRecomputeSimulation, grid, robots, radius),
+                    ref = time_steps(build(FullRecomputeSimulation, grid, robots, radius, args.strategy),
                                      ref_steps_for(size, robots, args), args.seed)
                     k = min(len(ref.ms), len(inc.ms))
                     if k:
@@ -321,7 +367,7 @@ def main(argv: list[str] | None = None) -> int:
         robots, radius, size = key
         print(f"\ncProfile of the slowest incremental row: {robots} robots, radius {radius}, {size}x{size}, "
               f"{steps} steps")
-        sim = build(Simulation, grids[size], robots, radius)
+        sim = build(Simulation, grids[size], robots, radius, args.strategy)
         sim.reset(args.seed)
         prof = cProfile.Profile()
         prof.enable()

@@ -88,3 +88,16 @@ def test_motion_along_a_validated_segment_is_never_blocked(seed, ax, ay, kx, ky,
         return
     px, py = x0 + s * (x1 - x0), y0 + s * (y1 - y0)
     assert segment_hit(grid, px, py, x1, y1, False, EPS_MOVE)[0] == NO_HIT
+
+
+@settings(max_examples=1500, deadline=None)
+@given(st.integers(0, 10_000), coord, coord, st.integers(0, 19), st.integers(0, 19), st.booleans())
+def test_specialised_line_of_sight_agrees_with_the_one_exact_test(seed, x0, y0, tc, tr, centre_start):
+    """The sensor's fast traversal decides exactly as segment_hit, corners and tolerances included."""
+    from troopers.segment import segment_sight
+
+    grid = random_truth(np.random.default_rng(seed), 20, 20, 0.2)
+    if centre_start:  # cell centres to cell centres: exact lattice-corner crossings are common
+        x0, y0 = np.floor(x0) + 0.5, np.floor(y0) + 0.5
+    x1, y1 = tc + 0.5, tr + 0.5
+    assert segment_sight(grid, x0, y0, x1, y1, EPS_MOVE) == (segment_hit(grid, x0, y0, x1, y1, True, EPS_MOVE)[0] == NO_HIT)

@@ -84,9 +84,9 @@ def integrate_forces(
         t, axis, cx, cy = segment_hit(known, x0, y0, x1, y1, False, EPS_MOVE)
         if t != NO_HIT:  # the guarded move: stop short of what is not known free
             length = math.hypot(x1 - x0, y1 - y0)
-            ts = max(0.0, t - guard / length) if length > 0 else 0.0
-            x1 = min(max(x0 + ts * (x1 - x0), cx + _EPS), cx + 1 - _EPS)
-            y1 = min(max(y0 + ts * (y1 - y0), cy + _EPS), cy + 1 - _EPS)
+            ts = max(0.0, t - guard / length) if length > 0 else 0.0  # a point of the free part
+            x1 = x0 + ts * (x1 - x0)
+            y1 = y0 + ts * (y1 - y0)
             if axis != 1:
                 vx = 0.0
             if axis != 0:

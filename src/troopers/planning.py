@@ -6,8 +6,8 @@ Dijkstra. Here Dijkstra runs on the 8-connected grid of known-free cells (diagon
 where both side cells are known free, so paths never cut a corner), stops at the first frontier
 cell it settles, and the cell path is then shortened by line of sight with the exact segment test
 of :mod:`troopers.segment`. That gives the same path up to grid error at a cost that grows with the
-area searched, not with the map. All buffers are allocated once per planner and reused; a search
-stamp marks which entries belong to the current search, so nothing is cleared between searches.
+area searched, not with the map. All buffers are allocated once per planner and reused; each
+cell's state carries the id of the search that wrote it, so nothing is cleared between searches.
 
 References
 ----------
@@ -27,49 +27,7 @@ from .segment import EPS_PLAN, segment_free
 __all__ = ["Planner"]
 
 _SQRT2 = math.sqrt(2.0)
-_DR = np.array([0, 0, 1, -1, 1, 1, -1, -1], dtype=np.int64)
-_DC = np.array([1, -1, 0, 0, 1, -1, 1, -1], dtype=np.int64)
-
-
-@njit(cache=True, inline="always")
-def _sift_up(heap: np.ndarray, hpos: np.ndarray, dist: np.ndarray, k: int) -> None:
-    v = heap[k]
-    dv = dist[v]
-    while k > 0:
-        p = (k - 1) >> 1
-        u = heap[p]
-        if dist[u] <= dv:
-            break
-        heap[k] = u
-        hpos[u] = k
-        k = p
-    heap[k] = v
-    hpos[v] = k
-
-
-@njit(cache=True, inline="always")
-def _pop(heap: np.ndarray, hpos: np.ndarray, dist: np.ndarray, n: int) -> int:
-    top = heap[0]
-    hpos[top] = -1
-    n -= 1
-    if n > 0:
-        v = heap[n]
-        dv = dist[v]
-        k = 0
-        while True:
-            child = 2 * k + 1
-            if child >= n:
-                break
-            if child + 1 < n and dist[heap[child + 1]] < dist[heap[child]]:
-                child += 1
-            if dist[heap[child]] >= dv:
-                break
-            heap[k] = heap[child]
-            hpos[heap[k]] = k
-            k = child
-        heap[k] = v
-        hpos[v] = k
-    return top
+_MAX_SID = 1 << 30  # search ids before the state array is cleared (state values stay < 2**62)
 
 
 @njit(cache=True)
@@ -80,56 +38,134 @@ def _dijkstra(
     stop_at_frontier: bool,
     dist: np.ndarray,
     parent: np.ndarray,
-    stamp: np.ndarray,
-    sid: int,
+    state: np.ndarray,
+    base: int,
+    hkey: np.ndarray,
     heap: np.ndarray,
-    hpos: np.ndarray,
-    dr: np.ndarray,
-    dc: np.ndarray,
 ) -> int:
+    """Dijkstra from the flat cells ``starts`` over the 8-connected known-free cells of ``known``.
+
+    Returns the first frontier cell settled (``stop_at_frontier``) or -1. ``state[v]`` says, for
+    this search, where cell ``v`` is: ``base`` is ``(search id) << 32``, so every value a search
+    writes is at least ``base - 1`` and those of earlier searches are below it; below
+    ``base - 1``: not reached yet; ``base - 1``: settled; ``base + k``: in the heap at
+    position ``k``. The binary heap keeps each entry's distance beside it (``hkey[k] ==
+    dist[heap[k]]``), so its comparisons read the heap alone; they are the same comparisons, on
+    the same values and in the same order, as those of a heap that looks up ``dist[heap[k]]``,
+    so ties are broken the same way and the settle order, the parents and the result are the
+    same. Everything is written out in this one loop: with the relaxation in a helper function
+    (inlined or not) numba's code ran about three times slower. ``known`` and ``fr_idx`` must be
+    C-contiguous (they are read through flat views).
+    """
     h, w = known.shape
+    kf = known.reshape(-1)
+    ff = fr_idx.reshape(-1)
+    cand = np.empty(8, dtype=np.int64)
+    settled = base - 1
     n = 0
     for s in starts:
-        if stamp[s] == sid:
+        if state[s] >= settled:
             continue
-        stamp[s] = sid
         dist[s] = 0.0
         parent[s] = -1
+        hkey[n] = 0.0
         heap[n] = s
-        hpos[s] = n
+        state[s] = base + n
         n += 1
     while n > 0:
-        u = _pop(heap, hpos, dist, n)
+        # pop the closest cell; the last entry sifts down from the root
+        u = heap[0]
+        du = hkey[0]
+        state[u] = settled
         n -= 1
-        r = u // w
-        c = u % w
-        if stop_at_frontier and fr_idx[r, c] >= 0:
+        if n > 0:
+            v = heap[n]
+            dv = hkey[n]
+            k = 0
+            while True:
+                child = 2 * k + 1
+                if child >= n:
+                    break
+                dch = hkey[child]
+                if child + 1 < n:
+                    d2 = hkey[child + 1]
+                    right = d2 < dch  # (a select, not a branch: the outcome is a coin toss)
+                    child = child + 1 if right else child
+                    dch = d2 if right else dch
+                if dch >= dv:
+                    break
+                x = heap[child]
+                hkey[k] = dch
+                heap[k] = x
+                state[x] = base + k
+                k = child
+            hkey[k] = dv
+            heap[k] = v
+            state[v] = base + k
+        if stop_at_frontier and ff[u] >= 0:
             return u
-        du = dist[u]
-        for k in range(8):
-            rr = r + dr[k]
-            cc = c + dc[k]
-            if rr < 0 or rr >= h or cc < 0 or cc >= w or known[rr, cc] != 0:
-                continue
-            if k >= 4:
-                if known[r, cc] != 0 or known[rr, c] != 0:
-                    continue
-                nd = du + _SQRT2
-            else:
-                nd = du + 1.0
-            v = rr * w + cc
-            if stamp[v] != sid:
-                stamp[v] = sid
-                dist[v] = nd
-                parent[v] = u
-                heap[n] = v
-                hpos[v] = n
+        # the neighbours in the order right, left, down, up, then the diagonals (+1, +1),
+        # (+1, -1), (-1, +1), (-1, -1); a diagonal only where both side cells are known free
+        r = u // w
+        c = u - r * w
+        f_r = c + 1 < w and kf[u + 1] == 0
+        f_l = c > 0 and kf[u - 1] == 0
+        f_d = r + 1 < h and kf[u + w] == 0
+        f_u = r > 0 and kf[u - w] == 0
+        m = 0
+        if f_r:
+            cand[m] = u + 1
+            m += 1
+        if f_l:
+            cand[m] = u - 1
+            m += 1
+        if f_d:
+            cand[m] = u + w
+            m += 1
+        if f_u:
+            cand[m] = u - w
+            m += 1
+        m_straight = m
+        if f_d and f_r and kf[u + w + 1] == 0:
+            cand[m] = u + w + 1
+            m += 1
+        if f_d and f_l and kf[u + w - 1] == 0:
+            cand[m] = u + w - 1
+            m += 1
+        if f_u and f_r and kf[u - w + 1] == 0:
+            cand[m] = u - w + 1
+            m += 1
+        if f_u and f_l and kf[u - w - 1] == 0:
+            cand[m] = u - w - 1
+            m += 1
+        d_straight = du + 1.0
+        d_diag = du + _SQRT2
+        for j in range(m):
+            v = cand[j]
+            nd = d_straight if j < m_straight else d_diag
+            st = state[v]
+            if st < settled:  # first reached: a new heap entry at the end
+                k = n
                 n += 1
-                _sift_up(heap, hpos, dist, n - 1)
-            elif hpos[v] >= 0 and nd < dist[v]:
-                dist[v] = nd
-                parent[v] = u
-                _sift_up(heap, hpos, dist, hpos[v])
+            elif st > settled and nd < dist[v]:  # in the heap, and this way is shorter
+                k = st - base
+            else:
+                continue
+            dist[v] = nd
+            parent[v] = u
+            while k > 0:  # sift up from k
+                p = (k - 1) >> 1
+                dp = hkey[p]
+                if dp <= nd:
+                    break
+                x = heap[p]
+                hkey[k] = dp
+                heap[k] = x
+                state[x] = base + k
+                k = p
+            hkey[k] = nd
+            heap[k] = v
+            state[v] = base + k
     return -1
 
 
@@ -194,6 +230,22 @@ def shorten(known: np.ndarray, x0: float, y0: float, cells: np.ndarray) -> np.nd
     return out[:k].copy()
 
 
+@njit(cache=True)
+def _plan(
+    known: np.ndarray, fr_idx: np.ndarray, x: float, y: float, dist: np.ndarray, parent: np.ndarray,
+    state: np.ndarray, base: int, hkey: np.ndarray, heap: np.ndarray,
+) -> tuple[int, np.ndarray]:
+    """:meth:`Planner.plan` in one call: the search from the cell of ``(x, y)``, the cell path and
+    its shortening (``(-1, empty)`` when no frontier is reachable)."""
+    w = known.shape[1]
+    starts = np.empty(1, dtype=np.int64)
+    starts[0] = int(math.floor(y)) * w + int(math.floor(x))
+    target = _dijkstra(known, fr_idx, starts, True, dist, parent, state, base, hkey, heap)
+    if target < 0:
+        return -1, np.empty((0, 2), dtype=np.float64)
+    return target, shorten(known, x, y, _trace(parent, target))
+
+
 class Planner:
     """Dijkstra to the nearest frontier on reused buffers (one planner serves a whole team).
 
@@ -208,20 +260,28 @@ class Planner:
         self.shape = shape
         self._dist = np.empty(n, dtype=np.float64)
         self._parent = np.empty(n, dtype=np.int32)
-        self._stamp = np.zeros(n, dtype=np.int32)
+        self._state = np.zeros(n, dtype=np.int64)  # see _dijkstra
+        self._hkey = np.empty(n, dtype=np.float64)
         self._heap = np.empty(n, dtype=np.int32)
-        self._hpos = np.empty(n, dtype=np.int32)
         self._sid = 0
 
-    def _search(self, known: np.ndarray, fr_idx: np.ndarray, starts: np.ndarray, stop: bool) -> int:
+    def _next_base(self) -> int:
+        """The ``base`` of a new search (see :func:`_dijkstra`)."""
         self._sid += 1
-        if self._sid >= np.iinfo(np.int32).max:
-            self._stamp[:] = 0
+        if self._sid >= _MAX_SID:
+            self._state[:] = 0
             self._sid = 1
-        return int(
-            _dijkstra(known, fr_idx, starts, stop, self._dist, self._parent, self._stamp, self._sid,
-                      self._heap, self._hpos, _DR, _DC)
-        )
+        return self._sid << 32
+
+    def _search(self, known: np.ndarray, fr_idx: np.ndarray, starts: np.ndarray, stop: bool) -> int:
+        base = self._next_base()
+        # the kernel reads the maps as flat arrays (no copy unless a caller passes a strided view)
+        return int(_dijkstra(np.ascontiguousarray(known), np.ascontiguousarray(fr_idx), starts, stop, self._dist,
+                             self._parent, self._state, base, self._hkey, self._heap))
+
+    def _reached(self) -> np.ndarray:
+        """Mask of the flat cells the last search reached (settled or still in its heap)."""
+        return self._state >= (self._sid << 32) - 1
 
     def nearest_frontier(self, known: np.ndarray, fr_idx: np.ndarray, start_rc: tuple[int, int]) -> int:
         """Flat index of the frontier cell closest by path length from ``start_rc``, or -1."""
@@ -248,14 +308,15 @@ class Planner:
         Returns ``(target, waypoints)``; ``(-1, None)`` when no frontier is reachable.
         """
         x, y = xy
-        target = self.nearest_frontier(known, fr_idx, (int(math.floor(y)), int(math.floor(x))))
+        target, waypoints = _plan(np.ascontiguousarray(known), np.ascontiguousarray(fr_idx), float(x), float(y),
+                                  self._dist, self._parent, self._state, self._next_base(), self._hkey, self._heap)
         if target < 0:
             return -1, None
-        return target, shorten(known, x, y, self.path_to(target))
+        return int(target), waypoints
 
     def distances(self, known: np.ndarray, start_rc: tuple[int, int]) -> np.ndarray:
         """Full Dijkstra reference: path lengths (cells) to every cell, ``inf`` where unreached."""
         no_frontier = np.full(known.shape, -1, dtype=np.int32)
         self._search(known, no_frontier, np.array([start_rc[0] * self.shape[1] + start_rc[1]]), False)
-        out = np.where(self._stamp == self._sid, self._dist, np.inf)
+        out = np.where(self._reached(), self._dist, np.inf)
         return out.reshape(self.shape)

@@ -24,7 +24,8 @@ import math
 import numpy as np
 from numba import njit
 
-__all__ = ["segment_hit", "segment_free", "NO_HIT", "EPS_MOVE", "EPS_PLAN"]
+__all__ = ["segment_hit", "segment_free", "segment_sight", "sight_blocker", "crosses_inside", "NO_HIT",
+           "EPS_MOVE", "EPS_PLAN"]
 
 NO_HIT = 2.0  # returned as the hit parameter when nothing blocks
 EPS_MOVE = 1e-9  # cells: corner tolerance of motion and sensing
@@ -136,3 +137,151 @@ def segment_hit(
 def segment_free(grid: np.ndarray, x0: float, y0: float, x1: float, y1: float, corner_eps: float) -> bool:
     """True when no cell the segment passes through blocks (end cell included)."""
     return segment_hit(grid, x0, y0, x1, y1, False, corner_eps)[0] == NO_HIT
+
+
+@njit(cache=True, inline="always")
+def sight_blocker(
+    grid: np.ndarray, x0: float, y0: float, cx: int, cy: int, x1: float, y1: float, ex: int, ey: int,
+    corner_eps: float,
+) -> int:
+    """Line of sight as ``segment_hit(grid, x0, y0, x1, y1, True, corner_eps)``, specialised.
+
+    For a caller that has the start cell ``(cx, cy)`` and the end cell ``(ex, ey)`` (``floor``
+    of the coordinates) and knows that the start cell does not block. Returns -1 where
+    :func:`segment_hit` returns :data:`NO_HIT` (line of sight), otherwise the flat index
+    ``row * width + col`` of the blocking cell it stopped at (-2 when that cell is outside the
+    grid).
+
+    The traversal is the same and takes the same decision at every cell: the same
+    floating-point values of ``tmx``/``tmy`` (same expressions, same order of accumulation) and
+    the same tests in the same order. Only what cannot change the answer differs: no hit
+    parameter is computed, and the corner tolerance in segment-parameter units,
+    ``corner_eps / hypot(dx, dy)``, is computed only when two crossings come close enough for it
+    to matter: ``ub = 4 corner_eps min(tdx, tdy)`` bounds it from above (``hypot(dx, dy)`` is at
+    least ``max(|dx|, |dy|)``, ``tdx, tdy`` are the rounded ``1 / |dx|, 1 / |dy|``, and the
+    factor 4 instead of 1 covers every rounding), so ``|tmx - tmy| > ub`` already means "no
+    corner".
+    """
+    h, w = grid.shape
+    dx = x1 - x0
+    dy = y1 - y0
+    inf = np.inf
+    if dx > 0:
+        sx = 1
+        tdx = 1.0 / dx
+        tmx = (cx + 1 - x0) / dx
+    elif dx < 0:
+        sx = -1
+        tdx = -1.0 / dx
+        tmx = (cx - x0) / dx
+    else:
+        sx = 0
+        tdx = inf
+        tmx = inf
+    if dy > 0:
+        sy = 1
+        tdy = 1.0 / dy
+        tmy = (cy + 1 - y0) / dy
+    elif dy < 0:
+        sy = -1
+        tdy = -1.0 / dy
+        tmy = (cy - y0) / dy
+    else:
+        sy = 0
+        tdy = inf
+        tmy = inf
+    ub = 4.0 * corner_eps * min(tdx, tdy)
+    teps = -1.0  # not computed yet
+    n_left = abs(ex - cx) + abs(ey - cy) + 2
+    while (cx != ex or cy != ey) and n_left > 0:
+        n_left -= 1
+        corner = False
+        if sx != 0 and sy != 0 and abs(tmx - tmy) <= ub:
+            if teps < 0.0:
+                length = math.hypot(dx, dy)
+                teps = corner_eps / length if length > 0 else 0.0
+            corner = abs(tmx - tmy) <= teps
+        if corner:
+            if min(tmx, tmy) > 1.0:
+                break
+            if _blocks(grid, cx + sx, cy):
+                return (cy * w + cx + sx) if 0 <= cx + sx < w and 0 <= cy < h else -2
+            if _blocks(grid, cx, cy + sy):
+                return ((cy + sy) * w + cx) if 0 <= cx < w and 0 <= cy + sy < h else -2
+            cx += sx
+            cy += sy
+            tmx += tdx
+            tmy += tdy
+        else:
+            xs = tmx < tmy
+            t = tmx if xs else tmy
+            if t > 1.0:
+                break
+            cx = cx + sx if xs else cx
+            cy = cy if xs else cy + sy
+            tmx = tmx + tdx if xs else tmx
+            tmy = tmy if xs else tmy + tdy
+        if cx == ex and cy == ey:
+            return -1
+        if cx < 0 or cy < 0 or cx >= w or cy >= h:
+            return -2
+        if grid[cy, cx] != 0:
+            return cy * w + cx
+    return -1
+
+
+@njit(cache=True)
+def segment_sight(grid: np.ndarray, x0: float, y0: float, x1: float, y1: float, corner_eps: float) -> bool:
+    """Line of sight to a cell: ``segment_hit(grid, x0, y0, x1, y1, True, corner_eps)[0] == NO_HIT``
+    for every input (see :func:`sight_blocker`), at a lower cost."""
+    cx = int(np.floor(x0))
+    cy = int(np.floor(y0))
+    if _blocks(grid, cx, cy):
+        return False
+    return sight_blocker(grid, x0, y0, cx, cy, x1, y1, int(np.floor(x1)), int(np.floor(y1)), corner_eps) == -1
+
+
+INSIDE_MARGIN = 1e-4  # cells: how deep inside a cell a segment must pass for crosses_inside
+
+
+@njit(cache=True, inline="always")
+def crosses_inside(x0: float, y0: float, x1: float, y1: float, bx: int, by: int) -> bool:
+    """True when the segment passes through the cell ``(bx, by)`` at least :data:`INSIDE_MARGIN`
+    inside its boundary, strictly between its end points.
+
+    A cheap sufficient test for a blocked line of sight: when ``(bx, by)`` blocks and is neither
+    the start nor the end cell of the segment, :func:`segment_hit` (and :func:`sight_blocker`)
+    report a hit. The traversal's crossing parameters are those of the exact segment up to
+    rounding (far below ``1e-9`` cells for any segment within a map of thousands of cells), and
+    it merges two crossings into a corner only within its corner tolerance (at most
+    :data:`EPS_PLAN`); both are far below the margin. So a stretch of the segment that deep
+    inside the cell meets no cell boundary and lies in a cell the traversal enters: this one. The
+    traversal cannot end before it: the segment leaves this cell before its end (``t < 1``) and
+    does not come back, so the end cell, the ``t > 1`` stop and the step budget all come later.
+    Unless it stopped at an earlier blocking cell, the traversal stops here: blocked either way.
+    The clipping here is rounded by about ``1e-15``, also far below the margin.
+    """
+    m = INSIDE_MARGIN
+    dx = x1 - x0
+    dy = y1 - y0
+    lo = 0.0
+    hi = 1.0
+    if dx != 0.0:
+        a = (bx + m - x0) / dx
+        b = (bx + 1 - m - x0) / dx
+        if a > b:
+            a, b = b, a
+        lo = max(lo, a)
+        hi = min(hi, b)
+    elif not (bx + m < x0 < bx + 1 - m):
+        return False
+    if dy != 0.0:
+        a = (by + m - y0) / dy
+        b = (by + 1 - m - y0) / dy
+        if a > b:
+            a, b = b, a
+        lo = max(lo, a)
+        hi = min(hi, b)
+    elif not (by + m < y0 < by + 1 - m):
+        return False
+    return 0.0 < lo < hi < 1.0

@@ -12,6 +12,14 @@ reaches is resolved.
 The scan visits only the robot's disc and skips cells the robot has already sensed itself (the
 ground truth is static and each cell's test depends on that cell alone, so sensing it again could
 change nothing). Per-step cost therefore grows with what is in view, never with the map.
+
+The cells a robot cannot see are tested again at every scan, so those tests are kept cheap, with
+the same outcome as tracing every line of sight with :func:`~troopers.segment.segment_hit`: the
+inside of a wall (an obstacle whose four side neighbours are occupied) is rejected before any
+trace; a line of sight to a free cell that passes well inside an obstacle cell that blocked a
+recent line of sight (the last one, or the last one in the same column) is blocked
+(:func:`~troopers.segment.crosses_inside`, a sufficient condition); every other line is traced by
+:func:`~troopers.segment.sight_blocker`, the same traversal as ``segment_hit``.
 """
 
 from __future__ import annotations
@@ -21,45 +29,41 @@ import math
 import numpy as np
 from numba import njit
 
-from .segment import EPS_MOVE, NO_HIT, segment_hit
+from .segment import EPS_MOVE, crosses_inside, sight_blocker
 
 __all__ = ["sense", "visible_cells_oracle", "disc_cell_count", "FACE_INSET"]
-
-
-@njit(cache=True, inline="always")
-def _clear(truth: np.ndarray, x: float, y: float, tx: float, ty: float) -> bool:
-    """No occupied cell on the segment before the cell containing ``(tx, ty)``."""
-    return segment_hit(truth, x, y, tx, ty, True, EPS_MOVE)[0] == NO_HIT
 
 
 FACE_INSET = 0.05  # cells: how far inside a face the sensor aims at it (no grazing-angle hits)
 
 
 @njit(cache=True, inline="always")
-def _free(truth: np.ndarray, r: int, c: int) -> bool:
-    h, w = truth.shape
-    return 0 <= r < h and 0 <= c < w and truth[r, c] == 0
+def _clear(truth: np.ndarray, x: float, y: float, cx: int, cy: int, tx: float, ty: float, c: int, r: int) -> bool:
+    """``segment_hit(truth, x, y, tx, ty, True, EPS_MOVE)`` finds nothing, for an aim point
+    ``(tx, ty)`` inside the cell ``[r, c]`` seen from ``(x, y)`` in the free cell ``(cx, cy)``."""
+    return sight_blocker(truth, x, y, cx, cy, tx, ty, c, r, EPS_MOVE) == -1
 
 
 @njit(cache=True)
-def _in_sight(truth: np.ndarray, x: float, y: float, r: int, c: int) -> bool:
-    """Line of sight from ``(x, y)`` to the centre of ``[r, c]`` or, for an obstacle, to a point
-    just inside the middle of an exposed face (one with free space behind it) turned towards the
-    robot. An obstacle with no exposed face is the inside of a wall: never seen, not traced."""
-    if truth[r, c] == 0:
-        return _clear(truth, x, y, c + 0.5, r + 0.5)
-    left = x < c and _free(truth, r, c - 1)
-    right = x > c + 1 and _free(truth, r, c + 1)
-    below = y < r and _free(truth, r - 1, c)
-    above = y > r + 1 and _free(truth, r + 1, c)
+def _wall_in_sight(truth: np.ndarray, x: float, y: float, cx: int, cy: int, r: int, c: int) -> bool:
+    """Line of sight from ``(x, y)`` (in the free cell ``(cx, cy)``) to the obstacle ``[r, c]``:
+    to its centre or to a point just inside the middle of an exposed face (one with free space
+    behind it) turned towards the robot. An obstacle with no exposed face is the inside of a
+    wall: never seen, not traced. (Not inlined: the scan loop stays small and fast; it tests
+    for a wall's inside itself, and most obstacle cells are inside walls.)"""
+    h, w = truth.shape
+    left = x < c and c > 0 and truth[r, c - 1] == 0
+    right = x > c + 1 and c < w - 1 and truth[r, c + 1] == 0
+    below = y < r and r > 0 and truth[r - 1, c] == 0
+    above = y > r + 1 and r < h - 1 and truth[r + 1, c] == 0
     if not (left or right or below or above):
         return False
-    if _clear(truth, x, y, c + 0.5, r + 0.5):
+    if _clear(truth, x, y, cx, cy, c + 0.5, r + 0.5, c, r):
         return True
-    return ((left and _clear(truth, x, y, c + FACE_INSET, r + 0.5))
-            or (right and _clear(truth, x, y, c + 1 - FACE_INSET, r + 0.5))
-            or (below and _clear(truth, x, y, c + 0.5, r + FACE_INSET))
-            or (above and _clear(truth, x, y, c + 0.5, r + 1 - FACE_INSET)))
+    return ((left and _clear(truth, x, y, cx, cy, c + FACE_INSET, r + 0.5, c, r))
+            or (right and _clear(truth, x, y, cx, cy, c + 1 - FACE_INSET, r + 0.5, c, r))
+            or (below and _clear(truth, x, y, cx, cy, c + 0.5, r + FACE_INSET, c, r))
+            or (above and _clear(truth, x, y, cx, cy, c + 0.5, r + 1 - FACE_INSET, c, r)))
 
 
 @njit(cache=True)
@@ -112,30 +116,74 @@ def sense(
     n_seen = 0
     n_expl = 0
     ir = int(math.ceil(radius)) + 1
+    col_blocker = np.empty(2 * ir + 1, dtype=np.int64)
     for k in range(robots.shape[0]):
         i = robots[k]
         x = xy[i, 0]
         y = xy[i, 1]
         cx = int(math.floor(x))
         cy = int(math.floor(y))
+        # a robot in a blocking cell (never the case in a simulation) sees only the 8 touching ones
+        start_free = 0 <= cx < w and 0 <= cy < h and truth[cy, cx] == 0
+        # obstacle cells that blocked recent lines of sight to free cells: the last one, and per
+        # column the last one of an earlier row; a line passing well inside one is blocked
+        # (crosses_inside), with no traversal needed
+        last_blocker = -1
+        col_blocker[:] = -1
         for r in range(max(0, cy - ir), min(h - 1, cy + ir) + 1):
             ddy = r + 0.5 - y
-            rest = r2 - ddy * ddy
+            ddy2 = ddy * ddy
+            rest = r2 - ddy2
             c_lo, c_hi = 1, 0
             if rest >= 0.0:  # the disc's span of cell centres on this row
                 half = math.sqrt(rest)
                 c_lo = max(0, int(math.ceil(x - 0.5 - half)))
                 c_hi = min(w - 1, int(math.floor(x - 0.5 + half)))
-            if abs(r - cy) <= 1:  # the cells touching the robot's own are always in
+            near_row = abs(r - cy) <= 1
+            if near_row:  # the cells touching the robot's own are always in
                 c_lo = min(c_lo, max(0, cx - 1))
                 c_hi = max(c_hi, min(w - 1, cx + 1))
-            for c in range(c_lo, c_hi + 1):
-                if (own_bits[i, r, c >> 3] >> (c & 7)) & 1:
+            bits = own_bits[i, r]
+            c = c_lo
+            while c <= c_hi:
+                byte = bits[c >> 3]
+                if byte == 0xFF:  # the rest of these 8 cells were all sensed already
+                    c = (c | 7) + 1
                     continue
-                if abs(r - cy) > 1 or abs(c - cx) > 1:
-                    if (c + 0.5 - x) ** 2 + ddy * ddy > r2 or not _in_sight(truth, x, y, r, c):
+                if (byte >> (c & 7)) & 1:
+                    c += 1
+                    continue
+                if not near_row or abs(c - cx) > 1:
+                    if (c + 0.5 - x) ** 2 + ddy2 > r2 or not start_free:
+                        c += 1
                         continue
-                own_bits[i, r, c >> 3] |= np.uint8(1 << (c & 7))
+                    if truth[r, c] != 0:
+                        # inside a wall when all four side neighbours are occupied (an index
+                        # clamped at the map's edge reads [r, c] itself: no free cell there)
+                        visible = not (truth[r, max(c - 1, 0)] != 0 and truth[r, min(c + 1, w - 1)] != 0
+                                       and truth[max(r - 1, 0), c] != 0 and truth[min(r + 1, h - 1), c] != 0
+                                       ) and _wall_in_sight(truth, x, y, cx, cy, r, c)
+                    else:
+                        tx = c + 0.5
+                        ty = r + 0.5
+                        j = c - cx + ir
+                        b = col_blocker[j]
+                        if last_blocker >= 0 and crosses_inside(x, y, tx, ty, last_blocker % w, last_blocker // w):
+                            visible = False
+                            col_blocker[j] = last_blocker
+                        elif b >= 0 and crosses_inside(x, y, tx, ty, b % w, b // w):
+                            visible = False
+                            last_blocker = b
+                        else:
+                            b = sight_blocker(truth, x, y, cx, cy, tx, ty, c, r, EPS_MOVE)
+                            visible = b == -1
+                            if b >= 0:
+                                last_blocker = b
+                                col_blocker[j] = b
+                    if not visible:
+                        c += 1
+                        continue
+                bits[c >> 3] |= np.uint8(1 << (c & 7))
                 own_count[i] += 1
                 if belief[r, c] < 0:
                     belief[r, c] = truth[r, c]
@@ -146,6 +194,7 @@ def sense(
                     n_seen += 1
                     if reach_free[r, c]:
                         n_expl += 1
+                c += 1
     return n_new, n_seen, n_expl
 
 
