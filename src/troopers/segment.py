@@ -40,6 +40,16 @@ def _blocks(grid: np.ndarray, cx: int, cy: int) -> bool:
     return grid[cy, cx] != 0
 
 
+@njit(cache=True, inline="always")
+def _axis_start(p0: float, c: int, d: float) -> tuple[int, float, float]:
+    """Step sign, parameter per cell and parameter of the first boundary crossing on one axis."""
+    if d > 0:
+        return 1, 1.0 / d, (c + 1 - p0) / d
+    if d < 0:
+        return -1, -1.0 / d, (c - p0) / d
+    return 0, np.inf, np.inf
+
+
 @njit(cache=True)
 def segment_hit(
     grid: np.ndarray, x0: float, y0: float, x1: float, y1: float, skip_last: bool, corner_eps: float
@@ -74,31 +84,8 @@ def segment_hit(
         return 0.0, -1, cx, cy
     dx = x1 - x0
     dy = y1 - y0
-    inf = np.inf
-    if dx > 0:
-        sx = 1
-        tdx = 1.0 / dx
-        tmx = (cx + 1 - x0) / dx
-    elif dx < 0:
-        sx = -1
-        tdx = -1.0 / dx
-        tmx = (cx - x0) / dx
-    else:
-        sx = 0
-        tdx = inf
-        tmx = inf
-    if dy > 0:
-        sy = 1
-        tdy = 1.0 / dy
-        tmy = (cy + 1 - y0) / dy
-    elif dy < 0:
-        sy = -1
-        tdy = -1.0 / dy
-        tmy = (cy - y0) / dy
-    else:
-        sy = 0
-        tdy = inf
-        tmy = inf
+    sx, tdx, tmx = _axis_start(x0, cx, dx)
+    sy, tdy, tmy = _axis_start(y0, cy, dy)
     length = math.hypot(dx, dy)
     teps = corner_eps / length if length > 0 else 0.0
     n_left = abs(ex - cx) + abs(ey - cy) + 2
@@ -165,31 +152,8 @@ def sight_blocker(
     h, w = grid.shape
     dx = x1 - x0
     dy = y1 - y0
-    inf = np.inf
-    if dx > 0:
-        sx = 1
-        tdx = 1.0 / dx
-        tmx = (cx + 1 - x0) / dx
-    elif dx < 0:
-        sx = -1
-        tdx = -1.0 / dx
-        tmx = (cx - x0) / dx
-    else:
-        sx = 0
-        tdx = inf
-        tmx = inf
-    if dy > 0:
-        sy = 1
-        tdy = 1.0 / dy
-        tmy = (cy + 1 - y0) / dy
-    elif dy < 0:
-        sy = -1
-        tdy = -1.0 / dy
-        tmy = (cy - y0) / dy
-    else:
-        sy = 0
-        tdy = inf
-        tmy = inf
+    sx, tdx, tmx = _axis_start(x0, cx, dx)
+    sy, tdy, tmy = _axis_start(y0, cy, dy)
     ub = 4.0 * corner_eps * min(tdx, tdy)
     teps = -1.0  # not computed yet
     n_left = abs(ex - cx) + abs(ey - cy) + 2
