@@ -199,6 +199,63 @@ def run(
         _print_summary(result, out_dir, Console())
 
 
+@app.command("compare")
+def compare_cmd(
+    scenario: Annotated[Optional[Path], typer.Argument(help="Scenario file (TOML); default: the built-in default.")] = None,
+    strategies: Annotated[str, typer.Option(help="Comma-separated strategies.")] = "leader,field,nearest",
+    seeds: Annotated[int, typer.Option(help="Number of seeds (0, 1, ... N-1), the same for every strategy.")] = 20,
+    workers: Annotated[Optional[int], typer.Option(help="Worker processes (default: one per core).")] = None,
+    out: Annotated[Optional[Path], typer.Option(help="Output folder (default runs/compare-<timestamp>).")] = None,
+    quiet: Annotated[bool, typer.Option("--quiet", "-q", help="Print nothing but errors.")] = False,
+) -> None:
+    """Run several strategies on the same seeds; write comparison.csv, comparison.md, runs.csv and a figure."""
+    from .compare import compare
+    from .policies import strategy_names
+
+    base: Scenario = load_scenario(scenario) if scenario is not None else DEFAULT_SCENARIO
+    names = [s.strip() for s in strategies.split(",") if s.strip()]
+    for name in names:
+        if name not in strategy_names():
+            raise _UsageError(f"--strategies: unknown strategy {name!r}; choose from {', '.join(strategy_names())}")
+    if not names:
+        raise _UsageError("--strategies: give at least one strategy")
+    if seeds < 1:
+        raise _UsageError(f"--seeds {seeds}: must be >= 1")
+    if workers is not None and workers < 1:
+        raise _UsageError(f"--workers {workers}: must be >= 1")
+    build_simulation(base).reset(0)  # validate the scenario (map, starts, parameters) before any work
+    result = compare(base, names, range(seeds), workers=workers)
+    out_dir = out or Path("runs") / time.strftime("compare-%Y%m%d-%H%M%S")
+    try:
+        out_dir.parent.mkdir(parents=True, exist_ok=True)
+        with tempfile.TemporaryDirectory(prefix=".troopers-", dir=out_dir.parent) as tmp:
+            atomic_write_text(Path(tmp) / "comparison.csv", result.csv())
+            atomic_write_text(Path(tmp) / "comparison.md", result.markdown())
+            keys = [k for k in result.runs[0] if k not in ("events", "path_length")]
+            rows = [",".join(keys)] + [",".join("" if r[k] is None else str(r[k]) for k in keys) for r in result.runs]
+            atomic_write_text(Path(tmp) / "runs.csv", "\n".join(rows) + "\n")
+            try:
+                import matplotlib
+            except ImportError:
+                pass
+            else:
+                matplotlib.use("Agg")
+                import matplotlib.pyplot as plt
+
+                fig, ax = plt.subplots(figsize=(7, 4))
+                result.plot(ax=ax)
+                ax.set_title(f"{Path(base.map).stem}: explored over time, {seeds} seeds", fontsize=9)
+                fig.tight_layout()
+                fig.savefig(Path(tmp) / "coverage.png", dpi=120)
+                plt.close(fig)
+            _publish(Path(tmp), out_dir)
+    except OSError as exc:
+        raise _UsageError(f"cannot write to {out_dir}: {exc.strerror or exc}") from None
+    if not quiet:
+        Console().print(result.markdown())
+        Console().print(f"written to {out_dir}")
+
+
 maps_app = typer.Typer(help="List, show, generate and convert maps.", no_args_is_help=True)
 app.add_typer(maps_app, name="maps")
 

@@ -1,0 +1,128 @@
+"""Compare strategies on one scenario over the same seeds (in parallel processes).
+
+Every strategy runs on the same seeds, hence the same deployments, so that differences come from
+the strategies alone. The table gives the completion rate and, over the runs that reached each
+level, the mean of ``t_90`` and ``t_99`` with a 95 % Student-t confidence interval, and the mean
+path length and overlap rate.
+"""
+
+from __future__ import annotations
+
+import csv
+import io
+import math
+from concurrent.futures import Executor, ProcessPoolExecutor
+from dataclasses import dataclass
+from typing import Any, Sequence
+
+import numpy as np
+from scipy import stats
+
+from .scenario import Scenario, run_scenario
+
+__all__ = ["Comparison", "compare", "mean_ci"]
+
+COLUMNS = ["strategy", "runs", "completion_rate", "t_90_mean", "t_90_ci95", "t_90_runs", "t_99_mean",
+           "t_99_ci95", "t_99_runs", "path_length_mean", "overlap_rate_mean"]
+
+
+def mean_ci(values: Sequence[float]) -> tuple[float | None, float | None]:
+    """Mean and half-width of its 95 % Student-t confidence interval (None when undefined)."""
+    v = np.asarray([x for x in values if x is not None], dtype=float)
+    if len(v) == 0:
+        return None, None
+    if len(v) == 1:
+        return float(v[0]), None
+    half = stats.t.ppf(0.975, len(v) - 1) * v.std(ddof=1) / math.sqrt(len(v))
+    return float(v.mean()), float(half)
+
+
+def _one(scenario: Scenario) -> tuple[dict, np.ndarray, np.ndarray]:
+    r = run_scenario(scenario)
+    return r.summary, r.t, r.explored
+
+
+@dataclass
+class Comparison:
+    """Per-run summaries and coverage curves of a comparison, and its table."""
+
+    runs: list[dict]
+    curves: dict[str, list[tuple[np.ndarray, np.ndarray]]]
+
+    def table(self) -> list[dict[str, Any]]:
+        rows = []
+        for strategy, curves in self.curves.items():
+            runs = [r for r in self.runs if r["strategy"] == strategy]
+            t90, h90 = mean_ci([r["t_90"] for r in runs])
+            t99, h99 = mean_ci([r["t_99"] for r in runs])
+            rows.append({
+                "strategy": strategy, "runs": len(runs),
+                "completion_rate": float(np.mean([r["termination"] == "complete" for r in runs])),
+                "t_90_mean": t90, "t_90_ci95": h90, "t_90_runs": sum(r["t_90"] is not None for r in runs),
+                "t_99_mean": t99, "t_99_ci95": h99, "t_99_runs": sum(r["t_99"] is not None for r in runs),
+                "path_length_mean": float(np.mean([r["path_length_total"] for r in runs])),
+                "overlap_rate_mean": float(np.mean([r["overlap_rate"] for r in runs])),
+            })
+        return rows
+
+    def csv(self) -> str:
+        buf = io.StringIO()
+        writer = csv.DictWriter(buf, fieldnames=COLUMNS, lineterminator="\n")
+        writer.writeheader()
+        for row in self.table():
+            writer.writerow({k: ("" if v is None else v) for k, v in row.items()})
+        return buf.getvalue()
+
+    def markdown(self) -> str:
+        def ci(m: float | None, h: float | None, n: int) -> str:
+            if m is None:
+                return "never reached"
+            return f"{m:.1f}" + (f" ± {h:.1f}" if h is not None else "") + f" (n={n})"
+
+        lines = ["| strategy | runs | complete | t_90 (s) | t_99 (s) | path length (m) | overlap rate |",
+                 "|---|---|---|---|---|---|---|"]
+        for r in self.table():
+            lines.append(f"| {r['strategy']} | {r['runs']} | {100 * r['completion_rate']:.0f} % | "
+                         f"{ci(r['t_90_mean'], r['t_90_ci95'], r['t_90_runs'])} | "
+                         f"{ci(r['t_99_mean'], r['t_99_ci95'], r['t_99_runs'])} | "
+                         f"{r['path_length_mean']:.1f} | {r['overlap_rate_mean']:.2f} |")
+        return "\n".join(lines) + "\n\nMeans over the runs that reached the level, with 95 % confidence intervals.\n"
+
+    def plot(self, ax: Any = None) -> list[Any]:
+        """Explored fraction over time per strategy: the mean across seeds and the min-max band."""
+        if ax is None:
+            import matplotlib.pyplot as plt
+
+            _, ax = plt.subplots(figsize=(7, 4))
+        artists: list[Any] = []
+        for strategy, curves in self.curves.items():
+            end = max(t[-1] for t, _ in curves)
+            grid = np.linspace(0.0, end, 400)
+            f = np.array([np.interp(grid, t, e, right=e[-1]) for t, e in curves]) * 100
+            (line,) = ax.plot(grid, f.mean(axis=0), lw=1.6, label=f"{strategy} (mean of {len(curves)})")
+            artists += [line, ax.fill_between(grid, f.min(axis=0), f.max(axis=0), color=line.get_color(), alpha=0.2)]
+        ax.set_xlabel("time (s)")
+        ax.set_ylabel("explored (%)")
+        ax.set_ylim(0, 101)
+        ax.grid(alpha=0.3)
+        ax.legend(loc="lower right", fontsize=8)
+        return artists
+
+
+def compare(scenario: Scenario, strategies: Sequence[str], seeds: Sequence[int],
+            executor: Executor | None = None, workers: int | None = None) -> Comparison:
+    """Run ``scenario`` with every strategy on every seed; results never depend on the order.
+
+    Strategy parameters of ``scenario`` are kept only for its own strategy.
+    """
+    jobs = [scenario.replace(strategy=s, seed=int(seed), params=scenario.params if s == scenario.strategy else ())
+            for s in strategies for seed in seeds]
+    if executor is None:
+        with ProcessPoolExecutor(max_workers=workers) as pool:
+            results = list(pool.map(_one, jobs))
+    else:
+        results = list(executor.map(_one, jobs))
+    curves: dict[str, list[tuple[np.ndarray, np.ndarray]]] = {s: [] for s in strategies}
+    for (summary, t, explored) in results:
+        curves[summary["strategy"]].append((t, explored))
+    return Comparison(runs=[r[0] for r in results], curves=curves)
