@@ -51,7 +51,7 @@ class Comparison:
 
     def table(self) -> list[dict[str, Any]]:
         rows = []
-        for strategy, curves in self.curves.items():
+        for strategy in self.curves:
             runs = [r for r in self.runs if r["strategy"] == strategy]
             t90, h90 = mean_ci([r["t_90"] for r in runs])
             t99, h99 = mean_ci([r["t_99"] for r in runs])

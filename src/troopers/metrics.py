@@ -30,7 +30,7 @@ __all__ = ["Series", "Result", "first_time_at"]
 class Series:
     """Per-step records: time, explored fraction, positions (metres) and roles."""
 
-    def __init__(self, n_robots: int):
+    def __init__(self) -> None:
         self.t: list[float] = []
         self.explored: list[float] = []
         self.xy: list[np.ndarray] = []

@@ -194,7 +194,7 @@ class Simulation:
         self._last_new_t = 0.0
         self._sense()
         self._share()
-        self.series = Series(n)
+        self.series = Series()
         self.series.record(self)
         self.policy.reset(self, np.random.default_rng(policy_ss))
         self._wall_start = time.perf_counter()
