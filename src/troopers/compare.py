@@ -101,11 +101,9 @@ class Comparison:
             f = np.array([np.interp(grid, t, e, right=e[-1]) for t, e in curves]) * 100
             (line,) = ax.plot(grid, f.mean(axis=0), lw=1.6, label=f"{strategy} (mean of {len(curves)})")
             artists += [line, ax.fill_between(grid, f.min(axis=0), f.max(axis=0), color=line.get_color(), alpha=0.2)]
-        ax.set_xlabel("time (s)")
-        ax.set_ylabel("explored (%)")
-        ax.set_ylim(0, 101)
-        ax.grid(alpha=0.3)
-        ax.legend(loc="lower right", fontsize=8)
+        from .viz.figures import coverage_axes
+
+        coverage_axes(ax)
         return artists
 
 

@@ -15,7 +15,7 @@ from ..belief import frontier_mask
 if TYPE_CHECKING:
     from ..metrics import Result
 
-__all__ = ["plot_map", "plot_coverage", "save_figures"]
+__all__ = ["plot_map", "plot_coverage", "coverage_axes", "save_figures"]
 
 
 def _axes(ax: Any) -> Any:
@@ -59,15 +59,20 @@ def plot_map(result: "Result", ax: Any = None) -> list[Any]:
     return artists
 
 
-def plot_coverage(result: "Result", ax: Any = None, label: str | None = None) -> list[Any]:
-    """Explored fraction of the reachable free area over simulated time (as the paper's fig. 5)."""
-    ax = _axes(ax)
-    artists = ax.plot(result.t, 100 * result.explored, lw=1.5, label=label or result.summary["strategy"])
+def coverage_axes(ax: Any) -> None:
+    """Label axes for explored fraction (%) over simulated time (s)."""
     ax.set_xlabel("time (s)")
     ax.set_ylabel("explored (%)")
     ax.set_ylim(0, 101)
     ax.grid(alpha=0.3)
     ax.legend(loc="lower right", fontsize=8)
+
+
+def plot_coverage(result: "Result", ax: Any = None, label: str | None = None) -> list[Any]:
+    """Explored fraction of the reachable free area over simulated time (as the paper's fig. 5)."""
+    ax = _axes(ax)
+    artists = ax.plot(result.t, 100 * result.explored, lw=1.5, label=label or result.summary["strategy"])
+    coverage_axes(ax)
     return artists
 
 
