@@ -200,3 +200,40 @@ def test_planning_many_robots_at_once_equals_planning_each():
         assert target == t and (wps is None) == (w is None)
         assert w is None or np.array_equal(wps, w)
     assert any(t >= 0 for t, _ in many) and any(t < 0 for t, _ in many)
+
+
+@settings(max_examples=20, deadline=None)
+@given(st.integers(0, 100_000), st.sampled_from([1, 50, 10**9]))
+def test_a_shared_search_gives_each_robot_a_closest_frontier(seed, budget):
+    """Robots that replan together share one search from all frontier cells: each still gets a
+    closest frontier by path length (csgraph), over free legs; robots it does not reach within its
+    budget (1 cell: hardly any) search on their own, and walled-in ones get none."""
+    rng = np.random.default_rng(seed)
+    known = random_belief(rng, 24, 30)
+    known[0:5, 0:5] = 1
+    known[2, 2] = 0  # walled in
+    b = BeliefMap(known.shape)
+    b.known[:] = known
+    b.mark_changed(np.arange(known.size))
+    free = np.argwhere(known == 0)
+    pick = free[rng.choice(len(free), size=min(12, len(free)), replace=False)]
+    pick[0] = (2, 2)
+    xy = np.column_stack([pick[:, 1] + rng.random(len(pick)), pick[:, 0] + rng.random(len(pick))])
+    robots = np.arange(len(xy))
+    planner = Planner(known.shape)
+    planner._record(b.known).search_cost = budget
+    got = planner.plan_many(b.known, b.frontier_index, xy, robots, b.frontier_flat())
+    assert (planner._marks() == -1).all()
+    w = known.shape[1]
+    for (r, c), (x, y), (target, wps) in zip(pick, xy, got):
+        ref = csgraph_distances(known, (r, c))
+        reachable = (b.frontier_index >= 0) & np.isfinite(ref)
+        if not reachable.any():
+            assert target == -1 and wps is None
+            continue
+        assert reachable.flat[target]
+        assert math.isclose(ref.flat[target], ref[reachable].min(), abs_tol=1e-9)
+        legs = np.vstack([[x, y], wps])
+        assert legs[-1].tolist() == [target % w + 0.5, target // w + 0.5]
+        assert all(segment_free(b.known, *p, *q, EPS_PLAN) for p, q in zip(legs[:-1], legs[1:]))
+    assert got[0][0] == -1

@@ -38,6 +38,8 @@ _FIRST_FIELD = 1 << 20  # work (cells settled beyond _CHEAP) before the first fi
 _FIELD_RENT = 2  # a field is rebuilt after searches settled this many times the cells its build did
 _FIELDS_KEPT = 4  # belief arrays whose fields a planner keeps (one per recent sub-team)
 _NO_FIELD = np.empty(0, dtype=np.uint8)
+_UNBOUNDED = 1 << 62  # a search budget that never runs out
+_NO_SOURCES = np.empty(0, dtype=np.int64)
 
 
 @njit(cache=True)
@@ -53,8 +55,10 @@ def _dijkstra(
     queue: np.ndarray,
     max_dist: float = np.inf,
 ) -> int:
-    """:func:`_search_cells` without the count of settled cells."""
-    return _search_cells(known, fr_idx, starts, stop_at_frontier, dist, parent, state, base, queue, max_dist)[0]
+    """:func:`_search_cells` for one goal (``stop_at_frontier``) or none, without the count of
+    settled cells."""
+    return _search_cells(known, fr_idx, starts, 1 if stop_at_frontier else 0, dist, parent, state, base, queue,
+                         max_dist, _UNBOUNDED)[0]
 
 
 @njit(cache=True)
@@ -62,20 +66,24 @@ def _search_cells(
     known: np.ndarray,
     fr_idx: np.ndarray,
     starts: np.ndarray,
-    stop_at_frontier: bool,
+    goals: int,
     dist: np.ndarray,
     parent: np.ndarray,
     state: np.ndarray,
     base: int,
     queue: np.ndarray,
     max_dist: float,
+    budget: int,
 ) -> tuple[int, int]:
     """Dijkstra from the flat cells ``starts`` over the 8-connected known-free cells of ``known``;
     returns ``(result, cells settled)``.
 
-    Returns the frontier cell (``fr_idx >= 0``) closest by path length, the lowest flat index
-    among equally close ones (``stop_at_frontier``), or -1. The search also ends, returning -1,
-    once every cell within ``max_dist`` (cells) is settled: then exactly those are settled.
+    A *goal* is a cell with ``fr_idx >= 0`` (the frontier cells, or any marked cells). With
+    ``goals == 1`` the result is the goal cell closest by path length, the lowest flat index
+    among equally close ones, or -1. With ``goals > 1`` the search ends once that many goal
+    cells are settled, or once ``budget`` cells are, and returns how many goals it settled; with
+    ``goals == 0`` it returns -1. Any search also ends, returning -1, once every cell within
+    ``max_dist`` (cells) is settled: then exactly those are settled.
 
     The queue holds cells in buckets of unit width by distance (Dial 1969): every step costs at
     least 1, so settling a cell of bucket ``i`` can only improve cells of buckets ``i + 1`` and
@@ -101,6 +109,7 @@ def _search_cells(
     cap = queue.shape[1]
     fill = np.zeros(3, dtype=np.int64)
     n_settled = 0
+    n_goals = 0
     for s in starts:
         if state[s] >= settled:
             continue
@@ -119,7 +128,7 @@ def _search_cells(
             i += 1
             continue
         if i > max_dist:
-            return -1, n_settled
+            return -1 if goals < 2 else n_goals, n_settled
         best = -1
         k = 0
         while k < fill[b]:  # (cells pushed now go to the next two buckets, never to this one)
@@ -132,7 +141,12 @@ def _search_cells(
                 continue
             state[u] = settled
             n_settled += 1
-            if stop_at_frontier and ff[u] >= 0 and (best < 0 or du < dist[best] or (du == dist[best] and u < best)):
+            if goals > 1:
+                if ff[u] >= 0:
+                    n_goals += 1
+                if n_goals == goals or n_settled >= budget:
+                    return n_goals, n_settled
+            elif goals == 1 and ff[u] >= 0 and (best < 0 or du < dist[best] or (du == dist[best] and u < best)):
                 best = u
             if best >= 0:
                 continue  # the rest of this bucket is settled only to compare it with the best
@@ -191,7 +205,7 @@ def _search_cells(
         if best >= 0:
             return best, n_settled
         i += 1
-    return -1, n_settled
+    return -1 if goals < 2 else n_goals, n_settled
 
 
 @njit(cache=True)
@@ -265,63 +279,103 @@ def shorten(known: np.ndarray, x0: float, y0: float, cells: np.ndarray) -> np.nd
 
 
 @njit(cache=True)
-def _plan(
-    known: np.ndarray, fr_idx: np.ndarray, x: float, y: float, dist: np.ndarray, parent: np.ndarray,
-    state: np.ndarray, base: int, queue: np.ndarray, codes: np.ndarray,
-) -> tuple[int, np.ndarray, int]:
-    """:meth:`Planner.plan` in one call: the field's answer if it has one (``codes``, see
-    :mod:`troopers.frontier_field`; empty: no field), else the search from the cell of
-    ``(x, y)``; then the cell path's shortening. Returns ``(target, way points, cells
-    settled)``; ``(-1, empty, n)`` when no frontier is reachable."""
-    w = known.shape[1]
-    start = int(math.floor(y)) * w + int(math.floor(x))
-    if codes.shape[0] > 0:
-        cells = descend(codes, fr_idx, start, w)
-        if cells.shape[0] > 0:
-            return cells[-1], shorten(known, x, y, cells), 0
-    starts = np.empty(1, dtype=np.int64)
-    starts[0] = start
-    target, n = _search_cells(known, fr_idx, starts, True, dist, parent, state, base, queue, np.inf)
-    if target < 0:
-        return -1, np.empty((0, 2), dtype=np.float64), n
-    return target, shorten(known, x, y, _trace(parent, target)), n
+def _chain(parent: np.ndarray, start: int) -> np.ndarray:
+    """Cells from ``start`` along the parent pointers to the root of its search (a source)."""
+    n = 1
+    v = start
+    while parent[v] >= 0:
+        v = parent[v]
+        n += 1
+    out = np.empty(n, dtype=np.int64)
+    v = start
+    for k in range(n):
+        out[k] = v
+        v = parent[v]
+    return out
 
 
 @njit(cache=True)
 def _plan_many(
     known: np.ndarray, fr_idx: np.ndarray, xy: np.ndarray, robots: np.ndarray, dist: np.ndarray,
     parent: np.ndarray, state: np.ndarray, base: int, queue: np.ndarray, codes: np.ndarray,
-) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
-    """:func:`_plan` for each of ``robots`` (positions ``xy[robots]``), search ``k`` with base
-    ``base + (k << 32)``. Returns the targets, the way points of all robots one after the other
-    with each robot's start offset (``n + 1`` offsets), and the cells each search settled."""
+    sources: np.ndarray, mark: np.ndarray, budget_each: int,
+) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray, int]:
+    """:meth:`Planner.plan_many` in one call. Each robot (position ``xy[robots[k]]``) is answered
+
+    1. by the field ``codes`` when it has an exact answer (see :mod:`troopers.frontier_field`;
+       empty: no field);
+    2. else, when two or more robots are left and ``sources`` (the frontier cells) is not
+       empty, by one *shared search* from all frontier cells at once (search id ``base``): it
+       stops when every such robot's cell is settled, or after ``budget_each`` cells per robot,
+       and each settled robot descends its parents to its closest frontier cell;
+    3. else by its own search from its cell (search id ``base + ((k + 1) << 32)``).
+
+    The cell path is then shortened. ``mark`` (``int32``, the map's shape, all -1) marks the
+    robots' cells during the shared search and is all -1 again on return. Returns the targets
+    (-1: no reachable frontier), the way points of all robots one after the other with each
+    robot's start offset (``n + 1`` offsets), the cells each robot's own search settled (0 when
+    1 or 2 answered) and the cells the shared search settled."""
     n = robots.shape[0]
-    targets = np.empty(n, dtype=np.int64)
-    settled = np.empty(n, dtype=np.int64)
-    offsets = np.zeros(n + 1, dtype=np.int64)
-    out = np.empty((64, 2), dtype=np.float64)
+    w = known.shape[1]
+    targets = np.full(n, -1, dtype=np.int64)
+    settled = np.zeros(n, dtype=np.int64)
+    starts = np.empty(n, dtype=np.int64)
+    ways = [np.empty((0, 2), dtype=np.float64) for _ in range(n)]
+    pending = np.ones(n, dtype=np.bool_)
     for k in range(n):
-        i = robots[k]
-        t, wps, m = _plan(known, fr_idx, xy[i, 0], xy[i, 1], dist, parent, state, base + (k << 32), queue, codes)
-        targets[k] = t
-        settled[k] = m
-        need = offsets[k] + wps.shape[0]
-        if need > out.shape[0]:
-            grown = np.empty((max(need, 2 * out.shape[0]), 2), dtype=np.float64)
-            grown[: offsets[k]] = out[: offsets[k]]
-            out = grown
-        out[offsets[k] : need] = wps
-        offsets[k + 1] = need
-    return targets, offsets, out[: offsets[n]], settled
+        x, y = xy[robots[k], 0], xy[robots[k], 1]
+        starts[k] = int(math.floor(y)) * w + int(math.floor(x))
+        if codes.shape[0] > 0:
+            cells = descend(codes, fr_idx, starts[k], w)
+            if cells.shape[0] > 0:
+                targets[k] = cells[-1]
+                ways[k] = shorten(known, x, y, cells)
+                pending[k] = False
+    shared = 0
+    n_pending = int(pending.sum())
+    if sources.shape[0] > 0 and n_pending >= 2:
+        mf = mark.reshape(-1)
+        goals = 0
+        for k in range(n):
+            if pending[k] and mf[starts[k]] < 0:
+                mf[starts[k]] = k
+                goals += 1
+        _, shared = _search_cells(known, mark, sources, goals, dist, parent, state, base, queue, np.inf,
+                                  n_pending * budget_each)
+        for k in range(n):
+            mf[starts[k]] = -1
+            if pending[k] and state[starts[k]] == base - 1:
+                cells = _chain(parent, starts[k])
+                targets[k] = cells[-1]
+                ways[k] = shorten(known, xy[robots[k], 0], xy[robots[k], 1], cells)
+                pending[k] = False
+    one = np.empty(1, dtype=np.int64)
+    for k in range(n):
+        if pending[k]:
+            one[0] = starts[k]
+            t, settled[k] = _search_cells(known, fr_idx, one, 1, dist, parent, state, base + ((k + 1) << 32), queue,
+                                          np.inf, _UNBOUNDED)
+            if t >= 0:
+                targets[k] = t
+                ways[k] = shorten(known, xy[robots[k], 0], xy[robots[k], 1], _trace(parent, t))
+    offsets = np.zeros(n + 1, dtype=np.int64)
+    for k in range(n):
+        offsets[k + 1] = offsets[k] + ways[k].shape[0]
+    out = np.empty((offsets[n], 2), dtype=np.float64)
+    for k in range(n):
+        out[offsets[k] : offsets[k + 1]] = ways[k]
+    return targets, offsets, out, settled, shared
 
 
 class _FieldRecord:
-    """Per belief array: its frontier field (or None) and the search work done since it was built."""
+    """Per belief array: its frontier field (or None), the search work done since it was built,
+    and what a robot's own search on it costs lately."""
 
     def __init__(self, known: np.ndarray):
         self.known = known
         self.field: FrontierField | None = None
         self.work = 0
+        self.search_cost = float(_CHEAP)  # running mean of the cells a robot's own search settles
 
 
 class Planner:
@@ -392,20 +446,7 @@ class Planner:
         each) than the last build did. Of several equally close frontier cells, which one is
         taken depends on which of the two answered.
         """
-        x, y = xy
-        known = np.ascontiguousarray(known)
-        fr_idx = np.ascontiguousarray(fr_idx)
-        rec = self._record(known)
-        codes = rec.field.codes if rec.field is not None else _NO_FIELD
-        target, waypoints, settled = _plan(known, fr_idx, float(x), float(y), self._dist, self._parent, self._state,
-                                           self._next_base(), self._queue, codes)
-        self._last_from_field = settled == 0 and target >= 0 and codes.shape[0] > 0
-        rec.work += max(0, settled - _CHEAP)
-        if rec.work >= (_FIELD_RENT * rec.field.size if rec.field is not None else _FIRST_FIELD):
-            self._build_field(rec, fr_idx)
-        if target < 0:
-            return -1, None
-        return int(target), waypoints
+        return self.plan_many(known, fr_idx, np.array([xy], dtype=np.float64), np.zeros(1, dtype=np.int64))[0]
 
     # ------------------------------------------------------------------ frontier fields
     def _record(self, known: np.ndarray) -> "_FieldRecord":
@@ -424,8 +465,8 @@ class Planner:
         """Search from every frontier cell of ``rec.known`` at once and keep the result."""
         starts = np.flatnonzero(fr_idx.reshape(-1) >= 0)
         base = self._next_base()
-        _, size = _search_cells(rec.known, fr_idx, starts, False, self._dist, self._parent, self._state, base,
-                                self._queue, np.inf)
+        _, size = _search_cells(rec.known, fr_idx, starts, 0, self._dist, self._parent, self._state, base,
+                                self._queue, np.inf, _UNBOUNDED)
         codes = rec.field.codes if rec.field is not None else np.empty(rec.known.size, dtype=np.uint8)
         encode_field(self._parent, self._state, base - 1, self.shape[1], codes)
         rec.field = FrontierField(rec.known, codes, max(size, 1))
@@ -433,10 +474,18 @@ class Planner:
         self.fields_built += 1
 
     def plan_many(
-        self, known: np.ndarray, fr_idx: np.ndarray, xy: np.ndarray, robots: np.ndarray
+        self, known: np.ndarray, fr_idx: np.ndarray, xy: np.ndarray, robots: np.ndarray,
+        frontier: np.ndarray | None = None,
     ) -> list[tuple[int, np.ndarray | None]]:
         """:meth:`plan` for the robots ``robots`` at ``xy[robots]`` (cell coordinates), all
-        sharing the map ``known``, in one compiled call; one ``(target, waypoints)`` per robot."""
+        sharing the map ``known``, in one compiled call; one ``(target, waypoints)`` per robot.
+
+        Given ``frontier`` (the flat indices of the frontier cells of ``fr_idx``), the robots the
+        field cannot answer share one search from all frontier cells, which is cheaper than a
+        search per robot when many replan at once (a team whose common target was just seen);
+        it is given up after as many cells per robot as their own searches have settled lately,
+        and the robots it did not reach search on their own (:func:`_plan_many`).
+        """
         robots = np.asarray(robots, dtype=np.int64)
         if len(robots) == 0:
             return []
@@ -444,14 +493,19 @@ class Planner:
         fr_idx = np.ascontiguousarray(fr_idx)
         rec = self._record(known)
         codes = rec.field.codes if rec.field is not None else _NO_FIELD
-        if self._sid + len(robots) >= _MAX_SID:
+        if self._sid + len(robots) + 1 >= _MAX_SID:
             self._state[:] = 0
             self._sid = 0
         base = (self._sid + 1) << 32
-        self._sid += len(robots)
-        targets, offsets, wps, settled = _plan_many(known, fr_idx, np.ascontiguousarray(xy, dtype=np.float64),
-                                                    robots, self._dist, self._parent, self._state, base,
-                                                    self._queue, codes)
+        self._sid += len(robots) + 1
+        sources = _NO_SOURCES if frontier is None else np.asarray(frontier, dtype=np.int64)
+        targets, offsets, wps, settled, shared = _plan_many(
+            known, fr_idx, np.ascontiguousarray(xy, dtype=np.float64), robots, self._dist, self._parent,
+            self._state, base, self._queue, codes, sources, self._marks(), int(rec.search_cost))
+        own = settled[settled > 0]
+        if len(own):
+            rec.search_cost = 0.5 * rec.search_cost + 0.5 * float(own.mean())
+        self._last_from_field = len(robots) == 1 and targets[0] >= 0 and settled[0] == 0 and shared == 0
         rec.work += int(np.maximum(settled - _CHEAP, 0).sum())
         if rec.work >= (_FIELD_RENT * rec.field.size if rec.field is not None else _FIRST_FIELD):
             self._build_field(rec, fr_idx)

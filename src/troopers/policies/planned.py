@@ -146,7 +146,8 @@ class FrontierChaser:
         for team in np.unique(sim.team_of[robots]):  # one compiled call per sub-team's map
             mine = robots[sim.team_of[robots] == team]
             b = sim.beliefs[team]
-            out.update(zip(mine.tolist(), sim.planner.plan_many(b.known, b.frontier_index, sim.xy, mine)))
+            out.update(zip(mine.tolist(), sim.planner.plan_many(b.known, b.frontier_index, sim.xy, mine,
+                                                                  b.frontier_flat())))
         return out
 
     def _needs_plan(self, sim: "Simulation", robots: np.ndarray) -> np.ndarray:
