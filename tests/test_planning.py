@@ -237,3 +237,20 @@ def test_a_shared_search_gives_each_robot_a_closest_frontier(seed, budget):
         assert legs[-1].tolist() == [target % w + 0.5, target // w + 0.5]
         assert all(segment_free(b.known, *p, *q, EPS_PLAN) for p, q in zip(legs[:-1], legs[1:]))
     assert got[0][0] == -1
+
+
+def test_a_shared_search_that_does_not_pay_is_tried_ever_more_rarely():
+    from troopers.planning import _SHARED_BACKOFF_MAX, _FieldRecord
+
+    rec = _FieldRecord(np.zeros((2, 2), np.int8))
+    rec.search_cost = 100.0
+    skips = []
+    for _ in range(8):  # 3 robots answered for 1000 cells: more than their own 300
+        rec.shared_paid(1000, 3)
+        skips.append(rec.shared_skip)
+    assert skips == [2, 4, 8, 16, 32, 64, 64, 64] and _SHARED_BACKOFF_MAX == 64
+    rec.shared_skip = 0
+    rec.shared_paid(250, 3)  # cheaper than 3 own searches: tried again next time, backoff reset
+    assert rec.shared_skip == 0
+    rec.shared_paid(1000, 3)
+    assert rec.shared_skip == 2

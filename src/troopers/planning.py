@@ -40,6 +40,7 @@ _FIELDS_KEPT = 4  # belief arrays whose fields a planner keeps (one per recent s
 _NO_FIELD = np.empty(0, dtype=np.uint8)
 _UNBOUNDED = 1 << 62  # a search budget that never runs out
 _NO_SOURCES = np.empty(0, dtype=np.int64)
+_SHARED_BACKOFF_MAX = 64  # most calls a shared search that did not pay is left out
 
 
 @njit(cache=True)
@@ -299,7 +300,7 @@ def _plan_many(
     known: np.ndarray, fr_idx: np.ndarray, xy: np.ndarray, robots: np.ndarray, dist: np.ndarray,
     parent: np.ndarray, state: np.ndarray, base: int, queue: np.ndarray, codes: np.ndarray,
     sources: np.ndarray, mark: np.ndarray, budget_each: int,
-) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray, int]:
+) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray, int, int]:
     """:meth:`Planner.plan_many` in one call. Each robot (position ``xy[robots[k]]``) is answered
 
     1. by the field ``codes`` when it has an exact answer (see :mod:`troopers.frontier_field`;
@@ -314,7 +315,7 @@ def _plan_many(
     robots' cells during the shared search and is all -1 again on return. Returns the targets
     (-1: no reachable frontier), the way points of all robots one after the other with each
     robot's start offset (``n + 1`` offsets), the cells each robot's own search settled (0 when
-    1 or 2 answered) and the cells the shared search settled."""
+    1 or 2 answered), and the cells the shared search settled and the robots it answered."""
     n = robots.shape[0]
     w = known.shape[1]
     targets = np.full(n, -1, dtype=np.int64)
@@ -332,6 +333,7 @@ def _plan_many(
                 ways[k] = shorten(known, x, y, cells)
                 pending[k] = False
     shared = 0
+    n_shared = 0
     n_pending = int(pending.sum())
     if sources.shape[0] > 0 and n_pending >= 2:
         mf = mark.reshape(-1)
@@ -349,6 +351,7 @@ def _plan_many(
                 targets[k] = cells[-1]
                 ways[k] = shorten(known, xy[robots[k], 0], xy[robots[k], 1], cells)
                 pending[k] = False
+                n_shared += 1
     one = np.empty(1, dtype=np.int64)
     for k in range(n):
         if pending[k]:
@@ -364,7 +367,7 @@ def _plan_many(
     out = np.empty((offsets[n], 2), dtype=np.float64)
     for k in range(n):
         out[offsets[k] : offsets[k + 1]] = ways[k]
-    return targets, offsets, out, settled, shared
+    return targets, offsets, out, settled, shared, n_shared
 
 
 class _FieldRecord:
@@ -376,6 +379,17 @@ class _FieldRecord:
         self.field: FrontierField | None = None
         self.work = 0
         self.search_cost = float(_CHEAP)  # running mean of the cells a robot's own search settles
+        self.shared_skip = 0  # calls of plan_many left without a shared search
+        self._backoff = 0
+
+    def shared_paid(self, cells: int, answered: int) -> None:
+        """Book a shared search: one that cost more per robot it answered than their own searches
+        would have lately is not tried again for 2, 4, ... 64 calls (reset by one that paid)."""
+        if cells <= answered * self.search_cost:
+            self._backoff = 0
+        else:
+            self._backoff = min(2 * self._backoff or 2, _SHARED_BACKOFF_MAX)
+            self.shared_skip = self._backoff
 
 
 class Planner:
@@ -484,7 +498,9 @@ class Planner:
         field cannot answer share one search from all frontier cells, which is cheaper than a
         search per robot when many replan at once (a team whose common target was just seen);
         it is given up after as many cells per robot as their own searches have settled lately,
-        and the robots it did not reach search on their own (:func:`_plan_many`).
+        and the robots it did not reach search on their own (:func:`_plan_many`). Where shared
+        searches do not pay (robots far apart, a long frontier), they are tried ever more rarely
+        (:meth:`_FieldRecord.shared_paid`).
         """
         robots = np.asarray(robots, dtype=np.int64)
         if len(robots) == 0:
@@ -498,14 +514,18 @@ class Planner:
             self._sid = 0
         base = (self._sid + 1) << 32
         self._sid += len(robots) + 1
-        sources = _NO_SOURCES if frontier is None else np.asarray(frontier, dtype=np.int64)
-        targets, offsets, wps, settled, shared = _plan_many(
+        share = frontier is not None and rec.shared_skip == 0
+        rec.shared_skip = max(0, rec.shared_skip - 1)
+        sources = np.asarray(frontier, dtype=np.int64) if share else _NO_SOURCES
+        targets, offsets, wps, settled, shared, n_shared = _plan_many(
             known, fr_idx, np.ascontiguousarray(xy, dtype=np.float64), robots, self._dist, self._parent,
             self._state, base, self._queue, codes, sources, self._marks(), int(rec.search_cost))
+        if shared:
+            rec.shared_paid(shared, n_shared)
         own = settled[settled > 0]
         if len(own):
             rec.search_cost = 0.5 * rec.search_cost + 0.5 * float(own.mean())
-        self._last_from_field = len(robots) == 1 and targets[0] >= 0 and settled[0] == 0 and shared == 0
+        self._last_from_field = len(robots) == 1 and targets[0] >= 0 and settled[0] == 0
         rec.work += int(np.maximum(settled - _CHEAP, 0).sum())
         if rec.work >= (_FIELD_RENT * rec.field.size if rec.field is not None else _FIRST_FIELD):
             self._build_field(rec, fr_idx)
