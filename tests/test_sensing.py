@@ -5,6 +5,7 @@ from __future__ import annotations
 import numpy as np
 from hypothesis import given, settings, strategies as st
 
+from troopers.segment import EPS_MOVE, NO_HIT, segment_hit
 from troopers.sensing import FACE_INSET, blocker_cache, disc_cell_count, sense, visible_cells_oracle
 
 from .conftest import random_truth
@@ -154,3 +155,67 @@ def test_a_wrong_blocker_cache_changes_nothing():
         sense(truth, belief, np.zeros((h, w), np.uint8), truth == 0, np.zeros((1, h, (w + 7) // 8), np.uint8),
               np.zeros(1, np.int64), cache, xy, np.array([0]), 9.0, np.empty(disc_cell_count(9.0), np.int64))
         assert np.array_equal(belief >= 0, visible_cells_oracle(truth, xy[0, 0], xy[0, 1], 9.0))
+
+
+def traced_scan(truth, x, y, radius):
+    """The sensor's rule cell by cell, every line traced with ``segment_hit`` (no shortcut): a
+    free cell when its centre is in sight; an obstacle with a free side neighbour when its
+    centre, or the point just inside a face with free space behind it turned to the robot, is;
+    the 8 cells touching the robot's own always."""
+    h, w = truth.shape
+    cx, cy = int(np.floor(x)), int(np.floor(y))
+
+    def clear(tx, ty):
+        return segment_hit(truth, x, y, tx, ty, True, EPS_MOVE)[0] == NO_HIT
+
+    out = np.zeros((h, w), bool)
+    for r in range(h):
+        for c in range(w):
+            if abs(r - cy) <= 1 and abs(c - cx) <= 1:
+                out[r, c] = True
+            elif (c + 0.5 - x) ** 2 + (r + 0.5 - y) ** 2 > radius**2:
+                continue
+            elif truth[r, c] == 0:
+                out[r, c] = clear(c + 0.5, r + 0.5)
+            else:
+                aims = [(c + 0.5, r + 0.5)]
+                if x < c and c > 0 and truth[r, c - 1] == 0:
+                    aims.append((c + FACE_INSET, r + 0.5))
+                if x > c + 1 and c < w - 1 and truth[r, c + 1] == 0:
+                    aims.append((c + 1 - FACE_INSET, r + 0.5))
+                if y < r and r > 0 and truth[r - 1, c] == 0:
+                    aims.append((c + 0.5, r + FACE_INSET))
+                if y > r + 1 and r < h - 1 and truth[r + 1, c] == 0:
+                    aims.append((c + 0.5, r + 1 - FACE_INSET))
+                out[r, c] = len(aims) > 1 and any(clear(*a) for a in aims)
+    return out
+
+
+@settings(max_examples=30, deadline=None)
+@given(st.integers(0, 100_000), st.floats(3.0, 14.0), st.floats(0.05, 0.4))
+def test_scans_equal_tracing_every_line_of_sight(seed, radius, density):
+    """Whatever shortcut the scan takes (walls' insides, blockers of this scan and of the last,
+    a face's line left untraced when the centre's blocker lies across it), it senses exactly the
+    cells that tracing every line of sight senses; also when walking in small steps."""
+    rng = np.random.default_rng(seed)
+    truth = random_truth(rng, 36, 44, density)
+    free = np.argwhere(truth == 0)
+    h, w = truth.shape
+    r0, c0 = free[rng.integers(len(free))]
+    x, y = c0 + rng.random(), r0 + rng.random()
+    assert np.array_equal(visible_cells_oracle(truth, x, y, radius), traced_scan(truth, x, y, radius))
+    own = np.zeros((1, h, (w + 7) // 8), np.uint8)
+    belief = np.full((h, w), -1, np.int8)
+    count = np.zeros(1, np.int64)
+    cache = blocker_cache(1, radius)
+    buf = np.empty(disc_cell_count(radius), np.int64)
+    expected = np.zeros((h, w), bool)
+    for _ in range(6):  # a short walk from there, in steps of at most 0.3 cells per axis
+        nx, ny = x + rng.uniform(-0.3, 0.3), y + rng.uniform(-0.3, 0.3)
+        if not (0 <= nx < w and 0 <= ny < h) or truth[int(ny), int(nx)]:
+            continue
+        x, y = nx, ny
+        sense(truth, belief, np.zeros((h, w), np.uint8), truth == 0, own, count, cache, np.array([[x, y]]),
+              np.array([0]), radius, buf)
+        expected |= traced_scan(truth, x, y, radius)
+        assert np.array_equal(belief >= 0, expected)

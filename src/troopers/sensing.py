@@ -58,6 +58,15 @@ def _exposed_faces(truth: np.ndarray, x: float, y: float, r: int, c: int) -> tup
     return left, right, below, above
 
 
+@njit(cache=True, inline="always")
+def _line_hidden(x: float, y: float, tx: float, ty: float, w: int, b0: int, b1: int, b2: int) -> bool:
+    """One of the obstacles ``b0``, ``b1``, ``b2`` (flat indices; -1: none) lies across the line
+    from ``(x, y)`` to ``(tx, ty)`` (:func:`crosses_inside`)."""
+    return ((b0 >= 0 and crosses_inside(x, y, tx, ty, b0 % w, b0 // w))
+            or (b1 >= 0 and crosses_inside(x, y, tx, ty, b1 % w, b1 // w))
+            or (b2 >= 0 and crosses_inside(x, y, tx, ty, b2 % w, b2 // w)))
+
+
 @njit(cache=True)
 def _wall_in_sight(truth: np.ndarray, x: float, y: float, cx: int, cy: int, r: int, c: int) -> int:
     """Line of sight from ``(x, y)`` (in the free cell ``(cx, cy)``) to the obstacle ``[r, c]``:
@@ -73,27 +82,34 @@ def _wall_in_sight(truth: np.ndarray, x: float, y: float, cx: int, cy: int, r: i
     b = sight_blocker(truth, x, y, cx, cy, c + 0.5, r + 0.5, c, r, EPS_MOVE)
     if b == -1:
         return -1
-    if ((left and _clear(truth, x, y, cx, cy, c + FACE_INSET, r + 0.5, c, r))
-            or (right and _clear(truth, x, y, cx, cy, c + 1 - FACE_INSET, r + 0.5, c, r))
-            or (below and _clear(truth, x, y, cx, cy, c + 0.5, r + FACE_INSET, c, r))
-            or (above and _clear(truth, x, y, cx, cy, c + 0.5, r + 1 - FACE_INSET, c, r))):
+    # a face's line is traced only when the centre's blocker does not lie across it as well
+    w = truth.shape[1]
+    if ((left and not _line_hidden(x, y, c + FACE_INSET, r + 0.5, w, b, -1, -1)
+         and _clear(truth, x, y, cx, cy, c + FACE_INSET, r + 0.5, c, r))
+            or (right and not _line_hidden(x, y, c + 1 - FACE_INSET, r + 0.5, w, b, -1, -1)
+                and _clear(truth, x, y, cx, cy, c + 1 - FACE_INSET, r + 0.5, c, r))
+            or (below and not _line_hidden(x, y, c + 0.5, r + FACE_INSET, w, b, -1, -1)
+                and _clear(truth, x, y, cx, cy, c + 0.5, r + FACE_INSET, c, r))
+            or (above and not _line_hidden(x, y, c + 0.5, r + 1 - FACE_INSET, w, b, -1, -1)
+                and _clear(truth, x, y, cx, cy, c + 0.5, r + 1 - FACE_INSET, c, r))):
         return -1
     return b
 
 
 @njit(cache=True)
-def _wall_hidden_by(truth: np.ndarray, x: float, y: float, r: int, c: int, b: int) -> bool:
-    """The obstacle ``b`` (flat index) blocks every line of sight :func:`_wall_in_sight` would
-    trace to the obstacle ``[r, c]`` (a sufficient test, by :func:`crosses_inside`)."""
+def _wall_hidden_by(truth: np.ndarray, x: float, y: float, r: int, c: int, b0: int, b1: int, b2: int) -> bool:
+    """Every line of sight :func:`_wall_in_sight` would trace to the obstacle ``[r, c]`` is
+    blocked by one of the obstacles ``b0``, ``b1``, ``b2`` (a sufficient test, by
+    :func:`crosses_inside`; -1: no candidate)."""
+    if b0 < 0 and b1 < 0 and b2 < 0:
+        return False
     w = truth.shape[1]
-    bx = b % w
-    by = b // w
     left, right, below, above = _exposed_faces(truth, x, y, r, c)
-    return (crosses_inside(x, y, c + 0.5, r + 0.5, bx, by)
-            and (not left or crosses_inside(x, y, c + FACE_INSET, r + 0.5, bx, by))
-            and (not right or crosses_inside(x, y, c + 1 - FACE_INSET, r + 0.5, bx, by))
-            and (not below or crosses_inside(x, y, c + 0.5, r + FACE_INSET, bx, by))
-            and (not above or crosses_inside(x, y, c + 0.5, r + 1 - FACE_INSET, bx, by)))
+    return (_line_hidden(x, y, c + 0.5, r + 0.5, w, b0, b1, b2)
+            and (not left or _line_hidden(x, y, c + FACE_INSET, r + 0.5, w, b0, b1, b2))
+            and (not right or _line_hidden(x, y, c + 1 - FACE_INSET, r + 0.5, w, b0, b1, b2))
+            and (not below or _line_hidden(x, y, c + 0.5, r + FACE_INSET, w, b0, b1, b2))
+            and (not above or _line_hidden(x, y, c + 0.5, r + 1 - FACE_INSET, w, b0, b1, b2)))
 
 
 @njit(cache=True)
@@ -202,7 +218,7 @@ def sense(
                         if (truth[r, max(c - 1, 0)] != 0 and truth[r, min(c + 1, w - 1)] != 0
                                 and truth[max(r - 1, 0), c] != 0 and truth[min(r + 1, h - 1), c] != 0):
                             visible = False
-                        elif cached >= 0 and _wall_hidden_by(truth, x, y, r, c, cached):
+                        elif _wall_hidden_by(truth, x, y, r, c, cached, last_blocker, col_blocker[c - cx + ir]):
                             visible = False
                         else:
                             b = _wall_in_sight(truth, x, y, cx, cy, r, c)
