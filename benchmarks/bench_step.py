@@ -130,7 +130,7 @@ class FullReplanChaser:
             belief = sim.belief_of(int(i))
             x, y = float(sim.xy[i, 0]), float(sim.xy[i, 1])
             dist = sim.planner.distances(belief.known, (int(math.floor(y)), int(math.floor(x))))
-            cand = np.where(belief.frontier_index >= 0, dist, np.inf)
+            cand = np.where(belief.frontier_map(), dist, np.inf)
             target = int(np.argmin(cand))
             if not np.isfinite(cand.flat[target]):
                 idle[i] = True

@@ -50,10 +50,10 @@ def block_counts(mask: np.ndarray) -> np.ndarray:
 
 
 def brute_nearest(b: BeliefMap, qx: float, qy: float, res: float) -> int:
-    """The first strict minimum over the frontier list (the reference)."""
+    """The closest frontier cell, the lowest flat index among equally close ones (the reference)."""
     w = b.shape[1]
     best, out = np.inf, -1
-    for f in b.frontier_flat():
+    for f in np.sort(b.frontier_flat()):
         d2 = ((f % w + 0.5) * res - qx) ** 2 + ((f // w + 0.5) * res - qy) ** 2
         if d2 < best:
             best, out = d2, int(f)

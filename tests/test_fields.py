@@ -22,10 +22,11 @@ def force_on(xy_m, known=None, frontier=(), params=FieldParams(), active=None):
     b = BeliefMap(known.shape)
     b.known[...] = known
     fr = np.asarray(frontier, np.int32)
-    b.frontier_index.reshape(-1)[fr] = np.arange(len(fr), dtype=np.int32)  # the given cells as frontier
+    w = known.shape[1]
+    np.bitwise_or.at(b.frontier_bits, (fr // w, fr % w >> 3), (1 << (fr % w & 7)).astype(np.uint8))  # as frontier
     b._fr_list[: len(fr)] = fr
-    np.add.at(b._counts, (fr // known.shape[1] // BUCKET, fr % known.shape[1] // BUCKET), 1)
-    b.n_frontier = len(fr)
+    np.add.at(b._counts, (fr // w // BUCKET, fr % w // BUCKET), 1)
+    b._n_list = b.n_frontier = len(fr)
     out = np.zeros((len(xy), 2))
     trooper_forces(b.known, *b.frontier_set, xy, active, np.array([0]), RES, params.k_att, params.k_rep_rob,
                    params.rho0_rob, params.k_rep_obs, params.rho0_obs, params.f_max, params.f_att_max, out)

@@ -91,7 +91,7 @@ def test_following_a_planned_path_never_touches_a_wall(seed):
     free = np.argwhere(b.known == 0)
     r, c = free[rng.integers(len(free))]
     xy = np.array([[c + rng.random(), r + rng.random()]])
-    target, wps = Planner(truth.shape).plan(b.known, b.frontier_index, (xy[0, 0], xy[0, 1]))
+    target, wps = Planner(truth.shape).plan(b.known, b.frontier_bits, (xy[0, 0], xy[0, 1]))
     if target < 0:
         return
     contacts = np.zeros(1, np.int64)

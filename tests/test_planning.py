@@ -70,7 +70,7 @@ def test_nearest_frontier_is_closest_by_path_length_and_path_is_free(seed):
     planner = Planner(known.shape)
     ref = csgraph_distances(known, (r0, c0))
     fr = frontier_mask(known)
-    target, wps = planner.plan(b.known, b.frontier_index, (x, y))
+    target, wps = planner.plan(b.known, b.frontier_bits, (x, y))
     reachable = fr & np.isfinite(ref)
     if not reachable.any():
         assert target == -1 and wps is None
@@ -91,7 +91,7 @@ def test_shortened_path_in_open_room_is_straight():
     b = BeliefMap(known.shape)
     b.known[:] = known
     b.mark_changed(np.arange(known.size))
-    target, wps = Planner(known.shape).plan(b.known, b.frontier_index, (2.5, 15.5))
+    target, wps = Planner(known.shape).plan(b.known, b.frontier_bits, (2.5, 15.5))
     assert target == 15 * 30 + 28
     assert len(wps) == 1
 
@@ -104,7 +104,7 @@ def test_path_goes_around_a_wall():
     b.known[:] = known
     b.mark_changed(np.arange(known.size))
     planner = Planner(known.shape)
-    target, wps = planner.plan(b.known, b.frontier_index, (5.5, 2.5))
+    target, wps = planner.plan(b.known, b.frontier_bits, (5.5, 2.5))
     assert len(wps) >= 2 and wps[:, 1].max() >= 15.0  # passes above the wall's end
     assert planner.distance_to(target) > 13
 
@@ -154,7 +154,7 @@ def test_frontier_field_answers_stay_exact_while_the_map_grows(seed, monkeypatch
     planner, reference = Planner(known.shape), Planner(known.shape)
     free = np.argwhere(b.known == 0)
     r0, c0 = free[0]
-    planner.plan(b.known, b.frontier_index, (c0 + 0.5, r0 + 0.5))  # builds the field
+    planner.plan(b.known, b.frontier_bits, (c0 + 0.5, r0 + 0.5))  # builds the field
     assert planner.fields_built == 1
     monkeypatch.setattr(planning, "_CHEAP", 10**9)  # no rebuild from here on
     hidden = np.flatnonzero(b.known.reshape(-1) < 0)
@@ -165,11 +165,11 @@ def test_frontier_field_answers_stay_exact_while_the_map_grows(seed, monkeypatch
         b.mark_changed(reveal)
         hidden = np.flatnonzero(b.known.reshape(-1) < 0)
         for r, c in np.argwhere(b.known == 0)[::7]:
-            target, wps = planner.plan(b.known, b.frontier_index, (c + 0.5, r + 0.5))
+            target, wps = planner.plan(b.known, b.frontier_bits, (c + 0.5, r + 0.5))
             answered += planner._last_from_field
             lapsed += not planner._last_from_field
             ref = reference.distances(b.known, (r, c))
-            frontier = (b.frontier_index >= 0) & np.isfinite(ref)
+            frontier = (b.frontier_map()) & np.isfinite(ref)
             if target < 0:
                 assert not frontier.any()
                 continue
@@ -193,10 +193,10 @@ def test_planning_many_robots_at_once_equals_planning_each():
     free[0] = (2, 2)
     xy = np.column_stack([free[:, 1] + rng.random(len(free)), free[:, 0] + rng.random(len(free))])
     robots = np.arange(len(xy))[::-1]
-    many = Planner(known.shape).plan_many(b.known, b.frontier_index, xy, robots)
+    many = Planner(known.shape).plan_many(b.known, b.frontier_bits, xy, robots)
     one = Planner(known.shape)
     for i, (target, wps) in zip(robots, many):
-        t, w = one.plan(b.known, b.frontier_index, tuple(xy[i]))
+        t, w = one.plan(b.known, b.frontier_bits, tuple(xy[i]))
         assert target == t and (wps is None) == (w is None)
         assert w is None or np.array_equal(wps, w)
     assert any(t >= 0 for t, _ in many) and any(t < 0 for t, _ in many)
@@ -222,12 +222,12 @@ def test_a_shared_search_gives_each_robot_a_closest_frontier(seed, budget):
     robots = np.arange(len(xy))
     planner = Planner(known.shape)
     planner._record(b.known).search_cost = budget
-    got = planner.plan_many(b.known, b.frontier_index, xy, robots, b.frontier_flat())
-    assert (planner._marks() == -1).all()
+    got = planner.plan_many(b.known, b.frontier_bits, xy, robots, b.frontier_flat())
+    assert not planner._marks().any()
     w = known.shape[1]
     for (r, c), (x, y), (target, wps) in zip(pick, xy, got):
         ref = csgraph_distances(known, (r, c))
-        reachable = (b.frontier_index >= 0) & np.isfinite(ref)
+        reachable = (b.frontier_map()) & np.isfinite(ref)
         if not reachable.any():
             assert target == -1 and wps is None
             continue

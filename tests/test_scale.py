@@ -48,5 +48,6 @@ def test_per_robot_state_is_at_most_a_bit_per_cell():
     assert per_robot <= size * (size + 7) // 8
     assert len(sim.beliefs) == 1  # one map for the one sub-team, not one per robot
     b = sim.beliefs[0]
-    held = b.known.nbytes + b.frontier_index.nbytes + b.frontier_set[1].nbytes + b.frontier_set[3].nbytes
-    assert held < 6 * size * size  # int8 map, int32 index (5 bytes); the list grows with the frontier only
+    assert b.known.nbytes + b.frontier_bits.nbytes <= size * (size + (size + 7) // 8)  # a byte and a bit per cell
+    known_cells = int((b.known >= 0).sum())
+    assert b.frontier_set[1].nbytes <= 4 * max(9 * known_cells, 4096)  # the list grows with what is known

@@ -6,11 +6,16 @@ a known-free cell with at least one unknown 8-neighbour (Yamauchi 1997; Renzagli
 cells are both known occupied does not count. Robots never cut corners, so such a cell (the inside
 corner of an L-shaped wall, say) can neither be entered nor seen from the free cell; counting it
 would leave a frontier in every concave corner that only a robot standing in the corner could
-resolve. Cells outside the map are known occupied. The frontier set is kept as a dense list with a
-per-cell index so that adding, removing and listing cost only the cells touched: after a scan only
-the newly known cells and their 8 neighbours are re-tested. A coarse count of frontier cells per
-:data:`BUCKET` x :data:`BUCKET` block lets :func:`nearest_frontier` search outward from a point
-and stop early, so a query costs what lies near the point, not the size of the frontier set.
+resolve. Cells outside the map are known occupied.
+
+The frontier set is a bitmap (one bit per cell, :mod:`troopers.bitmap`) with a list of its cells,
+so that adding, removing and listing cost only the cells touched: after a scan only the newly
+known cells and their 8 neighbours are re-tested. A cell that stops being a frontier never
+becomes one again (knowledge only grows), so its list entry is left in place and dropped when the
+list is next compacted. A coarse count of frontier cells per :data:`BUCKET` x :data:`BUCKET`
+block lets :func:`nearest_frontier` search outward from a point and stop early, so a query costs
+what lies near the point, not the size of the frontier set. A sub-team's map thus holds 1 byte
+(the map) and 1 bit (the frontier) per cell.
 """
 
 from __future__ import annotations
@@ -20,6 +25,7 @@ import math
 import numpy as np
 from numba import njit
 
+from .bitmap import bit, bitmap, clear_bit, set_bit, unpack
 from .grid import UNKNOWN
 
 __all__ = ["BeliefMap", "frontier_mask", "nearest_frontier", "BUCKET"]
@@ -56,40 +62,52 @@ def _is_frontier(known: np.ndarray, r: int, c: int) -> bool:
 
 
 @njit(cache=True, inline="always")
-def _retest(known: np.ndarray, fr_idx: np.ndarray, fr_list: np.ndarray, counts: np.ndarray, n_fr: int,
-            r: int, c: int) -> int:
-    w = known.shape[1]
+def _retest(known: np.ndarray, fr_bits: np.ndarray, fr_list: np.ndarray, counts: np.ndarray, n_list: int,
+            r: int, c: int) -> tuple[int, int]:
+    """Re-test ``[r, c]``; returns the change of (list entries, frontier cells)."""
     now = _is_frontier(known, r, c)
-    k = fr_idx[r, c]
-    if now and k < 0:
-        fr_idx[r, c] = n_fr
-        fr_list[n_fr] = r * w + c
+    was = bit(fr_bits, r, c)
+    if now and not was:
+        set_bit(fr_bits, r, c)
+        fr_list[n_list] = r * known.shape[1] + c
         counts[r // BUCKET, c // BUCKET] += 1
-        n_fr += 1
-    elif not now and k >= 0:
-        n_fr -= 1
-        last = fr_list[n_fr]
-        fr_list[k] = last
-        fr_idx[last // w, last % w] = k
-        fr_idx[r, c] = -1
+        return 1, 1
+    if was and not now:  # its list entry stays until the list is compacted
+        clear_bit(fr_bits, r, c)
         counts[r // BUCKET, c // BUCKET] -= 1
-    return n_fr
+        return 0, -1
+    return 0, 0
 
 
 @njit(cache=True)
 def update_frontiers(
-    known: np.ndarray, fr_idx: np.ndarray, fr_list: np.ndarray, counts: np.ndarray, n_fr: int,
+    known: np.ndarray, fr_bits: np.ndarray, fr_list: np.ndarray, counts: np.ndarray, n_list: int, n_fr: int,
     cells: np.ndarray, n_cells: int,
-) -> int:
-    """Re-test the frontier status of ``cells[:n_cells]`` (flat indices) and their neighbours."""
+) -> tuple[int, int]:
+    """Re-test the frontier status of ``cells[:n_cells]`` (flat indices) and their neighbours;
+    returns the new numbers of list entries and of frontier cells."""
     h, w = known.shape
     for k in range(n_cells):
         r0 = cells[k] // w
         c0 = cells[k] % w
         for r in range(max(0, r0 - 1), min(h, r0 + 2)):
             for c in range(max(0, c0 - 1), min(w, c0 + 2)):
-                n_fr = _retest(known, fr_idx, fr_list, counts, n_fr, r, c)
-    return n_fr
+                d_list, d_fr = _retest(known, fr_bits, fr_list, counts, n_list, r, c)
+                n_list += d_list
+                n_fr += d_fr
+    return n_list, n_fr
+
+
+@njit(cache=True)
+def _compact(fr_bits: np.ndarray, fr_list: np.ndarray, n_list: int, w: int) -> int:
+    """Drop the entries of cells that are no longer frontiers, keeping the order; returns the count."""
+    n = 0
+    for k in range(n_list):
+        f = fr_list[k]
+        if bit(fr_bits, f // w, f % w):
+            fr_list[n] = f
+            n += 1
+    return n
 
 
 @njit(cache=True)
@@ -110,32 +128,35 @@ def _union(dst: np.ndarray, src: np.ndarray) -> np.ndarray:
 
 
 @njit(cache=True)
-def nearest_frontier(fr_idx: np.ndarray, fr_list: np.ndarray, n_fr: int, counts: np.ndarray,
+def nearest_frontier(fr_bits: np.ndarray, fr_list: np.ndarray, n_list: int, counts: np.ndarray, w: int,
                      qx: float, qy: float, resolution: float) -> int:
-    """The frontier cell whose centre is closest to the point ``(qx, qy)`` [m], or -1 if none.
+    """The frontier cell whose centre is closest to the point ``(qx, qy)`` [m], or -1 if none;
+    of equally close ones the lowest flat index.
 
-    The same cell as a scan of the whole list that keeps the first strict minimum of the squared
-    distance, computed in metres the same way (so ties go to the earlier cell in the list): a
-    small list is scanned; otherwise the blocks are visited ring by ring outward from the
-    point's block, skipping empty blocks, until no unvisited block can hold a closer cell.
+    The same cell as a scan of the whole frontier that computes the squared distance in metres
+    the same way: a short list (``fr_list[:n_list]``, which may hold cells that are no longer
+    frontiers) is scanned; otherwise the blocks are visited ring by ring outward from the point's
+    block, skipping empty blocks, until no unvisited block can hold a closer cell.
     """
-    h, w = fr_idx.shape
+    h = fr_bits.shape[0]
     best = np.inf
-    best_k = -1
-    if n_fr <= _BRUTE_MAX:
-        for k in range(n_fr):
+    best_f = -1
+    if n_list <= _BRUTE_MAX:
+        for k in range(n_list):
             f = fr_list[k]
+            if not bit(fr_bits, f // w, f % w):
+                continue
             d2 = ((f % w + 0.5) * resolution - qx) ** 2 + ((f // w + 0.5) * resolution - qy) ** 2
-            if d2 < best:
+            if d2 < best or (d2 == best and f < best_f):
                 best = d2
-                best_k = k
-        return fr_list[best_k] if best_k >= 0 else -1
+                best_f = f
+        return best_f
     bh, bw = counts.shape
     side = BUCKET * resolution
     bx = min(max(int(math.floor(qx / side)), 0), bw - 1)
     by = min(max(int(math.floor(qy / side)), 0), bh - 1)
     for ring in range(max(bh, bw) + 1):
-        if ring > 0 and best_k >= 0:
+        if ring > 0 and best_f >= 0:
             # every block of this ring lies at least this far (less a rounding margin) from q
             gap = min(qx - (bx - ring + 1) * side, (bx + ring) * side - qx,
                       qy - (by - ring + 1) * side, (by + ring) * side - qy)
@@ -154,14 +175,14 @@ def nearest_frontier(fr_idx: np.ndarray, fr_list: np.ndarray, n_fr: int, counts:
                 for r in range(j * BUCKET, min((j + 1) * BUCKET, h)):
                     py = (r + 0.5) * resolution
                     for c in range(i * BUCKET, min((i + 1) * BUCKET, w)):
-                        k = fr_idx[r, c]
-                        if k < 0:
+                        if not bit(fr_bits, r, c):
                             continue
                         d2 = ((c + 0.5) * resolution - qx) ** 2 + (py - qy) ** 2
-                        if d2 < best or (d2 == best and k < best_k):
+                        f = r * w + c
+                        if d2 < best or (d2 == best and f < best_f):
                             best = d2
-                            best_k = k
-    return fr_list[best_k] if best_k >= 0 else -1
+                            best_f = f
+    return best_f
 
 
 class BeliefMap:
@@ -179,8 +200,9 @@ class BeliefMap:
     def __init__(self, shape: tuple[int, int]):
         h, w = shape
         self.known = np.full((h, w), UNKNOWN, dtype=np.int8)
-        self._fr_idx = np.full((h, w), -1, dtype=np.int32)
+        self._fr_bits = bitmap((h, w))
         self._fr_list = np.empty(min(h * w, _LIST_MIN), dtype=np.int32)  # grows as needed
+        self._n_list = 0  # entries of the list, some of cells no longer frontiers
         self._counts = np.zeros(((h + BUCKET - 1) // BUCKET, (w + BUCKET - 1) // BUCKET), dtype=np.int32)
         self.n_frontier = 0
 
@@ -191,27 +213,36 @@ class BeliefMap:
     def mark_changed(self, cells: np.ndarray, n: int | None = None) -> None:
         """Re-test the frontier around flat cell indices that just became known."""
         n = len(cells) if n is None else n
-        self._reserve(self.n_frontier + 9 * n)  # each re-tested cell can add at most itself
-        self.n_frontier = update_frontiers(self.known, self._fr_idx, self._fr_list, self._counts, self.n_frontier,
-                                           cells, n)
+        if self._n_list > 2 * self.n_frontier + _LIST_MIN:
+            self._compact()
+        self._reserve(self._n_list + 9 * n)  # each re-tested cell can add at most itself
+        self._n_list, self.n_frontier = update_frontiers(self.known, self._fr_bits, self._fr_list, self._counts,
+                                                         self._n_list, self.n_frontier, cells, n)
 
     def is_frontier(self, rows: np.ndarray, cols: np.ndarray) -> np.ndarray:
         """Frontier status of the given cells (vectorised look-up)."""
-        return self._fr_idx[rows, cols] >= 0
+        return (self._fr_bits[rows, cols >> 3] >> (cols & 7)) & 1 == 1
 
     @property
-    def frontier_index(self) -> np.ndarray:
-        """``int32 [row, col]``: position in the frontier list, -1 for non-frontier cells."""
-        return self._fr_idx
+    def frontier_bits(self) -> np.ndarray:
+        """``uint8 [row, col // 8]``: bit ``col % 8`` set for frontier cells (:mod:`troopers.bitmap`)."""
+        return self._fr_bits
+
+    def frontier_map(self) -> np.ndarray:
+        """``bool [row, col]``: the frontier cells (a new array)."""
+        return unpack(self._fr_bits, self.shape[1])
 
     @property
     def frontier_set(self) -> tuple[np.ndarray, np.ndarray, int, np.ndarray]:
-        """``(frontier_index, list, count, block counts)``: the arrays kernels such as
-        :func:`nearest_frontier` read (views; do not modify)."""
-        return self._fr_idx, self._fr_list, self.n_frontier, self._counts
+        """``(frontier bits, list, entries, block counts)``: the arrays kernels such as
+        :func:`nearest_frontier` read (views; do not modify); the list's first ``entries`` hold
+        every frontier cell, and may hold cells that are no longer frontiers."""
+        return self._fr_bits, self._fr_list, self._n_list, self._counts
 
     def frontier_flat(self) -> np.ndarray:
-        """Flat indices of the frontier cells, in list order (a view; do not modify)."""
+        """Flat indices of the frontier cells, in the order they became frontiers (a view; do
+        not modify)."""
+        self._compact()
         return self._fr_list[: self.n_frontier]
 
     def frontier_rc(self) -> np.ndarray:
@@ -222,14 +253,19 @@ class BeliefMap:
 
     def nearest(self, qx: float, qy: float, resolution: float) -> int:
         """Flat index of the frontier cell closest to ``(qx, qy)`` [m] (:func:`nearest_frontier`)."""
-        return int(nearest_frontier(self._fr_idx, self._fr_list, self.n_frontier, self._counts, qx, qy, resolution))
+        return int(nearest_frontier(self._fr_bits, self._fr_list, self._n_list, self._counts, self.shape[1],
+                                    qx, qy, resolution))
+
+    def _compact(self) -> None:
+        if self._n_list > self.n_frontier:
+            self._n_list = _compact(self._fr_bits, self._fr_list, self._n_list, self.shape[1])
 
     def _reserve(self, n: int) -> None:
-        """Make room for ``n`` frontier cells in the list (at most one per map cell)."""
+        """Make room for ``n`` list entries (at most one per map cell)."""
         n = min(n, self.known.size)
         if n > len(self._fr_list):
             grown = np.empty(max(n, 2 * len(self._fr_list)), dtype=np.int32)
-            grown[: self.n_frontier] = self._fr_list[: self.n_frontier]
+            grown[: self._n_list] = self._fr_list[: self._n_list]
             self._fr_list = grown
 
     def merge(self, other: "BeliefMap") -> None:
@@ -239,21 +275,23 @@ class BeliefMap:
 
     def rebuild_frontiers(self) -> None:
         """Recompute the frontier set from the whole map with :func:`frontier_mask` (a reference)."""
-        flat = np.flatnonzero(frontier_mask(self.known)).astype(np.int32)
-        self._fr_idx.fill(-1)
-        self._fr_idx.reshape(-1)[flat] = np.arange(len(flat), dtype=np.int32)
-        self.n_frontier = 0
+        mask = frontier_mask(self.known)
+        flat = np.flatnonzero(mask).astype(np.int32)
+        self._fr_bits[...] = np.packbits(mask, axis=1, bitorder="little")
+        self._n_list = self.n_frontier = 0
         self._reserve(len(flat))
         self._fr_list[: len(flat)] = flat
         self._counts[...] = 0
         np.add.at(self._counts, (flat // self.shape[1] // BUCKET, flat % self.shape[1] // BUCKET), 1)
-        self.n_frontier = len(flat)
+        self._n_list = self.n_frontier = len(flat)
 
     def copy(self) -> "BeliefMap":
+        self._compact()
         new = BeliefMap.__new__(BeliefMap)
         new.known = self.known.copy()
-        new._fr_idx = self._fr_idx.copy()
+        new._fr_bits = self._fr_bits.copy()
         new._fr_list = self._fr_list.copy()
+        new._n_list = self._n_list
         new._counts = self._counts.copy()
         new.n_frontier = self.n_frontier
         return new

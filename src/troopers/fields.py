@@ -105,9 +105,9 @@ def _repulse(k: float, rho0: float, rho: float, dx: float, dy: float, f_max: flo
 @njit(cache=True)
 def trooper_forces(
     known: np.ndarray,
-    fr_idx: np.ndarray,
+    fr_bits: np.ndarray,
     fr_list: np.ndarray,
-    n_frontier: int,
+    n_list: int,
     fr_counts: np.ndarray,
     xy: np.ndarray,
     active: np.ndarray,
@@ -124,8 +124,8 @@ def trooper_forces(
 ) -> None:
     """Write the field force [m/s^2] on each robot of ``troopers`` into ``out``.
 
-    ``known`` and its frontier set (``fr_idx``, ``fr_list[:n_frontier]``, ``fr_counts``: see
-    :class:`~troopers.belief.BeliefMap`) are the troopers' sub-team map; ``xy`` are all robots'
+    ``known`` and its frontier set (``fr_bits``, ``fr_list[:n_list]``, ``fr_counts``: see
+    :attr:`~troopers.belief.BeliefMap.frontier_set`) are the troopers' sub-team map; ``xy`` are all robots'
     positions in cell coordinates and ``active`` says which can be sensed.
     """
     h, w = known.shape
@@ -170,7 +170,7 @@ def trooper_forces(
             fx += ax
             fy += ay
         # attraction to the closest frontier cell (Euclidean), eq. (6)
-        f = nearest_frontier(fr_idx, fr_list, n_frontier, fr_counts, qx, qy, resolution)
+        f = nearest_frontier(fr_bits, fr_list, n_list, fr_counts, w, qx, qy, resolution)
         if f >= 0:
             gx = (f % w + 0.5) * resolution
             gy = (f // w + 0.5) * resolution

@@ -22,6 +22,8 @@ from __future__ import annotations
 import numpy as np
 from numba import njit
 
+from .bitmap import bit
+
 __all__ = ["FrontierField", "encode_field", "descend"]
 
 SOURCE = 8  # code of a cell that was a frontier when the field was built
@@ -71,9 +73,10 @@ def encode_field(parent: np.ndarray, state: np.ndarray, settled: int, w: int, ou
 
 
 @njit(cache=True)
-def descend(codes: np.ndarray, fr_idx: np.ndarray, start: int, w: int) -> np.ndarray:
+def descend(codes: np.ndarray, fr_bits: np.ndarray, start: int, w: int) -> np.ndarray:
     """Cells from ``start`` down the field to its frontier cell; empty when the field has no
-    answer (``start`` was not reached, or that cell is no longer a frontier)."""
+    answer (``start`` was not reached, or that cell is no longer a frontier in the bitmap
+    ``fr_bits``)."""
     n = 1
     v = start
     if codes[v] == NONE:
@@ -81,7 +84,7 @@ def descend(codes: np.ndarray, fr_idx: np.ndarray, start: int, w: int) -> np.nda
     while codes[v] != SOURCE:
         v += _offset(codes[v], w)
         n += 1
-    if fr_idx.reshape(-1)[v] < 0:
+    if not bit(fr_bits, v // w, v % w):
         return np.empty(0, dtype=np.int64)
     out = np.empty(n, dtype=np.int64)
     v = start

@@ -25,6 +25,7 @@ import math
 import numpy as np
 from numba import njit
 
+from .bitmap import bit, bitmap, clear_bit, set_bit, unpack
 from .frontier_field import FrontierField, descend, encode_field
 from .segment import EPS_PLAN, segment_free
 
@@ -46,7 +47,7 @@ _SHARED_BACKOFF_MAX = 64  # most calls a shared search that did not pay is left 
 @njit(cache=True)
 def _dijkstra(
     known: np.ndarray,
-    fr_idx: np.ndarray,
+    goal: np.ndarray,
     starts: np.ndarray,
     stop_at_frontier: bool,
     dist: np.ndarray,
@@ -58,14 +59,14 @@ def _dijkstra(
 ) -> int:
     """:func:`_search_cells` for one goal (``stop_at_frontier``) or none, without the count of
     settled cells."""
-    return _search_cells(known, fr_idx, starts, 1 if stop_at_frontier else 0, dist, parent, state, base, queue,
+    return _search_cells(known, goal, starts, 1 if stop_at_frontier else 0, dist, parent, state, base, queue,
                          max_dist, _UNBOUNDED)[0]
 
 
 @njit(cache=True)
 def _search_cells(
     known: np.ndarray,
-    fr_idx: np.ndarray,
+    goal: np.ndarray,
     starts: np.ndarray,
     goals: int,
     dist: np.ndarray,
@@ -79,7 +80,8 @@ def _search_cells(
     """Dijkstra from the flat cells ``starts`` over the 8-connected known-free cells of ``known``;
     returns ``(result, cells settled)``.
 
-    A *goal* is a cell with ``fr_idx >= 0`` (the frontier cells, or any marked cells). With
+    A *goal* is a cell whose bit is set in the bitmap ``goal`` (:mod:`troopers.bitmap`: the
+    frontier cells, or any marked cells). With
     ``goals == 1`` the result is the goal cell closest by path length, the lowest flat index
     among equally close ones, or -1. With ``goals > 1`` the search ends once that many goal
     cells are settled, or once ``budget`` cells are, and returns how many goals it settled; with
@@ -96,7 +98,7 @@ def _search_cells(
     its own. ``state[v]`` says, for this search, where cell ``v`` is: ``base`` is
     ``(search id) << 32``; below ``base - 1``: not reached (values of earlier searches);
     ``base - 1``: settled; ``base``: reached, ``dist[v]`` and ``parent[v]`` holding the best way
-    so far. ``known`` and ``fr_idx`` must be C-contiguous (they are read through flat views).
+    so far. ``known`` must be C-contiguous (it is read through a flat view).
 
     References
     ----------
@@ -104,7 +106,6 @@ def _search_cells(
     """
     h, w = known.shape
     kf = known.reshape(-1)
-    ff = fr_idx.reshape(-1)
     cand = np.empty(8, dtype=np.int64)
     settled = base - 1
     cap = queue.shape[1]
@@ -142,19 +143,19 @@ def _search_cells(
                 continue
             state[u] = settled
             n_settled += 1
+            r = u // w
+            c = u - r * w
             if goals > 1:
-                if ff[u] >= 0:
+                if bit(goal, r, c):
                     n_goals += 1
                 if n_goals == goals or n_settled >= budget:
                     return n_goals, n_settled
-            elif goals == 1 and ff[u] >= 0 and (best < 0 or du < dist[best] or (du == dist[best] and u < best)):
+            elif goals == 1 and bit(goal, r, c) and (best < 0 or du < dist[best] or (du == dist[best] and u < best)):
                 best = u
             if best >= 0:
                 continue  # the rest of this bucket is settled only to compare it with the best
             # the neighbours: right, left, down, up, then the diagonals (+1, +1), (+1, -1),
             # (-1, +1), (-1, -1); a diagonal only where both side cells are known free
-            r = u // w
-            c = u - r * w
             f_r = c + 1 < w and kf[u + 1] == 0
             f_l = c > 0 and kf[u - 1] == 0
             f_d = r + 1 < h and kf[u + w] == 0
@@ -297,7 +298,7 @@ def _chain(parent: np.ndarray, start: int) -> np.ndarray:
 
 @njit(cache=True)
 def _plan_many(
-    known: np.ndarray, fr_idx: np.ndarray, xy: np.ndarray, robots: np.ndarray, dist: np.ndarray,
+    known: np.ndarray, fr_bits: np.ndarray, xy: np.ndarray, robots: np.ndarray, dist: np.ndarray,
     parent: np.ndarray, state: np.ndarray, base: int, queue: np.ndarray, codes: np.ndarray,
     sources: np.ndarray, mark: np.ndarray, budget_each: int,
 ) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray, int, int]:
@@ -311,8 +312,8 @@ def _plan_many(
        and each settled robot descends its parents to its closest frontier cell;
     3. else by its own search from its cell (search id ``base + ((k + 1) << 32)``).
 
-    The cell path is then shortened. ``mark`` (``int32``, the map's shape, all -1) marks the
-    robots' cells during the shared search and is all -1 again on return. Returns the targets
+    The cell path is then shortened. ``mark`` (an all-zero bitmap of the map) marks the robots'
+    cells during the shared search and is all zero again on return. Returns the targets
     (-1: no reachable frontier), the way points of all robots one after the other with each
     robot's start offset (``n + 1`` offsets), the cells each robot's own search settled (0 when
     1 or 2 answered), and the cells the shared search settled and the robots it answered."""
@@ -327,7 +328,7 @@ def _plan_many(
         x, y = xy[robots[k], 0], xy[robots[k], 1]
         starts[k] = int(math.floor(y)) * w + int(math.floor(x))
         if codes.shape[0] > 0:
-            cells = descend(codes, fr_idx, starts[k], w)
+            cells = descend(codes, fr_bits, starts[k], w)
             if cells.shape[0] > 0:
                 targets[k] = cells[-1]
                 ways[k] = shorten(known, x, y, cells)
@@ -336,16 +337,15 @@ def _plan_many(
     n_shared = 0
     n_pending = int(pending.sum())
     if sources.shape[0] > 0 and n_pending >= 2:
-        mf = mark.reshape(-1)
         goals = 0
         for k in range(n):
-            if pending[k] and mf[starts[k]] < 0:
-                mf[starts[k]] = k
+            if pending[k] and not bit(mark, starts[k] // w, starts[k] % w):
+                set_bit(mark, starts[k] // w, starts[k] % w)
                 goals += 1
         _, shared = _search_cells(known, mark, sources, goals, dist, parent, state, base, queue, np.inf,
                                   n_pending * budget_each)
         for k in range(n):
-            mf[starts[k]] = -1
+            clear_bit(mark, starts[k] // w, starts[k] % w)
             if pending[k] and state[starts[k]] == base - 1:
                 cells = _chain(parent, starts[k])
                 targets[k] = cells[-1]
@@ -356,7 +356,7 @@ def _plan_many(
     for k in range(n):
         if pending[k]:
             one[0] = starts[k]
-            t, settled[k] = _search_cells(known, fr_idx, one, 1, dist, parent, state, base + ((k + 1) << 32), queue,
+            t, settled[k] = _search_cells(known, fr_bits, one, 1, dist, parent, state, base + ((k + 1) << 32), queue,
                                           np.inf, _UNBOUNDED)
             if t >= 0:
                 targets[k] = t
@@ -421,24 +421,24 @@ class Planner:
             self._sid = 1
         return self._sid << 32
 
-    def _search(self, known: np.ndarray, fr_idx: np.ndarray, starts: np.ndarray, stop: bool) -> int:
+    def _search(self, known: np.ndarray, fr_bits: np.ndarray, starts: np.ndarray, stop: bool) -> int:
         base = self._next_base()
         # the kernel reads the maps as flat arrays (no copy unless a caller passes a strided view)
-        return int(_dijkstra(np.ascontiguousarray(known), np.ascontiguousarray(fr_idx), starts, stop, self._dist,
+        return int(_dijkstra(np.ascontiguousarray(known), np.ascontiguousarray(fr_bits), starts, stop, self._dist,
                              self._parent, self._state, base, self._queue))
 
     def _reached(self) -> np.ndarray:
         """Mask of the flat cells the last search reached (settled or still in its heap)."""
         return self._state >= (self._sid << 32) - 1
 
-    def nearest_frontier(self, known: np.ndarray, fr_idx: np.ndarray, start_rc: tuple[int, int]) -> int:
+    def nearest_frontier(self, known: np.ndarray, fr_bits: np.ndarray, start_rc: tuple[int, int]) -> int:
         """Flat index of the frontier cell closest by path length from ``start_rc``, or -1."""
-        return self._search(known, fr_idx, np.array([start_rc[0] * self.shape[1] + start_rc[1]]), True)
+        return self._search(known, fr_bits, np.array([start_rc[0] * self.shape[1] + start_rc[1]]), True)
 
-    def any_reachable_frontier(self, known: np.ndarray, fr_idx: np.ndarray, cells_rc: np.ndarray) -> bool:
+    def any_reachable_frontier(self, known: np.ndarray, fr_bits: np.ndarray, cells_rc: np.ndarray) -> bool:
         """True when some frontier cell can be reached from any of the cells ``cells_rc (n, 2)``."""
         starts = np.asarray(cells_rc[:, 0] * self.shape[1] + cells_rc[:, 1], dtype=np.int64)
-        return self._search(known, fr_idx, starts, True) >= 0
+        return self._search(known, fr_bits, starts, True) >= 0
 
     def path_to(self, target: int) -> np.ndarray:
         """Flat cell indices from the last search's start to ``target`` (inclusive)."""
@@ -449,7 +449,7 @@ class Planner:
         return float(self._dist[target])
 
     def plan(
-        self, known: np.ndarray, fr_idx: np.ndarray, xy: tuple[float, float]
+        self, known: np.ndarray, fr_bits: np.ndarray, xy: tuple[float, float]
     ) -> tuple[int, np.ndarray | None]:
         """Nearest frontier from the point ``xy`` (cell coordinates) and the shortened path to it.
 
@@ -460,7 +460,7 @@ class Planner:
         each) than the last build did. Of several equally close frontier cells, which one is
         taken depends on which of the two answered.
         """
-        return self.plan_many(known, fr_idx, np.array([xy], dtype=np.float64), np.zeros(1, dtype=np.int64))[0]
+        return self.plan_many(known, fr_bits, np.array([xy], dtype=np.float64), np.zeros(1, dtype=np.int64))[0]
 
     # ------------------------------------------------------------------ frontier fields
     def _record(self, known: np.ndarray) -> "_FieldRecord":
@@ -475,11 +475,13 @@ class Planner:
         del self._fields[_FIELDS_KEPT:]
         return rec
 
-    def _build_field(self, rec: "_FieldRecord", fr_idx: np.ndarray) -> None:
+    def _build_field(self, rec: "_FieldRecord", fr_bits: np.ndarray, frontier_cells: np.ndarray | None) -> None:
         """Search from every frontier cell of ``rec.known`` at once and keep the result."""
-        starts = np.flatnonzero(fr_idx.reshape(-1) >= 0)
+        if frontier_cells is None:
+            frontier_cells = np.flatnonzero(unpack(fr_bits, self.shape[1]))
+        starts = np.asarray(frontier_cells, dtype=np.int64)
         base = self._next_base()
-        _, size = _search_cells(rec.known, fr_idx, starts, 0, self._dist, self._parent, self._state, base,
+        _, size = _search_cells(rec.known, fr_bits, starts, 0, self._dist, self._parent, self._state, base,
                                 self._queue, np.inf, _UNBOUNDED)
         codes = rec.field.codes if rec.field is not None else np.empty(rec.known.size, dtype=np.uint8)
         encode_field(self._parent, self._state, base - 1, self.shape[1], codes)
@@ -488,13 +490,14 @@ class Planner:
         self.fields_built += 1
 
     def plan_many(
-        self, known: np.ndarray, fr_idx: np.ndarray, xy: np.ndarray, robots: np.ndarray,
-        frontier: np.ndarray | None = None,
+        self, known: np.ndarray, fr_bits: np.ndarray, xy: np.ndarray, robots: np.ndarray,
+        frontier_cells: np.ndarray | None = None,
     ) -> list[tuple[int, np.ndarray | None]]:
         """:meth:`plan` for the robots ``robots`` at ``xy[robots]`` (cell coordinates), all
         sharing the map ``known``, in one compiled call; one ``(target, waypoints)`` per robot.
 
-        Given ``frontier`` (the flat indices of the frontier cells of ``fr_idx``), the robots the
+        ``fr_bits`` is the frontier bitmap of ``known`` (:attr:`~troopers.belief.BeliefMap.frontier_bits`).
+        Given ``frontier_cells`` (the flat indices of its frontier cells), the robots the
         field cannot answer share one search from all frontier cells, which is cheaper than a
         search per robot when many replan at once (a team whose common target was just seen);
         it is given up after as many cells per robot as their own searches have settled lately,
@@ -506,7 +509,7 @@ class Planner:
         if len(robots) == 0:
             return []
         known = np.ascontiguousarray(known)
-        fr_idx = np.ascontiguousarray(fr_idx)
+        fr_bits = np.ascontiguousarray(fr_bits)
         rec = self._record(known)
         codes = rec.field.codes if rec.field is not None else _NO_FIELD
         if self._sid + len(robots) + 1 >= _MAX_SID:
@@ -514,11 +517,13 @@ class Planner:
             self._sid = 0
         base = (self._sid + 1) << 32
         self._sid += len(robots) + 1
-        share = frontier is not None and rec.shared_skip == 0
+        if frontier_cells is not None:
+            frontier_cells = np.asarray(frontier_cells, dtype=np.int64)
+        share = frontier_cells is not None and rec.shared_skip == 0
         rec.shared_skip = max(0, rec.shared_skip - 1)
-        sources = np.asarray(frontier, dtype=np.int64) if share else _NO_SOURCES
+        sources = frontier_cells if share else _NO_SOURCES
         targets, offsets, wps, settled, shared, n_shared = _plan_many(
-            known, fr_idx, np.ascontiguousarray(xy, dtype=np.float64), robots, self._dist, self._parent,
+            known, fr_bits, np.ascontiguousarray(xy, dtype=np.float64), robots, self._dist, self._parent,
             self._state, base, self._queue, codes, sources, self._marks(), int(rec.search_cost))
         if shared:
             rec.shared_paid(shared, n_shared)
@@ -528,21 +533,21 @@ class Planner:
         self._last_from_field = len(robots) == 1 and targets[0] >= 0 and settled[0] == 0
         rec.work += int(np.maximum(settled - _CHEAP, 0).sum())
         if rec.work >= (_FIELD_RENT * rec.field.size if rec.field is not None else _FIRST_FIELD):
-            self._build_field(rec, fr_idx)
+            self._build_field(rec, fr_bits, frontier_cells)
         return [(int(t), wps[offsets[k] : offsets[k + 1]] if t >= 0 else None) for k, t in enumerate(targets)]
 
     def distances(self, known: np.ndarray, start_rc: tuple[int, int]) -> np.ndarray:
         """Full Dijkstra reference: path lengths (cells) to every cell, ``inf`` where unreached."""
-        no_frontier = np.full(known.shape, -1, dtype=np.int32)
+        no_frontier = bitmap(self.shape)
         self._search(known, no_frontier, np.array([start_rc[0] * self.shape[1] + start_rc[1]]), False)
         out = np.where(self._reached(), self._dist, np.inf)
         return out.reshape(self.shape)
 
     # ---------------------------------------------------------- searches towards given cells
     def _marks(self) -> np.ndarray:
-        """A map of -1 (allocated on first use), marked only during a search towards given cells."""
+        """An all-zero bitmap (allocated on first use), marked only during a search towards given cells."""
         if getattr(self, "_mark", None) is None:
-            self._mark = np.full(self.shape, -1, dtype=np.int32)
+            self._mark = bitmap(self.shape)
         return self._mark
 
     def _start(self, xy: tuple[float, float]) -> np.ndarray:
@@ -552,13 +557,15 @@ class Planner:
         """Position in ``targets`` (flat cells) of the one closest by path length from the point
         ``xy`` (cell coordinates), or -1 when none is reachable. The search stops at the first
         target it settles; :meth:`distance_to` and :meth:`waypoints_to` then read it."""
-        mark = self._marks().reshape(-1)
-        mark[targets] = np.arange(len(targets), dtype=np.int32)
+        mark = self._marks()
+        w = self.shape[1]
+        targets = np.asarray(targets, dtype=np.int64)
+        np.bitwise_or.at(mark, (targets // w, (targets % w) >> 3), (1 << (targets % w & 7)).astype(np.uint8))
         try:
-            found = self._search(known, self._mark, self._start(xy), True)
-            return -1 if found < 0 else int(mark[found])
+            found = self._search(known, mark, self._start(xy), True)
+            return -1 if found < 0 else int(np.flatnonzero(targets == found)[0])
         finally:
-            mark[targets] = -1
+            mark[targets // w, (targets % w) >> 3] = 0
 
     def distances_within(
         self, known: np.ndarray, targets: np.ndarray, xy: tuple[float, float], radius: float = math.inf

@@ -357,7 +357,7 @@ class Simulation:
             if len(robots) == 0 or belief.n_frontier == 0:
                 continue
             cells = np.floor(self.xy[robots][:, ::-1]).astype(np.int64)
-            if self.planner.any_reachable_frontier(belief.known, belief.frontier_index, cells):
+            if self.planner.any_reachable_frontier(belief.known, belief.frontier_bits, cells):
                 return False
         return True
 

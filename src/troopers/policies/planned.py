@@ -35,21 +35,32 @@ def _find(parent: np.ndarray, k: int) -> int:
 
 
 @njit(cache=True)
-def _frontier_targets(fr_idx: np.ndarray, fr_list: np.ndarray, spacing: int) -> np.ndarray:
-    h, w = fr_idx.shape
-    n = fr_list.shape[0]
+def _union_roots(parent: np.ndarray, a: int, b: int) -> None:
+    a = _find(parent, a)
+    b = _find(parent, b)
+    if a != b:
+        parent[max(a, b)] = min(a, b)
+
+
+@njit(cache=True)
+def _frontier_targets(cells: np.ndarray, h: int, w: int, spacing: int) -> np.ndarray:
+    n = cells.shape[0]
+    fr_list = np.sort(cells)
     parent = np.arange(n)
+    up = 0  # position of the first cell at or after the row above's left neighbour (moves forward only)
     for k in range(n):  # union with the frontier neighbours ahead: right, and the row above
-        r = fr_list[k] // w
-        c = fr_list[k] % w
-        for dr, dc in ((0, 1), (1, -1), (1, 0), (1, 1)):
-            rr = r + dr
-            cc = c + dc
-            if rr < h and 0 <= cc < w and fr_idx[rr, cc] >= 0:
-                a = _find(parent, k)
-                b = _find(parent, fr_idx[rr, cc])
-                if a != b:
-                    parent[max(a, b)] = min(a, b)
+        u = fr_list[k]
+        c = u % w
+        if k + 1 < n and c + 1 < w and fr_list[k + 1] == u + 1:
+            _union_roots(parent, k, k + 1)
+        while up < n and fr_list[up] < u + w - 1:
+            up += 1
+        for j in range(up, min(up + 3, n)):
+            dc = fr_list[j] - (u + w)
+            if dc > 1:
+                break
+            if 0 <= c + dc < w:
+                _union_roots(parent, k, j)
     bw = (w + spacing - 1) // spacing
     bh = (h + spacing - 1) // spacing
     key = np.empty(n, dtype=np.int64)
@@ -101,14 +112,15 @@ def frontier_targets(belief: BeliefMap, spacing: int) -> np.ndarray:
     >>> (frontier_targets(b, 4) - 8).tolist()  # one row of frontier, two squares of 4 cells
     [1, 5]
     """
-    return _frontier_targets(belief.frontier_index, belief.frontier_flat(), max(1, int(spacing)))
+    h, w = belief.shape
+    return _frontier_targets(belief.frontier_flat(), h, w, max(1, int(spacing)))
 
 
 def nearest_plan(sim: "Simulation", robot: int) -> Choice:
     """The closest frontier cell of ``robot`` by path length and the way points to it (Yamauchi
     1998; the paper's leader): ``(-1, None)`` when its map has no reachable frontier."""
     belief = sim.belief_of(robot)
-    return sim.planner.plan(belief.known, belief.frontier_index, (sim.xy[robot, 0], sim.xy[robot, 1]))
+    return sim.planner.plan(belief.known, belief.frontier_bits, (sim.xy[robot, 0], sim.xy[robot, 1]))
 
 
 class FrontierChaser:
@@ -146,7 +158,7 @@ class FrontierChaser:
         for team in np.unique(sim.team_of[robots]):  # one compiled call per sub-team's map
             mine = robots[sim.team_of[robots] == team]
             b = sim.beliefs[team]
-            out.update(zip(mine.tolist(), sim.planner.plan_many(b.known, b.frontier_index, sim.xy, mine,
+            out.update(zip(mine.tolist(), sim.planner.plan_many(b.known, b.frontier_bits, sim.xy, mine,
                                                                   b.frontier_flat())))
         return out
 
@@ -157,8 +169,7 @@ class FrontierChaser:
         has = tgt >= 0
         for team in np.unique(sim.team_of[robots[has]]):
             sel = has & (sim.team_of[robots] == team)
-            fr = sim.beliefs[team].frontier_index
-            still[sel] = fr[tgt[sel] // w, tgt[sel] % w] >= 0
+            still[sel] = sim.beliefs[team].is_frontier(tgt[sel] // w, tgt[sel] % w)
         return ~still | (sim.path_remaining[robots] == 0)
 
 
