@@ -33,6 +33,7 @@ __all__ = ["BeliefMap", "frontier_mask", "nearest_frontier", "BUCKET"]
 BUCKET = 8  # cells per side of the blocks whose frontier cells are counted
 _BRUTE_MAX = 512  # up to this many frontier cells a query scans the list instead
 _LIST_MIN = 1 << 12  # first capacity of the frontier list
+_CHUNK = 1 << 12  # changed cells re-tested per kernel call
 
 
 @njit(cache=True, inline="always")
@@ -215,9 +216,11 @@ class BeliefMap:
         n = len(cells) if n is None else n
         if self._n_list > 2 * self.n_frontier + _LIST_MIN:
             self._compact()
-        self._reserve(self._n_list + 9 * n)  # each re-tested cell can add at most itself
-        self._n_list, self.n_frontier = update_frontiers(self.known, self._fr_bits, self._fr_list, self._counts,
-                                                         self._n_list, self.n_frontier, cells, n)
+        for lo in range(0, n, _CHUNK):  # (in chunks, so that the list grows with the frontier only)
+            k = min(_CHUNK, n - lo)
+            self._reserve(self._n_list + 9 * k)  # each re-tested cell can add at most itself
+            self._n_list, self.n_frontier = update_frontiers(self.known, self._fr_bits, self._fr_list, self._counts,
+                                                             self._n_list, self.n_frontier, cells[lo:], k)
 
     def is_frontier(self, rows: np.ndarray, cols: np.ndarray) -> np.ndarray:
         """Frontier status of the given cells (vectorised look-up)."""
@@ -290,7 +293,7 @@ class BeliefMap:
         new = BeliefMap.__new__(BeliefMap)
         new.known = self.known.copy()
         new._fr_bits = self._fr_bits.copy()
-        new._fr_list = self._fr_list.copy()
+        new._fr_list = self._fr_list[: max(self._n_list, min(_LIST_MIN, len(self._fr_list)))].copy()
         new._n_list = self._n_list
         new._counts = self._counts.copy()
         new.n_frontier = self.n_frontier

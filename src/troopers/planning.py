@@ -281,22 +281,6 @@ def shorten(known: np.ndarray, x0: float, y0: float, cells: np.ndarray) -> np.nd
 
 
 @njit(cache=True)
-def _chain(parent: np.ndarray, start: int) -> np.ndarray:
-    """Cells from ``start`` along the parent pointers to the root of its search (a source)."""
-    n = 1
-    v = start
-    while parent[v] >= 0:
-        v = parent[v]
-        n += 1
-    out = np.empty(n, dtype=np.int64)
-    v = start
-    for k in range(n):
-        out[k] = v
-        v = parent[v]
-    return out
-
-
-@njit(cache=True)
 def _plan_many(
     known: np.ndarray, fr_bits: np.ndarray, xy: np.ndarray, robots: np.ndarray, dist: np.ndarray,
     parent: np.ndarray, state: np.ndarray, base: int, queue: np.ndarray, codes: np.ndarray,
@@ -347,7 +331,7 @@ def _plan_many(
         for k in range(n):
             clear_bit(mark, starts[k] // w, starts[k] % w)
             if pending[k] and state[starts[k]] == base - 1:
-                cells = _chain(parent, starts[k])
+                cells = _trace(parent, starts[k])[::-1].copy()  # the robot's cell up to its source
                 targets[k] = cells[-1]
                 ways[k] = shorten(known, xy[robots[k], 0], xy[robots[k], 1], cells)
                 pending[k] = False
