@@ -150,3 +150,30 @@ def test_written_files_are_readable_like_any_other(run_dir):
     os.umask(umask)
     for f in run_dir.iterdir():
         assert stat.S_IMODE(f.stat().st_mode) == 0o666 & ~umask, f.name
+
+
+def test_the_map_figure_of_a_large_map_is_drawn_in_blocks(monkeypatch):
+    """A map wider than MAP_MAX_PIXELS is drawn from blocks of cells (memory grows with the
+    figure, not the map), in metres, and a wall one cell thin stays visible."""
+    import matplotlib.pyplot as plt
+
+    from troopers.grid import Grid
+    from troopers.viz import figures
+
+    monkeypatch.setattr(figures, "MAP_MAX_PIXELS", 50)
+    occ = np.zeros((120, 230), bool)
+    occ[:, 101] = True  # one cell thin
+    grid = Grid(occ, 0.05, name="wide")
+    known = np.where(occ, 1, 0).astype(np.int8)
+    traj = np.zeros((2, 1, 2))
+    fake = type("R", (), {"grid": grid, "belief": known, "trajectories": traj, "roles": np.zeros((2, 1), int),
+                          "summary": {"strategy": "s", "map": "wide", "termination": "t", "explored_fraction": 1.0,
+                                      "sim_time": 1.0}})()
+    fig, ax = plt.subplots()
+    image = figures.plot_map(fake, ax=ax)[0]
+    data = image.get_array()
+    assert data.shape[:2] == (24, 46)  # blocks of 5 x 5 cells
+    assert (data[:, 20] == figures.MAP_LUT[3]).all()  # the wall's column of blocks
+    assert image.get_extent() == pytest.approx((0.0, 46 * 0.25, 0.0, 24 * 0.25))
+    assert ax.get_xlim() == pytest.approx((0.0, 230 * 0.05))
+    plt.close(fig)

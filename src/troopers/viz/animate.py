@@ -23,7 +23,7 @@ from typing import TYPE_CHECKING, Callable
 import numpy as np
 
 from .._files import atomic_write_bytes, usual_mode
-from .figures import MAP_COLOURS, MAP_LAYERS, belief_classes, coverage_axes, map_extent
+from .figures import MAP_COLOURS, MAP_LUT, belief_classes, block_classes, coverage_axes, map_extent
 
 if TYPE_CHECKING:
     from ..metrics import Result
@@ -40,24 +40,6 @@ LOST = "0.45"
 def mp4_available() -> bool:
     """True when ``imageio`` and ``imageio-ffmpeg`` can be imported (``pip install 'troopers[video]'``)."""
     return find_spec("imageio") is not None and find_spec("imageio_ffmpeg") is not None
-
-
-_LUT = np.array([[round(255 * v) for v in MAP_COLOURS[k]] for k in MAP_LAYERS], dtype=np.uint8)
-
-
-def block_classes(classes: np.ndarray, factor: int) -> np.ndarray:
-    """Shrink a class image by ``factor``; each block shows its most important layer, so that
-    frontiers and walls thinner than a pixel stay visible on large maps.
-
-    >>> block_classes(np.array([[0, 0, 2], [4, 0, 2]], np.uint8), 2).tolist()
-    [[4, 2]]
-    """
-    if factor <= 1:
-        return classes
-    h, w = classes.shape
-    padded = np.zeros((-(-h // factor) * factor, -(-w // factor) * factor), dtype=classes.dtype)
-    padded[:h, :w] = classes
-    return padded.reshape(padded.shape[0] // factor, factor, -1, factor).max(axis=(1, 3))
 
 
 class MapImage:
@@ -146,7 +128,7 @@ class FrameCanvas:
         first = self._map.blocks
         x0, _, y0, _ = map_extent(g)
         cell = g.resolution * self._factor
-        self._image = ax.imshow(_LUT[first], origin="lower", interpolation="nearest",
+        self._image = ax.imshow(MAP_LUT[first], origin="lower", interpolation="nearest",
                                 extent=(x0, x0 + first.shape[1] * cell, y0, y0 + first.shape[0] * cell))
         ax.set_xlabel("x (m)")
         ax.set_ylabel("y (m)")
@@ -207,7 +189,7 @@ class FrameCanvas:
         xy = r.trajectories[step]
         lost = self._lost <= t + 1e-9
         leader = (r.roles[step] == 1) & ~lost
-        self._image.set_data(_LUT[self._map.update(known)])
+        self._image.set_data(MAP_LUT[self._map.update(known)])
         for i, (line, disc) in enumerate(zip(self._paths, self._discs)):
             line.set_data(r.trajectories[: step + 1, i, 0], r.trajectories[: step + 1, i, 1])
             disc.center = (xy[i, 0], xy[i, 1])

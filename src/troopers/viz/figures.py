@@ -15,7 +15,8 @@ from ..belief import frontier_mask
 if TYPE_CHECKING:
     from ..metrics import Result
 
-__all__ = ["plot_map", "plot_coverage", "coverage_axes", "save_figures", "belief_rgb", "belief_classes", "map_extent", "MAP_COLOURS", "MAP_LAYERS"]
+__all__ = ["plot_map", "plot_coverage", "coverage_axes", "save_figures", "belief_classes", "block_classes",
+           "map_extent", "MAP_COLOURS", "MAP_LAYERS", "MAP_LUT"]
 
 
 def _axes(ax: Any) -> Any:
@@ -39,6 +40,11 @@ MAP_COLOURS = {
 #: The layers of :data:`MAP_COLOURS` in the order of :func:`belief_classes` (later ones matter more).
 MAP_LAYERS = ("unexplored", "unexplored obstacle", "explored free", "obstacle", "frontier")
 
+#: The colours of :data:`MAP_LAYERS` as ``uint8`` RGB, indexed by class.
+MAP_LUT = np.array([[round(255 * v) for v in MAP_COLOURS[k]] for k in MAP_LAYERS], dtype=np.uint8)
+
+MAP_MAX_PIXELS = 2000  # a map figure's image has at most this many pixels a side (blocks of cells)
+
 
 def belief_classes(known: np.ndarray, occupied: np.ndarray) -> np.ndarray:
     """Per cell, the index in :data:`MAP_LAYERS` of what a map figure shows there (``uint8``).
@@ -53,13 +59,19 @@ def belief_classes(known: np.ndarray, occupied: np.ndarray) -> np.ndarray:
     return classes
 
 
-def belief_rgb(known: np.ndarray, occupied: np.ndarray) -> np.ndarray:
-    """An RGB image (rows from the bottom) of a belief map over the ground truth's obstacles.
+def block_classes(classes: np.ndarray, factor: int) -> np.ndarray:
+    """Shrink a class image by ``factor``; each block shows its most important layer, so that
+    frontiers and walls thinner than a pixel stay visible on large maps.
 
-    >>> belief_rgb(np.array([[0, -1]], np.int8), np.array([[False, False]]))[0].tolist()
-    [[1.0, 0.55, 0.0], [0.78, 0.78, 0.8]]
+    >>> block_classes(np.array([[0, 0, 2], [4, 0, 2]], np.uint8), 2).tolist()
+    [[4, 2]]
     """
-    return np.array([MAP_COLOURS[k] for k in MAP_LAYERS])[belief_classes(known, occupied)]
+    if factor <= 1:
+        return classes
+    h, w = classes.shape
+    padded = np.zeros((-(-h // factor) * factor, -(-w // factor) * factor), dtype=classes.dtype)
+    padded[:h, :w] = classes
+    return padded.reshape(padded.shape[0] // factor, factor, -1, factor).max(axis=(1, 3))
 
 
 def map_extent(grid: Any) -> tuple[float, float, float, float]:
@@ -72,8 +84,14 @@ def plot_map(result: "Result", ax: Any = None) -> list[Any]:
     """Final belief with trajectories, starts (black), final positions (blue) and leaders (star)."""
     ax = _axes(ax)
     g = result.grid
-    rgb = belief_rgb(result.belief, g.occupied)
-    artists = [ax.imshow(rgb, origin="lower", extent=map_extent(g), interpolation="nearest")]
+    factor = -(-max(g.shape) // MAP_MAX_PIXELS)  # blocks of cells, so a large map costs no more memory
+    image = MAP_LUT[block_classes(belief_classes(result.belief, g.occupied), factor)]
+    x0, _, y0, _ = map_extent(g)
+    cell = g.resolution * factor
+    artists = [ax.imshow(image, origin="lower", interpolation="nearest",
+                         extent=(x0, x0 + image.shape[1] * cell, y0, y0 + image.shape[0] * cell))]
+    ax.set_xlim(*map_extent(g)[:2])
+    ax.set_ylim(*map_extent(g)[2:])
     traj = result.trajectories
     for i in range(traj.shape[1]):
         artists += ax.plot(traj[:, i, 0], traj[:, i, 1], color="tab:red", lw=1.0, alpha=0.9)
