@@ -28,6 +28,7 @@ __all__ = ["FrontierField", "encode_field", "descend"]
 
 SOURCE = 8  # code of a cell that was a frontier when the field was built
 NONE = 255  # code of a cell the build did not reach
+_ROUND_DOWN = 1.0 - 2.0**-22  # a float64 scaled by this never rounds up to float32 (relative error < 2**-24)
 
 
 @njit(cache=True, inline="always")
@@ -51,15 +52,19 @@ def _offset(code: int, w: int) -> int:
 
 
 @njit(cache=True)
-def encode_field(parent: np.ndarray, state: np.ndarray, settled: int, w: int, out: np.ndarray) -> int:
-    """Write the direction code of each settled cell's parent into ``out`` (``uint8``); returns
+def encode_field(parent: np.ndarray, state: np.ndarray, settled: int, w: int, out: np.ndarray,
+                 dist: np.ndarray, bound: np.ndarray) -> int:
+    """Write the direction code of each settled cell's parent into ``out`` (``uint8``) and its
+    distance ``dist``, rounded down to ``float32``, into ``bound`` (0 where not settled); returns
     the number of settled cells."""
     n = 0
     for v in range(out.shape[0]):
         if state[v] != settled:
             out[v] = NONE
+            bound[v] = 0.0
             continue
         n += 1
+        bound[v] = np.float32(dist[v] * _ROUND_DOWN)
         p = parent[v]
         if p < 0:
             out[v] = SOURCE
@@ -104,11 +109,17 @@ class FrontierField:
         The ``int8`` belief array it was built from (updated in place since).
     codes
         ``uint8`` per flat cell: direction to the next cell, :data:`SOURCE` or :data:`NONE`.
+    bound
+        ``float32`` per flat cell: its path distance to the closest frontier when the field was
+        built, rounded down (0 where the build did not reach). By the argument above it never
+        exceeds the distance to a closest frontier of any later map, so it stays a lower bound,
+        a heuristic for an exact A* search, after its answers have lapsed.
     size
         Cells the build settled: its cost.
     """
 
-    def __init__(self, known: np.ndarray, codes: np.ndarray, size: int):
+    def __init__(self, known: np.ndarray, codes: np.ndarray, bound: np.ndarray, size: int):
         self.known = known
         self.codes = codes
+        self.bound = bound
         self.size = size

@@ -39,9 +39,49 @@ _FIRST_FIELD = 1 << 20  # work (cells settled beyond _CHEAP) before the first fi
 _FIELD_RENT = 2  # a field is rebuilt after searches settled this many times the cells its build did
 _FIELDS_KEPT = 4  # belief arrays whose fields a planner keeps (one per recent sub-team)
 _NO_FIELD = np.empty(0, dtype=np.uint8)
+_NO_BOUND = np.empty(0, dtype=np.float32)
 _UNBOUNDED = 1 << 62  # a search budget that never runs out
 _NO_SOURCES = np.empty(0, dtype=np.int64)
 _SHARED_BACKOFF_MAX = 64  # most calls a shared search that did not pay is left out
+
+
+@njit(cache=True, inline="always")
+def _neighbours(kf: np.ndarray, u: int, r: int, c: int, h: int, w: int, cand: np.ndarray) -> tuple[int, int]:
+    """Write the known-free 8-neighbours of the flat cell ``u`` (row ``r``, column ``c``) of the
+    flat map ``kf`` into ``cand``: right, left, down, up, then the diagonals (+1, +1), (+1, -1),
+    (-1, +1), (-1, -1), a diagonal only where both side cells are known free. Returns how many,
+    and how many of them are straight steps (the first ones)."""
+    f_r = c + 1 < w and kf[u + 1] == 0
+    f_l = c > 0 and kf[u - 1] == 0
+    f_d = r + 1 < h and kf[u + w] == 0
+    f_u = r > 0 and kf[u - w] == 0
+    m = 0
+    if f_r:
+        cand[m] = u + 1
+        m += 1
+    if f_l:
+        cand[m] = u - 1
+        m += 1
+    if f_d:
+        cand[m] = u + w
+        m += 1
+    if f_u:
+        cand[m] = u - w
+        m += 1
+    m_straight = m
+    if f_d and f_r and kf[u + w + 1] == 0:
+        cand[m] = u + w + 1
+        m += 1
+    if f_d and f_l and kf[u + w - 1] == 0:
+        cand[m] = u + w - 1
+        m += 1
+    if f_u and f_r and kf[u - w + 1] == 0:
+        cand[m] = u - w + 1
+        m += 1
+    if f_u and f_l and kf[u - w - 1] == 0:
+        cand[m] = u - w - 1
+        m += 1
+    return m, m_straight
 
 
 @njit(cache=True)
@@ -154,38 +194,7 @@ def _search_cells(
                 best = u
             if best >= 0:
                 continue  # the rest of this bucket is settled only to compare it with the best
-            # the neighbours: right, left, down, up, then the diagonals (+1, +1), (+1, -1),
-            # (-1, +1), (-1, -1); a diagonal only where both side cells are known free
-            f_r = c + 1 < w and kf[u + 1] == 0
-            f_l = c > 0 and kf[u - 1] == 0
-            f_d = r + 1 < h and kf[u + w] == 0
-            f_u = r > 0 and kf[u - w] == 0
-            m = 0
-            if f_r:
-                cand[m] = u + 1
-                m += 1
-            if f_l:
-                cand[m] = u - 1
-                m += 1
-            if f_d:
-                cand[m] = u + w
-                m += 1
-            if f_u:
-                cand[m] = u - w
-                m += 1
-            m_straight = m
-            if f_d and f_r and kf[u + w + 1] == 0:
-                cand[m] = u + w + 1
-                m += 1
-            if f_d and f_l and kf[u + w - 1] == 0:
-                cand[m] = u + w - 1
-                m += 1
-            if f_u and f_r and kf[u - w + 1] == 0:
-                cand[m] = u - w + 1
-                m += 1
-            if f_u and f_l and kf[u - w - 1] == 0:
-                cand[m] = u - w - 1
-                m += 1
+            m, m_straight = _neighbours(kf, u, r, c, h, w, cand)
             d_straight = du + 1.0
             d_diag = du + _SQRT2
             for j in range(m):
@@ -208,6 +217,91 @@ def _search_cells(
             return best, n_settled
         i += 1
     return -1 if goals < 2 else n_goals, n_settled
+
+
+@njit(cache=True)
+def _search_guided(
+    known: np.ndarray, goal: np.ndarray, start: int, bound: np.ndarray, dist: np.ndarray, parent: np.ndarray,
+    state: np.ndarray, base: int,
+) -> tuple[int, int]:
+    """A* from the flat cell ``start`` to the closest goal cell (``goal`` bitmap), guided by
+    ``bound``: per cell a lower bound of its path distance to the closest goal (the ``bound`` of
+    a :class:`~troopers.frontier_field.FrontierField`). Returns ``(goal cell or -1, cells
+    expanded)``; ``dist``, ``parent`` and ``state`` as in :func:`_search_cells` (``state[v] ==
+    base``: reached, ``dist[v]`` its best distance so far).
+
+    The bound is admissible but, having been rounded, not quite consistent, so a cell whose
+    distance improves is queued again even if it was expanded before (A* with re-expansion):
+    the first goal taken from the queue is then a closest one. The queue is a binary heap on
+    ``(distance + bound, cell)``, so of equally close goals the lowest cell index comes first.
+
+    References
+    ----------
+    P. E. Hart, N. J. Nilsson, B. Raphael, "A formal basis for the heuristic determination of
+    minimum cost paths", IEEE Trans. SSC 1968.
+    """
+    h, w = known.shape
+    kf = known.reshape(-1)
+    keys = np.empty(1024, dtype=np.float64)
+    cells = np.empty(1024, dtype=np.int64)
+    size = 0
+    dist[start] = 0.0
+    parent[start] = -1
+    state[start] = base
+    keys[0] = bound[start]
+    cells[0] = start
+    size = 1
+    n_expanded = 0
+    cand = np.empty(8, dtype=np.int64)
+    while size > 0:
+        f, u = keys[0], cells[0]  # pop the smallest (key, cell)
+        size -= 1
+        kl, cl = keys[size], cells[size]
+        i = 0
+        while True:
+            j = 2 * i + 1
+            if j >= size:
+                break
+            if j + 1 < size and (keys[j + 1] < keys[j] or (keys[j + 1] == keys[j] and cells[j + 1] < cells[j])):
+                j += 1
+            if keys[j] < kl or (keys[j] == kl and cells[j] < cl):
+                keys[i], cells[i] = keys[j], cells[j]
+                i = j
+            else:
+                break
+        keys[i], cells[i] = kl, cl
+        du = dist[u]
+        if f != du + bound[u]:
+            continue  # superseded by a shorter way to u
+        r = u // w
+        c = u - r * w
+        if bit(goal, r, c):
+            return u, n_expanded
+        n_expanded += 1
+        m, m_straight = _neighbours(kf, u, r, c, h, w, cand)
+        for k in range(m):
+            v = cand[k]
+            nd = du + (1.0 if k < m_straight else _SQRT2)
+            if state[v] == base and nd >= dist[v]:
+                continue
+            dist[v] = nd
+            parent[v] = u
+            state[v] = base
+            if size == keys.shape[0]:
+                keys = np.concatenate((keys, np.empty(size, dtype=np.float64)))
+                cells = np.concatenate((cells, np.empty(size, dtype=np.int64)))
+            kv = nd + bound[v]
+            i = size  # push (kv, v)
+            size += 1
+            while i > 0:
+                j = (i - 1) // 2
+                if kv < keys[j] or (kv == keys[j] and v < cells[j]):
+                    keys[i], cells[i] = keys[j], cells[j]
+                    i = j
+                else:
+                    break
+            keys[i], cells[i] = kv, v
+    return -1, n_expanded
 
 
 @njit(cache=True)
@@ -283,18 +377,20 @@ def shorten(known: np.ndarray, x0: float, y0: float, cells: np.ndarray) -> np.nd
 @njit(cache=True)
 def _plan_many(
     known: np.ndarray, fr_bits: np.ndarray, xy: np.ndarray, robots: np.ndarray, dist: np.ndarray,
-    parent: np.ndarray, state: np.ndarray, base: int, queue: np.ndarray, codes: np.ndarray,
+    parent: np.ndarray, state: np.ndarray, base: int, queue: np.ndarray, codes: np.ndarray, bound: np.ndarray,
     sources: np.ndarray, mark: np.ndarray, budget_each: int,
 ) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray, int, int]:
     """:meth:`Planner.plan_many` in one call. Each robot (position ``xy[robots[k]]``) is answered
 
     1. by the field ``codes`` when it has an exact answer (see :mod:`troopers.frontier_field`;
-       empty: no field);
+       empty: no field, and then ``bound`` is empty too);
     2. else, when two or more robots are left and ``sources`` (the frontier cells) is not
        empty, by one *shared search* from all frontier cells at once (search id ``base``): it
        stops when every such robot's cell is settled, or after ``budget_each`` cells per robot,
        and each settled robot descends its parents to its closest frontier cell;
-    3. else by its own search from its cell (search id ``base + ((k + 1) << 32)``).
+    3. else by its own search from its cell (search id ``base + ((k + 1) << 32)``): A* guided by
+       the field's lower bound ``bound`` (:func:`_search_guided`) where there is a field,
+       Dijkstra otherwise.
 
     The cell path is then shortened. ``mark`` (an all-zero bitmap of the map) marks the robots'
     cells during the shared search and is all zero again on return. Returns the targets
@@ -339,9 +435,13 @@ def _plan_many(
     one = np.empty(1, dtype=np.int64)
     for k in range(n):
         if pending[k]:
-            one[0] = starts[k]
-            t, settled[k] = _search_cells(known, fr_bits, one, 1, dist, parent, state, base + ((k + 1) << 32), queue,
-                                          np.inf, _UNBOUNDED)
+            own = base + ((k + 1) << 32)
+            if bound.shape[0] > 0:
+                t, settled[k] = _search_guided(known, fr_bits, starts[k], bound, dist, parent, state, own)
+            else:
+                one[0] = starts[k]
+                t, settled[k] = _search_cells(known, fr_bits, one, 1, dist, parent, state, own, queue, np.inf,
+                                              _UNBOUNDED)
             if t >= 0:
                 targets[k] = t
                 ways[k] = shorten(known, xy[robots[k], 0], xy[robots[k], 1], _trace(parent, t))
@@ -467,9 +567,12 @@ class Planner:
         base = self._next_base()
         _, size = _search_cells(rec.known, fr_bits, starts, 0, self._dist, self._parent, self._state, base,
                                 self._queue, np.inf, _UNBOUNDED)
-        codes = rec.field.codes if rec.field is not None else np.empty(rec.known.size, dtype=np.uint8)
-        encode_field(self._parent, self._state, base - 1, self.shape[1], codes)
-        rec.field = FrontierField(rec.known, codes, max(size, 1))
+        if rec.field is None:
+            codes, bound = np.empty(rec.known.size, dtype=np.uint8), np.empty(rec.known.size, dtype=np.float32)
+        else:
+            codes, bound = rec.field.codes, rec.field.bound
+        encode_field(self._parent, self._state, base - 1, self.shape[1], codes, self._dist, bound)
+        rec.field = FrontierField(rec.known, codes, bound, max(size, 1))
         rec.work = 0
         self.fields_built += 1
 
@@ -495,7 +598,7 @@ class Planner:
         known = np.ascontiguousarray(known)
         fr_bits = np.ascontiguousarray(fr_bits)
         rec = self._record(known)
-        codes = rec.field.codes if rec.field is not None else _NO_FIELD
+        codes, bound = (rec.field.codes, rec.field.bound) if rec.field is not None else (_NO_FIELD, _NO_BOUND)
         if self._sid + len(robots) + 1 >= _MAX_SID:
             self._state[:] = 0
             self._sid = 0
@@ -508,7 +611,7 @@ class Planner:
         sources = frontier_cells if share else _NO_SOURCES
         targets, offsets, wps, settled, shared, n_shared = _plan_many(
             known, fr_bits, np.ascontiguousarray(xy, dtype=np.float64), robots, self._dist, self._parent,
-            self._state, base, self._queue, codes, sources, self._marks(), int(rec.search_cost))
+            self._state, base, self._queue, codes, bound, sources, self._marks(), int(rec.search_cost))
         if shared:
             rec.shared_paid(shared, n_shared)
         own = settled[settled > 0]
