@@ -21,8 +21,10 @@ sight is blocked (:func:`~troopers.segment.crosses_inside`, a sufficient conditi
 candidates are, in this order, the obstacle that hid the same cell from the same robot at its
 last scan (kept per robot in a small window cache: a robot moves a few cells per step, so what
 hid a cell usually still does), the last blocker of this scan and the last one in the same
-column. Every other line is traced by :func:`~troopers.segment.sight_blocker`, the same traversal
-as ``segment_hit``.
+column; an obstacle cell is hidden when each of its lines passes well inside one of them. Every
+other line is traced by :func:`~troopers.segment.sight_blocker`, the same traversal as
+``segment_hit``; of an obstacle's lines, a face's is traced only when the obstacle that blocked
+the line to its centre does not already lie across it.
 """
 
 from __future__ import annotations
