@@ -9,12 +9,16 @@ of :mod:`troopers.segment`. That gives the same path up to grid error at a cost 
 area searched, not with the map. All buffers are allocated once per planner and reused; each
 cell's state carries the id of the search that wrote it, so nothing is cleared between searches.
 Late in a mission, when the closest frontier is far from most robots, :meth:`Planner.plan`
-answers from a :mod:`~troopers.frontier_field` while that is still exact, and searches only when
-its answer has lapsed.
+answers from a :mod:`~troopers.frontier_field` while that is still exact, and once its answer has
+lapsed searches by A* with the field's distances as the heuristic (they stay lower bounds).
+Robots of one map that replan in the same step share one search from all frontier cells
+(:meth:`Planner.plan_many`).
 
 References
 ----------
 E. W. Dijkstra, "A note on two problems in connexion with graphs", 1959.
+P. E. Hart, N. J. Nilsson, B. Raphael, "A formal basis for the heuristic determination of
+minimum cost paths", 1968.
 B. Yamauchi, "Frontier-based exploration using multiple robots", Agents 1998.
 """
 
@@ -539,10 +543,10 @@ class Planner:
 
         Returns ``(target, waypoints)``; ``(-1, None)`` when no frontier is reachable. The answer
         comes from the belief's frontier field when that still has an exact one (see
-        :mod:`troopers.frontier_field`), otherwise from a search; a field is (re)built once the
-        searches of this belief have settled ``_FIELD_RENT`` times more cells (beyond ``_CHEAP``
-        each) than the last build did. Of several equally close frontier cells, which one is
-        taken depends on which of the two answered.
+        :mod:`troopers.frontier_field`), otherwise from a search (A* guided by the field where
+        there is one); a field is (re)built once the searches of this belief have settled
+        ``_FIELD_RENT`` times more cells (beyond ``_CHEAP`` each) than the last build did. Of
+        several equally close frontier cells, which one is taken depends on what answered.
         """
         return self.plan_many(known, fr_bits, np.array([xy], dtype=np.float64), np.zeros(1, dtype=np.int64))[0]
 
