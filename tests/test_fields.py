@@ -9,6 +9,7 @@ import pytest
 from hypothesis import given, settings, strategies as st
 
 from troopers.belief import BUCKET, BeliefMap
+from troopers.bitmap import set_bits
 from troopers.errors import ScenarioError
 from troopers.fields import FieldParams, trooper_forces
 
@@ -23,7 +24,7 @@ def force_on(xy_m, known=None, frontier=(), params=FieldParams(), active=None):
     b.known[...] = known
     fr = np.asarray(frontier, np.int32)
     w = known.shape[1]
-    np.bitwise_or.at(b.frontier_bits, (fr // w, fr % w >> 3), (1 << (fr % w & 7)).astype(np.uint8))  # as frontier
+    set_bits(b.frontier_bits, fr // w, fr % w)  # the given cells as frontier
     b._fr_list[: len(fr)] = fr
     np.add.at(b._counts, (fr // w // BUCKET, fr % w // BUCKET), 1)
     b._n_list = b.n_frontier = len(fr)

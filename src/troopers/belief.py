@@ -25,7 +25,7 @@ import math
 import numpy as np
 from numba import njit
 
-from .bitmap import bit, bitmap, clear_bit, set_bit, unpack
+from .bitmap import bit, bitmap, bits_at, clear_bit, pack, set_bit, unpack
 from .grid import UNKNOWN
 
 __all__ = ["BeliefMap", "frontier_mask", "nearest_frontier", "BUCKET"]
@@ -224,7 +224,7 @@ class BeliefMap:
 
     def is_frontier(self, rows: np.ndarray, cols: np.ndarray) -> np.ndarray:
         """Frontier status of the given cells (vectorised look-up)."""
-        return (self._fr_bits[rows, cols >> 3] >> (cols & 7)) & 1 == 1
+        return bits_at(self._fr_bits, rows, cols)
 
     @property
     def frontier_bits(self) -> np.ndarray:
@@ -280,7 +280,7 @@ class BeliefMap:
         """Recompute the frontier set from the whole map with :func:`frontier_mask` (a reference)."""
         mask = frontier_mask(self.known)
         flat = np.flatnonzero(mask).astype(np.int32)
-        self._fr_bits[...] = np.packbits(mask, axis=1, bitorder="little")
+        self._fr_bits[...] = pack(mask)
         self._n_list = self.n_frontier = 0
         self._reserve(len(flat))
         self._fr_list[: len(flat)] = flat

@@ -8,7 +8,7 @@ from __future__ import annotations
 import numpy as np
 from numba import njit
 
-__all__ = ["bitmap", "bit", "set_bit", "clear_bit", "unpack"]
+__all__ = ["bitmap", "bit", "set_bit", "clear_bit", "pack", "unpack", "bits_at", "set_bits"]
 
 
 def bitmap(shape: tuple[int, int]) -> np.ndarray:
@@ -16,9 +16,24 @@ def bitmap(shape: tuple[int, int]) -> np.ndarray:
     return np.zeros((shape[0], (shape[1] + 7) // 8), dtype=np.uint8)
 
 
+def pack(mask: np.ndarray) -> np.ndarray:
+    """The bitmap of a ``bool [row, col]`` mask."""
+    return np.packbits(mask, axis=1, bitorder="little")
+
+
 def unpack(bits: np.ndarray, width: int) -> np.ndarray:
     """``bool [row, col]`` of a bitmap of ``width`` columns."""
     return np.unpackbits(bits, axis=1, count=width, bitorder="little").astype(bool)
+
+
+def bits_at(bits: np.ndarray, rows: np.ndarray, cols: np.ndarray) -> np.ndarray:
+    """Whether the bits of the cells ``[rows, cols]`` are set (vectorised)."""
+    return (bits[rows, cols >> 3] >> (cols & 7)) & 1 == 1
+
+
+def set_bits(bits: np.ndarray, rows: np.ndarray, cols: np.ndarray) -> None:
+    """Set the bits of the cells ``[rows, cols]`` (vectorised; cells may share a byte)."""
+    np.bitwise_or.at(bits, (rows, cols >> 3), (1 << (cols & 7)).astype(np.uint8))
 
 
 @njit(cache=True, inline="always")

@@ -29,7 +29,7 @@ import math
 import numpy as np
 from numba import njit
 
-from .bitmap import bit, bitmap, clear_bit, set_bit, unpack
+from .bitmap import bit, bitmap, clear_bit, set_bit, set_bits, unpack
 from .frontier_field import FrontierField, descend, encode_field
 from .segment import EPS_PLAN, segment_free
 
@@ -651,7 +651,7 @@ class Planner:
         mark = self._marks()
         w = self.shape[1]
         targets = np.asarray(targets, dtype=np.int64)
-        np.bitwise_or.at(mark, (targets // w, (targets % w) >> 3), (1 << (targets % w & 7)).astype(np.uint8))
+        set_bits(mark, targets // w, targets % w)
         try:
             found = self._search(known, mark, self._start(xy), True)
             return -1 if found < 0 else int(np.flatnonzero(targets == found)[0])
