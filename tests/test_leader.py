@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import numpy as np
 import pytest
+from hypothesis import given, settings, strategies as st
 
 from troopers import Scenario, run_scenario
 from troopers.errors import ScenarioError
@@ -20,20 +21,77 @@ def roles(xy, r_lead=6.0, previous=None, local=True, active=None, team=None):
     return assign_roles(xy, active, team, previous, r_lead, local).tolist()
 
 
-def test_hierarchy_of_section_3c():
+def test_a_robot_alone_leads_and_a_robot_near_a_leader_follows():
     assert roles([(0, 0), (1, 0), (2, 0)]) == [1, 0, 0]  # robot 0 leads, the rest are near it
     assert roles([(0, 0), (1, 0), (10, 0)]) == [1, 0, 1]  # a robot with no leader within r_lead leads
     assert roles([(0, 0), (10, 0), (11, 0)]) == [1, 1, 0]  # ... and its neighbour follows it
-    # two leaders within r_lead: the lower-ranked one becomes a trooper again
+    assert roles([(0, 0), (1, 0), (10, 0)], local=False) == [1, 0, 0]  # single leader
+
+
+def test_a_trooper_beside_a_lower_ranked_leader_stays_a_trooper():
+    # robot 1 outranks leader 2 but is a trooper: only leaders compare ranks
+    assert roles([(0, 0), (10, 0), (11, 0)], previous=[1, 0, 1]) == [1, 0, 1]
+    # ... however many lower-ranked leaders it meets
+    assert roles([(0, 0), (10, 0), (11, 0), (9, 0)], previous=[1, 0, 1, 0]) == [1, 0, 1, 0]
+
+
+def test_two_leaders_meeting_the_lower_ranked_steps_down():
     assert roles([(0, 0), (10, 0), (12, 0)], previous=[1, 1, 1]) == [1, 1, 0]
     assert roles([(0, 0), (3, 0)], previous=[1, 1]) == [1, 0]
-    assert roles([(0, 0), (1, 0), (10, 0)], local=False) == [1, 0, 0]  # single leader
-    # a leader behind a wall (another sub-team) is not detected
+    # a chain 1 - 2 - 3 of leaders 5 m apart: 2 gives way to 1; 3, no longer near a leader, stays one
+    assert roles([(-20, 0), (0, 0), (5, 0), (10, 0)], previous=[1, 1, 1, 1]) == [1, 1, 0, 1]
+    # leaders farther apart than r_lead keep their roles
+    assert roles([(0, 0), (7, 0), (14, 0)], previous=[1, 1, 1]) == [1, 1, 1]
+
+
+def test_two_troopers_alone_together_the_higher_ranked_leads():
+    assert roles([(0, 0), (10, 0), (11, 0)], previous=[1, 0, 0]) == [1, 1, 0]
+    assert roles([(0, 0), (11, 0), (10, 0)], previous=[1, 0, 0]) == [1, 1, 0]
+
+
+def test_a_lost_leader_is_replaced():
+    # the permanent leader lost: the next in rank takes over
+    assert roles([(0, 0), (1, 0), (2, 0)], previous=[1, 0, 0], active=[False, True, True]) == [0, 1, 0]
+    # a local leader lost: its trooper, with no other leader within r_lead, becomes one
+    assert roles([(0, 0), (10, 0), (11, 0)], previous=[1, 1, 0], active=[True, False, True]) == [1, 0, 1]
+    # the permanent leader lost beside a local leader: the local leader is the next in rank anyway
+    assert roles([(0, 0), (1, 0), (20, 0)], previous=[1, 0, 1], active=[False, True, True]) == [0, 1, 1]
+
+
+def test_sub_teams_split_and_merged_by_the_radio():
+    # a leader of another sub-team (out of communication) is not detected
     assert roles([(0, 0), (1, 0), (2, 0)], team=[0, 1, 1]) == [1, 1, 0]
+    assert roles([(0, 0), (1, 0), (2, 0)], previous=[1, 0, 0], team=[0, 1, 1]) == [1, 1, 0]
+    # split: two leaders 3 m apart in different sub-teams both keep leading
+    assert roles([(0, 0), (3, 0)], previous=[1, 1], team=[0, 1]) == [1, 1]
+    # ... merged into one sub-team: the lower-ranked steps down
+    assert roles([(0, 0), (3, 0)], previous=[1, 1], team=[0, 0]) == [1, 0]
 
 
-def test_a_lost_leader_is_replaced_by_the_next_in_rank():
-    assert roles([(0, 0), (1, 0), (2, 0)], active=[False, True, True]) == [0, 1, 0]
+@settings(max_examples=200, deadline=None)
+@given(st.integers(2, 8).flatmap(lambda n: st.tuples(
+    st.lists(st.tuples(st.floats(0, 30), st.floats(0, 30)), min_size=n, max_size=n),
+    st.lists(st.integers(0, 1), min_size=n, max_size=n),
+    st.lists(st.booleans(), min_size=n, max_size=n),
+    st.lists(st.integers(0, 1), min_size=n, max_size=n))))
+def test_the_rule_leaves_every_robot_led_and_no_two_leaders_close(case):
+    xy, previous, active, team = (np.asarray(v) for v in case)
+    xy = xy.astype(float)
+    out = np.asarray(roles(xy, previous=previous, active=active, team=team))
+    near = (np.hypot(*(xy[:, None] - xy[None]).transpose(2, 0, 1)) <= 6.0) & (team[:, None] == team[None])
+    np.fill_diagonal(near, False)
+    lead = (out == 1) & active
+    assert not out[~active].any()
+    if active.any():
+        assert out[np.flatnonzero(active)[0]] == 1  # the highest-ranked active robot leads
+    for i in np.flatnonzero(active):
+        assert lead[i] or (near[i] & lead).any()  # every robot is a leader or detects one
+        if lead[i]:
+            assert not (near[i] & lead).any()  # no two leaders of a sub-team within r_lead
+        if previous[i] == 0 and (near[i] & lead).any():
+            assert out[i] == 0  # a trooper that detects a leader stays a trooper
+        if previous[i] == 1 and not (near[i, :i] & lead[:i]).any():
+            assert out[i] == 1  # a leader keeps its role until a higher-ranked leader is near
 
 
 def test_paper_constraints_are_enforced():
@@ -58,17 +116,25 @@ def test_short_communication_splits_the_team_into_led_sub_teams():
     decide = sim.policy.act
     most_teams = [1]
 
+    promoted = [0]
+
     def checked_act(s):
+        before = s.policy.roles.copy()
         action = decide(s)
         most_teams[0] = max(most_teams[0], len(s.beliefs))
         for team in range(len(s.beliefs)):  # at every decision, every sub-team has a leader
             assert action.roles[(s.team_of == team) & s.active].max() == 1
+        xy = s.xy_world
+        for i in np.flatnonzero((before == 0) & (action.roles == 1) & s.active):
+            promoted[0] += 1  # a trooper takes the lead only with no leader of its sub-team within r_lead
+            others = (action.roles == 1) & (s.team_of == s.team_of[i]) & (np.arange(len(xy)) != i)
+            assert (np.hypot(*(xy[others] - xy[i]).T) > 2.5).all()
         return action
 
     sim.policy.act = checked_act
     r = sim.run(seed=sc.seed)
     most_teams = most_teams[0]
-    assert most_teams > 1 and r.leaders_max > 1
+    assert most_teams > 1 and r.leaders_max > 1 and promoted[0] > 0
     assert r.termination == "complete" and r.explored_fraction >= 0.99 and r.wall_contacts == 0
     kinds = [(e["robot"], e["role"]) for e in r.events if e["kind"] == "role"]
     assert any(role == "trooper" for _, role in kinds)  # local leaders give way when teams regroup
@@ -80,6 +146,8 @@ def test_losing_robot_0_mid_run_still_completes():
     assert r.termination == "complete" and r.explored_fraction >= 0.99
     lost = [e for e in r.events if e["kind"] == "lost"]
     assert lost == [{"t": pytest.approx(5.0), "kind": "lost", "robot": 0}]
+    changes = [e for e in r.events if e["kind"] == "role"]
+    assert r.role_changes == len(changes) and all(e["robot"] != 0 for e in changes)  # a loss is no role change
     after = r.roles[r.t > 5.0 + 1e-9]
     assert (after[:, 0] == 0).all() and (after[:, 1:].max(axis=1) == 1).all()  # always a leader left
     assert r.trajectories[-1, 0].tolist() == pytest.approx(r.trajectories[51, 0].tolist())  # it stopped

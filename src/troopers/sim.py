@@ -325,7 +325,7 @@ class Simulation:
             self.roles = roles
             self.leaders_max = int(roles.sum())
             return
-        for i in np.flatnonzero(roles != self.roles):
+        for i in np.flatnonzero((roles != self.roles) & self.active):  # a lost robot changes no role
             self.role_changes += 1
             self.events.append({"t": round(self.t, 9), "kind": "role", "robot": int(i),
                                 "role": "leader" if roles[i] else "trooper"})

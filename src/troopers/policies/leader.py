@@ -4,11 +4,11 @@ One robot, the leader, always drives to its closest frontier by path length alon
 collision-free path (section III-A), so local minima cannot stop the exploration; the others are
 troopers in the potential field (section III-B, :mod:`troopers.fields`). With local leaders
 (section III-C), a fixed hierarchy ranks the robots by index (0 highest): a trooper that detects
-no leader within ``r_lead`` becomes a local leader, and when two leaders are within ``r_lead`` the
-lower-ranked one becomes a trooper again. Detecting a leader takes communication: only leaders
-of the robot's own sub-team count. The highest-ranked active robot is the permanent leader
-(robot 0 unless it is lost, in which case the hierarchy elects the next). The constraints
-``rho0_rob < r_lead <= comm_range`` (eqs. 8, 9) are enforced.
+no leader within ``r_lead`` becomes a local leader, and when a leader detects a higher-ranked
+leader within ``r_lead`` it loses its leadership (:func:`assign_roles`). Detecting a leader takes
+communication: only leaders of the robot's own sub-team count. The highest-ranked active robot is
+the permanent leader (robot 0 unless it is lost, in which case the hierarchy elects the next).
+The constraints ``rho0_rob < r_lead <= comm_range`` (eqs. 8, 9) are enforced.
 """
 
 from __future__ import annotations
@@ -32,36 +32,66 @@ __all__ = ["LeaderTroopers", "assign_roles"]
 
 
 @njit(cache=True)
+def _leader_within(xy: np.ndarray, team: np.ndarray, leaders: np.ndarray, i: int, r_lead: float, before: int) -> bool:
+    """Whether a robot ``j < before`` with ``leaders[j] == 1`` of ``i``'s sub-team lies within ``r_lead`` of ``i``."""
+    for j in range(before):
+        if j != i and leaders[j] == 1 and team[j] == team[i] \
+                and math.hypot(xy[i, 0] - xy[j, 0], xy[i, 1] - xy[j, 1]) <= r_lead:
+            return True
+    return False
+
+
+@njit(cache=True)
 def assign_roles(
     xy: np.ndarray, active: np.ndarray, team: np.ndarray, roles: np.ndarray, r_lead: float, local: bool
 ) -> np.ndarray:
-    """The hierarchy of section III-C, applied in rank order (robot index; 0 highest).
+    """The leadership rule of section III-C: the new roles from the previous ``roles``.
 
-    A robot detects a leader when the leader is within ``r_lead`` and in its sub-team
-    (``team`` labels: robots that can talk). ``xy`` and ``r_lead`` share a unit. Returns the new
-    roles; inactive robots are troopers.
+    The highest-ranked active robot (rank = index, 0 highest) is the permanent leader. With
+    ``local`` leaders, the rule is applied in two passes, each in rank order:
+
+    1. only leaders compare ranks: a leader with a higher-ranked leader of its sub-team within
+       ``r_lead`` loses its leadership;
+    2. a trooper that detects no leader of its sub-team within ``r_lead`` becomes a leader; a
+       trooper that detects one, of any rank, stays a trooper.
+
+    So no two leaders of one sub-team end within ``r_lead`` of each other, and every active
+    robot is a leader or within ``r_lead`` of one. Detecting a leader takes communication:
+    ``team`` labels the sub-teams. ``xy`` and ``r_lead`` share a unit. Inactive robots are
+    troopers.
+
+    Examples
+    --------
+    >>> xy = np.array([[0.0, 0.0], [10.0, 0.0], [11.0, 0.0]])
+    >>> on, one_team = np.ones(3, np.bool_), np.zeros(3, np.int64)
+    >>> assign_roles(xy, on, one_team, np.array([1, 0, 0]), 6.0, True).tolist()  # 1 is alone: it leads
+    [1, 1, 0]
+    >>> assign_roles(xy, on, one_team, np.array([1, 0, 1]), 6.0, True).tolist()  # 1 beside leader 2: trooper
+    [1, 0, 1]
+
+    References
+    ----------
+    A. Renzaglia and A. Martinelli, "Potential field based approach for coordinate exploration
+    with a multi-robot team", IEEE SSRR 2010, section III-C.
     """
     n = xy.shape[0]
     out = np.zeros(n, dtype=np.int64)
-    permanent = True
+    first = -1
     for i in range(n):
-        if not active[i]:
-            continue
-        if permanent:
+        if active[i]:
+            first = i
+            break
+    if first < 0:
+        return out
+    out[first] = 1
+    if not local:
+        return out
+    for i in range(first + 1, n):
+        if active[i] and roles[i] == 1 and not _leader_within(xy, team, out, i, r_lead, i):
             out[i] = 1
-            permanent = False
-            continue
-        if not local:
-            continue
-        near_leader = False
-        for j in range(i):
-            if out[j] == 1 and team[j] == team[i] and math.hypot(xy[i, 0] - xy[j, 0], xy[i, 1] - xy[j, 1]) <= r_lead:
-                near_leader = True
-                break
-        if not near_leader:
-            out[i] = 1  # a trooper alone becomes a leader; a leader stays one
-        elif roles[i] == 1:
-            out[i] = 0  # a higher-ranked leader is within r_lead: give up leadership
+    for i in range(first + 1, n):
+        if active[i] and out[i] == 0 and not _leader_within(xy, team, out, i, r_lead, n):
+            out[i] = 1
     return out
 
 
