@@ -11,12 +11,12 @@ from hypothesis import given, settings, strategies as st
 from troopers.belief import BUCKET, BeliefMap
 from troopers.bitmap import set_bits
 from troopers.errors import ScenarioError
-from troopers.fields import FieldParams, trooper_forces
+from troopers.fields import FieldParams, trooper_forces, wall_clearance
 
 RES = 0.05
 
 
-def force_on(xy_m, known=None, frontier=(), params=FieldParams(), active=None):
+def force_on(xy_m, known=None, frontier=(), params=FieldParams(), active=None, truth=None, sight=np.inf):
     known = np.zeros((200, 200), np.int8) if known is None else known
     xy = np.asarray(xy_m, float) / RES
     active = np.ones(len(xy), bool) if active is None else active
@@ -30,7 +30,8 @@ def force_on(xy_m, known=None, frontier=(), params=FieldParams(), active=None):
     b._n_list = b.n_frontier = len(fr)
     out = np.zeros((len(xy), 2))
     trooper_forces(b.known, *b.frontier_set, xy, active, np.array([0]), RES, params.k_att, params.k_rep_rob,
-                   params.rho0_rob, params.k_rep_obs, params.rho0_obs, params.f_max, params.f_att_max, out)
+                   params.rho0_rob, params.k_rep_obs, params.rho0_obs, params.f_max, params.f_att_max,
+                   np.zeros_like(known) if truth is None else truth, sight, out)
     return out[0]
 
 
@@ -40,6 +41,17 @@ def test_robot_repulsion_follows_equation_2():
     assert f == pytest.approx([-(1 / 1.0 - 1 / 1.5) / 1.0**2, 0.0])
     assert np.allclose(force_on([(5.0, 5.0), (6.6, 5.0)], params=p), 0.0)  # beyond rho0
     assert np.allclose(force_on([(5.0, 5.0), (5.5, 5.0)], params=p, active=np.array([True, False])), 0.0)
+
+
+def test_robots_out_of_sight_repel_only_when_asked_to():
+    truth = np.zeros((200, 200), np.int8)
+    truth[:, 110] = 1  # a wall between x = 5.5 and 5.55 m
+    pair = [(5.0, 5.0), (6.0, 5.0)]
+    through_wall = force_on(pair, truth=truth)
+    assert through_wall[0] < 0  # the default: every robot within rho0_rob repels
+    assert np.allclose(force_on(pair, truth=truth, sight=2.0), 0.0)  # behind the wall: not sensed
+    assert force_on(pair, sight=2.0) == pytest.approx(through_wall)  # in sight: the same force
+    assert np.allclose(force_on(pair, sight=0.5), 0.0)  # beyond the sensor range
 
 
 def test_attraction_follows_equation_6():
@@ -52,6 +64,13 @@ def test_attraction_follows_equation_6():
     assert f == pytest.approx(1.0 * (g - q) * rho**2)
     capped = force_on([tuple(q)], frontier=goal, params=FieldParams(k_att=50.0, f_att_max=10.0))
     assert np.linalg.norm(capped) == pytest.approx(10.0)
+    uncapped = force_on([tuple(q)], frontier=goal, params=FieldParams(k_att=50.0, f_att_max=math.inf))
+    assert uncapped == pytest.approx(50.0 * (g - q) * rho**2)  # the paper's eq. (6) as written
+
+
+def test_damping_sign_as_printed_is_the_opposite_coefficient():
+    assert FieldParams(nu=2.0).damping == 2.0
+    assert FieldParams(nu=2.0, damping_as_printed=True).damping == -2.0
 
 
 def test_closest_obstacle_point_repels_within_rho0_obs():
@@ -62,6 +81,14 @@ def test_closest_obstacle_point_repels_within_rho0_obs():
     rho = 0.2
     assert f == pytest.approx([-0.3 * (1 / rho - 1 / 0.4) / rho**2, 0.0])
     assert np.allclose(force_on([(5.0, 5.0)], known=known, params=p), 0.0)
+
+
+def test_wall_clearance_is_the_distance_to_the_closest_occupied_cell():
+    truth = np.zeros((40, 40), np.int8)
+    truth[:, 30] = 1  # a wall whose face is at x = 30 cells = 1.5 m
+    track = np.array([[[10.5, 20.0], [20.0, 20.0]], [[26.0, 20.0], [20.0, 3.0]]])  # (steps, robots, 2)
+    assert wall_clearance(truth, track, RES, 0.5) == pytest.approx([4 * RES, 3 * RES])  # edge at y = 0
+    assert wall_clearance(truth, track[:1], RES, 0.5) == pytest.approx([0.5, 0.5])  # capped
 
 
 @settings(max_examples=100, deadline=None)
@@ -75,7 +102,8 @@ def test_singularity_is_guarded(dx, dy):
 
 
 @pytest.mark.parametrize("kw, key", [({"rho0_obs": 2.0}, "condition (4)"), ({"k_att": -1.0}, "k_att"),
-                                     ({"rho0_rob": 0.0}, "rho0_rob"), ({"nu": math.nan}, "nu")])
+                                     ({"rho0_rob": 0.0}, "rho0_rob"), ({"nu": math.nan}, "nu"),
+                                     ({"nu": math.inf}, "nu"), ({"guarded_move": 1}, "guarded_move")])
 def test_bad_parameters_are_rejected(kw, key):
     with pytest.raises(ScenarioError, match=key.replace("(", r"\(").replace(")", r"\)")):
         FieldParams(**kw)

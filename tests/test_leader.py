@@ -167,6 +167,31 @@ def test_field_stalls_in_a_trap_where_the_leader_completes():
     assert leader.termination == "complete" and leader.explored_fraction >= 0.99
 
 
+def test_detection_by_range_ignores_cut_links():
+    base = Scenario(map="office", robots=4, strategy="leader", seed=2, walls_block_links=True)
+    by_team = run_scenario(base)
+    by_range = run_scenario(base.replace(params=(("detection", "range"),)))
+    assert by_team.leaders_max > by_range.leaders_max  # leaders behind walls still count by range
+    with pytest.raises(ScenarioError, match="detection"):
+        make_policy("leader", detection="radio")
+
+
+def test_always_closest_replans_every_step_and_still_completes():
+    sc = Scenario(map="paper-fig3", robots=3, strategy="leader", seed=1, params=(("always_closest", True),))
+    sim = build_simulation(sc)
+    plans = []
+    chase = sim.policy.act
+
+    def counting(s):
+        action = chase(s)
+        plans.append(0 in action.paths)
+        return action
+
+    sim.policy.act = counting
+    r = sim.run(seed=sc.seed)
+    assert r.termination == "complete" and np.mean(plans) > 0.95
+
+
 def test_walls_can_block_the_radio():
     base = Scenario(map="office", robots=4, strategy="leader", seed=2, walls_block_links=True)
     sim = build_simulation(base)

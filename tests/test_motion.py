@@ -5,6 +5,7 @@ from __future__ import annotations
 import math
 
 import numpy as np
+import pytest
 from hypothesis import given, settings, strategies as st
 
 from troopers.motion import follow_paths, integrate_forces, move_clipped
@@ -30,7 +31,7 @@ def test_random_forces_never_enter_walls(seed, walls_known):
     for _ in range(60):
         force = rng.normal(0, 20, (n, 2))
         before = xy.copy()
-        integrate_forces(truth, known, xy, vel, force, np.arange(n), 2.0, 1.0, 0.1, 0.05, contacts, travelled)
+        integrate_forces(truth, known, xy, vel, force, np.arange(n), 2.0, True, 1.0, 0.1, 0.05, contacts, travelled)
         assert (np.hypot(vel[:, 0], vel[:, 1]) <= 1.0 + 1e-9).all()
         cells = np.floor(xy).astype(int)
         assert (truth[cells[:, 1], cells[:, 0]] == 0).all()
@@ -48,9 +49,22 @@ def test_clipped_move_stops_before_the_wall_and_zeroes_normal_velocity():
     xy = np.array([[5.5, 2.5]])
     vel = np.array([[1.0, 0.5]])
     contacts = np.zeros(1, np.int64)
-    integrate_forces(truth, np.zeros_like(truth), xy, vel, np.zeros((1, 2)), np.array([0]), 0.0, 10.0, 1.0, 0.05, contacts, np.zeros(1))
+    integrate_forces(truth, np.zeros_like(truth), xy, vel, np.zeros((1, 2)), np.array([0]), 0.0, True, 10.0, 1.0, 0.05, contacts, np.zeros(1))
     assert xy[0, 0] < 6.0 and contacts[0] == 1
     assert vel[0, 0] == 0.0 and vel[0, 1] == 0.5
+
+
+def test_guarded_move_stops_short_of_unknown_cells_unless_turned_off():
+    truth = np.zeros((5, 40), np.int8)
+    known = np.zeros_like(truth)
+    known[:, 6:] = -1  # unknown beyond x = 6 (cells)
+    for guarded, reach in [(True, 6.0 - 0.02 / 0.05), (False, 5.5 + 1.0 * 1.0 / 0.05)]:
+        xy, vel = np.array([[5.5, 2.5]]), np.array([[1.0, 0.0]])
+        contacts = np.zeros(1, np.int64)
+        integrate_forces(truth, known, xy, vel, np.zeros((1, 2)), np.array([0]), 0.0, guarded, 1.0, 1.0, 0.05,
+                         contacts, np.zeros(1))
+        assert xy[0, 0] == pytest.approx(reach) and contacts[0] == 0
+        assert vel[0, 0] == (0.0 if guarded else 1.0)
 
 
 def test_path_follower_moves_along_polyline_at_v_max():

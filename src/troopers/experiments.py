@@ -63,7 +63,7 @@ __all__ = ["Sweep", "Trial", "SweepRun", "load_sweep", "parse_sweep", "trial_see
 RUN_METRICS = ["strategy", "map", "robots", "sensor_range", "dt", "t_max", "termination", "sim_time", "steps",
                "explored_fraction", "t_50", "t_90", "t_99", "t_complete", "path_length", "path_length_total",
                "overlap_rate", "coverage_spread", "stalls", "stall_time_total", "role_changes", "leaders_max",
-               "wall_contacts"]
+               "wall_contacts", "min_clearance"]
 _TEXT = {"trial_id", "status", "error", "strategy", "map", "termination", "scenario", "strategy.name", "map.source"}
 _TOP = {"name", "scenario", "seeds", "root_seed", "set", "vary"}
 

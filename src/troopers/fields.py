@@ -34,8 +34,9 @@ from numba import njit
 
 from .belief import nearest_frontier
 from .errors import ScenarioError
+from .segment import EPS_MOVE, NO_HIT, segment_hit
 
-__all__ = ["FieldParams", "trooper_forces", "RHO_MIN"]
+__all__ = ["FieldParams", "trooper_forces", "closest_obstacle_point", "wall_clearance", "RHO_MIN"]
 
 RHO_MIN = 1e-3  # m: distances below this are treated as this (singularity guard)
 
@@ -64,7 +65,19 @@ class FieldParams:
         Cap on each repulsive term [m/s^2] (the singularity guard).
     f_att_max
         Cap on the attraction [m/s^2]; 10 is five times ``nu v_max`` (the speed saturates anyway)
-        and is met by the obstacle repulsion about 0.2 m from a wall.
+        and is met by the obstacle repulsion about 0.2 m from a wall. ``inf``: eq. (6) uncapped,
+        as in the paper.
+    sensed_robots_only
+        Repel only the robots the trooper's sensor sees (within ``sensor_range``, in line of
+        sight), as the paper's sensor measures robot distances. Off by default: every robot
+        within ``rho0_rob`` repels, through walls too (``docs/deviations.md``).
+    damping_as_printed
+        Use eq. (7) with the sign as printed, ``F = m dv/dt - nu v``, i.e. ``dv/dt = F + nu v``
+        (an anti-damping). Off by default: the viscous term the text describes, ``-nu v``.
+    guarded_move
+        Stop a trooper's step 2 cm short of a cell its map does not know free (see
+        :mod:`troopers.motion`). On by default; off, only the ground truth clips the move and
+        every touch of a wall is counted in ``wall_contacts``.
     """
 
     k_att: float = 1.0
@@ -75,12 +88,21 @@ class FieldParams:
     nu: float = 2.0
     f_max: float = 100.0
     f_att_max: float = 10.0
+    sensed_robots_only: bool = False
+    damping_as_printed: bool = False
+    guarded_move: bool = True
 
     def __post_init__(self) -> None:
         for f in fields(self):
             v = getattr(self, f.name)
-            if not isinstance(v, (int, float)) or isinstance(v, bool) or not math.isfinite(v) or v < 0:
-                raise ScenarioError(f"{f.name} = {v!r}: must be a finite number >= 0")
+            if isinstance(f.default, bool):
+                if not isinstance(v, bool):
+                    raise ScenarioError(f"{f.name} = {v!r}: must be true or false")
+                continue
+            if not isinstance(v, (int, float)) or isinstance(v, bool) or math.isnan(v) or v < 0 \
+                    or (math.isinf(v) and f.name != "f_att_max"):
+                raise ScenarioError(f"{f.name} = {v!r}: must be a finite number >= 0"
+                                    + (" (or inf: uncapped)" if f.name == "f_att_max" else ""))
         for name in ("rho0_rob", "rho0_obs", "f_max", "f_att_max"):
             if getattr(self, name) <= 0:
                 unit = "metres" if name.startswith("rho") else "m/s^2"
@@ -91,6 +113,11 @@ class FieldParams:
                 "(the paper's condition (4): obstacle repulsion only avoids collisions)"
             )
 
+    @property
+    def damping(self) -> float:
+        """The coefficient ``c`` of ``dv/dt = F - c v``: ``nu``, or ``-nu`` as eq. (7) is printed."""
+        return -self.nu if self.damping_as_printed else self.nu
+
 
 @njit(cache=True, inline="always")
 def _repulse(k: float, rho0: float, rho: float, dx: float, dy: float, f_max: float) -> tuple[float, float]:
@@ -100,6 +127,47 @@ def _repulse(k: float, rho0: float, rho: float, dx: float, dy: float, f_max: flo
     if rho < RHO_MIN:
         return mag, 0.0  # coincident points: push along +x, deterministically
     return mag * dx / rho, mag * dy / rho
+
+
+@njit(cache=True, inline="always")
+def closest_obstacle_point(occ: np.ndarray, x: float, y: float, win: int, resolution: float) -> tuple[float, float, float]:
+    """The closest point of an occupied cell (``occ == 1``; cells outside the map count) to the
+    point ``(x, y)`` (cell coordinates) among the cells within ``win`` cells of its own: the
+    squared distance and the point, in metres (``inf`` when there is none)."""
+    h, w = occ.shape
+    qx = x * resolution
+    qy = y * resolution
+    cx = int(math.floor(x))
+    cy = int(math.floor(y))
+    best = np.inf
+    bx = 0.0
+    by = 0.0
+    for r in range(cy - win, cy + win + 1):
+        for c in range(cx - win, cx + win + 1):
+            if 0 <= r < h and 0 <= c < w and occ[r, c] != 1:
+                continue
+            px = min(max(qx, c * resolution), (c + 1) * resolution)
+            py = min(max(qy, r * resolution), (r + 1) * resolution)
+            d2 = (qx - px) ** 2 + (qy - py) ** 2
+            if d2 < best:
+                best = d2
+                bx = px
+                by = py
+    return best, bx, by
+
+
+@njit(cache=True)
+def wall_clearance(truth: np.ndarray, xy: np.ndarray, resolution: float, cap: float) -> np.ndarray:
+    """Per robot, the smallest distance [m] from its centre to an occupied cell over the points
+    ``xy`` (``(steps, robots, 2)`` cell coordinates), capped at ``cap`` [m]."""
+    win = int(math.ceil(cap / resolution)) + 1
+    out = np.full(xy.shape[1], cap)
+    for k in range(xy.shape[0]):
+        for i in range(xy.shape[1]):
+            d = math.sqrt(closest_obstacle_point(truth, xy[k, i, 0], xy[k, i, 1], win, resolution)[0])
+            if d < out[i]:
+                out[i] = d
+    return out
 
 
 @njit(cache=True)
@@ -120,15 +188,18 @@ def trooper_forces(
     rho0_obs: float,
     f_max: float,
     f_att_max: float,
+    truth: np.ndarray,
+    sight: float,
     out: np.ndarray,
 ) -> None:
     """Write the field force [m/s^2] on each robot of ``troopers`` into ``out``.
 
     ``known`` and its frontier set (``fr_bits``, ``fr_list[:n_list]``, ``fr_counts``: see
     :attr:`~troopers.belief.BeliefMap.frontier_set`) are the troopers' sub-team map; ``xy`` are all robots'
-    positions in cell coordinates and ``active`` says which can be sensed.
+    positions in cell coordinates and ``active`` says which can be sensed. With a finite ``sight``
+    [m], a robot repels only when it is within ``sight`` and in line of sight over ``truth``.
     """
-    h, w = known.shape
+    w = known.shape[1]
     n = xy.shape[0]
     win = int(math.ceil(rho0_obs / resolution)) + 1
     for k in range(troopers.shape[0]):
@@ -143,27 +214,12 @@ def trooper_forces(
             dx = qx - xy[j, 0] * resolution
             dy = qy - xy[j, 1] * resolution
             rho = math.sqrt(dx * dx + dy * dy)
-            if rho <= rho0_rob:
+            if rho <= rho0_rob and (sight == np.inf or (rho <= sight and segment_hit(
+                    truth, xy[i, 0], xy[i, 1], xy[j, 0], xy[j, 1], False, EPS_MOVE)[0] == NO_HIT)):
                 ax, ay = _repulse(k_rep_rob, rho0_rob, rho, dx, dy, f_max)
                 fx += ax
                 fy += ay
-        # closest known obstacle point (cells outside the map count as obstacles)
-        cx = int(math.floor(xy[i, 0]))
-        cy = int(math.floor(xy[i, 1]))
-        best = np.inf
-        bx = 0.0
-        by = 0.0
-        for r in range(cy - win, cy + win + 1):
-            for c in range(cx - win, cx + win + 1):
-                if 0 <= r < h and 0 <= c < w and known[r, c] != 1:
-                    continue
-                px = min(max(qx, c * resolution), (c + 1) * resolution)
-                py = min(max(qy, r * resolution), (r + 1) * resolution)
-                d2 = (qx - px) ** 2 + (qy - py) ** 2
-                if d2 < best:
-                    best = d2
-                    bx = px
-                    by = py
+        best, bx, by = closest_obstacle_point(known, xy[i, 0], xy[i, 1], win, resolution)
         rho = math.sqrt(best)
         if rho <= rho0_obs:
             ax, ay = _repulse(k_rep_obs, rho0_obs, rho, qx - bx, qy - by, f_max)

@@ -4,8 +4,9 @@ Metrics follow DESIGN section 2 (and Explore-Bench's T_90 / T_total): the explor
 free area reachable from the starts over time; the times to 50, 90 and 99 % and to completion;
 path length per robot; the overlap rate (each robot's own sensed area summed over the area sensed
 by anyone, minus 1) and the coverage spread across robots (coefficient of variation of the own
-sensed areas); stalls; role changes; wall contacts; the termination reason. Wall-clock time is
-reported apart, and is the only field that differs between two runs with the same seed.
+sensed areas); stalls; role changes; wall contacts and the smallest clearance to a wall; the
+termination reason. Wall-clock time is reported apart, and is the only field that differs between
+two runs with the same seed.
 """
 
 from __future__ import annotations
@@ -19,12 +20,17 @@ from typing import TYPE_CHECKING, Any
 import numpy as np
 
 from ._files import atomic_write_text
+from .fields import wall_clearance
 from .grid import Grid
 
 if TYPE_CHECKING:
     from .sim import Simulation
 
-__all__ = ["Series", "Result", "first_time_at"]
+__all__ = ["Series", "Result", "first_time_at", "CLEARANCE_CAP"]
+
+#: ``min_clearance`` is measured up to this distance [m]: a run that never came closer to a wall
+#: reports this value.
+CLEARANCE_CAP = 0.5
 
 
 class Series:
@@ -124,6 +130,8 @@ class Result:
             "role_changes": sim.role_changes,
             "leaders_max": sim.leaders_max,
             "wall_contacts": int(sim.contacts.sum()),
+            "min_clearance": _num(wall_clearance(sim.truth, sim.grid.to_cell_coords(np.asarray(s.xy)),
+                                                 sim.resolution, CLEARANCE_CAP).min(), 4),
             "wall_clock_s": round(wall_clock_s, 4),
             "events": list(sim.events),
         }

@@ -54,6 +54,7 @@ def integrate_forces(
     force: np.ndarray,
     robots: np.ndarray,
     nu: float,
+    guarded: bool,
     v_max: float,
     dt: float,
     resolution: float,
@@ -62,8 +63,8 @@ def integrate_forces(
 ) -> None:
     """One semi-implicit Euler step of ``dv/dt = F - nu v``, ``|v| <= v_max``, for ``robots``.
 
-    ``known`` is the robots' belief map (the guard's); updates ``xy`` (cells), ``vel`` (m/s),
-    ``contacts`` and ``travelled`` (metres) in place.
+    ``known`` is the robots' belief map (the guard's; ``guarded`` False turns the guard off);
+    updates ``xy`` (cells), ``vel`` (m/s), ``contacts`` and ``travelled`` (metres) in place.
     """
     guard = GUARD_M / resolution
     for k in range(robots.shape[0]):
@@ -81,7 +82,7 @@ def integrate_forces(
         y0 = xy[i, 1]
         x1 = x0 + vx * dt / resolution
         y1 = y0 + vy * dt / resolution
-        t, axis, cx, cy = segment_hit(known, x0, y0, x1, y1, False, EPS_MOVE)
+        t, axis, cx, cy = segment_hit(known, x0, y0, x1, y1, False, EPS_MOVE) if guarded else (NO_HIT, -1, 0, 0)
         if t != NO_HIT:  # the guarded move: stop short of what is not known free
             length = math.hypot(x1 - x0, y1 - y0)
             ts = max(0.0, t - guard / length) if length > 0 else 0.0  # a point of the free part

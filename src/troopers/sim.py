@@ -218,7 +218,7 @@ class Simulation:
             for team, belief in enumerate(self.beliefs):
                 integrate_forces(self.truth, belief.known, self.xy, self.vel, force,
                                  np.flatnonzero(others & (self.team_of == team)), float(action.damping),
-                                 cfg.v_max, cfg.dt, self.resolution, self.contacts, self.travelled)
+                                 bool(action.guarded), cfg.v_max, cfg.dt, self.resolution, self.contacts, self.travelled)
         else:
             self.vel[others] = 0.0
         self.vel[~self.active] = 0.0

@@ -41,6 +41,9 @@ class Action:
         ``int (n,)`` of :data:`LEADER` / :data:`TROOPER`, or None when the strategy has no roles.
     damping
         Viscous coefficient ``nu`` (1/s) of the force-driven robots: ``dv/dt = force - nu v``.
+    guarded
+        Whether the force-driven robots' moves stop short of cells their map does not know free
+        (:func:`troopers.motion.integrate_forces`).
     """
 
     follow: np.ndarray
@@ -49,6 +52,7 @@ class Action:
     idle: np.ndarray | None = None
     roles: np.ndarray | None = None
     damping: float = 0.0
+    guarded: bool = True
 
 
 @runtime_checkable

@@ -23,10 +23,12 @@ __all__ = ["PotentialField", "field_forces"]
 def field_forces(sim: "Simulation", params: FieldParams, troopers: np.ndarray, out: np.ndarray) -> None:
     """Field force on ``troopers``, each from its own sub-team's map (one kernel call per sub-team)."""
     teams = sim.team_of[troopers]
+    sight = sim.config.sensor_range if params.sensed_robots_only else np.inf
     for team in np.unique(teams):
         b = sim.beliefs[team]
-        trooper_forces(b.known, *b.frontier_set, sim.xy, sim.active, troopers[teams == team], sim.resolution, params.k_att, params.k_rep_rob, params.rho0_rob, params.k_rep_obs,
-                       params.rho0_obs, params.f_max, params.f_att_max, out)
+        trooper_forces(b.known, *b.frontier_set, sim.xy, sim.active, troopers[teams == team], sim.resolution,
+                       params.k_att, params.k_rep_rob, params.rho0_rob, params.k_rep_obs, params.rho0_obs,
+                       params.f_max, params.f_att_max, sim.truth, sight, out)
 
 
 class PotentialField:
@@ -43,4 +45,5 @@ class PotentialField:
     def act(self, sim: "Simulation") -> Action:
         self._force[:] = 0.0
         field_forces(sim, self.params, np.flatnonzero(sim.active), self._force)
-        return Action(follow=np.zeros(sim.n_robots, dtype=bool), force=self._force, damping=self.params.nu)
+        return Action(follow=np.zeros(sim.n_robots, dtype=bool), force=self._force, damping=self.params.damping,
+                      guarded=self.params.guarded_move)

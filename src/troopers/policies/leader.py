@@ -105,14 +105,23 @@ class LeaderTroopers:
         10 m scene so that a spread-out team forms sub-teams).
     single_leader
         Turn local leaders off: robot 0 (or its successor) is the only leader.
+    always_closest
+        Re-select every leader's closest frontier at every step, the paper's words taken
+        literally. Off by default: a leader keeps its target until the target stops being a
+        frontier or its path ends (``docs/deviations.md``).
+    detection
+        How a robot detects a leader within ``r_lead``: ``"sub-team"`` (default: only leaders it
+        can talk to, directly or through its sub-team) or ``"range"`` (any leader within
+        ``r_lead``, links or not). With links by range alone and ``r_lead <= comm_range`` the two
+        agree; they differ when walls or link losses cut links.
     **field
-        ``k_att``, ``k_rep_rob``, ``rho0_rob``, ``k_rep_obs``, ``rho0_obs``, ``nu``, ``f_max``,
-        ``f_att_max``.
+        The potential field's parameters (:class:`~troopers.fields.FieldParams`).
     """
 
     name = "leader"
 
-    def __init__(self, r_lead: float = 6.0, single_leader: bool = False, **field: float):
+    def __init__(self, r_lead: float = 6.0, single_leader: bool = False, always_closest: bool = False,
+                 detection: str = "sub-team", **field: float):
         self.params = FieldParams(**field)
         if not (isinstance(r_lead, (int, float)) and math.isfinite(r_lead) and r_lead > 0):
             raise ScenarioError(f"r_lead = {r_lead!r}: must be a finite number > 0 (metres)")
@@ -120,10 +129,15 @@ class LeaderTroopers:
             raise ScenarioError(
                 f"r_lead = {r_lead} m must exceed rho0_rob = {self.params.rho0_rob} m (the paper's condition (8))"
             )
-        if not isinstance(single_leader, bool):
-            raise ScenarioError(f"single_leader = {single_leader!r}: must be true or false")
+        for key, flag in (("single_leader", single_leader), ("always_closest", always_closest)):
+            if not isinstance(flag, bool):
+                raise ScenarioError(f"{key} = {flag!r}: must be true or false")
+        if detection not in ("sub-team", "range"):
+            raise ScenarioError(f"detection = {detection!r}: must be 'sub-team' or 'range'")
         self.r_lead = float(r_lead)
         self.single_leader = single_leader
+        self.always_closest = always_closest
+        self.detection = detection
 
     def reset(self, sim: "Simulation", rng: np.random.Generator) -> None:
         if self.r_lead > sim.config.comm_range:
@@ -136,10 +150,11 @@ class LeaderTroopers:
         self.roles = np.zeros(sim.n_robots, dtype=np.int64)
 
     def act(self, sim: "Simulation") -> Action:
-        roles = assign_roles(sim.xy_world, sim.active, sim.team_of, self.roles, self.r_lead, not self.single_leader)
-        self._chaser.forget(np.flatnonzero(roles != self.roles))
-        self.roles = roles
+        heard = sim.team_of if self.detection == "sub-team" else np.zeros_like(sim.team_of)
+        roles = assign_roles(sim.xy_world, sim.active, heard, self.roles, self.r_lead, not self.single_leader)
         leaders = np.flatnonzero(roles == LEADER)
+        self._chaser.forget(leaders if self.always_closest else np.flatnonzero(roles != self.roles))
+        self.roles = roles
         troopers = np.flatnonzero((roles == TROOPER) & sim.active)
         paths, idle = self._chaser.update(sim, leaders)
         self._force[:] = 0.0
@@ -149,4 +164,4 @@ class LeaderTroopers:
                       if idle[leaders[sim.team_of[leaders] == t]].all()}
         idle_all = np.isin(sim.team_of, list(done_teams)) & sim.active
         return Action(follow=(roles == LEADER) & ~idle, force=self._force, paths=paths, idle=idle_all,
-                      roles=roles, damping=self.params.nu)
+                      roles=roles, damping=self.params.damping, guarded=self.params.guarded_move)
