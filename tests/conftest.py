@@ -1,13 +1,54 @@
-"""Shared fixtures: random maps and the location of the real maps in ../shared/maps."""
+"""Shared fixtures: random maps, the location of the real maps in ../shared/maps, and the
+hypothesis profiles.
+
+Hypothesis runs with the ``ci`` profile unless ``HYPOTHESIS_PROFILE`` names another (or
+``--hypothesis-profile`` is given): ``ci`` is derandomized, so ``python -m pytest`` tries the
+same examples on every run; ``dev`` draws fresh random examples (and keeps failures in the local
+example database) to look for new failures: ``HYPOTHESIS_PROFILE=dev python -m pytest ...``.
+
+The real-map tests skip when ../shared/maps is missing, except where the maps are required: when
+``CI`` is set (to anything but ``""``, ``0`` or ``false``) or ``TROOPERS_REQUIRE_SHARED_MAPS=1``;
+there they fail (:func:`shared_maps_missing`).
+"""
 
 from __future__ import annotations
 
+import os
 from pathlib import Path
 
 import numpy as np
 import pytest
+from hypothesis import HealthCheck, settings
 
 SHARED_MAPS = Path(__file__).resolve().parents[1].parent / "shared" / "maps"
+
+settings.register_profile(
+    "ci",
+    derandomize=True,  # implies database=None: no example replayed from an earlier run
+    deadline=None,
+    print_blob=True,
+    suppress_health_check=[HealthCheck.too_slow],  # a timing check would make the run machine-dependent
+)
+settings.register_profile("dev", derandomize=False, deadline=None, print_blob=True)
+settings.load_profile(os.environ.get("HYPOTHESIS_PROFILE") or "ci")
+
+
+def _env_flag(name: str) -> bool:
+    return os.environ.get(name, "").strip().lower() not in ("", "0", "false", "no")
+
+
+def shared_maps_required() -> bool:
+    """True where a missing ../shared/maps is an error: ``CI`` or ``TROOPERS_REQUIRE_SHARED_MAPS`` set."""
+    return _env_flag("CI") or _env_flag("TROOPERS_REQUIRE_SHARED_MAPS")
+
+
+def shared_maps_missing(what: Path) -> None:
+    """End the current test because ``what`` (the real maps or one of their files) is missing:
+    a failure where the maps are required (:func:`shared_maps_required`), a skip otherwise."""
+    message = f"real maps not found: {what} is missing (the project expects the maps in {SHARED_MAPS})"
+    if shared_maps_required():
+        pytest.fail(message + "; CI or TROOPERS_REQUIRE_SHARED_MAPS=1 requires them", pytrace=False)
+    pytest.skip(message)
 
 
 def random_truth(rng: np.random.Generator, h: int, w: int, density: float) -> np.ndarray:
@@ -20,5 +61,5 @@ def random_truth(rng: np.random.Generator, h: int, w: int, density: float) -> np
 @pytest.fixture
 def shared_maps() -> Path:
     if not SHARED_MAPS.is_dir():
-        pytest.skip(f"real maps not found at {SHARED_MAPS} (the project expects ../shared/maps)")
+        shared_maps_missing(SHARED_MAPS)
     return SHARED_MAPS

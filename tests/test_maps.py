@@ -32,7 +32,8 @@ from troopers.maps import (
     write_ros_map,
 )
 
-SHARED_MAPS = Path(__file__).resolve().parents[1].parent / "shared" / "maps"
+from .conftest import SHARED_MAPS, shared_maps_missing
+
 FOUR = ndimage.generate_binary_structure(2, 1)
 
 
@@ -389,16 +390,18 @@ def _readme_rows() -> list[tuple[str, int, int, float, float, float]]:
 
 def _real_maps() -> list:
     if not (SHARED_MAPS / "README.md").is_file():
-        return [pytest.param(None, marks=pytest.mark.skip(reason=f"real maps not present at {SHARED_MAPS}"))]
+        return [pytest.param(None, id="maps-missing")]  # the test skips or fails (shared_maps_missing)
     return [pytest.param(r, id=r[0]) for r in _readme_rows()]
 
 
 @pytest.mark.parametrize("entry", _real_maps())
-def test_real_map(entry: tuple[str, int, int, float, float, float]) -> None:
+def test_real_map(entry: tuple[str, int, int, float, float, float] | None) -> None:
+    if entry is None:
+        shared_maps_missing(SHARED_MAPS / "README.md")
     name, w, h, res, x, y = entry
     yaml_path = SHARED_MAPS / f"{name}.yaml"
     if not yaml_path.is_file():
-        pytest.skip(f"{yaml_path} is absent")
+        shared_maps_missing(yaml_path)
     grid = load_map(yaml_path)
     assert grid.shape == (h, w)
     assert grid.resolution == pytest.approx(res)
@@ -407,7 +410,7 @@ def test_real_map(entry: tuple[str, int, int, float, float, float]) -> None:
 
 def test_real_maps_listed() -> None:
     if not (SHARED_MAPS / "README.md").is_file():
-        pytest.skip(f"real maps not present at {SHARED_MAPS}")
+        shared_maps_missing(SHARED_MAPS / "README.md")
     assert len(_readme_rows()) >= 10
 
 

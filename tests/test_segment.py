@@ -3,7 +3,8 @@
 from __future__ import annotations
 
 import numpy as np
-from hypothesis import given, settings, strategies as st
+from hypothesis import example, given, settings, strategies as st
+import pytest
 
 from troopers.segment import EPS_MOVE, EPS_PLAN, NO_HIT, segment_free, segment_hit
 
@@ -22,6 +23,10 @@ coord = st.floats(min_value=0.0, max_value=19.999, allow_nan=False)
 
 @settings(max_examples=300, deadline=None)
 @given(st.integers(0, 10_000), coord, coord, coord, coord)
+# the flaky failure: the end point lies on the boundary x = 9 and the crossing parameter
+# accumulated as 9 * (1 / 9) = 1.0000000000000002 stopped the traversal in (8, 2)
+@example(seed=4, x0=0.0, y0=2.0, x1=9.0, y1=2.0)  # end cell free: NO_HIT was answered with (8, 2)
+@example(seed=21, x0=0.0, y0=2.0, x1=9.0, y1=2.0)  # end cell (9, 2) blocked: the hit was missed
 def test_no_blocked_cell_is_missed(seed, x0, y0, x1, y1):
     grid = random_truth(np.random.default_rng(seed), 20, 20, 0.15)
     grid[int(y0), int(x0)] = 0
@@ -60,6 +65,58 @@ def test_segment_on_integer_boundaries_is_exact():
     t, axis, cx, cy = segment_hit(grid, 40.5, 1.5, 50.5, 1.5, False, EPS_MOVE)
     assert axis == 0 and (cx, cy) == (47, 1)
     assert abs((40.5 + t * 10.0) - 48.0) < 1e-12
+
+
+def test_segment_on_a_cell_boundary_runs_in_the_higher_row_and_reaches_its_end_cell():
+    """(0, 2) -> (9, 2) lies on the boundary y = 2: it runs in row 2 (floor) and ends in (9, 2)."""
+    grid = np.zeros((4, 12), np.int8)
+    grid[1, :] = 1  # the row below the boundary does not count
+    assert segment_hit(grid, 0.0, 2.0, 9.0, 2.0, False, EPS_MOVE) == (NO_HIT, -1, 9, 2)
+    grid[2, 9] = 1  # the end cell, touched only at the end point (9, 2), blocks
+    t, axis, cx, cy = segment_hit(grid, 0.0, 2.0, 9.0, 2.0, False, EPS_MOVE)
+    assert (t, axis, cx, cy) == (1.0, 0, 8, 2)
+    assert not segment_free(grid, 0.0, 2.0, 9.0, 2.0, EPS_MOVE)
+    assert segment_hit(grid, 0.0, 2.0, 9.0, 2.0, True, EPS_MOVE) == (NO_HIT, -1, 9, 2)
+
+
+@pytest.mark.parametrize("n", range(1, 64))
+def test_segment_ending_on_a_boundary_ends_in_the_cell_that_holds_its_end_point(n):
+    """The crossing parameters are accumulated (k / n for the k-th boundary) and the last one can
+    round past 1 (n = 9: 9 * (1 / 9) = 1.0000000000000002): the traversal still ends in the end cell, on both axes
+    and in both directions."""
+    size = n + 3
+    grid = np.zeros((size, size), np.int8)
+    for x0, y0, x1, y1, end in [
+        (0.0, 1.5, float(n), 1.5, (n, 1)),
+        (1.5, 0.0, 1.5, float(n), (1, n)),
+        (0.0, 0.0, float(n), float(n), (n, n)),  # through lattice corners
+        (float(n) + 0.5, 1.5, 0.0, 1.5, (0, 1)),
+    ]:
+        assert segment_hit(grid, x0, y0, x1, y1, False, EPS_MOVE) == (NO_HIT, -1, *end)
+        blocked = grid.copy()
+        blocked[end[1], end[0]] = 1
+        assert not segment_free(blocked, x0, y0, x1, y1, EPS_MOVE)
+        assert not segment_free(blocked, x0, y0, x1, y1, EPS_PLAN)
+
+
+def test_segment_ending_on_a_corner_tests_only_the_cell_that_holds_its_end_point():
+    """A segment that ends on a lattice corner ends in the cell that holds its end point and
+    enters no cell past the corner."""
+    # right and down to the corner (3, 1): the end point lies in (3, 1); (2, 0) and (3, 0) lie past it
+    grid = np.zeros((4, 5), np.int8)
+    grid[0, 2] = grid[0, 3] = 1
+    assert segment_hit(grid, 1.5, 2.5, 3.0, 1.0, False, EPS_MOVE) == (NO_HIT, -1, 3, 1)
+    assert segment_hit(grid, 1.5, 2.5, 3.0, 1.0, False, EPS_PLAN) == (NO_HIT, -1, 3, 1)
+    grid[1, 3] = 1
+    assert segment_hit(grid, 1.5, 2.5, 3.0, 1.0, False, EPS_MOVE) == (1.0, 0, 2, 1)
+    assert segment_hit(grid, 1.5, 2.5, 3.0, 1.0, True, EPS_MOVE)[0] == NO_HIT  # the end cell is skipped
+    # left and down to the corner (2, 2): the end point lies in (2, 2)
+    grid = np.ones((5, 5), np.int8)
+    grid[2, 2] = grid[2, 3] = grid[3, 3] = 0
+    assert segment_hit(grid, 3.5, 3.5, 2.0, 2.0, False, EPS_MOVE) != (NO_HIT, -1, 2, 2)  # corner (3, 3): (2, 3) blocks
+    grid[3, 2] = 0
+    assert segment_hit(grid, 3.5, 3.5, 2.0, 2.0, False, EPS_MOVE) == (NO_HIT, -1, 2, 2)
+    assert segment_hit(grid, 3.5, 2.5, 2.0, 2.0, False, EPS_MOVE) == (NO_HIT, -1, 2, 2)
 
 
 def test_outside_the_grid_blocks():

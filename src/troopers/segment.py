@@ -2,7 +2,15 @@
 
 A segment between two points in cell coordinates (see :mod:`troopers.grid`) is traversed cell by
 cell with the algorithm of Amanatides & Woo (1987). Cell boundaries are integers, so the cells a
-segment passes through are computed exactly. Where a segment passes exactly through a cell corner,
+segment passes through are computed exactly. A point belongs to the cell ``(floor(x), floor(y))``:
+a segment lying along a cell boundary, such as ``(0, 2) -> (9, 2)``, runs in the cells on the
+boundary's higher side (row 2, not row 1), and one ending on a boundary ends in the cell on its
+higher side, whichever way it goes (that one ends in column 9, not 8). The traversal
+makes exactly ``|floor(x1) - floor(x0)|`` steps in x and ``|floor(y1) - floor(y0)|`` in y, so it
+always ends in the cell that contains the end point; the floating-point crossing parameters only
+decide the order of the steps. They are accumulated cell by cell and can come out just past 1 for
+the last crossing (``(0, 2) -> (9, 2)`` crosses ``x = 9`` at ``9 * (1 / 9) = 1.0000000000000002``),
+so a stop at ``t > 1`` would miss the end cell. Where a segment passes exactly through a cell corner,
 both cells beside the corner count as traversed: a point cannot slip between two obstacles that
 touch only diagonally. A crossing counts as "exactly through a corner" when the two boundary crossings lie within
 ``corner_eps`` cells of each other. Motion and sensing use :data:`EPS_MOVE`; path validation uses
@@ -88,34 +96,32 @@ def segment_hit(
     sy, tdy, tmy = _axis_start(y0, cy, dy)
     length = math.hypot(dx, dy)
     teps = corner_eps / length if length > 0 else 0.0
-    n_left = abs(ex - cx) + abs(ey - cy) + 2
-    while (cx != ex or cy != ey) and n_left > 0:
-        n_left -= 1
-        if abs(tmx - tmy) <= teps and sx != 0 and sy != 0:
+    kx = abs(ex - cx)  # boundary crossings left on each axis: the traversal ends in the end cell
+    ky = abs(ey - cy)
+    while kx > 0 or ky > 0:
+        if kx > 0 and ky > 0 and abs(tmx - tmy) <= teps:
             t = min(tmx, tmy)
-            if t > 1.0:
-                break
             if _blocks(grid, cx + sx, cy) or _blocks(grid, cx, cy + sy):
-                return t, 2, cx, cy
+                return min(t, 1.0), 2, cx, cy
             nx, ny, axis = cx + sx, cy + sy, 2
             tmx += tdx
             tmy += tdy
-        elif tmx < tmy:
+            kx -= 1
+            ky -= 1
+        elif ky == 0 or (kx > 0 and tmx < tmy):
             t = tmx
-            if t > 1.0:
-                break
             nx, ny, axis = cx + sx, cy, 0
             tmx += tdx
+            kx -= 1
         else:
             t = tmy
-            if t > 1.0:
-                break
             nx, ny, axis = cx, cy + sy, 1
             tmy += tdy
+            ky -= 1
         if skip_last and nx == ex and ny == ey:
             return NO_HIT, -1, nx, ny
         if _blocks(grid, nx, ny):
-            return t, axis, cx, cy
+            return min(t, 1.0), axis, cx, cy
         cx, cy = nx, ny
     return NO_HIT, -1, cx, cy
 
@@ -140,9 +146,9 @@ def sight_blocker(
     grid).
 
     The traversal is the same and takes the same decision at every cell: the same
-    floating-point values of ``tmx``/``tmy`` (same expressions, same order of accumulation) and
-    the same tests in the same order. Only what cannot change the answer differs: no hit
-    parameter is computed, and the corner tolerance in segment-parameter units,
+    floating-point values of ``tmx``/``tmy`` (same expressions, same order of accumulation), the
+    same step counts per axis and the same tests in the same order. Only what cannot change the
+    answer differs: no hit parameter is computed, and the corner tolerance in segment-parameter units,
     ``corner_eps / hypot(dx, dy)``, is computed only when two crossings come close enough for it
     to matter: ``ub = 4 corner_eps min(tdx, tdy)`` bounds it from above (``hypot(dx, dy)`` is at
     least ``max(|dx|, |dy|)``, ``tdx, tdy`` are the rounded ``1 / |dx|, 1 / |dy|``, and the
@@ -156,18 +162,16 @@ def sight_blocker(
     sy, tdy, tmy = _axis_start(y0, cy, dy)
     ub = 4.0 * corner_eps * min(tdx, tdy)
     teps = -1.0  # not computed yet
-    n_left = abs(ex - cx) + abs(ey - cy) + 2
-    while (cx != ex or cy != ey) and n_left > 0:
-        n_left -= 1
+    kx = abs(ex - cx)
+    ky = abs(ey - cy)
+    while kx > 0 or ky > 0:
         corner = False
-        if sx != 0 and sy != 0 and abs(tmx - tmy) <= ub:
+        if kx > 0 and ky > 0 and abs(tmx - tmy) <= ub:
             if teps < 0.0:
                 length = math.hypot(dx, dy)
                 teps = corner_eps / length if length > 0 else 0.0
             corner = abs(tmx - tmy) <= teps
         if corner:
-            if min(tmx, tmy) > 1.0:
-                break
             if _blocks(grid, cx + sx, cy):
                 return (cy * w + cx + sx) if 0 <= cx + sx < w and 0 <= cy < h else -2
             if _blocks(grid, cx, cy + sy):
@@ -176,15 +180,16 @@ def sight_blocker(
             cy += sy
             tmx += tdx
             tmy += tdy
+            kx -= 1
+            ky -= 1
         else:
-            xs = tmx < tmy
-            t = tmx if xs else tmy
-            if t > 1.0:
-                break
+            xs = ky == 0 or (kx > 0 and tmx < tmy)
             cx = cx + sx if xs else cx
             cy = cy if xs else cy + sy
             tmx = tmx + tdx if xs else tmx
             tmy = tmy if xs else tmy + tdy
+            kx = kx - 1 if xs else kx
+            ky = ky if xs else ky - 1
         if cx == ex and cy == ey:
             return -1
         if cx < 0 or cy < 0 or cx >= w or cy >= h:
@@ -220,8 +225,8 @@ def crosses_inside(x0: float, y0: float, x1: float, y1: float, bx: int, by: int)
     it merges two crossings into a corner only within its corner tolerance (at most
     :data:`EPS_PLAN`); both are far below the margin. So a stretch of the segment that deep
     inside the cell meets no cell boundary and lies in a cell the traversal enters: this one. The
-    traversal cannot end before it: the segment leaves this cell before its end (``t < 1``) and
-    does not come back, so the end cell, the ``t > 1`` stop and the step budget all come later.
+    traversal cannot end before it: it ends in the end cell, which the segment reaches only after
+    it has left this cell (``t < 1``), never to come back.
     Unless it stopped at an earlier blocking cell, the traversal stops here: blocked either way.
     The clipping here is rounded by about ``1e-15``, also far below the margin.
     """
