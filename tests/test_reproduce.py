@@ -1,4 +1,5 @@
-"""`troopers reproduce` on a reduced setting: every figure, a report whose numbers are the runs'."""
+"""`troopers reproduce` on a reduced setting: every figure, four strategies, a report whose numbers
+are the runs' and whose verdicts come from the paired statistics."""
 
 from __future__ import annotations
 
@@ -12,7 +13,7 @@ import pytest
 pytest.importorskip("matplotlib")
 
 from troopers.cli import main  # noqa: E402
-from troopers.reproduce import SCENES, reproduce, write_report  # noqa: E402
+from troopers.reproduce import SCENES, STRATEGIES, reproduce, write_report  # noqa: E402
 
 
 class Serial(Executor):
@@ -24,40 +25,54 @@ class Serial(Executor):
 def scenes():
     done = []
     result = reproduce(seeds=2, t_max=40.0, executor=Serial(), progress=lambda d, n: done.append((d, n)))
-    assert done[-1] == (16, 16) and [d for d, _ in done] == list(range(1, 17))
+    total = len(SCENES) * len(STRATEGIES) * 2
+    assert done[-1] == (total, total) and [d for d, _ in done] == list(range(1, total + 1))
     return result
 
 
-def test_every_scene_runs_both_strategies_on_the_same_seeds(scenes):
+def test_every_scene_runs_four_strategies_on_the_same_seeds(scenes):
     assert [s.name for s in scenes] == list(SCENES)
+    assert STRATEGIES == ("leader", "field", "nearest", "utility")
     for s in scenes:
-        assert s.scenario.t_max == 40.0
+        assert s.scenario.t_max == 40.0 and s.file_t_max == 300.0 and s.shortened_to == 40.0
         assert sorted((r["strategy"], r["seed"]) for r in s.comparison.runs) == \
-            [("field", 0), ("field", 1), ("leader", 0), ("leader", 1)]
-        seed0 = [r for r in s.comparison.runs if r["seed"] == 0 and r["strategy"] == "leader"][0]
-        assert s.maps["leader"].steps == seed0["steps"]  # the map figure shows the compared run
+            sorted((x, k) for x in STRATEGIES for k in (0, 1))
+        for strategy in STRATEGIES:  # the map figure shows the compared run
+            seed0 = [r for r in s.comparison.runs if r["seed"] == 0 and r["strategy"] == strategy][0]
+            if s.name != "paper-fig3" or strategy == "leader":
+                assert s.maps[strategy].steps == seed0["steps"]
 
 
-def test_fig3_field_is_shown_and_measured_at_the_leaders_time(scenes):
+def test_fig3_others_are_shown_and_measured_at_the_leaders_time(scenes):
     fig3 = next(s for s in scenes if s.name == "paper-fig3")
-    assert fig3.maps["field"].sim_time == pytest.approx(fig3.maps["leader"].sim_time)
+    t_lead = fig3.maps["leader"].sim_time
+    assert fig3.maps["field"].sim_time == pytest.approx(t_lead)
     (summary, t, e), = [r for r in fig3.runs("field") if r[0]["seed"] == 0]
-    assert fig3.field_at_leader_time()[0] == pytest.approx(fig3.maps["field"].explored_fraction, abs=1e-6)
-    assert fig3.field_at_leader_time()[0] == pytest.approx(np.interp(fig3.maps["leader"].sim_time, t, e))
+    assert fig3.maps["field"].explored_fraction == pytest.approx(np.interp(t_lead, t, e), abs=1e-6)
+    less = fig3.claims()[0].parts[1]
+    assert less.says.startswith("when `leader`'s run ends, `field` has explored less")
 
 
-def test_report_states_the_claims_and_the_measured_numbers(scenes, tmp_path):
-    written = write_report(scenes, tmp_path, seeds=2, t_max=40.0, wall_s=1.0)
+def test_report_states_the_claims_the_measured_numbers_and_the_baselines(scenes, tmp_path):
+    written = write_report(scenes, tmp_path, seeds=2, wall_s=1.0)
     names = {p.name for p in tmp_path.iterdir()}
     assert {f"fig{k}.png" for k in range(2, 8)} | {"report.md"} <= names and {p.name for p in written} == names
     report = (tmp_path / "report.md").read_text()
-    assert "Time limit overridden to 40 s" in report
+    assert "Time limit shortened to 40 s** (the scenario files use 300 s)" in report
     for k in range(2, 8):
         assert f"## Fig. {k}" in report and f"(fig{k}.png)" in report
-    row = next(csv.DictReader(io.StringIO((tmp_path / "paper-fig2.csv").read_text())))
-    assert row["strategy"] == "leader"
-    n_complete = round(float(row["completion_rate"]) * 2)
-    assert f"`leader`: complete in {n_complete}/2 runs" in report.split("## Fig. 2")[1]
+    for s in scenes:
+        for claim in s.claims():
+            assert f"| [{claim.figure}](#fig-{claim.figure}) |" in report
+            section = report.split(f"## Fig. {claim.figure}")[1].split("## Fig.")[0]
+            assert f"**{claim.verdict}**" in section
+            assert all(p.measured in section for p in claim.parts)
+    rows = list(csv.DictReader(io.StringIO((tmp_path / "paper-fig2.csv").read_text())))
+    assert [r["strategy"] for r in rows] == list(STRATEGIES)
+    fig2 = report.split("## Fig. 2")[1].split("## Fig.")[0]
+    for strategy in ("field", "nearest", "utility"):
+        assert f"| `{strategy}` |" in fig2  # the paired table against the leader
+    assert "**Where a baseline beats the paper's method.**" in report
 
 
 def test_cli_reproduce_and_its_bad_options(tmp_path, capsys):

@@ -471,7 +471,7 @@ def reproduce_cmd(
     t_max: Annotated[Optional[float], typer.Option(help="Replace the scenarios' time limit (s), for a quick check; the report says so.")] = None,
     quiet: Annotated[bool, typer.Option("--quiet", "-q", help="Print nothing but errors.")] = False,
 ) -> None:
-    """Run the paper's four scenes with and without leaders; write figures 2-7 and report.md."""
+    """Run the paper's four scenes with leader, field, nearest and utility; write figures 2-7 and report.md."""
     from .reproduce import SCENES, STRATEGIES, reproduce, write_report
 
     _need_matplotlib("troopers reproduce")
@@ -492,7 +492,7 @@ def reproduce_cmd(
     try:
         out_dir.parent.mkdir(parents=True, exist_ok=True)
         with tempfile.TemporaryDirectory(prefix=".troopers-", dir=out_dir.parent) as tmp:
-            write_report(scenes, Path(tmp), seeds=seeds, t_max=t_max, wall_s=time.perf_counter() - start)
+            write_report(scenes, Path(tmp), seeds=seeds, wall_s=time.perf_counter() - start)
             _publish(Path(tmp), out_dir)
     except OSError as exc:
         raise _UsageError(f"cannot write to {out_dir}: {exc.strerror or exc}") from None

@@ -12,12 +12,14 @@ Used by ``troopers compare`` and ``troopers sweep``, so both report the same num
 from __future__ import annotations
 
 import math
+from dataclasses import dataclass
 from typing import Any, Iterable, Sequence
 
 import numpy as np
 from scipy import stats
 
-__all__ = ["mean_ci", "summarize_runs", "markdown_table", "SUMMARY_COLUMNS"]
+__all__ = ["mean_ci", "summarize_runs", "markdown_table", "SUMMARY_COLUMNS", "Paired", "paired_difference",
+           "wilson_interval"]
 
 #: The timing metrics (averaged over the runs that reached the level) and the metrics averaged
 #: over every run.
@@ -45,6 +47,68 @@ def mean_ci(values: Iterable[float | None]) -> tuple[float | None, float | None]
         return float(v[0]), None
     half = stats.t.ppf(0.975, len(v) - 1) * v.std(ddof=1) / math.sqrt(len(v))
     return float(v.mean()), float(half)
+
+
+@dataclass(frozen=True)
+class Paired:
+    """The mean of per-seed differences ``a - b`` with its 95 % Student-t interval.
+
+    ``effect`` is the standardised mean difference of paired samples (Cohen's d_z: the mean
+    difference over the standard deviation of the differences); ``None`` when every pair
+    differs by the same amount (no spread to scale by) or there is a single pair.
+    """
+
+    n: int
+    mean: float
+    low: float
+    high: float
+    effect: float | None
+
+    def side(self) -> int:
+        """+1 when the interval lies above 0, -1 below, 0 when it contains 0."""
+        return 1 if self.low > 0 else (-1 if self.high < 0 else 0)
+
+    def text(self, unit: str = "", scale: float = 1.0) -> str:
+        e = "" if self.effect is None else f", d_z = {self.effect:.2f}"
+        return (f"{scale * self.mean:+.1f}{unit} [95 % CI {scale * self.low:+.1f}, {scale * self.high:+.1f}]"
+                f"{e}, n = {self.n}")
+
+
+def paired_difference(a: Sequence[float], b: Sequence[float]) -> Paired:
+    """Paired comparison of two strategies run on the same seeds: ``a[i] - b[i]``.
+
+    >>> d = paired_difference([10.0, 12.0, 11.0], [14.0, 15.0, 16.0])
+    >>> d.mean, d.side(), round(d.effect, 2)
+    (-4.0, -1, -4.0)
+    >>> paired_difference([1.0, 1.0], [0.0, 0.0]).effect is None
+    True
+    """
+    if len(a) != len(b) or len(a) == 0:
+        raise ValueError(f"paired samples need the same, non-zero length: {len(a)} and {len(b)}")
+    d = np.asarray(a, dtype=float) - np.asarray(b, dtype=float)
+    mean = float(d.mean())
+    if len(d) == 1:
+        return Paired(1, mean, mean, mean, None)
+    sd = float(d.std(ddof=1))
+    half = float(stats.t.ppf(0.975, len(d) - 1)) * sd / math.sqrt(len(d))
+    return Paired(len(d), mean, mean - half, mean + half, mean / sd if sd > 1e-12 else None)
+
+
+def wilson_interval(k: int, n: int) -> tuple[float, float]:
+    """The Wilson score 95 % interval of a proportion ``k / n``.
+
+    >>> [round(x, 3) for x in wilson_interval(20, 20)]
+    [0.839, 1.0]
+    >>> [round(x, 3) for x in wilson_interval(4, 20)]
+    [0.081, 0.416]
+    """
+    if n <= 0 or not 0 <= k <= n:
+        raise ValueError(f"wilson_interval needs 0 <= k <= n and n > 0: k = {k}, n = {n}")
+    z = float(stats.norm.ppf(0.975))
+    p = k / n
+    centre = (p + z * z / (2 * n)) / (1 + z * z / n)
+    half = z * math.sqrt(p * (1 - p) / n + z * z / (4 * n * n)) / (1 + z * z / n)
+    return max(0.0, centre - half), min(1.0, centre + half)
 
 
 def summarize_runs(runs: Sequence[dict[str, Any]]) -> dict[str, Any]:
