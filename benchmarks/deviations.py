@@ -4,7 +4,8 @@ For every switch that turns one of troopers' choices back into the paper's words
 ``docs/deviations.md``), run the paper's four scenes with the default and with the switch on the
 same seeds, for the strategies it concerns, and report the completion counts, the paired
 difference of ``t_99`` (switch minus default; a run that never reached 99 % counts as its time
-limit), the smallest clearance to a wall and the wall contacts. Also re-checks the leadership
+limit), the smallest clearance to a wall of a robot the potential field moved, and the wall
+contacts. Also re-checks the leadership
 rule of section III-C on held-out maps (no trooper takes the lead beside a leader).
 
 Run::
@@ -88,7 +89,7 @@ def _run(job: tuple) -> dict:
 def _row(deviation: Deviation, scene: str, strategy: str, base: list[dict], variant: list[dict]) -> str:
     d = paired_difference([t99_or_limit(s) for s in variant], [t99_or_limit(s) for s in base])
     done = lambda rs: sum(s["termination"] == "complete" for s in rs)  # noqa: E731
-    clear = lambda rs: min(s["min_clearance"] for s in rs)  # noqa: E731
+    clear = lambda rs: min(s["min_clearance"] for s in rs if s["min_clearance"] is not None)  # noqa: E731
     contacts = lambda rs: sum(s["wall_contacts"] for s in rs)  # noqa: E731
     return (f"| {scene} | `{strategy}` | {done(base)} → {done(variant)} | {d.text(' s')} | "
             f"{100 * clear(base):.0f} → {100 * clear(variant):.0f} | {contacts(base)} → {contacts(variant)} |")
@@ -133,15 +134,15 @@ def hierarchy_check(seeds: int) -> list[str]:
                           params=(("r_lead", 2.0),))
             sim = build_simulation(sc)
             sim.reset(seed)
-            previous = sim.roles.copy()
-            while not sim.step():
+            done = False
+            while not done:
+                previous, xy, team = sim.roles.copy(), sim.xy_world, sim.team_of.copy()  # what the step decides on
+                done = sim.step()
                 now = sim.roles
-                xy = sim.xy_world
                 for i in np.flatnonzero((previous == 0) & (now == 1) & sim.active):
                     switches += 1
-                    others = (now == 1) & (sim.team_of == sim.team_of[i]) & (np.arange(len(now)) != i)
+                    others = (now == 1) & (team == team[i]) & (np.arange(len(now)) != i)
                     beside += int((np.hypot(*(xy[others] - xy[i]).T) <= 2.0).any())
-                previous = now.copy()
     return [f"Leadership rule on {len(maps)} held-out maps x {seeds} seeds (5 robots, r_lead 2 m, full "
             f"communication, 120 s): {switches} trooper-to-leader switches, {beside} of them beside a leader "
             "of the same sub-team within r_lead.", ""]

@@ -86,9 +86,9 @@ def test_closest_obstacle_point_repels_within_rho0_obs():
 def test_wall_clearance_is_the_distance_to_the_closest_occupied_cell():
     truth = np.zeros((40, 40), np.int8)
     truth[:, 30] = 1  # a wall whose face is at x = 30 cells = 1.5 m
-    track = np.array([[[10.5, 20.0], [20.0, 20.0]], [[26.0, 20.0], [20.0, 3.0]]])  # (steps, robots, 2)
-    assert wall_clearance(truth, track, RES, 0.5) == pytest.approx([4 * RES, 3 * RES])  # edge at y = 0
-    assert wall_clearance(truth, track[:1], RES, 0.5) == pytest.approx([0.5, 0.5])  # capped
+    assert wall_clearance(truth, np.array([[10.5, 20.0], [26.0, 20.0]]), RES, 0.5) == pytest.approx(4 * RES)
+    assert wall_clearance(truth, np.array([[20.0, 3.0]]), RES, 0.5) == pytest.approx(3 * RES)  # the map's edge
+    assert wall_clearance(truth, np.array([[10.5, 20.0]]), RES, 0.5) == pytest.approx(0.5)  # capped
 
 
 @settings(max_examples=100, deadline=None)

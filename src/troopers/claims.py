@@ -131,7 +131,7 @@ def _field_at_leader_end(runs: Runs) -> list[tuple[float, float]]:
     """Per seed: (leader's, field's) explored fraction when the leader's run ended."""
     _seeds(runs, "leader", "field")
     out = []
-    for (sl, tl, el), (_, tf, ef) in zip(runs["leader"], runs["field"]):
+    for (sl, _, el), (_, tf, ef) in zip(runs["leader"], runs["field"]):
         out.append((float(el[-1]), explored_at_time(tf, ef, sl["sim_time"])))
     return out
 
@@ -140,10 +140,10 @@ def _field_at_leader_end(runs: Runs) -> list[tuple[float, float]]:
 def scene_claims(scene: str, runs: Runs, shortened_to: float | None = None) -> list[Claim]:
     """The claims of the figures that ``scene`` reproduces, judged on ``runs`` (which must hold
     ``leader`` and ``field``). ``shortened_to``: the time limit [s], when it was shortened."""
-    leader_done = _every_run_completes(runs, "leader")
     def field_completes(claimed_most: bool, says: str) -> Part:
         return _rate(runs, "field", says, lambda s: s["termination"] == "complete", "completes", claimed_most)
 
+    leader_done = _every_run_completes(runs, "leader")
     faster = _paired(runs, "field", "leader", "`leader` reaches 99 % sooner (paired per seed)", _t99, 1, " s")
     claims: list[tuple[int, str, tuple[Part, ...]]] = []
     if scene == "paper-fig2":

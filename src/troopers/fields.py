@@ -157,16 +157,13 @@ def closest_obstacle_point(occ: np.ndarray, x: float, y: float, win: int, resolu
 
 
 @njit(cache=True)
-def wall_clearance(truth: np.ndarray, xy: np.ndarray, resolution: float, cap: float) -> np.ndarray:
-    """Per robot, the smallest distance [m] from its centre to an occupied cell over the points
-    ``xy`` (``(steps, robots, 2)`` cell coordinates), capped at ``cap`` [m]."""
+def wall_clearance(truth: np.ndarray, points: np.ndarray, resolution: float, cap: float) -> float:
+    """The smallest distance [m] from any of ``points`` (``(k, 2)`` cell coordinates) to an
+    occupied cell, capped at ``cap`` [m]."""
     win = int(math.ceil(cap / resolution)) + 1
-    out = np.full(xy.shape[1], cap)
-    for k in range(xy.shape[0]):
-        for i in range(xy.shape[1]):
-            d = math.sqrt(closest_obstacle_point(truth, xy[k, i, 0], xy[k, i, 1], win, resolution)[0])
-            if d < out[i]:
-                out[i] = d
+    out = cap
+    for k in range(points.shape[0]):
+        out = min(out, math.sqrt(closest_obstacle_point(truth, points[k, 0], points[k, 1], win, resolution)[0]))
     return out
 
 

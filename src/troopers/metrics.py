@@ -34,19 +34,22 @@ CLEARANCE_CAP = 0.5
 
 
 class Series:
-    """Per-step records: time, explored fraction, positions (metres) and roles."""
+    """Per-step records: time, explored fraction, positions (metres), roles and which robots the
+    potential field moved in the step that led there."""
 
     def __init__(self) -> None:
         self.t: list[float] = []
         self.explored: list[float] = []
         self.xy: list[np.ndarray] = []
         self.roles: list[np.ndarray] = []
+        self.field_driven: list[np.ndarray] = []
 
     def record(self, sim: "Simulation") -> None:
         self.t.append(sim.t)
         self.explored.append(sim.n_explored / sim._n_reach_free)
         self.xy.append(sim.xy_world)
         self.roles.append(sim.roles.copy())
+        self.field_driven.append(sim.field_driven.copy())
 
 
 def first_time_at(t: np.ndarray, fraction: np.ndarray, level: float) -> float | None:
@@ -57,6 +60,16 @@ def first_time_at(t: np.ndarray, fraction: np.ndarray, level: float) -> float | 
 
 def _num(x: float | None, nd: int = 6) -> float | None:
     return None if x is None else round(float(x), nd)
+
+
+def _min_clearance(sim: "Simulation", s: Series) -> float | None:
+    """The smallest distance [m] from a robot the potential field moved to a wall, where it
+    arrived (up to :data:`CLEARANCE_CAP`); None when the field moved no robot."""
+    driven = np.asarray(s.field_driven)
+    if not driven.any():
+        return None
+    points = sim.grid.to_cell_coords(np.asarray(s.xy)[driven])
+    return _num(wall_clearance(sim.truth, points, sim.resolution, CLEARANCE_CAP), 4)
 
 
 @dataclass
@@ -130,8 +143,7 @@ class Result:
             "role_changes": sim.role_changes,
             "leaders_max": sim.leaders_max,
             "wall_contacts": int(sim.contacts.sum()),
-            "min_clearance": _num(wall_clearance(sim.truth, sim.grid.to_cell_coords(np.asarray(s.xy)),
-                                                 sim.resolution, CLEARANCE_CAP).min(), 4),
+            "min_clearance": _min_clearance(sim, s),
             "wall_clock_s": round(wall_clock_s, 4),
             "events": list(sim.events),
         }

@@ -180,6 +180,7 @@ class Simulation:
         self._wp_next = np.zeros(n, dtype=np.int64)
         self._wp_end = np.zeros(n, dtype=np.int64)
         self.roles = np.zeros(n, dtype=np.int64)
+        self.field_driven = np.zeros(n, dtype=bool)  # moved by a force in the last step
         self.stalled = np.zeros(n, dtype=bool)
         self._hist = np.empty((self._stall_steps, n, 2))
         self._hist[0] = self.xy
@@ -213,6 +214,7 @@ class Simulation:
         follow_paths(self.truth, self.xy, self.vel, self._wp, self._wp_next, self._wp_end, follow,
                      cfg.v_max, cfg.dt, self.resolution, self.contacts, self.travelled)
         others = self.active & ~action.follow
+        self.field_driven = others if action.force is not None else np.zeros(self.n_robots, dtype=bool)
         if action.force is not None:
             force = np.asarray(action.force, dtype=np.float64)
             for team, belief in enumerate(self.beliefs):
