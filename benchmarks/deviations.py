@@ -122,8 +122,8 @@ def measure(deviations: list[Deviation], seeds: int, workers: int) -> list[str]:
 
 
 def hierarchy_check(seeds: int) -> list[str]:
-    """Trooper-to-leader switches, and those beside a leader of the same sub-team within r_lead,
-    on held-out maps (the DungeonMaps in ../shared/maps), 5 robots, r_lead 2 m, full communication."""
+    """Trooper-to-leader switches, and those beside a leader (as the step began) of the same
+    sub-team within r_lead, on held-out maps (the DungeonMaps in ../shared/maps), 5 robots, r_lead 2 m, full communication."""
     maps = sorted((ROOT.parent / "shared" / "maps").glob("dungeon-*.yaml"))
     if not maps:
         return ["(hierarchy check skipped: ../shared/maps not found)", ""]
@@ -140,8 +140,8 @@ def hierarchy_check(seeds: int) -> list[str]:
                 done = sim.step()
                 now = sim.roles
                 for i in np.flatnonzero((previous == 0) & (now == 1) & sim.active):
-                    switches += 1
-                    others = (now == 1) & (team == team[i]) & (np.arange(len(now)) != i)
+                    switches += 1  # beside a robot that was a leader when the step decided
+                    others = (previous == 1) & (team == team[i]) & (np.arange(len(now)) != i)
                     beside += int((np.hypot(*(xy[others] - xy[i]).T) <= 2.0).any())
     return [f"Leadership rule on {len(maps)} held-out maps x {seeds} seeds (5 robots, r_lead 2 m, full "
             f"communication, 120 s): {switches} trooper-to-leader switches, {beside} of them beside a leader "

@@ -44,6 +44,15 @@ def test_two_leaders_meeting_the_lower_ranked_steps_down():
     assert roles([(0, 0), (7, 0), (14, 0)], previous=[1, 1, 1]) == [1, 1, 1]
 
 
+def test_a_trooper_whose_leader_gives_up_waits_a_step():
+    # leader 2 gives way to leader 1; trooper 3 detected leader 2 as the step began: it stays a
+    # trooper now, and leads in the next step, when it detects no leader
+    xy = [(-20, 0), (0, 0), (5, 0), (10, 0)]
+    first = roles(xy, previous=[1, 1, 1, 0])
+    assert first == [1, 1, 0, 0]
+    assert roles(xy, previous=first) == [1, 1, 0, 1]
+
+
 def test_two_troopers_alone_together_the_higher_ranked_leads():
     assert roles([(0, 0), (10, 0), (11, 0)], previous=[1, 0, 0]) == [1, 1, 0]
     assert roles([(0, 0), (11, 0), (10, 0)], previous=[1, 0, 0]) == [1, 1, 0]
@@ -84,11 +93,12 @@ def test_the_rule_leaves_every_robot_led_and_no_two_leaders_close(case):
     assert not out[~active].any()
     if active.any():
         assert out[np.flatnonzero(active)[0]] == 1  # the highest-ranked active robot leads
-    for i in np.flatnonzero(active):
-        assert lead[i] or (near[i] & lead).any()  # every robot is a leader or detects one
+    was = (previous == 1) & active  # leaders as the step began
+    for i in np.flatnonzero(active)[1:]:  # after the permanent leader
+        assert lead[i] or (near[i] & (lead | was)).any()  # every robot is a leader or detects one
         if lead[i]:
             assert not (near[i] & lead).any()  # no two leaders of a sub-team within r_lead
-        if previous[i] == 0 and (near[i] & lead).any():
+        if previous[i] == 0 and (near[i] & (lead | was)).any():
             assert out[i] == 0  # a trooper that detects a leader stays a trooper
         if previous[i] == 1 and not (near[i, :i] & lead[:i]).any():
             assert out[i] == 1  # a leader keeps its role until a higher-ranked leader is near

@@ -33,7 +33,8 @@ __all__ = ["LeaderTroopers", "assign_roles"]
 
 @njit(cache=True)
 def _leader_within(xy: np.ndarray, team: np.ndarray, leaders: np.ndarray, i: int, r_lead: float, before: int) -> bool:
-    """Whether a robot ``j < before`` with ``leaders[j] == 1`` of ``i``'s sub-team lies within ``r_lead`` of ``i``."""
+    """Whether a robot ``j < before``, ``j != i``, with ``leaders[j] == 1`` of ``i``'s sub-team lies
+    within ``r_lead`` of ``i``."""
     for j in range(before):
         if j != i and leaders[j] == 1 and team[j] == team[i] \
                 and math.hypot(xy[i, 0] - xy[j, 0], xy[i, 1] - xy[j, 1]) <= r_lead:
@@ -53,12 +54,14 @@ def assign_roles(
     1. only leaders compare ranks: a leader with a higher-ranked leader of its sub-team within
        ``r_lead`` loses its leadership;
     2. a trooper that detects no leader of its sub-team within ``r_lead`` becomes a leader; a
-       trooper that detects one, of any rank, stays a trooper.
+       trooper that detects one, of any rank, stays a trooper. A leader that gave up in pass 1
+       is still detected in this step (robots decide on what they detected as the step began),
+       and a trooper promoted earlier in pass 2 is detected by the lower-ranked ones.
 
     So no two leaders of one sub-team end within ``r_lead`` of each other, and every active
-    robot is a leader or within ``r_lead`` of one. Detecting a leader takes communication:
-    ``team`` labels the sub-teams. ``xy`` and ``r_lead`` share a unit. Inactive robots are
-    troopers.
+    robot is a leader or within ``r_lead`` of a robot that is a leader or was one as the step
+    began. Detecting a leader takes communication: ``team`` labels the sub-teams. ``xy`` and
+    ``r_lead`` share a unit. Inactive robots are troopers and are not detected.
 
     Examples
     --------
@@ -89,9 +92,14 @@ def assign_roles(
     for i in range(first + 1, n):
         if active[i] and roles[i] == 1 and not _leader_within(xy, team, out, i, r_lead, i):
             out[i] = 1
+    detected = out.copy()  # the leaders now, and those that just gave up
+    for i in range(n):
+        if active[i] and roles[i] == 1:
+            detected[i] = 1
     for i in range(first + 1, n):
-        if active[i] and out[i] == 0 and not _leader_within(xy, team, out, i, r_lead, n):
+        if active[i] and detected[i] == 0 and not _leader_within(xy, team, detected, i, r_lead, n):
             out[i] = 1
+            detected[i] = 1
     return out
 
 
