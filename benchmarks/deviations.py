@@ -54,6 +54,8 @@ DEVIATIONS = [
               params=(("f_att_max", float("inf")),)),
     Deviation("guard", "no guarded move (`guarded_move = false`)", FIELD_STRATEGIES,
               params=(("guarded_move", False),)),
+    Deviation("f_att_max+guard", "attraction uncapped and no guarded move together", FIELD_STRATEGIES,
+              params=(("f_att_max", float("inf")), ("guarded_move", False))),
     Deviation("damping", "eq. (7)'s printed sign (`damping_as_printed = true`: dv/dt = F + nu v)", FIELD_STRATEGIES,
               params=(("damping_as_printed", True),)),
     Deviation("sensed", "robots repel only when sensed (`sensed_robots_only = true`)", FIELD_STRATEGIES,
