@@ -178,7 +178,7 @@ def test_field_stalls_in_a_trap_where_the_leader_completes():
 
 
 def test_detection_by_range_ignores_cut_links():
-    base = Scenario(map="office", robots=4, strategy="leader", seed=2, walls_block_links=True)
+    base = Scenario(map="office", robots=4, strategy="leader", seed=2, walls_block_links=True, t_max=60.0)
     by_team = run_scenario(base)
     by_range = run_scenario(base.replace(params=(("detection", "range"),)))
     assert by_team.leaders_max > by_range.leaders_max  # leaders behind walls still count by range
