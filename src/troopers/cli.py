@@ -181,6 +181,7 @@ def _print_summary(result: Result, out: Path, console: Console) -> None:
             ("path length", f"{s['path_length_total']:g} m total"), ("overlap rate", fmt(s["overlap_rate"])),
             ("stalls", fmt(s["stalls"])), ("role changes", f"{s['role_changes']} (at most {s['leaders_max']} leaders)"),
             ("wall contacts", fmt(s["wall_contacts"])),
+            ("min clearance", "-" if s["min_clearance"] is None else f"{100 * s['min_clearance']:.0f} cm (robots in the field)"),
             ("wall clock", f"{s['wall_clock_s']:.2f} s"), ("written to", str(out))]
     for k, v in rows:
         table.add_row(k, str(v))
