@@ -89,13 +89,12 @@ def assign_roles(
     out[first] = 1
     if not local:
         return out
+    detected = out.copy()  # the leaders as the step began, and those promoted in pass 2
     for i in range(first + 1, n):
-        if active[i] and roles[i] == 1 and not _leader_within(xy, team, out, i, r_lead, i):
-            out[i] = 1
-    detected = out.copy()  # the leaders now, and those that just gave up
-    for i in range(n):
         if active[i] and roles[i] == 1:
             detected[i] = 1
+            if not _leader_within(xy, team, out, i, r_lead, i):
+                out[i] = 1
     for i in range(first + 1, n):
         if active[i] and detected[i] == 0 and not _leader_within(xy, team, detected, i, r_lead, n):
             out[i] = 1
