@@ -242,7 +242,8 @@ def write_report(scenes: list[Scene], out_dir: Path, seeds: int, wall_s: float) 
     for _, c in claims:
         held = sum(p.holds is True for p in c.parts)
         lines.append(f"| [{c.figure}](#fig-{c.figure}) | {c.paper} | {held} of {len(c.parts)} | {c.verdict} |")
-    wins = [w for s in scenes for w in _baselines(s)[1]]
+    baselines = {s.name: _baselines(s) for s in scenes}
+    wins = [w for _, scene_wins in baselines.values() for w in scene_wins]
     lines += ["", "**Where a baseline beats the paper's method.** " + (" ".join(wins) if wins else
               "Nowhere: no baseline reaches 99 % significantly sooner than `leader` on these scenes."), ""]
     for s, c in claims:
@@ -253,7 +254,7 @@ def write_report(scenes: list[Scene], out_dir: Path, seeds: int, wall_s: float) 
         if c.figure in (5, 7):
             lines += [_curve_line(s), ""]
         else:
-            lines += [s.comparison.markdown(), *_baselines(s)[0], ""]
+            lines += [s.comparison.markdown(), *baselines[s.name][0], ""]
     for s in scenes:
         atomic_write_text(out_dir / f"{s.name}.csv", s.comparison.csv())
         written.append(out_dir / f"{s.name}.csv")
