@@ -16,7 +16,7 @@ from troopers.fields import FieldParams, trooper_forces, wall_clearance
 RES = 0.05
 
 
-def force_on(xy_m, known=None, frontier=(), params=FieldParams(), active=None, truth=None, sight=np.inf):
+def force_on(xy_m, known=None, frontier=(), params=FieldParams(), active=None, sight=None):
     known = np.zeros((200, 200), np.int8) if known is None else known
     xy = np.asarray(xy_m, float) / RES
     active = np.ones(len(xy), bool) if active is None else active
@@ -31,7 +31,7 @@ def force_on(xy_m, known=None, frontier=(), params=FieldParams(), active=None, t
     out = np.zeros((len(xy), 2))
     trooper_forces(b.known, *b.frontier_set, xy, active, np.array([0]), RES, params.k_att, params.k_rep_rob,
                    params.rho0_rob, params.k_rep_obs, params.rho0_obs, params.f_max, params.f_att_max,
-                   np.zeros_like(known) if truth is None else truth, sight, out)
+                   np.zeros((0, 0), bool) if sight is None else np.asarray(sight), sight is not None, out)
     return out[0]
 
 
@@ -44,14 +44,11 @@ def test_robot_repulsion_follows_equation_2():
 
 
 def test_robots_out_of_sight_repel_only_when_asked_to():
-    truth = np.zeros((200, 200), np.int8)
-    truth[:, 110] = 1  # a wall between x = 5.5 and 5.55 m
     pair = [(5.0, 5.0), (6.0, 5.0)]
-    through_wall = force_on(pair, truth=truth)
-    assert through_wall[0] < 0  # the default: every robot within rho0_rob repels
-    assert np.allclose(force_on(pair, truth=truth, sight=2.0), 0.0)  # behind the wall: not sensed
-    assert force_on(pair, sight=2.0) == pytest.approx(through_wall)  # in sight: the same force
-    assert np.allclose(force_on(pair, sight=0.5), 0.0)  # beyond the sensor range
+    everyone = force_on(pair)
+    assert everyone[0] < 0  # the default: every robot within rho0_rob repels
+    assert np.allclose(force_on(pair, sight=[[False, False], [False, False]]), 0.0)  # not sensed
+    assert force_on(pair, sight=[[False, True], [True, False]]) == pytest.approx(everyone)
 
 
 def test_attraction_follows_equation_6():

@@ -128,16 +128,16 @@ def test_short_communication_splits_the_team_into_led_sub_teams():
 
     promoted = [0]
 
-    def checked_act(s):
-        before = s.policy.roles.copy()
-        action = decide(s)
-        most_teams[0] = max(most_teams[0], len(s.beliefs))
-        for team in range(len(s.beliefs)):  # at every decision, every sub-team has a leader
-            assert action.roles[(s.team_of == team) & s.active].max() == 1
-        xy = s.xy_world
-        for i in np.flatnonzero((before == 0) & (action.roles == 1) & s.active):
+    def checked_act(view):
+        before = sim.policy.roles.copy()
+        action = decide(view)
+        most_teams[0] = max(most_teams[0], view.n_teams)
+        for team in range(view.n_teams):  # at every decision, every sub-team has a leader
+            assert action.roles[(view.team == team) & view.active].max() == 1
+        xy = view.xy
+        for i in np.flatnonzero((before == 0) & (action.roles == 1) & view.active):
             promoted[0] += 1  # a trooper takes the lead only with no leader of its sub-team within r_lead
-            others = (action.roles == 1) & (s.team_of == s.team_of[i]) & (np.arange(len(xy)) != i)
+            others = (action.roles == 1) & (view.team == view.team[i]) & (np.arange(len(xy)) != i)
             assert (np.hypot(*(xy[others] - xy[i]).T) > 2.5).all()
         return action
 

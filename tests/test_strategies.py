@@ -22,6 +22,7 @@ from troopers.policies.utility import UtilityChaser
 from troopers.scenario import build_simulation
 from troopers.sim import Simulation
 from troopers.team import Deployment
+from troopers.view import TeamView
 
 ALL = ["leader", "field", "nearest", "utility", "random"]
 PLANNED = ["leader", "nearest", "utility", "random"]  # a robot on shortest paths never stalls
@@ -136,12 +137,15 @@ def corridor(length: int = 120) -> BeliefMap:
     return b
 
 
-def team(belief: BeliefMap, xy) -> SimpleNamespace:
-    """What a chaser reads of a simulation: one sub-team on ``belief``, robots at ``xy`` (cells)."""
+def team(belief: BeliefMap, xy) -> TeamView:
+    """The view a chaser reads: one sub-team on ``belief``, robots at ``xy`` (cells), 0.05 m cells,
+    2 m sensors."""
     n = len(xy)
-    return SimpleNamespace(n_robots=n, xy=np.asarray(xy, float), team_of=np.zeros(n, np.int64),
-                           active=np.ones(n, bool), beliefs=[belief], belief_of=lambda i: belief,
-                           planner=Planner(belief.shape), sensor_cells=40.0, resolution=0.05)
+    grid = Grid(np.zeros(belief.shape, bool), 0.05)
+    state = SimpleNamespace(n_robots=n, xy=np.asarray(xy, float), team_of=np.zeros(n, np.int64),
+                            active=np.ones(n, bool), beliefs=[belief], planner=Planner(belief.shape),
+                            resolution=0.05, grid=grid, config=SimpleNamespace(sensor_range=2.0))
+    return TeamView(state)
 
 
 def test_nearest_sends_a_pair_to_one_end_and_utility_splits_it():
@@ -152,8 +156,8 @@ def test_nearest_sends_a_pair_to_one_end_and_utility_splits_it():
     assert near[0][0] % 120 == near[1][0] % 120 == 10
     split = UtilityChaser(2, beta=0.2, spacing_cells=20).choose(sim, robots)
     assert sorted(t % 120 for t, _ in split.values()) == [10, 109]
-    for t, wps in split.values():  # way points end at the target
-        assert wps[-1].tolist() == [t % 120 + 0.5, t // 120 + 0.5]
+    for t, route in split.values():  # way points end at the target's centre, in metres
+        assert route.waypoints[-1].tolist() == pytest.approx([(t % 120 + 0.5) * 0.05, (t // 120 + 0.5) * 0.05])
     # with cost weighted heavily, the 0.95 m detour is not worth it: both take the near end
     both = UtilityChaser(2, beta=5.0, spacing_cells=20).choose(sim, robots)
     assert [t % 120 for t, _ in both.values()] == [10, 10]

@@ -34,7 +34,6 @@ from numba import njit
 
 from .belief import nearest_frontier
 from .errors import ScenarioError
-from .segment import EPS_MOVE, NO_HIT, segment_hit
 
 __all__ = ["FieldParams", "trooper_forces", "closest_obstacle_point", "wall_clearance", "RHO_MIN"]
 
@@ -185,16 +184,16 @@ def trooper_forces(
     rho0_obs: float,
     f_max: float,
     f_att_max: float,
-    truth: np.ndarray,
-    sight: float,
+    sight: np.ndarray,
+    use_sight: bool,
     out: np.ndarray,
 ) -> None:
     """Write the field force [m/s^2] on each robot of ``troopers`` into ``out``.
 
     ``known`` and its frontier set (``fr_bits``, ``fr_list[:n_list]``, ``fr_counts``: see
     :attr:`~troopers.belief.BeliefMap.frontier_set`) are the troopers' sub-team map; ``xy`` are all robots'
-    positions in cell coordinates and ``active`` says which can be sensed. With a finite ``sight``
-    [m], a robot repels only when it is within ``sight`` and in line of sight over ``truth``.
+    positions in cell coordinates and ``active`` says which can be sensed. With ``use_sight``, robot
+    ``j`` repels trooper ``i`` only where ``sight[i, j]`` (the trooper's sensor sees it).
     """
     w = known.shape[1]
     n = xy.shape[0]
@@ -211,8 +210,7 @@ def trooper_forces(
             dx = qx - xy[j, 0] * resolution
             dy = qy - xy[j, 1] * resolution
             rho = math.sqrt(dx * dx + dy * dy)
-            if rho <= rho0_rob and (sight == np.inf or (rho <= sight and segment_hit(
-                    truth, xy[i, 0], xy[i, 1], xy[j, 0], xy[j, 1], False, EPS_MOVE)[0] == NO_HIT)):
+            if rho <= rho0_rob and (not use_sight or sight[i, j]):
                 ax, ay = _repulse(k_rep_rob, rho0_rob, rho, dx, dy, f_max)
                 fx += ax
                 fy += ay

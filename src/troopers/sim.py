@@ -1,7 +1,7 @@
 """The episode loop: ``reset(seed)`` -> ``step()`` ... -> :class:`~troopers.metrics.Result`.
 
 Each step runs decide -> move -> sense -> share -> measure (DESIGN section 5). Only this module
-changes the state; policies read it. Termination reasons (DESIGN section 2):
+changes the state; policies read a :class:`~troopers.view.TeamView` of it. Termination reasons (DESIGN section 2):
 
 ``complete``
     no reachable frontier is left in any sub-team's map;
@@ -31,6 +31,7 @@ from .planning import Planner
 from .policies.base import Action, Policy
 from .sensing import blocker_cache, disc_cell_count, sense
 from .team import Deployment, components, deploy, pairwise_line_of_sight, reachable_free
+from .view import Route, TeamView
 
 __all__ = ["SimConfig", "Simulation"]
 
@@ -198,7 +199,8 @@ class Simulation:
         self._share()
         self.series = Series()
         self.series.record(self)
-        self.policy.reset(self, np.random.default_rng(policy_ss))
+        self.view = TeamView(self)
+        self.policy.reset(self.view, np.random.default_rng(policy_ss))
         self._wall_start = time.perf_counter()
 
     def step(self) -> bool:
@@ -207,7 +209,7 @@ class Simulation:
             return True
         cfg = self.config
         self._apply_losses()
-        action = self.policy.act(self)
+        action = self.policy.act(self.view)
         self._apply_roles(action)
         self._set_paths(action.paths)
         follow = np.flatnonzero(action.follow & self.active)
@@ -298,18 +300,25 @@ class Simulation:
     def _teams_consistent(self, labels: np.ndarray) -> bool:
         return len(self.beliefs) == int(labels.max(initial=-1)) + 1
 
-    def _set_paths(self, paths: dict[int, np.ndarray]) -> None:
+    def _set_paths(self, paths: dict[int, "Route | np.ndarray"]) -> None:
         if not paths:
             return
         keep = [i for i in range(self.n_robots) if i not in paths]
         chunks = [self._wp[self._wp_next[i] : self._wp_end[i]] for i in keep]
         owners = keep + list(paths)
-        chunks += [np.asarray(paths[i], dtype=np.float64).reshape(-1, 2) for i in paths]
+        chunks += [self._path_cells(paths[i]) for i in paths]
         lengths = np.array([len(c) for c in chunks], dtype=np.int64)
         starts = np.concatenate([[0], np.cumsum(lengths)[:-1]])
         self._wp = np.concatenate(chunks) if chunks else np.empty((0, 2))
         self._wp_next[owners] = starts
         self._wp_end[owners] = starts + lengths
+
+    def _path_cells(self, path: "Route | np.ndarray") -> np.ndarray:
+        """Way points in cell coordinates: a route's own, or an array of world metres converted."""
+        if isinstance(path, Route) and path._cells is not None:
+            return np.asarray(path._cells, dtype=np.float64).reshape(-1, 2)
+        metres = path.waypoints if isinstance(path, Route) else path
+        return self.grid.to_cell_coords(np.asarray(metres, dtype=np.float64).reshape(-1, 2))
 
     def _apply_losses(self) -> None:
         for robot, t in self.config.losses:

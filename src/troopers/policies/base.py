@@ -1,9 +1,9 @@
 """The small protocol every strategy implements.
 
-A policy reads the simulation's state (read-only by convention) and returns an :class:`Action`
-for the step; only :mod:`troopers.sim` changes the state. A robot is either driven by a force
-(the damped double integrator of :mod:`troopers.motion`), or follows its way points at
-``v_max``, or stands still.
+A policy reads a read-only :class:`~troopers.view.TeamView` of the run and returns an
+:class:`Action` for the step; only :mod:`troopers.sim` changes the state. A robot is either driven
+by a force (the damped double integrator of :mod:`troopers.motion`), or follows its way points at
+``v_max``, or stands still. ``docs/strategies.md`` shows how to write one.
 """
 
 from __future__ import annotations
@@ -14,7 +14,7 @@ from typing import TYPE_CHECKING, Protocol, runtime_checkable
 import numpy as np
 
 if TYPE_CHECKING:
-    from ..sim import Simulation
+    from ..view import Route, TeamView
 
 __all__ = ["Action", "Policy", "TROOPER", "LEADER"]
 
@@ -34,9 +34,12 @@ class Action:
         ``float (n, 2)`` in m/s^2, or None: the force on each robot not in ``follow`` (robots with
         a zero force still coast and are damped). None: robots not in ``follow`` stand still.
     paths
-        New way points (``(k, 2)`` cell coordinates) replacing a robot's current ones.
+        New way points replacing a robot's current ones: a :class:`~troopers.view.Route` of the
+        planner service, or a ``(k, 2)`` array in world metres (empty: stop).
     idle
-        ``bool (n,)``: robots that found no reachable frontier (lets the run end ``complete``).
+        ``bool (n,)``: robots that found no reachable frontier. When every active robot of the
+        team is idle the simulator checks, by its own search, whether a reachable frontier is
+        left, and ends the run ``complete`` if none is.
     roles
         ``int (n,)`` of :data:`LEADER` / :data:`TROOPER`, or None when the strategy has no roles.
     damping
@@ -48,7 +51,7 @@ class Action:
 
     follow: np.ndarray
     force: np.ndarray | None = None
-    paths: dict[int, np.ndarray] = field(default_factory=dict)
+    paths: "dict[int, Route | np.ndarray]" = field(default_factory=dict)
     idle: np.ndarray | None = None
     roles: np.ndarray | None = None
     damping: float = 0.0
@@ -61,8 +64,8 @@ class Policy(Protocol):
 
     name: str
 
-    def reset(self, sim: "Simulation", rng: np.random.Generator) -> None:
-        """Prepare for a new episode (called after the first scan)."""
+    def reset(self, view: "TeamView", rng: np.random.Generator) -> None:
+        """Prepare for a new episode (called after the first scan); ``rng`` is the episode's own."""
 
-    def act(self, sim: "Simulation") -> Action:
+    def act(self, view: "TeamView") -> Action:
         """Decide the team's motion for the next step."""

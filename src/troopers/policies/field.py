@@ -15,20 +15,24 @@ from ..fields import FieldParams, trooper_forces
 from .base import Action
 
 if TYPE_CHECKING:
-    from ..sim import Simulation
+    from ..view import TeamView
 
 __all__ = ["PotentialField", "field_forces"]
 
+_ALL_SEEN = np.ones((0, 0), dtype=np.bool_)  # read only when the repulsion needs sight
+_ALL_SEEN.flags.writeable = False
 
-def field_forces(sim: "Simulation", params: FieldParams, troopers: np.ndarray, out: np.ndarray) -> None:
+
+def field_forces(view: "TeamView", params: FieldParams, troopers: np.ndarray, out: np.ndarray) -> None:
     """Field force on ``troopers``, each from its own sub-team's map (one kernel call per sub-team)."""
-    teams = sim.team_of[troopers]
-    sight = sim.config.sensor_range if params.sensed_robots_only else np.inf
-    for team in np.unique(teams):
-        b = sim.beliefs[team]
-        trooper_forces(b.known, *b.frontier_set, sim.xy, sim.active, troopers[teams == team], sim.resolution,
+    team = view.team
+    teams = team[troopers]
+    sight = view.sensed_robots() if params.sensed_robots_only else _ALL_SEEN
+    for t in np.unique(teams):
+        b = view.belief(int(t))
+        trooper_forces(b.known, *b.frontier_set, view.xy_cells, view.active, troopers[teams == t], view.resolution,
                        params.k_att, params.k_rep_rob, params.rho0_rob, params.k_rep_obs, params.rho0_obs,
-                       params.f_max, params.f_att_max, sim.truth, sight, out)
+                       params.f_max, params.f_att_max, sight, params.sensed_robots_only, out)
 
 
 class PotentialField:
@@ -39,11 +43,11 @@ class PotentialField:
     def __init__(self, **params: float):
         self.params = FieldParams(**params)
 
-    def reset(self, sim: "Simulation", rng: np.random.Generator) -> None:
-        self._force = np.zeros((sim.n_robots, 2))
+    def reset(self, view: "TeamView", rng: np.random.Generator) -> None:
+        self._force = np.zeros((view.n_robots, 2))
 
-    def act(self, sim: "Simulation") -> Action:
+    def act(self, view: "TeamView") -> Action:
         self._force[:] = 0.0
-        field_forces(sim, self.params, np.flatnonzero(sim.active), self._force)
-        return Action(follow=np.zeros(sim.n_robots, dtype=bool), force=self._force, damping=self.params.damping,
+        field_forces(view, self.params, np.flatnonzero(view.active), self._force)
+        return Action(follow=np.zeros(view.n_robots, dtype=bool), force=self._force, damping=self.params.damping,
                       guarded=self.params.guarded_move)

@@ -26,7 +26,7 @@ from .field import field_forces
 from .planned import FrontierChaser
 
 if TYPE_CHECKING:
-    from ..sim import Simulation
+    from ..view import TeamView
 
 __all__ = ["LeaderTroopers", "assign_roles"]
 
@@ -146,29 +146,29 @@ class LeaderTroopers:
         self.always_closest = always_closest
         self.detection = detection
 
-    def reset(self, sim: "Simulation", rng: np.random.Generator) -> None:
-        if self.r_lead > sim.config.comm_range:
+    def reset(self, view: "TeamView", rng: np.random.Generator) -> None:
+        if self.r_lead > view.comm_range:
             raise ScenarioError(
-                f"r_lead = {self.r_lead} m exceeds comm_range = {sim.config.comm_range} m "
+                f"r_lead = {self.r_lead} m exceeds comm_range = {view.comm_range} m "
                 "(the paper's condition (9): R_com >= r_lead)"
             )
-        self._chaser = FrontierChaser(sim.n_robots)
-        self._force = np.zeros((sim.n_robots, 2))
-        self.roles = np.zeros(sim.n_robots, dtype=np.int64)
+        self._chaser = FrontierChaser(view.n_robots)
+        self._force = np.zeros((view.n_robots, 2))
+        self.roles = np.zeros(view.n_robots, dtype=np.int64)
 
-    def act(self, sim: "Simulation") -> Action:
-        heard = sim.team_of if self.detection == "sub-team" else np.zeros_like(sim.team_of)
-        roles = assign_roles(sim.xy_world, sim.active, heard, self.roles, self.r_lead, not self.single_leader)
+    def act(self, view: "TeamView") -> Action:
+        team, active = view.team, view.active
+        heard = team if self.detection == "sub-team" else np.zeros_like(team)
+        roles = assign_roles(view.xy, active, heard, self.roles, self.r_lead, not self.single_leader)
         leaders = np.flatnonzero(roles == LEADER)
         self._chaser.forget(leaders if self.always_closest else np.flatnonzero(roles != self.roles))
         self.roles = roles
-        troopers = np.flatnonzero((roles == TROOPER) & sim.active)
-        paths, idle = self._chaser.update(sim, leaders)
+        troopers = np.flatnonzero((roles == TROOPER) & active)
+        paths, idle = self._chaser.update(view, leaders)
         self._force[:] = 0.0
-        field_forces(sim, self.params, troopers, self._force)
+        field_forces(view, self.params, troopers, self._force)
         # a sub-team whose leaders all found no reachable frontier may be done: let the sim check
-        done_teams = {int(t) for t in np.unique(sim.team_of[leaders])
-                      if idle[leaders[sim.team_of[leaders] == t]].all()}
-        idle_all = np.isin(sim.team_of, list(done_teams)) & sim.active
+        done_teams = {int(t) for t in np.unique(team[leaders]) if idle[leaders[team[leaders] == t]].all()}
+        idle_all = np.isin(team, list(done_teams)) & active
         return Action(follow=(roles == LEADER) & ~idle, force=self._force, paths=paths, idle=idle_all,
                       roles=roles, damping=self.params.damping, guarded=self.params.guarded_move)

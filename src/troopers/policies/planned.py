@@ -16,14 +16,15 @@ import numpy as np
 from numba import njit
 
 from ..belief import BeliefMap
+from ..view import BeliefView
 from .base import Action
 
 if TYPE_CHECKING:
-    from ..sim import Simulation
+    from ..view import Route, TeamView
 
 __all__ = ["FrontierChaser", "PlannedTeam", "frontier_targets", "nearest_plan"]
 
-Choice = tuple[int, "np.ndarray | None"]
+Choice = tuple[int, "Route | None"]
 
 
 @njit(cache=True)
@@ -96,7 +97,7 @@ def _frontier_targets(cells: np.ndarray, h: int, w: int, spacing: int) -> np.nda
     return np.sort(out[:m])
 
 
-def frontier_targets(belief: BeliefMap, spacing: int) -> np.ndarray:
+def frontier_targets(belief: "BeliefView | BeliefMap", spacing: int) -> np.ndarray:
     """Frontier targets: one representative cell per piece of frontier (flat indices, sorted).
 
     The frontier cells are split into their 8-connected components, and each component into the
@@ -113,14 +114,15 @@ def frontier_targets(belief: BeliefMap, spacing: int) -> np.ndarray:
     [1, 5]
     """
     h, w = belief.shape
-    return _frontier_targets(belief.frontier_flat(), h, w, max(1, int(spacing)))
+    return _frontier_targets(np.asarray(belief.frontier_cells() if isinstance(belief, BeliefView)
+                                        else belief.frontier_flat()), h, w, max(1, int(spacing)))
 
 
-def nearest_plan(sim: "Simulation", robot: int) -> Choice:
-    """The closest frontier cell of ``robot`` by path length and the way points to it (Yamauchi
+def nearest_plan(view: "TeamView", robot: int) -> Choice:
+    """The closest frontier cell of ``robot`` by path length and the route to it (Yamauchi
     1998; the paper's leader): ``(-1, None)`` when its map has no reachable frontier."""
-    belief = sim.belief_of(robot)
-    return sim.planner.plan(belief.known, belief.frontier_bits, (sim.xy[robot, 0], sim.xy[robot, 1]))
+    route = view.planning.closest_frontier(robot)
+    return (-1, None) if route is None else (route.target, route)
 
 
 class FrontierChaser:
@@ -136,41 +138,37 @@ class FrontierChaser:
         """Drop the targets of ``robots`` (their next update replans)."""
         self.target[robots] = -1
 
-    def update(self, sim: "Simulation", robots: np.ndarray) -> tuple[dict[int, np.ndarray], np.ndarray]:
-        """Replan where needed for ``robots``; return new way points and the idle mask."""
-        idle = np.zeros(sim.n_robots, dtype=bool)
-        paths: dict[int, np.ndarray] = {}
-        need = robots[self._needs_plan(sim, robots)]
+    def update(self, view: "TeamView", robots: np.ndarray) -> tuple[dict[int, "Route | np.ndarray"], np.ndarray]:
+        """Replan where needed for ``robots``; return new routes and the idle mask."""
+        idle = np.zeros(view.n_robots, dtype=bool)
+        paths: dict[int, "Route | np.ndarray"] = {}
+        need = robots[self._needs_plan(view, robots)]
         self.target[need] = -1
-        for i, (target, wps) in self.choose(sim, need).items():
+        for i, (target, route) in self.choose(view, need).items():
             self.target[i] = target
-            if target < 0:
+            if target < 0 or route is None:
                 idle[i] = True
                 paths[i] = np.empty((0, 2))
             else:
-                paths[i] = wps
+                paths[i] = route
         return paths, idle
 
-    def choose(self, sim: "Simulation", robots: np.ndarray) -> dict[int, Choice]:
-        """New ``(target, way points)`` for each of ``robots`` (which have no target now);
-        target -1 means: no reachable frontier. Other robots keep ``self.target``."""
-        out: dict[int, Choice] = {}
-        for team in np.unique(sim.team_of[robots]):  # one compiled call per sub-team's map
-            mine = robots[sim.team_of[robots] == team]
-            b = sim.beliefs[team]
-            out.update(zip(mine.tolist(), sim.planner.plan_many(b.known, b.frontier_bits, sim.xy, mine,
-                                                                  b.frontier_flat())))
-        return out
+    def choose(self, view: "TeamView", robots: np.ndarray) -> dict[int, Choice]:
+        """New ``(target, route)`` for each of ``robots`` (which have no target now); target -1
+        means: no reachable frontier. Other robots keep ``self.target``."""
+        routes = view.planning.closest_frontiers(robots)
+        return {i: (-1, None) if r is None else (r.target, r) for i, r in routes.items()}
 
-    def _needs_plan(self, sim: "Simulation", robots: np.ndarray) -> np.ndarray:
+    def _needs_plan(self, view: "TeamView", robots: np.ndarray) -> np.ndarray:
         tgt = self.target[robots]
-        w = sim.grid.shape[1]
+        w = view.shape[1]
         still = np.zeros(len(robots), dtype=bool)
         has = tgt >= 0
-        for team in np.unique(sim.team_of[robots[has]]):
-            sel = has & (sim.team_of[robots] == team)
-            still[sel] = sim.beliefs[team].is_frontier(tgt[sel] // w, tgt[sel] % w)
-        return ~still | (sim.path_remaining[robots] == 0)
+        team = view.team
+        for t in np.unique(team[robots[has]]):
+            sel = has & (team[robots] == t)
+            still[sel] = view.belief(int(t)).is_frontier(tgt[sel] // w, tgt[sel] % w)
+        return ~still | (view.path_remaining[robots] == 0)
 
 
 class PlannedTeam:
@@ -178,14 +176,14 @@ class PlannedTeam:
 
     name = "planned"
 
-    def chaser(self, sim: "Simulation", rng: np.random.Generator) -> FrontierChaser:
+    def chaser(self, view: "TeamView", rng: np.random.Generator) -> FrontierChaser:
         """The chaser of a new episode."""
-        return FrontierChaser(sim.n_robots)
+        return FrontierChaser(view.n_robots)
 
-    def reset(self, sim: "Simulation", rng: np.random.Generator) -> None:
-        self._chaser = self.chaser(sim, rng)
+    def reset(self, view: "TeamView", rng: np.random.Generator) -> None:
+        self._chaser = self.chaser(view, rng)
 
-    def act(self, sim: "Simulation") -> Action:
-        follow = sim.active.copy()
-        paths, idle = self._chaser.update(sim, np.flatnonzero(follow))
+    def act(self, view: "TeamView") -> Action:
+        follow = view.active.copy()
+        paths, idle = self._chaser.update(view, np.flatnonzero(follow))
         return Action(follow=follow & ~idle, paths=paths, idle=idle)

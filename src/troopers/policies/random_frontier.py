@@ -24,7 +24,7 @@ from ..errors import ScenarioError
 from .planned import Choice, FrontierChaser, PlannedTeam, frontier_targets, nearest_plan
 
 if TYPE_CHECKING:
-    from ..sim import Simulation
+    from ..view import TeamView
 
 __all__ = ["RandomFrontier", "RandomChaser", "check_spacing"]
 
@@ -45,28 +45,26 @@ class RandomChaser(FrontierChaser):
         self.rng = rng
         self.spacing = spacing_cells
 
-    def choose(self, sim: "Simulation", robots: np.ndarray) -> dict[int, Choice]:
+    def choose(self, view: "TeamView", robots: np.ndarray) -> dict[int, Choice]:
         out: dict[int, Choice] = {}
         targets: dict[int, np.ndarray] = {}
-        planner = sim.planner
+        planning = view.planning
         for i in (int(i) for i in robots):
-            team = int(sim.team_of[i])
-            belief = sim.beliefs[team]
+            team = int(view.team[i])
             if team not in targets:
-                targets[team] = frontier_targets(belief, self.spacing)
+                targets[team] = frontier_targets(view.belief(team), self.spacing)
             cands = targets[team]
-            xy = (sim.xy[i, 0], sim.xy[i, 1])
             if len(cands) == 0:
-                out[i] = nearest_plan(sim, i)
+                out[i] = nearest_plan(view, i)
                 continue
-            pick = cands[int(self.rng.integers(len(cands)))]
-            if planner.nearest_target(belief.known, cands[cands == pick], xy) < 0:
-                reachable = cands[np.isfinite(planner.distances_within(belief.known, cands, xy))]
+            route = planning.route_to(i, int(cands[int(self.rng.integers(len(cands)))]))
+            if route is None:
+                reachable = cands[np.isfinite(planning.distances(i, cands))]
                 if len(reachable) == 0:  # a frontier cell may still be reachable: take the nearest
-                    out[i] = nearest_plan(sim, i)
+                    out[i] = nearest_plan(view, i)
                     continue
-                pick = reachable[int(self.rng.integers(len(reachable)))]
-            out[i] = (int(pick), planner.waypoints_to(belief.known, xy, int(pick)))
+                route = planning.route_to(i, int(reachable[int(self.rng.integers(len(reachable)))]))
+            out[i] = (route.target, route)
         return out
 
 
@@ -86,5 +84,5 @@ class RandomFrontier(PlannedTeam):
     def __init__(self, target_spacing: float = 1.0):
         self.target_spacing = check_spacing(target_spacing)
 
-    def chaser(self, sim: "Simulation", rng: np.random.Generator) -> FrontierChaser:
-        return RandomChaser(sim.n_robots, rng, int(round(self.target_spacing / sim.resolution)))
+    def chaser(self, view: "TeamView", rng: np.random.Generator) -> FrontierChaser:
+        return RandomChaser(view.n_robots, rng, int(round(self.target_spacing / view.resolution)))

@@ -43,7 +43,7 @@ from .planned import Choice, FrontierChaser, PlannedTeam, frontier_targets, near
 from .random_frontier import check_spacing
 
 if TYPE_CHECKING:
-    from ..sim import Simulation
+    from ..view import TeamView
 
 __all__ = ["CoordinatedUtility", "UtilityChaser", "discount"]
 
@@ -71,33 +71,31 @@ class UtilityChaser(FrontierChaser):
         self.beta = beta
         self.spacing = spacing_cells
 
-    def choose(self, sim: "Simulation", robots: np.ndarray) -> dict[int, Choice]:
+    def choose(self, view: "TeamView", robots: np.ndarray) -> dict[int, Choice]:
         out: dict[int, Choice] = {}
-        for team in np.unique(sim.team_of[robots]):
-            out.update(self._assign(sim, int(team), robots[sim.team_of[robots] == team]))
+        for team in np.unique(view.team[robots]):
+            out.update(self._assign(view, int(team), robots[view.team[robots] == team]))
         return out
 
-    def _assign(self, sim: "Simulation", team: int, robots: np.ndarray) -> dict[int, Choice]:
-        belief = sim.beliefs[team]
+    def _assign(self, view: "TeamView", team: int, robots: np.ndarray) -> dict[int, Choice]:
+        belief = view.belief(team)
         known = belief.known
-        planner = sim.planner
+        planning = view.planning
         cands = frontier_targets(belief, self.spacing)
         utility = np.ones(len(cands))
-        held = self.target[sim.active & (sim.team_of == team) & (self.target >= 0)]
+        sensor_cells = view.sensor_range / view.resolution
+        held = self.target[view.active & (view.team == team) & (self.target >= 0)]
         for t in held:  # what the other robots of the sub-team are already heading for
-            discount(known, cands, utility, int(t), sim.sensor_cells)
+            discount(known, cands, utility, int(t), sensor_cells)
         out: dict[int, Choice] = {}
         cost: dict[int, np.ndarray] = {}  # metres, inf beyond the robot's search radius
-        slack = 1.0 / (self.beta * sim.resolution)  # cells: the farthest detour U can pay for
+        slack = 1.0 / self.beta  # metres: the farthest detour U can pay for
         for i in (int(i) for i in robots):
-            xy = (sim.xy[i, 0], sim.xy[i, 1])
-            k = planner.nearest_target(known, cands, xy) if len(cands) else -1
-            if k < 0:  # no target reachable (a frontier cell may still be): take the nearest
-                out[i] = nearest_plan(sim, i)
+            nearest = planning.closest_of(i, cands)
+            if nearest is None:  # no target reachable (a frontier cell may still be): take the nearest
+                out[i] = nearest_plan(view, i)
                 continue
-            radius = planner.distance_to(int(cands[k])) + slack
-            cost[i] = planner.distances_within(known, cands, xy, radius) * sim.resolution
-        searched_last = len(cost) == 1 and len(out) == 0  # the planner still holds its search
+            cost[i] = planning.distances(i, cands, nearest.distance + slack)
         while cost:
             best = (-math.inf, 0, 0)
             for i, v in cost.items():  # robots in index order: ties go to the lower index
@@ -108,11 +106,8 @@ class UtilityChaser(FrontierChaser):
             _, i, k = best
             del cost[i]
             target = int(cands[k])
-            discount(known, cands, utility, target, sim.sensor_cells)
-            xy = (sim.xy[i, 0], sim.xy[i, 1])
-            if not searched_last:
-                planner.nearest_target(known, cands[k : k + 1], xy)
-            out[i] = (target, planner.waypoints_to(known, xy, target))
+            discount(known, cands, utility, target, sensor_cells)
+            out[i] = (target, planning.route_to(i, target))
         return out
 
 
@@ -140,5 +135,5 @@ class CoordinatedUtility(PlannedTeam):
         self.beta = float(beta)
         self.target_spacing = check_spacing(target_spacing)
 
-    def chaser(self, sim: "Simulation", rng: np.random.Generator) -> FrontierChaser:
-        return UtilityChaser(sim.n_robots, self.beta, int(round(self.target_spacing / sim.resolution)))
+    def chaser(self, view: "TeamView", rng: np.random.Generator) -> FrontierChaser:
+        return UtilityChaser(view.n_robots, self.beta, int(round(self.target_spacing / view.resolution)))

@@ -1,0 +1,325 @@
+"""What a strategy may see of a run: a read-only view of the team, and planning as a service.
+
+A policy (:mod:`troopers.policies`) receives a :class:`TeamView` and nothing else; only
+:class:`~troopers.sim.Simulation` changes the state. Every array the view hands out is a
+read-only view of the simulator's (``flags.writeable`` is False), so a policy cannot change the
+world by accident, and costs no copy.
+
+Units, once for all: positions, way points and distances are in **world metres**
+(``xy``, :attr:`Route.waypoints`, :meth:`Planning.distances`), velocities in m/s; maps are
+``(rows, cols)`` arrays, row 0 at the bottom, and cells are named by their flat index
+``row * cols + col`` (:attr:`TeamView.shape`). ``xy_cells`` gives the positions in continuous cell
+coordinates (x = column, y = row) for code that works on the maps.
+
+The planner service (:attr:`TeamView.planning`) answers with values: each query runs its own
+searches, and none reads what an earlier query left behind.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, field
+from typing import TYPE_CHECKING
+
+import numpy as np
+
+from .planning import shorten
+from .segment import EPS_PLAN, segment_free
+from .team import pairwise_line_of_sight
+
+if TYPE_CHECKING:
+    from .belief import BeliefMap
+    from .planning import Planner
+    from .sim import Simulation
+
+__all__ = ["TeamView", "BeliefView", "Planning", "Route", "read_only"]
+
+
+def read_only(a: np.ndarray) -> np.ndarray:
+    """A view of ``a`` that cannot be written through."""
+    v = a.view()
+    v.flags.writeable = False
+    return v
+
+
+@dataclass(frozen=True)
+class Route:
+    """A shortest collision-free path over a sub-team's known-free cells.
+
+    Attributes
+    ----------
+    target
+        The flat cell index it leads to.
+    waypoints
+        ``(k, 2)`` way points in world metres, from the robot's position (excluded) to the
+        target cell's centre, shortened by line of sight.
+    distance
+        The length [m] of the shortest grid path the search found, when the query measured it
+        (:meth:`Planning.closest_of`, :meth:`Planning.route_to`); None for the answers of
+        :meth:`Planning.closest_frontier`, which may come from a precomputed frontier field.
+    index
+        Position of ``target`` in the targets the query was given (-1 when it was not given any).
+    """
+
+    target: int
+    waypoints: np.ndarray
+    distance: float | None = None
+    index: int = -1
+    _cells: np.ndarray | None = field(default=None, repr=False, compare=False)  # the same, in cell coordinates
+
+    @property
+    def length(self) -> float:
+        """Length [m] along the way points, from the first one to the target."""
+        return float(np.hypot(*np.diff(self.waypoints, axis=0).T).sum()) if len(self.waypoints) > 1 else 0.0
+
+
+class BeliefView:
+    """A sub-team's map, read-only: ``known`` (``int8``: -1 unknown, 0 free, 1 occupied) and its
+    frontier (known-free cells with an unknown 8-neighbour)."""
+
+    def __init__(self, belief: "BeliefMap"):
+        self._b = belief
+
+    @property
+    def known(self) -> np.ndarray:
+        return read_only(self._b.known)
+
+    @property
+    def shape(self) -> tuple[int, int]:
+        return self._b.shape
+
+    @property
+    def n_frontier(self) -> int:
+        """Number of frontier cells."""
+        return int(self._b.n_frontier)
+
+    def frontier_cells(self) -> np.ndarray:
+        """Flat indices of the frontier cells (a new array)."""
+        return self._b.frontier_flat()
+
+    def is_frontier(self, rows: np.ndarray, cols: np.ndarray) -> np.ndarray:
+        """Whether each cell ``(rows[k], cols[k])`` is a frontier cell."""
+        return self._b.is_frontier(rows, cols)
+
+    @property
+    def frontier_set(self) -> tuple[np.ndarray, np.ndarray, int, np.ndarray]:
+        """The frontier's compiled-kernel form (:attr:`~troopers.belief.BeliefMap.frontier_set`), read-only."""
+        bits, cells, n, counts = self._b.frontier_set
+        return read_only(bits), read_only(cells), n, read_only(counts)
+
+
+class Planning:
+    """Shortest paths over a sub-team's known-free cells (8-connected, no corner cutting), as
+    the leader of Renzaglia & Martinelli (SSRR 2010, section III-A) plans them; see
+    :class:`~troopers.planning.Planner` for the search and its speed-ups."""
+
+    def __init__(self, sim: "Simulation"):
+        self._sim = sim
+        self._planner: "Planner" = sim.planner
+
+    # ------------------------------------------------------------------ helpers
+    def _map(self, robot: int) -> "BeliefMap":
+        return self._sim.beliefs[self._sim.team_of[robot]]
+
+    def _xy(self, robot: int) -> tuple[float, float]:
+        return float(self._sim.xy[robot, 0]), float(self._sim.xy[robot, 1])
+
+    def _route(self, target: int, cells: np.ndarray, distance: float | None = None, index: int = -1) -> Route:
+        return Route(int(target), read_only(self._sim.grid.to_world(cells)), distance, index, read_only(cells))
+
+    # ------------------------------------------------------------------ queries
+    def closest_frontier(self, robot: int) -> Route | None:
+        """The route to ``robot``'s closest frontier cell by path length; None when its map has
+        no reachable frontier."""
+        return self.closest_frontiers(np.array([robot]))[int(robot)]
+
+    def closest_frontiers(self, robots: np.ndarray) -> dict[int, Route | None]:
+        """:meth:`closest_frontier` for several robots; robots of one map that ask together
+        share one search where that is cheaper (:meth:`~troopers.planning.Planner.plan_many`)."""
+        sim = self._sim
+        robots = np.asarray(robots, dtype=np.int64)
+        out: dict[int, Route | None] = {}
+        for team in np.unique(sim.team_of[robots]):
+            mine = robots[sim.team_of[robots] == team]
+            b = sim.beliefs[team]
+            answers = self._planner.plan_many(b.known, b.frontier_bits, sim.xy, mine, b.frontier_flat())
+            for i, (target, wps) in zip(mine.tolist(), answers):
+                out[i] = None if target < 0 else self._route(target, wps)
+        return out
+
+    def closest_of(self, robot: int, targets: np.ndarray) -> Route | None:
+        """The route to whichever of ``targets`` (flat cells) is closest to ``robot`` by path
+        length (:attr:`Route.index` says which); None when none is reachable."""
+        targets = np.asarray(targets, dtype=np.int64)
+        if len(targets) == 0:
+            return None
+        known, xy = self._map(robot).known, self._xy(robot)
+        k = self._planner.nearest_target(known, targets, xy)
+        if k < 0:
+            return None
+        t = int(targets[k])
+        distance = self._planner.distance_to(t) * self._sim.resolution
+        return self._route(t, self._planner.waypoints_to(known, xy, t), distance, k)
+
+    def route_to(self, robot: int, target: int) -> Route | None:
+        """The route from ``robot`` to the flat cell ``target``; None when it is unreachable."""
+        return self.closest_of(robot, np.array([target]))
+
+    def distances(self, robot: int, targets: np.ndarray, radius: float = math.inf) -> np.ndarray:
+        """Path lengths [m] from ``robot`` to each of ``targets`` (flat cells); ``inf`` for the
+        unreachable ones and, with ``radius`` [m], for those farther than it (the search then
+        stops there, so its cost follows the radius, not the map)."""
+        known, xy = self._map(robot).known, self._xy(robot)
+        cells = self._planner.distances_within(known, np.asarray(targets, dtype=np.int64), xy,
+                                               radius / self._sim.resolution)
+        return cells * self._sim.resolution
+
+    def distance_field(self, robot: int) -> np.ndarray:
+        """Path lengths [m] from ``robot``'s cell to every cell of its map (``inf`` where
+        unreachable): a full search, meant for analysis and tests, not for every step."""
+        r, c = (int(math.floor(v)) for v in self._xy(robot)[::-1])
+        return self._planner.distances(self._map(robot).known, (r, c)) * self._sim.resolution
+
+    def line_of_sight(self, robot: int, a: tuple[float, float], b: tuple[float, float]) -> bool:
+        """Whether the segment between the points ``a`` and ``b`` (metres) crosses only cells
+        that ``robot``'s map knows free (the test that shortens paths)."""
+        grid = self._sim.grid
+        (ax, ay), (bx, by) = grid.to_cell_coords(np.array([a, b]))
+        return bool(segment_free(self._map(robot).known, ax, ay, bx, by, EPS_PLAN))
+
+    def shortened(self, robot: int, cells: np.ndarray) -> np.ndarray:
+        """Way points [m] of the cell path ``cells`` (flat indices, starting next to ``robot``)
+        shortened by line of sight over ``robot``'s map."""
+        x, y = self._xy(robot)
+        return self._sim.grid.to_world(shorten(self._map(robot).known, x, y, np.asarray(cells, dtype=np.int64)))
+
+
+class TeamView:
+    """The read-only state a policy decides on (see the module docstring for units).
+
+    Attributes are read at every access, so a view stays current for the whole run.
+    """
+
+    def __init__(self, sim: "Simulation"):
+        self._sim = sim
+        self.planning = Planning(sim)
+        self._sight_step = -1
+        self._sight = np.zeros((0, 0), dtype=bool)
+
+    # ------------------------------------------------------------------ the team
+    @property
+    def n_robots(self) -> int:
+        return self._sim.n_robots
+
+    @property
+    def t(self) -> float:
+        """Simulated time [s]."""
+        return self._sim.t
+
+    @property
+    def step_index(self) -> int:
+        """Steps done so far."""
+        return self._sim.steps
+
+    @property
+    def xy(self) -> np.ndarray:
+        """``(n, 2)`` positions [m]."""
+        return read_only(self._sim.xy_world)
+
+    @property
+    def xy_cells(self) -> np.ndarray:
+        """``(n, 2)`` positions in continuous cell coordinates (x = column, y = row)."""
+        return read_only(self._sim.xy)
+
+    @property
+    def vel(self) -> np.ndarray:
+        """``(n, 2)`` velocities [m/s]."""
+        return read_only(self._sim.vel)
+
+    @property
+    def active(self) -> np.ndarray:
+        """``(n,)`` False for lost robots."""
+        return read_only(self._sim.active)
+
+    @property
+    def roles(self) -> np.ndarray:
+        """``(n,)`` roles of the last step (1 leader, 0 trooper)."""
+        return read_only(self._sim.roles)
+
+    @property
+    def team(self) -> np.ndarray:
+        """``(n,)`` sub-team label of each robot (0 .. ``n_teams - 1``; robots that can talk,
+        directly or through others, share a label and a map)."""
+        return read_only(self._sim.team_of)
+
+    @property
+    def n_teams(self) -> int:
+        return len(self._sim.beliefs)
+
+    def belief(self, team: int) -> BeliefView:
+        """The map of sub-team ``team``."""
+        return BeliefView(self._sim.beliefs[team])
+
+    def belief_of(self, robot: int) -> BeliefView:
+        """The map of ``robot``'s sub-team."""
+        return self.belief(int(self._sim.team_of[robot]))
+
+    @property
+    def path_remaining(self) -> np.ndarray:
+        """``(n,)`` way points each robot has left of its route."""
+        return read_only(self._sim.path_remaining)
+
+    def sensed_robots(self) -> np.ndarray:
+        """``(n, n)`` whether robot ``i``'s sensor sees robot ``j``: active, within the sensor
+        range and in line of sight (what the paper's sensor measures)."""
+        sim = self._sim
+        if self._sight_step != sim.steps:
+            near = np.hypot(*(sim.xy[:, None] - sim.xy[None]).transpose(2, 0, 1)) <= self.sensor_range / self.resolution
+            seen = near & pairwise_line_of_sight(sim.truth, sim.xy) & sim.active[:, None] & sim.active[None]
+            np.fill_diagonal(seen, False)
+            self._sight, self._sight_step = seen, sim.steps
+        return read_only(self._sight)
+
+    # ------------------------------------------------------------------ the world's settings
+    @property
+    def sensor_range(self) -> float:
+        """Sensor radius [m]."""
+        return self._sim.config.sensor_range
+
+    @property
+    def comm_range(self) -> float:
+        """Communication range [m] (``inf``: unlimited)."""
+        return self._sim.config.comm_range
+
+    @property
+    def v_max(self) -> float:
+        return self._sim.config.v_max
+
+    @property
+    def dt(self) -> float:
+        return self._sim.config.dt
+
+    @property
+    def resolution(self) -> float:
+        """Cell side [m]."""
+        return self._sim.resolution
+
+    @property
+    def shape(self) -> tuple[int, int]:
+        """``(rows, cols)`` of the maps."""
+        return self._sim.grid.shape
+
+    @property
+    def origin(self) -> tuple[float, float]:
+        """World position [m] of the lower-left corner of cell ``(0, 0)``."""
+        return self._sim.grid.origin
+
+    def to_world(self, cells_xy: np.ndarray) -> np.ndarray:
+        """Continuous cell coordinates -> metres."""
+        return self._sim.grid.to_world(cells_xy)
+
+    def cell_centres(self, flat: np.ndarray) -> np.ndarray:
+        """``(k, 2)`` world positions [m] of the centres of the flat cells ``flat``."""
+        flat = np.asarray(flat, dtype=np.int64)
+        w = self.shape[1]
+        return self._sim.grid.to_world(np.stack([flat % w + 0.5, flat // w + 0.5], axis=-1))
