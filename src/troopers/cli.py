@@ -193,7 +193,8 @@ def run(
     scenario: Annotated[Optional[Path], typer.Argument(help="Scenario file (TOML) or a ready scenario (default, paper-fig2, paper-fig3, paper-fig4, paper-fig6); default: the default one.")] = None,
     map: Annotated[Optional[str], typer.Option("--map", help="Map: ROS YAML, image, built-in name or gen:KIND:SEED.")] = None,
     resolution: Annotated[Optional[float], typer.Option(help="Metres per cell, for plain image maps.")] = None,
-    strategy: Annotated[Optional[str], typer.Option(help="Strategy: leader (the paper's), field, nearest, utility, random.")] = None,
+    strategy: Annotated[Optional[str], typer.Option(help="Strategy: leader (the paper's), field, nearest, utility, random, or one a plugin registers.")] = None,
+    plugin: Annotated[Optional[list[str]], typer.Option(help="A .py file or module that registers strategies (docs/strategies.md); repeatable.")] = None,
     robots: Annotated[Optional[int], typer.Option(help="Team size.")] = None,
     start: Annotated[Optional[list[str]], typer.Option(help="X,Y in metres; once: the team deploys around it; repeated: one per robot.")] = None,
     sensor_range: Annotated[Optional[float], typer.Option(help="Sensor radius (m).")] = None,
@@ -235,6 +236,8 @@ def run(
     params = dict(base.params) if strategy is None or strategy == base.strategy else {}
     params.update({k: v for k, v in given.items() if v is not None})
     losses = tuple(_parse_loss(v) for v in lose) if lose else None
+    if plugin:
+        base = base.replace(plugins=base.plugins + tuple(_plugin_path(p) for p in plugin))
     sc = base.replace(map=map, map_resolution=resolution, strategy=strategy, robots=robots,
                       starts=starts, sensor_range=sensor_range, dt=dt, t_max=t_max, seed=seed,
                       params=tuple(sorted(params.items())), comm_range=comm_range, v_max=v_max,
@@ -277,10 +280,16 @@ def run(
         _print_summary(result, out_dir, Console())
 
 
+def _plugin_path(spec: str) -> str:
+    """A plugin file as an absolute path (worker processes may run elsewhere); a module name as given."""
+    return str(Path(spec).resolve()) if spec.endswith(".py") else spec
+
+
 @app.command("compare")
 def compare_cmd(
     scenario: Annotated[Optional[Path], typer.Argument(help="Scenario file (TOML) or a ready scenario name; default: the built-in default.")] = None,
     strategies: Annotated[str, typer.Option(help="Comma-separated strategies.")] = "leader,field,nearest",
+    plugin: Annotated[Optional[list[str]], typer.Option(help="A .py file or module that registers strategies; repeatable.")] = None,
     seeds: Annotated[int, typer.Option(help="Number of seeds (0, 1, ... N-1), the same for every strategy.")] = 20,
     workers: Annotated[Optional[int], typer.Option(help="Worker processes (default: one per core).")] = None,
     out: Annotated[Optional[Path], typer.Option(help="Output folder (default runs/compare-<timestamp>).")] = None,
@@ -291,6 +300,8 @@ def compare_cmd(
     from .policies import strategy_names
 
     base: Scenario = load_scenario(scenario) if scenario is not None else DEFAULT_SCENARIO
+    if plugin:
+        base = base.replace(plugins=base.plugins + tuple(_plugin_path(p) for p in plugin))
     names = [s.strip() for s in strategies.split(",") if s.strip()]
     for name in names:
         if name not in strategy_names():

@@ -194,6 +194,13 @@ def parse_sweep(data: dict, where: str = "sweep", base_dir: Path | None = None) 
     return Sweep(name=str(name), root_seed=root, seeds=seeds, factors=factors, trials=tuple(trials), source=where)
 
 
+def _resolved(value: Any, folder: Path | None) -> Any:
+    """Paths (one, or a list) relative to the file that names them."""
+    if isinstance(value, list):
+        return [resolve_map_source(v, folder) for v in value]
+    return resolve_map_source(value, folder)
+
+
 def _trial_scenario(params: dict, fixed: dict, bases: dict, top: str | None, where: str, sweep_dir: Path) -> Scenario:
     """The scenario of one combination: base file, then ``[set]``, then the varied values (map
     paths relative to the file that names them)."""
@@ -205,12 +212,17 @@ def _trial_scenario(params: dict, fixed: dict, bases: dict, top: str | None, whe
         m = data.get("map")
         if isinstance(m, dict) and "source" in m:
             m["source"] = resolve_map_source(m["source"], base_dir)
+        strat = data.get("strategy")
+        if isinstance(strat, dict) and isinstance(strat.get("plugin"), (str, list)):
+            strat["plugin"] = _resolved(strat["plugin"], base_dir)
     changes = {**fixed, **{k: v for k, v in params.items() if k != "scenario"}}
-    if "map.source" in changes:
-        changes["map.source"] = resolve_map_source(changes["map.source"], sweep_dir)
+    for key in ("map.source", "strategy.plugin"):
+        if key in changes:
+            changes[key] = _resolved(changes[key], sweep_dir)
     strat = data.get("strategy")
     if isinstance(strat, dict) and changes.get("strategy.name", strat.get("name")) != strat.get("name", Scenario.strategy):
-        data["strategy"] = {}  # the base file's strategy parameters belong to its own strategy
+        # the base file's strategy parameters belong to its own strategy; its plugins stay
+        data["strategy"] = {"plugin": strat["plugin"]} if "plugin" in strat else {}
     if "map.source" in changes and not {"team.start", "team.starts"} & changes.keys():
         team = data.setdefault("team", {})  # a start belongs to its map: deploy at the new map's most open point
         team.pop("start", None)

@@ -19,8 +19,9 @@ A scenario names the map, the team, the strategy and the simulator settings::
     sensor_range = 2.0      # m
 
     [strategy]
-    name = "leader"         # leader, field, nearest, utility or random
+    name = "leader"         # leader, field, nearest, utility, random, or a registered one
     r_lead = 6.0            # any parameter of the strategy (see docs/parameters.md)
+    # plugin = "my_strategy.py"   # a file (relative to this one) or module that registers strategies
 
     [faults]
     lose = [[0, 30.0]]      # robot 0 is lost at t = 30 s
@@ -49,7 +50,7 @@ from .errors import ScenarioError, TroopersError
 from .grid import Grid
 from .maps import load_map
 from .metrics import Result
-from .policies import make_policy, strategy_names
+from .policies import load_plugin, make_policy, strategy_names
 from .sim import SimConfig, Simulation
 from .team import Deployment
 
@@ -82,10 +83,18 @@ class Scenario:
     losses: tuple[tuple[int, float], ...] = ()
     link_loss: float = SimConfig.link_loss
     walls_block_links: bool = SimConfig.walls_block_links
+    plugins: tuple[str, ...] = ()
     source: str | None = field(default=None, compare=False)
 
     def __post_init__(self) -> None:
         where = f"{self.source}: " if self.source else ""
+        if not isinstance(self.plugins, tuple) or not all(isinstance(p, str) for p in self.plugins):
+            raise ScenarioError(f"{where}strategy.plugin = {self.plugins!r}: must be a file or module name, or a list of them")
+        try:
+            for plugin in self.plugins:
+                load_plugin(plugin)
+        except ScenarioError as exc:
+            raise ScenarioError(f"{where}{'strategy.' if str(exc).startswith('plugin ') else ''}{exc}") from None
         if not isinstance(self.robots, int) or isinstance(self.robots, bool) or self.robots < 1:
             raise ScenarioError(f"{where}team.robots = {self.robots!r}: must be an integer >= 1")
         if not isinstance(self.seed, int) or isinstance(self.seed, bool) or self.seed < 0:
@@ -165,7 +174,8 @@ def read_toml(path: str | Path, what: str = "scenario") -> dict:
 
 
 def resolve_map_source(source: Any, base_dir: Path | None) -> Any:
-    """A map path relative to the file that names it; other sources are returned as given."""
+    """A file path (a map, a plugin) relative to the file that names it, when that file exists;
+    other values are returned as given."""
     if base_dir is not None and isinstance(source, str):
         candidate = base_dir / source
         if candidate.suffix and candidate.exists():
@@ -234,6 +244,10 @@ def parse_scenario(data: dict, where: str, base_dir: Path | None = None) -> Scen
     params = dict(strat)
     if "name" in params:
         kw["strategy"] = params.pop("name")
+    if "plugin" in params:
+        plugin = params.pop("plugin")
+        plugins = plugin if isinstance(plugin, list) else [plugin]
+        kw["plugins"] = tuple(resolve_map_source(p, base_dir) if isinstance(p, str) else p for p in plugins)
     kw["params"] = tuple(sorted(params.items()))
     try:
         scenario = Scenario(source=where, **kw)
@@ -257,6 +271,8 @@ def auto_start(grid: Grid) -> tuple[float, float]:
 
 def build_simulation(scenario: Scenario) -> Simulation:
     """Load the map, build the policy and the simulator for ``scenario`` (validates everything)."""
+    for plugin in scenario.plugins:  # in a worker process, a scenario arrives without its plugins loaded
+        load_plugin(plugin)
     grid = load_map(scenario.map, resolution=scenario.map_resolution)
     starts = scenario.starts or (auto_start(grid),)
     deployment = Deployment(points=starts, robots=scenario.robots, spread=scenario.spread)
@@ -294,6 +310,7 @@ def scenario_to_dict(scenario: Scenario) -> dict[str, Any]:
     path = Path(scenario.map)
     if path.suffix and path.is_file():
         data["map"] = str(path.resolve())
+    data["plugins"] = [str(Path(p).resolve()) if Path(p).is_file() else p for p in scenario.plugins]
     return data
 
 
@@ -314,6 +331,8 @@ def scenario_from_dict(data: Any, where: str) -> Scenario:
         return v
 
     kw = {k: (v if k in ("map", "strategy", "source") else value(v)) for k, v in data.items()}
+    if isinstance(kw.get("plugins"), str):
+        kw["plugins"] = (kw["plugins"],)
     kw["source"] = where
     try:
         return Scenario(**kw)

@@ -1,10 +1,11 @@
-"""Exploration strategies behind one protocol (:class:`~troopers.policies.base.Policy`)."""
+"""Exploration strategies behind one protocol (:class:`~troopers.policies.base.Policy`), and the
+registry that names them (:mod:`troopers.policies.registry`)."""
 
 from __future__ import annotations
 
 import dataclasses
 import inspect
-from typing import Any, Callable
+from typing import Any
 
 from ..errors import ScenarioError
 from ..fields import FieldParams
@@ -12,30 +13,36 @@ from .base import LEADER, TROOPER, Action, Policy
 from .field import PotentialField
 from .leader import LeaderTroopers
 from .nearest import NearestFrontier
+from .planned import FrontierChaser, PlannedTeam, frontier_targets
 from .random_frontier import RandomFrontier
+from .registry import broken, factories, load_plugin, register_strategy
 from .utility import CoordinatedUtility
 
-__all__ = ["Action", "Policy", "LEADER", "TROOPER", "STRATEGIES", "make_policy", "strategy_names", "strategy_parameters"]
+__all__ = ["Action", "Policy", "LEADER", "TROOPER", "FrontierChaser", "PlannedTeam", "frontier_targets",
+           "register_strategy", "load_plugin", "make_policy", "strategy_names", "strategy_parameters"]
 
-STRATEGIES: dict[str, Callable[..., Policy]] = {
-    "leader": LeaderTroopers,
-    "field": PotentialField,
-    "nearest": NearestFrontier,
-    "utility": CoordinatedUtility,
-    "random": RandomFrontier,
-}
+for _name, _factory in (("leader", LeaderTroopers), ("field", PotentialField), ("nearest", NearestFrontier),
+                        ("utility", CoordinatedUtility), ("random", RandomFrontier)):
+    register_strategy(_name)(_factory)
 
 
 def strategy_names() -> list[str]:
-    return sorted(STRATEGIES)
+    """The names of every registered strategy, sorted."""
+    return sorted(factories())
+
+
+def _factory(name: str) -> Any:
+    found = factories().get(name)
+    if found is None:
+        why = broken(name)
+        raise ScenarioError(f"strategy = {name!r}: " + (why if why else
+                            f"unknown; choose one of {', '.join(strategy_names())} (or load a plugin)"))
+    return found
 
 
 def make_policy(name: str, **params: Any) -> Policy:
     """Build a strategy by name; unknown names and parameters raise :class:`ScenarioError`."""
-    try:
-        factory = STRATEGIES[name]
-    except KeyError:
-        raise ScenarioError(f"strategy = {name!r}: unknown; choose one of {', '.join(strategy_names())}") from None
+    factory = _factory(name)
     allowed = strategy_parameters(name)
     for key in params:
         if key not in allowed:
@@ -43,14 +50,24 @@ def make_policy(name: str, **params: Any) -> Policy:
                 f"strategy {name!r} has no parameter {key!r}; "
                 + (f"its parameters: {', '.join(allowed)}" if allowed else "it takes none")
             )
-    return factory(**params)
+    try:
+        policy = factory(**params)
+    except ScenarioError:
+        raise
+    except (TypeError, ValueError) as exc:
+        raise ScenarioError(f"strategy {name!r}: {exc}") from None
+    if not callable(getattr(policy, "act", None)) or not callable(getattr(policy, "reset", None)):
+        raise ScenarioError(f"strategy {name!r}: its factory returned {type(policy).__name__}, "
+                            "which has no reset(view, rng) and act(view) methods")
+    return policy
 
 
 def strategy_parameters(name: str) -> list[str]:
-    """The parameter names a strategy accepts (its own and the potential field's)."""
-    factory = STRATEGIES[name]
-    names = [p for p in inspect.signature(factory).parameters if p not in ("self", "params", "field")]
-    takes_field = any(p.kind is inspect.Parameter.VAR_KEYWORD for p in inspect.signature(factory).parameters.values())
-    if takes_field:
+    """The parameter names a strategy accepts: its factory's keyword parameters and, if it takes
+    ``**kwargs``, the potential field's (:class:`~troopers.fields.FieldParams`)."""
+    signature = inspect.signature(_factory(name))
+    names = [p.name for p in signature.parameters.values()
+             if p.name not in ("self", "params", "field") and p.kind in (p.POSITIONAL_OR_KEYWORD, p.KEYWORD_ONLY)]
+    if any(p.kind is inspect.Parameter.VAR_KEYWORD for p in signature.parameters.values()):
         names += [f.name for f in dataclasses.fields(FieldParams)]
     return names
