@@ -15,7 +15,7 @@ from troopers.belief import BeliefMap, frontier_mask
 from troopers.errors import ScenarioError
 from troopers.grid import Grid
 from troopers.planning import Planner
-from troopers.policies import make_policy, strategy_names, strategy_parameters
+from troopers.policies import BUILTIN_STRATEGIES, make_policy, strategy_names, strategy_parameters
 from troopers.policies.planned import FrontierChaser, frontier_targets
 from troopers.policies.random_frontier import RandomChaser
 from troopers.policies.utility import UtilityChaser
@@ -30,8 +30,8 @@ SCENARIOS = Path(__file__).resolve().parents[1] / "scenarios"
 strip = lambda s: {k: v for k, v in s.items() if k != "wall_clock_s"}  # noqa: E731
 
 
-def test_the_suite_covers_every_registered_strategy():
-    assert sorted(ALL) == strategy_names()
+def test_the_suite_covers_every_shipped_strategy():
+    assert sorted(ALL) == sorted(BUILTIN_STRATEGIES) and set(ALL) <= set(strategy_names())
 
 
 def sealed_rooms() -> Grid:

@@ -18,11 +18,13 @@ from .random_frontier import RandomFrontier
 from .registry import broken, factories, load_plugin, register_strategy
 from .utility import CoordinatedUtility
 
-__all__ = ["Action", "Policy", "LEADER", "TROOPER", "FrontierChaser", "PlannedTeam", "frontier_targets",
+__all__ = ["Action", "Policy", "LEADER", "TROOPER", "BUILTIN_STRATEGIES", "FrontierChaser", "PlannedTeam", "frontier_targets",
            "register_strategy", "load_plugin", "make_policy", "strategy_names", "strategy_parameters"]
 
-for _name, _factory in (("leader", LeaderTroopers), ("field", PotentialField), ("nearest", NearestFrontier),
-                        ("utility", CoordinatedUtility), ("random", RandomFrontier)):
+#: The strategies that ship with troopers.
+BUILTIN_STRATEGIES = {"leader": LeaderTroopers, "field": PotentialField, "nearest": NearestFrontier,
+                      "utility": CoordinatedUtility, "random": RandomFrontier}
+for _name, _factory in BUILTIN_STRATEGIES.items():
     register_strategy(_name)(_factory)
 
 
