@@ -128,3 +128,12 @@ def test_entry_points_register_installed_strategies_and_report_broken_ones(monke
 def test_the_documented_example_is_the_example_file():
     doc = (ROOT / "docs" / "strategies.md").read_text()
     assert EXAMPLE.read_text() in doc
+
+
+def test_reproduce_reports_an_added_strategy_beside_the_papers(tmp_path, capsys):
+    out = tmp_path / "rep"
+    assert main(["reproduce", "--seeds", "1", "--t-max", "10", "--workers", "2", "--also", "gain",
+                 "--plugin", str(EXAMPLE), "--out", str(out), "--quiet"]) == 0
+    assert "| `gain` |" in (out / "report.md").read_text()
+    assert main(["reproduce", "--also", "nobody", "--out", str(tmp_path / "x")]) == 2
+    assert "--also: unknown strategy 'nobody'" in capsys.readouterr().err and not (tmp_path / "x").exists()

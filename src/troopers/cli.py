@@ -481,9 +481,12 @@ def reproduce_cmd(
     seeds: Annotated[int, typer.Option(help="Seeds per scene and strategy (0, 1, ... N-1).")] = 10,
     workers: Annotated[Optional[int], typer.Option(help="Worker processes (default: one per core).")] = None,
     t_max: Annotated[Optional[float], typer.Option(help="Replace the scenarios' time limit (s), for a quick check; the report says so.")] = None,
+    also: Annotated[Optional[str], typer.Option(help="Comma-separated strategies to add beside leader, field, nearest and utility.")] = None,
+    plugin: Annotated[Optional[list[str]], typer.Option(help="A .py file or module that registers strategies; repeatable.")] = None,
     quiet: Annotated[bool, typer.Option("--quiet", "-q", help="Print nothing but errors.")] = False,
 ) -> None:
     """Run the paper's four scenes with leader, field, nearest and utility; write figures 2-7 and report.md."""
+    from .policies import load_plugin, strategy_names
     from .reproduce import SCENES, STRATEGIES, reproduce, write_report
 
     _need_matplotlib("troopers reproduce")
@@ -495,11 +498,19 @@ def reproduce_cmd(
         raise _UsageError(f"--t-max {t_max}: must be a number > 0 (seconds)")
     if out is not None:
         _check_writable(out)
+    plugins = tuple(_plugin_path(p) for p in plugin or ())
+    for p in plugins:
+        load_plugin(p)
+    extra = [s.strip() for s in (also or "").split(",") if s.strip()]
+    for name in extra:
+        if name not in strategy_names():
+            raise _UsageError(f"--also: unknown strategy {name!r}; choose from {', '.join(strategy_names())}")
     out_dir = out or Path("runs") / time.strftime("reproduce-%Y%m%d-%H%M%S")
     start = time.perf_counter()
     with _progress_bar(not quiet and _err.is_terminal) as bar:
-        task = bar.add_task("reproduce", total=len(SCENES) * len(STRATEGIES) * seeds, info="") if bar else None
-        scenes = reproduce(seeds, t_max=t_max, workers=workers,
+        total = len(SCENES) * len(dict.fromkeys([*STRATEGIES, *extra])) * seeds
+        task = bar.add_task("reproduce", total=total, info="") if bar else None
+        scenes = reproduce(seeds, t_max=t_max, workers=workers, also=extra, plugins=plugins,
                            progress=(lambda d, n: bar.update(task, completed=d, info=f"{d}/{n} runs")) if bar else None)
     try:
         out_dir.parent.mkdir(parents=True, exist_ok=True)

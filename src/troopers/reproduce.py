@@ -27,7 +27,7 @@ from __future__ import annotations
 from concurrent.futures import Executor, ProcessPoolExecutor
 from dataclasses import dataclass
 from pathlib import Path
-from typing import Callable
+from typing import Callable, Sequence
 
 import numpy as np
 
@@ -35,6 +35,7 @@ from .claims import Claim, baseline_rows, explored_at_time, scene_claims
 from .compare import Comparison, compare
 from .errors import ScenarioError
 from .metrics import Result
+from .policies import make_policy
 from .scenario import SCENARIOS_DIR, Scenario, load_scenario, run_scenario
 from .stats import mean_ci
 
@@ -71,6 +72,11 @@ class Scene:
     maps: dict[str, Result]
     file_t_max: float
 
+    @property
+    def strategies(self) -> list[str]:
+        """The strategies run: :data:`STRATEGIES` and any added ones."""
+        return list(self.comparison.curves)
+
     def runs(self, strategy: str) -> list[tuple[dict, np.ndarray, np.ndarray]]:
         """``(summary, t, explored)`` of every seed of ``strategy``, in seed order."""
         summaries = [r for r in self.comparison.runs if r["strategy"] == strategy]
@@ -83,42 +89,47 @@ class Scene:
 
     def claims(self) -> list[Claim]:
         """The claims of this scene's figures, judged on its runs."""
-        return scene_claims(self.name, {s: self.runs(s) for s in STRATEGIES}, self.shortened_to)
+        return scene_claims(self.name, {s: self.runs(s) for s in self.strategies}, self.shortened_to)
 
 
-def _map_runs(sc: Scenario, same_time: bool) -> dict[str, Result]:
+def _map_runs(sc: Scenario, strategies: Sequence[str], same_time: bool) -> dict[str, Result]:
     """Seed 0 of each strategy as :func:`compare` runs it; with ``same_time`` the others stop
     when the leader's run ended (runs are deterministic, so this is the same run cut short)."""
     leader = run_scenario(sc.replace(strategy="leader", seed=0))
     t_max = leader.sim_time if same_time else None
     return {"leader": leader} | {s: run_scenario(sc.replace(strategy=s, seed=0, params=(), t_max=t_max))
-                                 for s in STRATEGIES if s != "leader"}
+                                 for s in strategies if s != "leader"}
 
 
 def reproduce(seeds: int = 10, scenarios_dir: Path | None = None, t_max: float | None = None,
               executor: Executor | None = None, workers: int | None = None,
-              progress: Callable[[int, int], None] | None = None) -> list[Scene]:
-    """Run every scene with every strategy of :data:`STRATEGIES` on seeds ``0 .. seeds-1``.
+              progress: Callable[[int, int], None] | None = None, also: Sequence[str] = (),
+              plugins: Sequence[str] = ()) -> list[Scene]:
+    """Run every scene with every strategy of :data:`STRATEGIES`, and the registered strategies
+    ``also`` (their default parameters; ``plugins`` register them), on seeds ``0 .. seeds-1``.
 
     ``t_max`` replaces the scenario files' time limit (a quicker, weaker check; the report says
     so). ``progress(done, total)`` counts finished runs.
     """
+    strategies = list(STRATEGIES) + [s for s in dict.fromkeys(also) if s not in STRATEGIES]
     folder = scenarios_dir or SCENARIOS_DIR
     files = {}
     for name, (file, _) in SCENES.items():
         if not (folder / file).is_file():
             raise ScenarioError(f"{folder / file}: the paper's scenario file is missing")
-        files[name] = load_scenario(folder / file)
-    total = len(SCENES) * len(STRATEGIES) * seeds
+        files[name] = load_scenario(folder / file).replace(plugins=tuple(plugins) or None)
+    for name in strategies:
+        make_policy(name)  # an unknown strategy fails before any run
+    total = len(SCENES) * len(strategies) * seeds
     scenes = []
 
     def run_all(pool: Executor) -> None:
         for k, (name, file_sc) in enumerate(files.items()):
             sc = file_sc.replace(t_max=t_max)
-            tick = None if progress is None else (lambda d, _n, k=k: progress(k * len(STRATEGIES) * seeds + d, total))
-            result = compare(sc, STRATEGIES, range(seeds), executor=pool, progress=tick)
+            tick = None if progress is None else (lambda d, _n, k=k: progress(k * len(strategies) * seeds + d, total))
+            result = compare(sc, strategies, range(seeds), executor=pool, progress=tick)
             figs = SCENES[name][1]
-            scenes.append(Scene(name, figs, sc, result, _map_runs(sc, same_time=3 in figs), file_sc.t_max))
+            scenes.append(Scene(name, figs, sc, result, _map_runs(sc, strategies, same_time=3 in figs), file_sc.t_max))
 
     if executor is None:
         with ProcessPoolExecutor(max_workers=workers) as pool:
@@ -146,7 +157,7 @@ def _curve_line(scene: Scene) -> str:
     """The mean explored fraction at a few times, per strategy (what figs. 5 and 7 plot)."""
     times = [t for t in (30.0, 60.0, 120.0, 300.0) if t <= scene.scenario.t_max] or [scene.scenario.t_max]
     parts = []
-    for strategy in STRATEGIES:
+    for strategy in scene.strategies:
         runs = [s for s, _, _ in scene.runs(strategy)]
         at = explored_at(scene.comparison.curves[strategy], times)
         parts.append(f"`{strategy}`: " + ", ".join(f"{100 * f:.1f} % at {t:g} s" for t, f in zip(times, at))
@@ -157,7 +168,7 @@ def _curve_line(scene: Scene) -> str:
 def _baselines(scene: Scene) -> tuple[list[str], list[str]]:
     """The paired table of every strategy against ``leader``, and a sentence per strategy that
     beats it."""
-    rows = baseline_rows({s: scene.runs(s) for s in STRATEGIES})
+    rows = baseline_rows({s: scene.runs(s) for s in scene.strategies})
     lines = ["| strategy | complete | t_99 minus `leader`'s t_99, paired per seed |", "|---|---|---|"]
     wins = []
     for r in rows:
@@ -177,13 +188,16 @@ def _map_figure(scene: Scene, path: Path, same_time: bool) -> None:
     from ._files import atomic_save_figure
     from .viz import plot_map
 
-    fig, axes = plt.subplots(2, 2, figsize=(10.4, 10.8))
+    rows = -(-len(scene.strategies) // 2)
+    fig, axes = plt.subplots(rows, 2, figsize=(10.4, 5.4 * rows), squeeze=False)
     t_lead = scene.maps["leader"].sim_time
-    for ax, strategy, letter in zip(axes.flat, STRATEGIES, "abcd"):
+    for ax in axes.flat[len(scene.strategies):]:
+        ax.set_visible(False)
+    for ax, strategy, letter in zip(axes.flat, scene.strategies, "abcdefghijklmnop"):
         plot_map(scene.maps[strategy], ax=ax)
         cut = same_time and scene.maps[strategy].termination == "timeout" and strategy != "leader"
         when = f", stopped at the same time ({t_lead:g} s)" if cut else ""
-        ax.set_title(f"({letter}) {CAPTIONS[strategy]}{when}\n" + ax.get_title(), fontsize=9)
+        ax.set_title(f"({letter}) {CAPTIONS.get(strategy, strategy)}{when}\n" + ax.get_title(), fontsize=9)
     fig.tight_layout()
     atomic_save_figure(fig, path)
 
