@@ -1,14 +1,18 @@
-"""Atomic file output: a reader never sees a half-written file."""
+"""Atomic file output: a reader never sees a half-written file; one writer per output folder."""
 
 from __future__ import annotations
 
+import fcntl
 import io
 import os
 import tempfile
+from contextlib import contextmanager
 from pathlib import Path
-from typing import Any
+from typing import Any, Iterator
 
-__all__ = ["atomic_write_text", "atomic_write_bytes", "atomic_save_figure", "usual_mode"]
+from .errors import ScenarioError
+
+__all__ = ["atomic_write_text", "atomic_write_bytes", "atomic_save_figure", "usual_mode", "output_lock"]
 
 
 _UMASK = os.umask(0o022)  # read once, at import: os.umask can only be read by setting it
@@ -48,3 +52,33 @@ def atomic_save_figure(fig: Any, path: str | Path, dpi: int = 120) -> Path:
     plt.close(fig)
     atomic_write_bytes(path, buf.getvalue())
     return Path(path)
+
+
+@contextmanager
+def output_lock(out: str | Path) -> Iterator[None]:
+    """Hold the output folder ``out`` for this process: a second troopers process that wants to
+    write into it (two sweeps, a sweep and its ``--resume``, two runs) is refused with
+    :class:`~troopers.errors.ScenarioError` instead of mixing its rows with ours. The lock is a
+    file beside the folder (``.NAME.troopers-lock``), removed when released; the operating system
+    releases it if the process dies."""
+    out = Path(out).resolve()
+    out.parent.mkdir(parents=True, exist_ok=True)
+    path = out.parent / f".{out.name}.troopers-lock"
+    fh = open(path, "a+", encoding="utf-8")
+    try:
+        fcntl.flock(fh, fcntl.LOCK_EX | fcntl.LOCK_NB)
+    except OSError:
+        fh.seek(0)
+        holder = fh.read().strip() or "?"
+        fh.close()
+        raise ScenarioError(f"{out}: another troopers process (pid {holder}) is writing into it; "
+                            "wait for it to finish or choose another --out") from None
+    try:
+        fh.seek(0)
+        fh.truncate()
+        fh.write(str(os.getpid()))
+        fh.flush()
+        yield
+    finally:
+        path.unlink(missing_ok=True)
+        fh.close()

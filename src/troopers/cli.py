@@ -9,8 +9,10 @@ from __future__ import annotations
 import json
 import math
 import os
+import signal
 import sys
 import tempfile
+import threading
 import time
 from contextlib import contextmanager
 from pathlib import Path
@@ -20,7 +22,7 @@ import typer
 from rich.console import Console
 from rich.table import Table
 
-from ._files import atomic_write_text
+from ._files import atomic_write_text, output_lock
 from .errors import TroopersError
 from .metrics import Result
 from .scenario import DEFAULT_SCENARIO, Scenario, build_simulation, load_scenario, scenario_to_dict
@@ -156,11 +158,21 @@ def _manifest(sc: Scenario) -> dict:
             "versions": versions, "command": sys.argv}
 
 
-def _publish(files_dir: Path, out: Path) -> None:
-    """Move every file of ``files_dir`` into ``out`` (each rename is atomic)."""
+#: The files a run folder holds (``troopers run``); an earlier run's that a new run does not write are removed.
+RUN_FILES = ("summary.json", "coverage.csv", "manifest.json", "map.png", "coverage.png", "animation.gif",
+             "animation.mp4")
+
+
+def _publish(files_dir: Path, out: Path, replaces: tuple[str, ...] = ()) -> None:
+    """Move every file of ``files_dir`` into ``out`` (each rename is atomic); then remove the
+    files named in ``replaces`` that an earlier run left and this one did not write, so that a
+    reused folder never mixes two runs."""
     out.mkdir(parents=True, exist_ok=True)
-    for f in sorted(files_dir.iterdir()):
+    written = sorted(files_dir.iterdir())
+    for f in written:
         os.replace(f, out / f.name)
+    for name in set(replaces) - {f.name for f in written}:
+        (out / name).unlink(missing_ok=True)
 
 
 def _default_out() -> Path:
@@ -249,8 +261,15 @@ def run(
         from .snapshots import Recorder
 
         recorder = Recorder()
-    result = _run_with_progress(sim, sc, show=not (quiet or as_json) and _err.is_terminal, on_step=recorder)
     out_dir = out or _default_out()
+    with output_lock(out_dir):
+        _run_and_write(sim, sc, out_dir, recorder, figures, quiet, as_json)
+
+
+def _run_and_write(sim: Any, sc: Scenario, out_dir: Path, recorder: Any, figures: bool, quiet: bool,
+                   as_json: bool) -> None:
+    """Simulate, write the run's files into ``out_dir`` (replacing an earlier run's) and report."""
+    result = _run_with_progress(sim, sc, show=not (quiet or as_json) and _err.is_terminal, on_step=recorder)
     try:
         out_dir.parent.mkdir(parents=True, exist_ok=True)
         with tempfile.TemporaryDirectory(prefix=".troopers-", dir=out_dir.parent) as tmp:
@@ -271,7 +290,7 @@ def run(
 
                 gif, mp4 = _animation_targets(Path(tmp) / "animation.gif")
                 write_animation(result, recorder.finish(result), gif, mp4)
-            _publish(Path(tmp), out_dir)
+            _publish(Path(tmp), out_dir, replaces=RUN_FILES)
     except OSError as exc:
         raise _UsageError(f"cannot write to {out_dir}: {exc.strerror or exc}") from None
     if as_json:
@@ -529,7 +548,8 @@ def sweep_cmd(
     workers: Annotated[Optional[int], typer.Option(help="Run trials in N worker processes (default: serially).")] = None,
     scheduler: Annotated[Optional[str], typer.Option(help="Run trials on a Dask cluster, e.g. tcp://HOST:8786 (pip install 'troopers\\[dask]').")] = None,
     out: Annotated[Optional[Path], typer.Option(help="Output folder (default runs/sweep-<name>).")] = None,
-    resume: Annotated[bool, typer.Option(help="Finish an interrupted sweep in --out: run only the trials not recorded.")] = False,
+    resume: Annotated[bool, typer.Option(help="Finish an interrupted sweep in --out: run the trials not recorded, and those that failed.")] = False,
+    keep_errors: Annotated[bool, typer.Option(help="With --resume, keep the failed trials as they are instead of running them again.")] = False,
     figures: Annotated[bool, typer.Option(help="Write t99_vs_team.png and coverage.png (needs matplotlib).")] = True,
     quiet: Annotated[bool, typer.Option("--quiet", "-q", help="Print nothing but errors.")] = False,
 ) -> None:
@@ -550,11 +570,11 @@ def sweep_cmd(
 
         try:
             done = run_sweep(sweep, out_dir, executor=executor, resume=resume, in_flight=in_flight,
-                             progress=tick, figures=figures)
-        except KeyboardInterrupt:
-            _err.print(f"interrupted: the finished trials are in {out_dir}/runs.csv; "
-                       "run again with --resume to finish the sweep")
-            raise typer.Exit(130) from None
+                             progress=tick, figures=figures, keep_errors=keep_errors)
+        except (KeyboardInterrupt, _Terminated) as exc:
+            raise _Stopped(f"{'terminated' if isinstance(exc, _Terminated) else 'interrupted'}: the finished "
+                           f"trials are in {out_dir}/runs.csv; run again with --resume to finish the sweep",
+                           _TERMINATE_CODE if isinstance(exc, _Terminated) else _INTERRUPT_CODE) from None
         except OSError as exc:
             raise _UsageError(f"cannot write to {out_dir}: {exc.strerror or exc}") from None
     if not quiet:
@@ -585,17 +605,47 @@ def _is_usage_error(exc: Exception) -> bool:
     return isinstance(exc, click.exceptions.ClickException)
 
 
+class _Terminated(BaseException):
+    """SIGTERM, raised in the main thread so that every ``finally`` and temporary folder runs."""
+
+
+class _Stopped(Exception):
+    """A command interrupted after keeping part of its results: what to say, and the exit code."""
+
+    def __init__(self, message: str, code: int):
+        super().__init__(message)
+        self.code = code
+
+
+#: Exit codes of an interrupt (Ctrl-C) and of SIGTERM, by shell convention (128 + signal).
+_INTERRUPT_CODE, _TERMINATE_CODE = 130, 143
+
+
+def _on_sigterm(signum: int, frame: Any) -> None:
+    raise _Terminated()
+
+
 def main(argv: list[str] | None = None) -> int:
-    """Entry point: runs the app, turning bad input into exit code 2 with one message."""
+    """Entry point: runs the app, turning bad input into exit code 2 with one message, Ctrl-C into
+    130 and SIGTERM into 143 (with one line saying what was kept)."""
+    previous = None
+    if threading.current_thread() is threading.main_thread():
+        previous = signal.signal(signal.SIGTERM, _on_sigterm)
     try:
-        app(args=argv, standalone_mode=False, prog_name="troopers")
+        rc = app(args=argv, standalone_mode=False, prog_name="troopers")
     except TroopersError as exc:
         return _error(str(exc))
+    except _Stopped as exc:
+        _err.print(str(exc))
+        return exc.code
     except KeyboardInterrupt:
         _err.print("interrupted; nothing written")
-        return 130
+        return _INTERRUPT_CODE
+    except _Terminated:
+        _err.print("terminated; nothing written")
+        return _TERMINATE_CODE
     except (typer.Exit, typer.Abort) as exc:
-        return getattr(exc, "exit_code", 130)
+        return getattr(exc, "exit_code", _INTERRUPT_CODE)
     except Exception as exc:
         if not _is_usage_error(exc):
             raise
@@ -605,7 +655,12 @@ def main(argv: list[str] | None = None) -> int:
         ctx = getattr(exc, "ctx", None)
         hint = f" (see `{ctx.command_path} --help`)" if ctx is not None else ""
         return _error(f"{exc.format_message() if hasattr(exc, 'format_message') else exc}{hint}")
-    return 0
+    finally:
+        if previous is not None:
+            signal.signal(signal.SIGTERM, previous)
+    if rc == _INTERRUPT_CODE:  # typer turns a Ctrl-C inside a command into this code
+        _err.print("interrupted; nothing written")
+    return rc if isinstance(rc, int) else 0
 
 
 if __name__ == "__main__":  # pragma: no cover

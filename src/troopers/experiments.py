@@ -49,7 +49,7 @@ from typing import Any, Callable, Iterable, Iterator, Sequence
 
 import numpy as np
 
-from ._files import atomic_write_text
+from ._files import atomic_write_text, output_lock
 from .errors import ScenarioError, TroopersError
 from .maps import load_map
 from .scenario import Scenario, parse_scenario, read_toml, resolve_map_source, run_scenario
@@ -250,6 +250,19 @@ def _trial_fields(trial: Trial) -> dict[str, Any]:
             "seed_index": trial.seed_index, "seed": trial.seed}
 
 
+def _interruption(exc: BaseException) -> BaseException | None:
+    """The interrupt (Ctrl-C, SIGTERM: a ``BaseException`` that is no ``Exception``) behind
+    ``exc``, if any: compiled kernels report one as a ``SystemError`` caused by it."""
+    seen: set[int] = set()
+    cause: BaseException | None = exc
+    while cause is not None and id(cause) not in seen:
+        if not isinstance(cause, Exception):
+            return cause
+        seen.add(id(cause))
+        cause = cause.__cause__ or cause.__context__
+    return None
+
+
 def run_trial(trial: Trial) -> dict[str, Any]:
     """Run one trial; never raises: an error is returned in the outcome.
 
@@ -261,6 +274,9 @@ def run_trial(trial: Trial) -> dict[str, Any]:
     try:
         result = run_scenario(trial.scenario)
     except Exception as exc:  # recorded, so that one bad trial does not stop the sweep
+        stop = _interruption(exc)
+        if stop is not None:  # an interrupted trial is no result (compiled code wraps the signal)
+            raise stop from None
         detail = traceback.format_exception_only(type(exc), exc)[-1].strip()
         return {"row": {**row, "status": "error", "error": detail}, "coverage": [],
                 "wall_clock_s": time.perf_counter() - start}
@@ -310,7 +326,7 @@ class _Store:
 
     FILES = {"runs": "runs.csv", "coverage": "coverage.csv", "timings": "timings.csv"}
 
-    def __init__(self, out: Path, sweep: Sweep, resume: bool):
+    def __init__(self, out: Path, sweep: Sweep, resume: bool, keep_errors: bool = False):
         self.out, self.sweep = out, sweep
         self.headers = {"runs": sweep.columns, "coverage": ["trial_id", "t", "explored_fraction"],
                         "timings": ["trial_id", "wall_clock_s"]}
@@ -322,14 +338,15 @@ class _Store:
         if resume and (out / "sweep.json").exists() and (out / "sweep.json").read_text() != definition:
             raise ScenarioError(f"{out}: was written by a different sweep definition; "
                                 "cannot resume it with this file (choose another --out)")
-        out.mkdir(parents=True, exist_ok=True)
-        atomic_write_text(out / "sweep.json", definition)
         ids = {t.trial_id for t in sweep.trials}
-        runs_rows = [r for r in self._read("runs") if r["trial_id"] in ids]
+        # read (and check) everything before writing anything: a refused resume leaves the folder as it was
+        runs_rows = [r for r in self._read("runs") if r["trial_id"] in ids and (keep_errors or r["status"] == "ok")]
         self.done = {r["trial_id"] for r in runs_rows}
         kept = {"runs": runs_rows, "coverage": [r for r in self._read("coverage") if r["trial_id"] in self.done],
                 "timings": [r for r in self._read("timings") if r["trial_id"] in self.done]}
-        for kind, rows in kept.items():  # drops rows of trials that were in flight when stopped
+        out.mkdir(parents=True, exist_ok=True)
+        atomic_write_text(out / "sweep.json", definition)
+        for kind, rows in kept.items():  # drops rows of trials in flight when stopped, and failed ones to retry
             self._write(kind, rows)
         self._handles = {kind: open(out / name, "a", newline="", encoding="utf-8") for kind, name in self.FILES.items()}
 
@@ -394,15 +411,23 @@ class SweepRun:
 
 def run_sweep(sweep: Sweep, out: str | Path, executor: Executor | None = None, resume: bool = False,
               in_flight: int | None = None, progress: Callable[[int, int], None] | None = None,
-              figures: bool = True) -> SweepRun:
+              figures: bool = True, keep_errors: bool = False) -> SweepRun:
     """Run every trial of ``sweep`` not yet in ``out`` and write the results (see the module doc).
 
     ``executor`` None runs the trials one after the other in this process; ``in_flight`` bounds
     how many are submitted at once (default: twice the cores), which is what an interruption
     can lose. ``progress(done, total)`` is called at the start and as each trial is recorded.
+    With ``resume``, trials recorded as errors are run again unless ``keep_errors``. The folder
+    is locked for the duration (:func:`~troopers._files.output_lock`).
     """
     out = Path(out)
-    store = _Store(out, sweep, resume)
+    with output_lock(out):
+        return _run_sweep(sweep, out, executor, resume, in_flight, progress, figures, keep_errors)
+
+
+def _run_sweep(sweep: Sweep, out: Path, executor: Executor | None, resume: bool, in_flight: int | None,
+               progress: Callable[[int, int], None] | None, figures: bool, keep_errors: bool) -> SweepRun:
+    store = _Store(out, sweep, resume, keep_errors)
     todo = [t for t in sweep.trials if t.trial_id not in store.done]
     skipped = len(sweep.trials) - len(todo)
     ran = errors = 0

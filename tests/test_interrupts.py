@@ -1,0 +1,141 @@
+"""Interrupts and concurrent writers: Ctrl-C and SIGTERM stop with 130 / 143 and one line, keep
+nothing half-written; an interrupted trial is no result; --resume retries failed trials; a second
+writer of one output folder is refused; a reused run folder never mixes two runs."""
+
+from __future__ import annotations
+
+import csv
+import os
+import signal
+import subprocess
+import sys
+import time
+from pathlib import Path
+
+import pytest
+
+from troopers import cli, experiments
+from troopers._files import output_lock
+from troopers.cli import main
+from troopers.experiments import parse_sweep, run_sweep
+
+TINY = {"name": "tiny", "seeds": 2, "root_seed": 7, "set": {"t_max": 8.0, "map": {"source": "cup"}},
+        "vary": {"strategy": {"name": ["nearest"]}, "team": {"robots": [1, 2]}}}
+SWEEP_TOML = ('name = "tiny"\nseeds = 2\nroot_seed = 7\n\n[set]\nt_max = 8.0\n"map.source" = "cup"\n\n'
+              '[vary]\n"strategy.name" = ["nearest"]\n"team.robots" = [1, 2]\n')
+
+
+def leftovers(folder: Path) -> list[str]:
+    return sorted(p.name for p in folder.iterdir() if p.name.startswith("."))
+
+
+def rows(path: Path) -> list[dict]:
+    with open(path, newline="") as fh:
+        return list(csv.DictReader(fh))
+
+
+def test_ctrl_c_in_a_run_exits_130_and_writes_nothing(tmp_path, monkeypatch, capsys):
+    def interrupted(*args, **kwargs):
+        raise KeyboardInterrupt
+
+    monkeypatch.setattr(cli, "_run_with_progress", interrupted)
+    out = tmp_path / "run"
+    assert main(["run", "--map", "open", "--robots", "1", "--start", "1,1", "--out", str(out), "--quiet"]) == 130
+    assert capsys.readouterr().err.strip() == "interrupted; nothing written"
+    assert not out.exists() and leftovers(tmp_path) == []
+
+
+def test_sigterm_exits_143_and_leaves_no_temporary_folder(tmp_path):
+    out = tmp_path / "run"
+    proc = subprocess.Popen([sys.executable, "-m", "troopers.cli", "run", "--map", "gen:rooms:1", "--strategy", "field",
+                             "--robots", "4", "--t-max", "100000", "--stall-time", "100000", "--out", str(out),
+                             "--quiet", "--no-figures"], stderr=subprocess.PIPE, text=True)
+    lock = tmp_path / ".run.troopers-lock"
+    deadline = time.monotonic() + 240
+    while not lock.exists() and proc.poll() is None and time.monotonic() < deadline:
+        time.sleep(0.05)  # the lock is taken once the command runs, signal handler installed
+    time.sleep(2.0)
+    proc.send_signal(signal.SIGTERM)
+    _, err = proc.communicate(timeout=120)
+    assert proc.returncode == 143, err
+    assert err.strip() == "terminated; nothing written"
+    assert not out.exists() and leftovers(tmp_path) == []
+
+
+def test_an_interrupted_trial_is_not_recorded_and_the_sweep_says_what_was_kept(tmp_path, monkeypatch, capsys):
+    real = experiments.run_scenario
+    calls = []
+
+    def second_interrupted(scenario):
+        calls.append(scenario)
+        if len(calls) == 2:  # as compiled code reports Ctrl-C: a SystemError caused by it
+            try:
+                raise KeyboardInterrupt
+            except KeyboardInterrupt as stop:
+                raise SystemError("CPUDispatcher(...) returned a result with an exception set") from stop
+        return real(scenario)
+
+    monkeypatch.setattr(experiments, "run_scenario", second_interrupted)
+    path = tmp_path / "tiny.toml"
+    path.write_text(SWEEP_TOML)
+    out = tmp_path / "out"
+    assert main(["sweep", str(path), "--out", str(out), "--quiet", "--no-figures"]) == 130
+    err = capsys.readouterr().err
+    assert "interrupted: the finished trials are in" in err and "--resume" in err
+    recorded = rows(out / "runs.csv")
+    assert len(recorded) == 1 and recorded[0]["status"] == "ok"
+    assert not (tmp_path / ".out.troopers-lock").exists()
+
+
+def test_resume_runs_failed_trials_again_unless_told_to_keep_them(tmp_path, monkeypatch):
+    real = experiments.run_scenario
+    fail = {"on": True}
+
+    def flaky(scenario):
+        if fail["on"] and scenario.robots == 2:
+            raise ValueError("a worker ran out of luck")
+        return real(scenario)
+
+    monkeypatch.setattr(experiments, "run_scenario", flaky)
+    sweep = parse_sweep(TINY)
+    first = run_sweep(sweep, tmp_path / "out", figures=False)
+    assert first.errors == 2
+    fail["on"] = False
+    kept = run_sweep(sweep, tmp_path / "out", resume=True, keep_errors=True, figures=False)
+    assert kept.ran == 0
+    again = run_sweep(sweep, tmp_path / "out", resume=True, figures=False)
+    assert (again.ran, again.skipped, again.errors) == (2, 2, 0)
+    assert {r["status"] for r in rows(tmp_path / "out" / "runs.csv")} == {"ok"}
+
+
+def test_a_refused_resume_writes_nothing(tmp_path):
+    out = tmp_path / "out"
+    out.mkdir()
+    (out / "runs.csv").write_text("trial,something,else\n1,2,3\n")
+    before = {p.name: p.read_bytes() for p in out.iterdir()}
+    with pytest.raises(experiments.ScenarioError, match="columns differ"):
+        run_sweep(parse_sweep(TINY), out, resume=True, figures=False)
+    assert {p.name: p.read_bytes() for p in out.iterdir()} == before
+
+
+def test_a_second_writer_of_one_folder_is_refused(tmp_path, capsys):
+    out = tmp_path / "busy"
+    with output_lock(out):
+        assert main(["run", "--map", "open", "--robots", "1", "--start", "1,1", "--out", str(out), "--quiet"]) == 2
+        assert f"pid {os.getpid()}" in capsys.readouterr().err
+        with pytest.raises(experiments.ScenarioError, match="another troopers process"):
+            run_sweep(parse_sweep(TINY), out, figures=False)
+    assert not (tmp_path / ".busy.troopers-lock").exists()
+    assert main(["run", "--map", "open", "--robots", "1", "--start", "1,1", "--t-max", "5", "--out", str(out),
+                 "--quiet", "--no-figures"]) == 0
+
+
+def test_a_reused_run_folder_holds_only_the_new_runs_files(tmp_path):
+    out = tmp_path / "run"
+    out.mkdir()
+    (out / "animation.gif").write_bytes(b"GIF89a from an earlier run")
+    (out / "map.png").write_bytes(b"an earlier figure")
+    (out / "notes.txt").write_text("the user's own file")
+    assert main(["run", "--map", "open", "--robots", "1", "--start", "1,1", "--t-max", "5", "--out", str(out),
+                 "--quiet", "--no-figures"]) == 0
+    assert sorted(p.name for p in out.iterdir()) == ["coverage.csv", "manifest.json", "notes.txt", "summary.json"]
