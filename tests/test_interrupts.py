@@ -139,3 +139,79 @@ def test_a_reused_run_folder_holds_only_the_new_runs_files(tmp_path):
     assert main(["run", "--map", "open", "--robots", "1", "--start", "1,1", "--t-max", "5", "--out", str(out),
                  "--quiet", "--no-figures"]) == 0
     assert sorted(p.name for p in out.iterdir()) == ["coverage.csv", "manifest.json", "notes.txt", "summary.json"]
+
+
+KILLER = '''
+import os, signal
+from pathlib import Path
+import troopers
+from troopers.policies import NearestFrontier
+
+@troopers.register_strategy("dies-once")
+class DiesOnce(NearestFrontier):
+    """Like nearest, but the first worker to run it is killed, as the OOM killer would."""
+    name = "dies-once"
+
+    def reset(self, view, rng):
+        marker = Path(os.environ["TROOPERS_TEST_MARKER"])
+        if not marker.exists():
+            marker.write_text("killed")
+            os.kill(os.getpid(), signal.SIGKILL)
+        super().reset(view, rng)
+'''
+
+
+def test_a_killed_worker_is_replaced_and_its_trials_run_again(tmp_path, monkeypatch):
+    (tmp_path / "killer.py").write_text(KILLER)
+    monkeypatch.setenv("TROOPERS_TEST_MARKER", str(tmp_path / "marker"))
+    sweep = tmp_path / "sweep.toml"
+    sweep.write_text(f'name = "kill"\nseeds = 3\n\n[set]\nt_max = 6.0\n"map.source" = "cup"\n'
+                     f'"strategy.plugin" = "{tmp_path / "killer.py"}"\n"strategy.name" = "dies-once"\n\n'
+                     '[vary]\n"team.robots" = [1, 2]\n')
+    out = tmp_path / "out"
+    assert main(["sweep", str(sweep), "--workers", "2", "--out", str(out), "--quiet", "--no-figures"]) == 0
+    assert (tmp_path / "marker").exists()  # a worker was killed
+    recorded = rows(out / "runs.csv")
+    assert len(recorded) == 6 and {r["status"] for r in recorded} == {"ok"}
+
+
+def _children(pid: int) -> list[int]:
+    out = []
+    for stat in Path("/proc").glob("[0-9]*/stat"):
+        try:
+            fields = stat.read_text().rsplit(")", 1)[1].split()
+        except OSError:
+            continue
+        if int(fields[1]) == pid:
+            out.append(int(stat.parent.name))
+    return out
+
+
+@pytest.mark.skipif(not Path("/proc/self/stat").exists(), reason="needs /proc to find the worker processes")
+def test_workers_exit_by_themselves_when_the_sweep_process_is_killed(tmp_path):
+    sweep = tmp_path / "sweep.toml"
+    sweep.write_text('name = "long"\nseeds = 8\n\n[set]\nt_max = 100000.0\nstall_time = 100000.0\n'
+                     '"map.source" = "gen:rooms:1"\n"strategy.name" = "field"\n\n[vary]\n"team.robots" = [3]\n')
+    proc = subprocess.Popen([sys.executable, "-m", "troopers.cli", "sweep", str(sweep), "--workers", "2",
+                             "--out", str(tmp_path / "out"), "--quiet", "--no-figures"])
+    deadline = time.monotonic() + 120
+    workers: list[int] = []
+    while len(workers) < 2 and time.monotonic() < deadline:
+        time.sleep(0.2)
+        workers = _children(proc.pid)
+    assert len(workers) >= 2
+    time.sleep(1.0)
+    proc.kill()  # SIGKILL: no cleanup in the main process
+    proc.wait()
+    deadline = time.monotonic() + 15
+    while any(map(_alive, workers)) and time.monotonic() < deadline:
+        time.sleep(0.2)
+    assert [w for w in workers if _alive(w)] == []
+
+
+def _alive(pid: int) -> bool:
+    try:
+        state = Path(f"/proc/{pid}/stat").read_text().rsplit(")", 1)[1].split()[0]
+    except OSError:
+        return False
+    return state != "Z"  # a zombie has exited

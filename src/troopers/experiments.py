@@ -39,9 +39,11 @@ import itertools
 import json
 import math
 import os
+import threading
 import time
 import traceback
-from concurrent.futures import FIRST_COMPLETED, Executor, ProcessPoolExecutor, wait
+from concurrent.futures import FIRST_COMPLETED, Executor, Future, ProcessPoolExecutor, wait
+from concurrent.futures.process import BrokenProcessPool
 from contextlib import contextmanager
 from dataclasses import dataclass
 from pathlib import Path
@@ -56,7 +58,7 @@ from .scenario import Scenario, parse_scenario, read_toml, resolve_map_source, r
 from .stats import SUMMARY_COLUMNS, markdown_table, summarize_runs
 
 __all__ = ["Sweep", "Trial", "SweepRun", "load_sweep", "parse_sweep", "trial_seeds", "run_trial", "run_sweep",
-           "open_executor", "read_runs", "read_coverage", "summarize", "RUN_METRICS"]
+           "open_executor", "RespawningProcessPool", "WORKER_RETRIES", "read_runs", "read_coverage", "summarize", "RUN_METRICS"]
 
 #: The summary metrics of a run that ``runs.csv`` holds (lists as JSON); ``events`` and the
 #: wall-clock time are left out (the time goes to ``timings.csv``).
@@ -291,34 +293,86 @@ def run_trial(trial: Trial) -> dict[str, Any]:
     return {"row": row, "coverage": coverage, "wall_clock_s": time.perf_counter() - start}
 
 
+#: How many times a trial whose worker process died (the OOM killer, a crash) is run again.
+WORKER_RETRIES = 2
+
+
 def _finished(trials: Sequence[Trial], executor: Executor | None, in_flight: int) -> Iterator[dict[str, Any]]:
-    """Outcomes of ``trials`` as they finish, with at most ``in_flight`` submitted at a time."""
+    """Outcomes of ``trials`` as they finish, with at most ``in_flight`` submitted at a time.
+
+    A trial whose worker died is submitted again (up to :data:`WORKER_RETRIES` times; a
+    :class:`RespawningProcessPool` replaces its broken pool), then recorded as an error."""
     if executor is None:
         yield from map(run_trial, trials)
         return
     todo = iter(trials)
-    pending: dict[Any, Trial] = {}
+    pending: dict[Future, tuple[Trial, int]] = {}
 
     def fill() -> None:
         for trial in itertools.islice(todo, max(0, in_flight - len(pending))):
-            pending[executor.submit(run_trial, trial)] = trial
+            pending[executor.submit(run_trial, trial)] = (trial, 0)
 
     fill()
     try:
         while pending:
             done, _ = wait(list(pending), return_when=FIRST_COMPLETED)
             for future in done:
-                trial = pending.pop(future)
+                trial, tries = pending.pop(future)
                 try:
                     yield future.result()
-                except Exception as exc:  # the worker itself failed (e.g. killed)
-                    yield {"row": {**_trial_fields(trial), "status": "error",
-                                   "error": f"worker failed: {type(exc).__name__}: {exc}"},
-                           "coverage": [], "wall_clock_s": None}
+                except BrokenProcessPool as exc:
+                    if tries < WORKER_RETRIES:
+                        pending[executor.submit(run_trial, trial)] = (trial, tries + 1)
+                    else:
+                        yield _worker_failed(trial, exc)
+                except Exception as exc:  # the worker itself failed otherwise
+                    yield _worker_failed(trial, exc)
             fill()
     finally:
         for future in pending:
             future.cancel()
+
+
+def _worker_failed(trial: Trial, exc: BaseException) -> dict[str, Any]:
+    return {"row": {**_trial_fields(trial), "status": "error", "error": f"worker failed: {type(exc).__name__}: {exc}"},
+            "coverage": [], "wall_clock_s": None}
+
+
+def _exit_with_parent(parent: int) -> None:
+    """In a worker process: exit when the process that started it is gone (killed, say), instead
+    of waiting on its pipe forever."""
+    def watch() -> None:
+        while os.getppid() == parent:
+            time.sleep(0.5)
+        os._exit(1)
+
+    threading.Thread(target=watch, daemon=True, name="troopers-parent-watch").start()
+
+
+class RespawningProcessPool(Executor):
+    """A process pool that replaces itself when a worker dies (the OOM killer, a crash), so that
+    the next submissions run; the futures of the broken pool fail with ``BrokenProcessPool``, and
+    :func:`_finished` submits their trials again. Workers exit by themselves if this process dies."""
+
+    def __init__(self, max_workers: int):
+        self._workers = max_workers
+        self._pool = self._new()
+        self.respawned = 0
+
+    def _new(self) -> ProcessPoolExecutor:
+        return ProcessPoolExecutor(max_workers=self._workers, initializer=_exit_with_parent, initargs=(os.getpid(),))
+
+    def submit(self, fn: Callable[..., Any], /, *args: Any, **kwargs: Any) -> Future:
+        try:
+            return self._pool.submit(fn, *args, **kwargs)
+        except BrokenProcessPool:
+            self._pool.shutdown(wait=False, cancel_futures=True)
+            self._pool = self._new()
+            self.respawned += 1
+            return self._pool.submit(fn, *args, **kwargs)
+
+    def shutdown(self, wait: bool = True, *, cancel_futures: bool = False) -> None:
+        self._pool.shutdown(wait=wait, cancel_futures=cancel_futures)
 
 
 class _Store:
@@ -479,7 +533,7 @@ def open_executor(workers: int | None = None, scheduler: str | None = None) -> I
     elif workers is not None:
         if workers < 1:
             raise ScenarioError(f"--workers {workers}: must be >= 1")
-        pool = ProcessPoolExecutor(max_workers=workers)
+        pool = RespawningProcessPool(workers)
         try:
             yield pool, 2 * workers
         finally:
