@@ -7,6 +7,8 @@ import numpy as np
 import pytest
 from PIL import Image
 
+import troopers
+from troopers import Scenario, run_scenario
 from troopers.cli import main
 
 ROS = "image: {image}\nresolution: 0.05\norigin: [0, 0, 0]\nnegate: 0\noccupied_thresh: 0.65\nfree_thresh: 0.196\n"
@@ -27,6 +29,8 @@ FILES = {
     "nan.toml": "[team]\nsensor_range = nan\n",
     "wall.toml": "[team]\nstart = [0.01, 0.01]\n",
     "noroom.toml": "[map]\nsource = 'black.yaml'\n",
+    "startint.toml": "[team]\nstart = 5\n",
+    "flatstarts.toml": "[team]\nrobots = 2\nstarts = [1.0, 2.0]\n",
     "afile": "x",
 }
 
@@ -64,6 +68,8 @@ SCENARIOS = [
     ("nan.toml", "team.sensor_range = nan"),
     ("wall.toml", "inside a wall"),
     ("noroom.toml", "no free cell"),
+    ("startint.toml", "team.start = 5: must be one point [x, y]"),
+    ("flatstarts.toml", "team.starts = [1.0, 2.0]: must be a list of points"),
     ("nope.toml", "not found"),
     ("folder.toml", "is a folder"),
 ]
@@ -129,3 +135,18 @@ def test_commands_that_draw_say_how_to_get_matplotlib(monkeypatch, tmp_path, cap
     monkeypatch.chdir(tmp_path)
     assert main(args) == 2
     assert "pip install 'troopers[viz]'" in capsys.readouterr().err and not list(tmp_path.iterdir())
+
+
+@pytest.mark.parametrize("call, message", [
+    (lambda: Scenario(starts=5), "team.starts = 5"),
+    (lambda: Scenario(map_resolution="abc"), "map.resolution = 'abc'"),
+    (lambda: Scenario(map=None), "map.source = None"),
+    (lambda: troopers.run(map=5), "map.source = 5"),
+    (lambda: run_scenario("cup"), "expected a troopers.Scenario, got str"),
+    (lambda: Scenario(params=(("k_att",),)), "must be (name, value) pairs"),
+    (lambda: Scenario(starts=(("x" * 10_000, 1.0),)), "team.start"),
+])
+def test_the_python_api_raises_troopers_errors_for_wrong_types(call, message):
+    with pytest.raises(troopers.TroopersError) as err:
+        call()
+    assert message in str(err.value) and len(str(err.value)) < 300  # a huge value is cut, not printed whole
