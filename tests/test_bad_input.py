@@ -150,3 +150,20 @@ def test_the_python_api_raises_troopers_errors_for_wrong_types(call, message):
     with pytest.raises(troopers.TroopersError) as err:
         call()
     assert message in str(err.value) and len(str(err.value)) < 300  # a huge value is cut, not printed whole
+
+
+BOMB = "a: &a [x, x, x, x, x, x, x, x, x]\n" + "".join(
+    f"{chr(98 + k)}: &{chr(98 + k)} [{', '.join(['*' + chr(97 + k)] * 9)}]\n" for k in range(8)) + "image: *i\n"
+
+
+@pytest.mark.parametrize("text, message", [
+    (BOMB, "aliases (*name) are not allowed in a map file"),
+    (ROS.format(image="white.png") + "resolution: 0.1\n", "duplicate key 'resolution'"),
+    ("image: white.png\n" + "#" * 70_000 + "\n", "a ROS map file is a few lines"),
+    (ROS.format(image="white.png").replace("white.png", "'" + "w" * 5000 + "'"), "cannot open the image file (File name too long)"),
+])
+def test_map_yaml_that_would_hang_or_mislead_is_refused(bad, capsys, text, message):
+    (bad / "evil.yaml").write_text(text)
+    assert main(["maps", "show", str(bad / "evil.yaml"), "--out", str(bad / "out.png")]) == 2
+    err = capsys.readouterr().err
+    assert message in err and len(err) < 600 and not (bad / "out.png").exists(), err

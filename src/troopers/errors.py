@@ -5,7 +5,24 @@ The command line turns any :class:`TroopersError` into one clear message and exi
 
 from __future__ import annotations
 
-__all__ = ["TroopersError", "MapFormatError", "ScenarioError", "StartPositionError", "ReplayError"]
+from typing import Any
+
+__all__ = ["TroopersError", "MapFormatError", "ScenarioError", "StartPositionError", "ReplayError", "cut", "cut_text"]
+
+
+def cut(value: Any, limit: int = 60) -> str:
+    """``repr(value)`` cut to ``limit`` characters: a message never prints a whole huge value.
+
+    >>> cut("x" * 100, 10)
+    "'xxxxxx..."
+    """
+    return cut_text(repr(value), limit)
+
+
+def cut_text(text: str, limit: int = 300) -> str:
+    """``text`` on one line, cut to ``limit`` characters."""
+    text = " ".join(text.split())
+    return text if len(text) <= limit else text[: limit - 3] + "..."
 
 
 class TroopersError(Exception):

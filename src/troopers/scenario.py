@@ -46,7 +46,7 @@ from typing import Any
 import numpy as np
 from scipy import ndimage
 
-from .errors import ScenarioError, TroopersError
+from .errors import ScenarioError, TroopersError, cut
 from .grid import Grid
 from .maps import load_map
 from .metrics import Result
@@ -89,32 +89,32 @@ class Scenario:
     def __post_init__(self) -> None:
         where = f"{self.source}: " if self.source else ""
         if not isinstance(self.plugins, tuple) or not all(isinstance(p, str) for p in self.plugins):
-            raise ScenarioError(f"{where}strategy.plugin = {_cut(self.plugins)}: must be a file or module name, or a list of them")
+            raise ScenarioError(f"{where}strategy.plugin = {cut(self.plugins)}: must be a file or module name, or a list of them")
         try:
             for plugin in self.plugins:
                 load_plugin(plugin)
         except ScenarioError as exc:
             raise ScenarioError(f"{where}{'strategy.' if str(exc).startswith('plugin ') else ''}{exc}") from None
         if not isinstance(self.map, str) or not self.map:
-            raise ScenarioError(f"{where}map.source = {_cut(self.map)}: must be a map name, a file path or gen:KIND:SEED")
+            raise ScenarioError(f"{where}map.source = {cut(self.map)}: must be a map name, a file path or gen:KIND:SEED")
         if not isinstance(self.strategy, str):
-            raise ScenarioError(f"{where}strategy.name = {_cut(self.strategy)}: must be a strategy name")
+            raise ScenarioError(f"{where}strategy.name = {cut(self.strategy)}: must be a strategy name")
         if not isinstance(self.starts, (tuple, list)) or not all(isinstance(p, (tuple, list)) for p in self.starts):
-            raise ScenarioError(f"{where}team.starts = {_cut(self.starts)}: must be a list of [x, y] points (metres)")
+            raise ScenarioError(f"{where}team.starts = {cut(self.starts)}: must be a list of [x, y] points (metres)")
         if not isinstance(self.params, (tuple, list)) or not all(
                 isinstance(p, (tuple, list)) and len(p) == 2 and isinstance(p[0], str) for p in self.params):
-            raise ScenarioError(f"{where}strategy parameters = {_cut(self.params)}: must be (name, value) pairs")
+            raise ScenarioError(f"{where}strategy parameters = {cut(self.params)}: must be (name, value) pairs")
         if self.map_resolution is not None and (not isinstance(self.map_resolution, (int, float))
                                                 or isinstance(self.map_resolution, bool)
                                                 or not math.isfinite(self.map_resolution)):
-            raise ScenarioError(f"{where}map.resolution = {_cut(self.map_resolution)}: must be a number > 0 (metres per cell)")
+            raise ScenarioError(f"{where}map.resolution = {cut(self.map_resolution)}: must be a number > 0 (metres per cell)")
         if not isinstance(self.robots, int) or isinstance(self.robots, bool) or self.robots < 1:
-            raise ScenarioError(f"{where}team.robots = {_cut(self.robots)}: must be an integer >= 1")
+            raise ScenarioError(f"{where}team.robots = {cut(self.robots)}: must be an integer >= 1")
         if not isinstance(self.seed, int) or isinstance(self.seed, bool) or self.seed < 0:
-            raise ScenarioError(f"{where}seed = {_cut(self.seed)}: must be an integer >= 0")
+            raise ScenarioError(f"{where}seed = {cut(self.seed)}: must be an integer >= 0")
         if self.strategy not in strategy_names():
             raise ScenarioError(
-                f"{where}strategy.name = {_cut(self.strategy)}: unknown; choose one of {', '.join(strategy_names())}"
+                f"{where}strategy.name = {cut(self.strategy)}: unknown; choose one of {', '.join(strategy_names())}"
             )
         if self.starts and len(self.starts) not in (1, self.robots):
             raise ScenarioError(
@@ -123,11 +123,11 @@ class Scenario:
             )
         for p in self.starts:
             if len(p) != 2 or not all(isinstance(v, (int, float)) and math.isfinite(v) for v in p):
-                raise ScenarioError(f"{where}team.start = {_cut(list(p))}: must be two numbers [x, y] (metres)")
+                raise ScenarioError(f"{where}team.start = {cut(list(p))}: must be two numbers [x, y] (metres)")
         if self.map_resolution is not None and not self.map_resolution > 0:
-            raise ScenarioError(f"{where}map.resolution = {_cut(self.map_resolution)}: must be > 0 (metres per cell)")
+            raise ScenarioError(f"{where}map.resolution = {cut(self.map_resolution)}: must be > 0 (metres per cell)")
         if not (isinstance(self.spread, (int, float)) and self.spread > 0):
-            raise ScenarioError(f"{where}team.spread = {_cut(self.spread)}: must be > 0 (metres)")
+            raise ScenarioError(f"{where}team.spread = {cut(self.spread)}: must be > 0 (metres)")
         try:
             self.sim_config()
         except ScenarioError as exc:
@@ -146,12 +146,6 @@ class Scenario:
         return dataclasses.replace(self, **{k: v for k, v in changes.items() if v is not None})
 
 
-def _cut(value: Any, limit: int = 60) -> str:
-    """``repr(value)``, cut to ``limit`` characters: a message never prints a whole huge value."""
-    text = repr(value)
-    return text if len(text) <= limit else text[: limit - 3] + "..."
-
-
 DEFAULT_SCENARIO = Scenario()
 
 _TOP = {"seed", "dt", "t_max", "stall_time", "stall_distance", "map", "team", "strategy", "faults"}
@@ -164,7 +158,7 @@ _TEAM = {"robots", "start", "starts", "spread", "sensor_range", "v_max", "comm_r
 def _table(data: dict, key: str, allowed: set[str], where: str) -> dict:
     value = data.get(key, {})
     if not isinstance(value, dict):
-        raise ScenarioError(f"{where}: {key} must be a table ([{key}]), got {_cut(value)}")
+        raise ScenarioError(f"{where}: {key} must be a table ([{key}]), got {cut(value)}")
     for k in value:
         if k not in allowed:
             raise ScenarioError(f"{where}: unknown key {key}.{k}; allowed: {', '.join(sorted(allowed))}")
@@ -237,12 +231,12 @@ def parse_scenario(data: dict, where: str, base_dir: Path | None = None) -> Scen
     faults = _table(data, "faults", _FAULTS, where)
     strat = data.get("strategy", {})
     if not isinstance(strat, dict):
-        raise ScenarioError(f"{where}: strategy must be a table ([strategy]), got {_cut(strat)}")
+        raise ScenarioError(f"{where}: strategy must be a table ([strategy]), got {cut(strat)}")
     kw: dict[str, Any] = {k: data[k] for k in ("seed", "dt", "t_max", "stall_time", "stall_distance") if k in data}
     if "source" in m:
         src = m["source"]
         if not isinstance(src, str):
-            raise ScenarioError(f"{where}: map.source = {_cut(src)}: must be a string")
+            raise ScenarioError(f"{where}: map.source = {cut(src)}: must be a string")
         kw["map"] = resolve_map_source(src, base_dir)
     if "resolution" in m:
         kw["map_resolution"] = m["resolution"]
@@ -251,12 +245,12 @@ def parse_scenario(data: dict, where: str, base_dir: Path | None = None) -> Scen
     if "start" in team:
         start = team["start"]
         if not isinstance(start, list) or len(start) != 2:
-            raise ScenarioError(f"{where}: team.start = {_cut(start)}: must be one point [x, y] (metres)")
+            raise ScenarioError(f"{where}: team.start = {cut(start)}: must be one point [x, y] (metres)")
         kw["starts"] = (tuple(start),)
     if "starts" in team:
         starts = team["starts"]
         if not isinstance(starts, list) or not all(isinstance(p, list) for p in starts):
-            raise ScenarioError(f"{where}: team.starts = {_cut(starts)}: must be a list of points [[x, y], ...] (metres)")
+            raise ScenarioError(f"{where}: team.starts = {cut(starts)}: must be a list of points [[x, y], ...] (metres)")
         kw["starts"] = tuple(tuple(p) for p in starts)
     for k in ("robots", "spread", "sensor_range", "v_max", "comm_range", "link_loss", "walls_block_links"):
         if k in team:
@@ -264,7 +258,7 @@ def parse_scenario(data: dict, where: str, base_dir: Path | None = None) -> Scen
     if "lose" in faults:
         lose = faults["lose"]
         if not isinstance(lose, list) or not all(isinstance(p, list) and len(p) == 2 for p in lose):
-            raise ScenarioError(f"{where}: faults.lose = {_cut(lose)}: must be a list of [robot, t] pairs")
+            raise ScenarioError(f"{where}: faults.lose = {cut(lose)}: must be a list of [robot, t] pairs")
         kw["losses"] = tuple((p[0], p[1]) for p in lose)
     params = dict(strat)
     if "name" in params:
@@ -297,7 +291,7 @@ def auto_start(grid: Grid) -> tuple[float, float]:
 def build_simulation(scenario: Scenario) -> Simulation:
     """Load the map, build the policy and the simulator for ``scenario`` (validates everything)."""
     if not isinstance(scenario, Scenario):
-        raise ScenarioError(f"expected a troopers.Scenario, got {type(scenario).__name__} {_cut(scenario)}; "
+        raise ScenarioError(f"expected a troopers.Scenario, got {type(scenario).__name__} {cut(scenario)}; "
                             "read a scenario file with load_scenario(path)")
     for plugin in scenario.plugins:  # in a worker process, a scenario arrives without its plugins loaded
         load_plugin(plugin)

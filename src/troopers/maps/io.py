@@ -39,7 +39,7 @@ import numpy as np
 import yaml
 from PIL import Image, UnidentifiedImageError
 
-from ..errors import MapFormatError
+from ..errors import MapFormatError, cut, cut_text
 from ..grid import FREE, OCCUPIED, UNKNOWN, Grid
 from .builtin import BUILTIN_MAPS, builtin_map, builtin_names
 from .generate import GENERATORS, generate
@@ -103,7 +103,7 @@ def _pixels(img: Image.Image, where: str) -> tuple[np.ndarray, np.ndarray | None
         if vals.size and (vals.min() < 0 or vals.max() > 65535):
             raise MapFormatError(f"{where}: pixel values outside 0..65535 are not supported")
         return vals, None, 65535
-    raise MapFormatError(f"{where}: unsupported pixel format {mode!r}")
+    raise MapFormatError(f"{where}: unsupported pixel format {cut(mode)}")
 
 
 def classify_image(
@@ -143,7 +143,7 @@ def classify_image(
         For an unknown mode or an unsupported pixel format.
     """
     if mode not in _MODES:
-        raise MapFormatError(f"{where}: unknown mode {mode!r}; expected one of {', '.join(_MODES)}")
+        raise MapFormatError(f"{where}: unknown mode {cut(mode)}; expected one of {', '.join(_MODES)}")
     grey, alpha, vmax = _pixels(img, where)
     out = np.full(grey.shape, UNKNOWN, dtype=np.int8)
     if mode == "raw":
@@ -161,17 +161,27 @@ def classify_image(
     return np.ascontiguousarray(out[::-1])
 
 
+def _check_file(path: Path, what: str) -> None:
+    """Raise :class:`MapFormatError` unless ``path`` is a readable file (names too long, symlink
+    loops and the like included)."""
+    name = cut_text(str(path), 200)
+    try:
+        if not path.exists():
+            raise MapFormatError(f"{name}: {what} file not found")
+        if not path.is_file():
+            raise MapFormatError(f"{name}: {what} path is not a file")
+    except OSError as exc:
+        raise MapFormatError(f"{name}: cannot open the {what} file ({exc.strerror or type(exc).__name__})") from None
+
+
 def _open_image(path: Path) -> Image.Image:
-    if not path.exists():
-        raise MapFormatError(f"{path}: image file not found")
-    if not path.is_file():
-        raise MapFormatError(f"{path}: image path is not a file")
+    _check_file(path, "image")
     try:
         with Image.open(path) as img:
             img.load()
             return img.copy()
     except (UnidentifiedImageError, OSError, ValueError, SyntaxError, Image.DecompressionBombError) as exc:
-        raise MapFormatError(f"{path}: not an image Pillow can read ({exc})") from None
+        raise MapFormatError(f"{cut_text(str(path), 200)}: not an image Pillow can read ({cut_text(str(exc), 200)})") from None
 
 
 def _to_grid(classes: np.ndarray, resolution: float, origin: tuple[float, float], name: str, where: str) -> Grid:
@@ -186,24 +196,24 @@ def _to_grid(classes: np.ndarray, resolution: float, origin: tuple[float, float]
 
 def _number(where: str, key: str, value: Any) -> float:
     if isinstance(value, bool):
-        raise MapFormatError(f"{where}: {key} must be a number, got {value!r}")
+        raise MapFormatError(f"{where}: {key} must be a number, got {cut(value)}")
     if isinstance(value, str):
         try:
             value = float(value)
         except ValueError:
-            raise MapFormatError(f"{where}: {key} must be a number, got {value!r}") from None
+            raise MapFormatError(f"{where}: {key} must be a number, got {cut(value)}") from None
     if not isinstance(value, (int, float)):
-        raise MapFormatError(f"{where}: {key} must be a number, got {value!r}")
+        raise MapFormatError(f"{where}: {key} must be a number, got {cut(value)}")
     v = float(value)
     if not math.isfinite(v):
-        raise MapFormatError(f"{where}: {key} must be finite, got {value!r}")
+        raise MapFormatError(f"{where}: {key} must be finite, got {cut(value)}")
     return v
 
 
 def _check_resolution(where: str, value: Any) -> float:
     v = _number(where, "resolution", value)
     if v <= 0:
-        raise MapFormatError(f"{where}: resolution must be > 0 (metres per pixel), got {value!r}")
+        raise MapFormatError(f"{where}: resolution must be > 0 (metres per pixel), got {cut(value)}")
     return v
 
 
@@ -220,7 +230,7 @@ def _check_thresholds(where: str, occupied_thresh: Any, free_thresh: Any) -> tup
 
 def _check_origin(where: str, value: Any, allow_yaw: bool = True) -> tuple[float, float]:
     if not isinstance(value, (list, tuple)) or len(value) not in ((2, 3) if allow_yaw else (2,)):
-        raise MapFormatError(f"{where}: origin must be a list [x, y, yaw], got {value!r}")
+        raise MapFormatError(f"{where}: origin must be a list [x, y, yaw], got {cut(value)}")
     x = _number(where, "origin x", value[0])
     y = _number(where, "origin y", value[1])
     if len(value) == 3:
@@ -233,10 +243,34 @@ def _check_origin(where: str, value: Any, allow_yaw: bool = True) -> tuple[float
 def _check_negate(where: str, value: Any) -> bool:
     if value in (0, 1) and not isinstance(value, float):  # 0, 1, False, True
         return bool(value)
-    raise MapFormatError(f"{where}: negate must be 0 or 1, got {value!r}")
+    raise MapFormatError(f"{where}: negate must be 0 or 1, got {cut(value)}")
 
 
 # --------------------------------------------------------------------------- readers
+
+
+#: The longest map YAML file read [characters]: a ROS map file is a few lines.
+MAX_YAML_CHARS = 65536
+
+
+class _MapYamlLoader(yaml.SafeLoader):
+    """``yaml.safe_load`` with no aliases (``*name``: a few lines of them expand to gigabytes) and
+    no duplicate keys (which YAML would resolve silently, last one wins)."""
+
+    def compose_node(self, parent: Any, index: Any) -> Any:
+        if self.check_event(yaml.AliasEvent):
+            raise yaml.composer.ComposerError(None, None, "aliases (*name) are not allowed in a map file",
+                                              self.peek_event().start_mark)
+        return super().compose_node(parent, index)
+
+    def construct_mapping(self, node: Any, deep: bool = False) -> Any:
+        seen = set()
+        for key_node, _ in node.value:
+            key = key_node.value if isinstance(key_node, yaml.ScalarNode) else id(key_node)
+            if key in seen:
+                raise yaml.constructor.ConstructorError(None, None, f"duplicate key {cut(key)}", key_node.start_mark)
+            seen.add(key)
+        return super().construct_mapping(node, deep)
 
 
 def read_ros_map(yaml_path: str | os.PathLike[str]) -> Grid:
@@ -274,19 +308,19 @@ def read_ros_map(yaml_path: str | os.PathLike[str]) -> Grid:
     True
     """
     path = Path(yaml_path)
-    where = str(path)
-    if not path.exists():
-        raise MapFormatError(f"{where}: map file not found")
-    if not path.is_file():
-        raise MapFormatError(f"{where}: map path is not a file")
+    where = cut_text(str(path), 200)
+    _check_file(path, "map")
     try:
         text = path.read_text(encoding="utf-8")
     except (OSError, UnicodeDecodeError) as exc:
         raise MapFormatError(f"{where}: cannot read map file ({exc})") from None
+    if len(text) > MAX_YAML_CHARS:
+        raise MapFormatError(f"{where}: {len(text)} characters; a ROS map file is a few lines "
+                             f"(at most {MAX_YAML_CHARS} characters are read)")
     try:
-        data = yaml.safe_load(text)
+        data = yaml.load(text, Loader=_MapYamlLoader)  # noqa: S506 - a safe loader, stricter still
     except yaml.YAMLError as exc:
-        raise MapFormatError(f"{where}: YAML syntax error: {exc}") from None
+        raise MapFormatError(f"{where}: YAML syntax error: {cut_text(str(exc))}") from None
     if not isinstance(data, Mapping):
         raise MapFormatError(f"{where}: expected a YAML mapping of map keys, got {type(data).__name__}")
     unknown = sorted(str(k) for k in data if k not in ROS_KEYS)
@@ -296,15 +330,15 @@ def read_ros_map(yaml_path: str | os.PathLike[str]) -> Grid:
         )
     for key in ("image", "resolution", "origin"):
         if key not in data:
-            raise MapFormatError(f"{where}: missing required key {key!r}")
+            raise MapFormatError(f"{where}: missing required key {cut(key)}")
     image = data["image"]
     if not isinstance(image, str) or not image.strip():
-        raise MapFormatError(f"{where}: image must be a file name, got {image!r}")
+        raise MapFormatError(f"{where}: image must be a file name, got {cut(image)}")
     resolution = _check_resolution(where, data["resolution"])
     origin = _check_origin(where, data["origin"])
     mode = data.get("mode", "trinary")
     if mode not in _MODES:
-        raise MapFormatError(f"{where}: unknown mode {mode!r}; expected one of {', '.join(_MODES)}")
+        raise MapFormatError(f"{where}: unknown mode {cut(mode)}; expected one of {', '.join(_MODES)}")
     negate = _check_negate(where, data.get("negate", 0))
     occ_t, free_t = _check_thresholds(where, data.get("occupied_thresh", 0.65), data.get("free_thresh", 0.25))
     image_path = Path(image)
@@ -429,8 +463,8 @@ def write_ros_map(grid: Grid, yaml_path: str | os.PathLike[str], image_name: str
         f"resolution: {float(grid.resolution)!r}\n"
         f"origin: [{float(ox)!r}, {float(oy)!r}, 0.0]\n"
         "negate: 0\n"
-        f"occupied_thresh: {_WRITE_OCCUPIED_THRESH!r}\n"
-        f"free_thresh: {_WRITE_FREE_THRESH!r}\n"
+        f"occupied_thresh: {cut(_WRITE_OCCUPIED_THRESH)}\n"
+        f"free_thresh: {cut(_WRITE_FREE_THRESH)}\n"
     )
     _atomic_write(ypath, lambda fh: fh.write(text.encode("utf-8")))
     return ypath
@@ -456,17 +490,17 @@ def _load_generated(spec: str) -> Grid:
     parts = spec.split(":")
     usage = "expected gen:KIND:SEED[:key=value...], e.g. gen:rooms:3"
     if len(parts) < 3:
-        raise MapFormatError(f"map spec {spec!r}: {usage}")
+        raise MapFormatError(f"map spec {cut(spec)}: {usage}")
     kind, seed_text = parts[1], parts[2]
     try:
         seed = int(seed_text)
     except ValueError:
-        raise MapFormatError(f"map spec {spec!r}: seed {seed_text!r} is not an integer; {usage}") from None
+        raise MapFormatError(f"map spec {cut(spec)}: seed {cut(seed_text)} is not an integer; {usage}") from None
     params: dict[str, Any] = {}
     for item in parts[3:]:
         key, sep, value = item.partition("=")
         if not sep or not key:
-            raise MapFormatError(f"map spec {spec!r}: parameter {item!r} is not key=value; {usage}")
+            raise MapFormatError(f"map spec {cut(spec)}: parameter {cut(item)} is not key=value; {usage}")
         params[key.strip()] = _parse_value(value.strip())
     return generate(kind, seed, **params)
 
@@ -514,7 +548,7 @@ def load_map(
     """
     text = os.fspath(spec)
     if not isinstance(text, str):
-        raise MapFormatError(f"map spec must be a path or a name, got {spec!r}")
+        raise MapFormatError(f"map spec must be a path or a name, got {cut(spec)}")
     if not isinstance(spec, os.PathLike):
         if text.startswith("gen:"):
             return _load_generated(text)
@@ -534,6 +568,6 @@ def load_map(
             f"use a .yaml ROS map or an image ({', '.join(sorted(IMAGE_SUFFIXES))})"
         )
     raise MapFormatError(
-        f"unknown map {text!r}: not a map file, a built-in map ({', '.join(builtin_names())}) "
+        f"unknown map {cut(text)}: not a map file, a built-in map ({', '.join(builtin_names())}) "
         f"or a generator spec gen:KIND:SEED (kinds: {', '.join(GENERATORS)})"
     )
