@@ -167,3 +167,17 @@ def test_map_yaml_that_would_hang_or_mislead_is_refused(bad, capsys, text, messa
     assert main(["maps", "show", str(bad / "evil.yaml"), "--out", str(bad / "out.png")]) == 2
     err = capsys.readouterr().err
     assert message in err and len(err) < 600 and not (bad / "out.png").exists(), err
+
+
+def test_a_map_image_above_the_cell_limit_is_refused_before_decoding(bad, capsys, monkeypatch):
+    Image.new("1", (12000, 12000), 1).save(bad / "huge.png")  # a few hundred KB, 144 million cells
+    (bad / "huge.yaml").write_text(ROS.format(image="huge.png"))
+    assert main(["maps", "show", str(bad / "huge.yaml"), "--out", str(bad / "out.png")]) == 2
+    err = capsys.readouterr().err
+    assert "12000 x 12000 = 144000000 cells, more than the limit of 67108864" in err and "TROOPERS_MAX_MAP_CELLS" in err
+    monkeypatch.setenv("TROOPERS_MAX_MAP_CELLS", "100")
+    assert main(["maps", "show", str(bad / "white.png"), "--resolution", "0.05", "--out", str(bad / "out.png")]) == 2
+    assert "40 x 40 = 1600 cells, more than the limit of 100" in capsys.readouterr().err
+    monkeypatch.setenv("TROOPERS_MAX_MAP_CELLS", "lots")
+    assert main(["maps", "show", str(bad / "white.png"), "--resolution", "0.05", "--out", str(bad / "out.png")]) == 2
+    assert "TROOPERS_MAX_MAP_CELLS = 'lots'" in capsys.readouterr().err

@@ -174,14 +174,42 @@ def _check_file(path: Path, what: str) -> None:
         raise MapFormatError(f"{name}: cannot open the {what} file ({exc.strerror or type(exc).__name__})") from None
 
 
+#: The most cells a map may have (8192 x 8192), checked from the image header before it is
+#: decoded; the environment variable ``TROOPERS_MAX_MAP_CELLS`` raises (or lowers) it.
+MAX_MAP_CELLS = 8192 * 8192
+
+
+def max_map_cells() -> int:
+    """:data:`MAX_MAP_CELLS`, or the value of ``TROOPERS_MAX_MAP_CELLS``."""
+    value = os.environ.get("TROOPERS_MAX_MAP_CELLS")
+    if value is None:
+        return MAX_MAP_CELLS
+    try:
+        limit = int(value)
+    except ValueError:
+        limit = 0
+    if limit < 1:
+        raise MapFormatError(f"TROOPERS_MAX_MAP_CELLS = {cut(value)}: must be a whole number >= 1")
+    return limit
+
+
 def _open_image(path: Path) -> Image.Image:
     _check_file(path, "image")
+    limit = max_map_cells()
+    previous = Image.MAX_IMAGE_PIXELS
+    Image.MAX_IMAGE_PIXELS = None  # our own limit, checked below from the header, replaces Pillow's
     try:
         with Image.open(path) as img:
+            w, h = img.size
+            if w * h > limit:
+                raise MapFormatError(f"{cut_text(str(path), 200)}: {w} x {h} = {w * h} cells, more than the "
+                                     f"limit of {limit} (set TROOPERS_MAX_MAP_CELLS to allow more)")
             img.load()
             return img.copy()
     except (UnidentifiedImageError, OSError, ValueError, SyntaxError, Image.DecompressionBombError) as exc:
         raise MapFormatError(f"{cut_text(str(path), 200)}: not an image Pillow can read ({cut_text(str(exc), 200)})") from None
+    finally:
+        Image.MAX_IMAGE_PIXELS = previous
 
 
 def _to_grid(classes: np.ndarray, resolution: float, origin: tuple[float, float], name: str, where: str) -> Grid:
