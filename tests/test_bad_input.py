@@ -181,3 +181,22 @@ def test_a_map_image_above_the_cell_limit_is_refused_before_decoding(bad, capsys
     monkeypatch.setenv("TROOPERS_MAX_MAP_CELLS", "lots")
     assert main(["maps", "show", str(bad / "white.png"), "--resolution", "0.05", "--out", str(bad / "out.png")]) == 2
     assert "TROOPERS_MAX_MAP_CELLS = 'lots'" in capsys.readouterr().err
+
+
+@pytest.mark.parametrize("args, message", [
+    (["--dt", "1e-12"], "this run would need about"),
+    (["--dt", "5"], "farther than it senses (sensor_range = 2.0 m); use dt <= 2 s"),
+])
+def test_runs_that_cannot_fit_or_cannot_sense_are_refused_up_front(bad, capsys, args, message):
+    assert main(["run", *args, "--out", str(bad / "out"), "--quiet"]) == 2
+    assert message in capsys.readouterr().err and not (bad / "out").exists()
+
+
+def test_huge_sensor_ranges_and_stall_windows_allocate_no_more_than_the_map(tmp_path):
+    from troopers.sim import memory_estimate
+
+    small, huge = (memory_estimate((200, 200), 3, r, 3000) for r in (40.0, 6000.0))
+    assert huge["scan buffers"] <= 3 * (4 * 256 * 256 + 8 * 200 * 200)  # capped at the map, not the disc
+    assert small["scan buffers"] < huge["scan buffers"]
+    for args in (["--sensor-range", "300"], ["--stall-time", "1e9", "--t-max", "5"]):
+        assert main(["run", *args, "--t-max", "5", "--out", str(tmp_path / "out"), "--quiet", "--no-figures"]) == 0

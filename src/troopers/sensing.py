@@ -36,7 +36,7 @@ from numba import njit
 
 from .segment import EPS_MOVE, crosses_inside, sight_blocker
 
-__all__ = ["sense", "visible_cells_oracle", "disc_cell_count", "blocker_cache", "FACE_INSET"]
+__all__ = ["sense", "visible_cells_oracle", "disc_cell_count", "blocker_side", "blocker_cache", "FACE_INSET"]
 
 
 FACE_INSET = 0.05  # cells: how far inside a face the sensor aims at it (no grazing-angle hits)
@@ -269,17 +269,26 @@ def sense(
     return n_new, n_seen, n_expl
 
 
-def disc_cell_count(radius: float) -> int:
-    """An upper bound on the cells one scan of radius ``radius`` (cells) can visit."""
+def disc_cell_count(radius: float, shape: tuple[int, int] | None = None) -> int:
+    """An upper bound on the cells one scan of radius ``radius`` (cells) can visit (no more than
+    the map of ``shape`` holds)."""
     side = 2 * (int(np.ceil(radius)) + 1) + 1
-    return side * side
+    return side * side if shape is None else min(side * side, shape[0] * shape[1])
 
 
-def blocker_cache(n_robots: int, radius: float) -> np.ndarray:
-    """An empty blocker cache for :func:`sense`: ``int32 [robot, P, P]`` of -1, with ``P`` the
-    smallest power of two that holds a scan's window (so no two cells of one scan share a slot)."""
+def blocker_side(radius: float, shape: tuple[int, int] | None = None) -> int:
+    """``P`` of :func:`blocker_cache`: the smallest power of two that holds a scan's window, or
+    the map (of ``shape``) when that is smaller, so that no two cells of one scan share a slot."""
     side = 2 * (int(np.ceil(radius)) + 1) + 1
-    return np.full((n_robots, 1 << (side - 1).bit_length(), 1 << (side - 1).bit_length()), -1, dtype=np.int32)
+    if shape is not None:
+        side = min(side, max(shape))
+    return 1 << (side - 1).bit_length()
+
+
+def blocker_cache(n_robots: int, radius: float, shape: tuple[int, int] | None = None) -> np.ndarray:
+    """An empty blocker cache for :func:`sense`: ``int32 [robot, P, P]`` of -1 (:func:`blocker_side`)."""
+    p = blocker_side(radius, shape)
+    return np.full((n_robots, p, p), -1, dtype=np.int32)
 
 
 def visible_cells_oracle(truth: np.ndarray, x: float, y: float, radius: float) -> np.ndarray:

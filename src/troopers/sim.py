@@ -29,11 +29,11 @@ from .metrics import Result, Series
 from .motion import follow_paths, integrate_forces
 from .planning import Planner
 from .policies.base import Action, Policy
-from .sensing import blocker_cache, disc_cell_count, sense
+from .sensing import blocker_cache, blocker_side, disc_cell_count, sense
 from .team import Deployment, components, deploy, pairwise_line_of_sight, reachable_free
 from .view import Route, TeamView
 
-__all__ = ["SimConfig", "Simulation"]
+__all__ = ["SimConfig", "Simulation", "memory_estimate", "check_memory"]
 
 
 @dataclass(frozen=True)
@@ -95,6 +95,47 @@ class SimConfig:
                 raise ScenarioError(f"{f.name} = {value!r}: must be finite ({unit})")
         if self.dt > self.t_max:
             raise ScenarioError(f"dt = {self.dt} is longer than t_max = {self.t_max}")
+        if self.v_max * self.dt > self.sensor_range:
+            raise ScenarioError(
+                f"dt = {self.dt} s: at v_max = {self.v_max} m/s a robot moves {self.v_max * self.dt:g} m in a step, "
+                f"farther than it senses (sensor_range = {self.sensor_range} m); use dt <= "
+                f"{self.sensor_range / self.v_max:g} s")
+
+
+def memory_estimate(shape: tuple[int, int], robots: int, sensor_cells: float, steps: int) -> dict[str, int]:
+    """Bytes a run will hold at most, by what holds them: the maps (ground truth, a belief per
+    sub-team, the planner's buffers), each robot's own sensed cells (a bit per cell), the scan
+    buffers and the per-step history of ``steps`` steps (positions, roles, time, coverage)."""
+    cells = shape[0] * shape[1]
+    p = blocker_side(sensor_cells, shape)
+    return {"maps and planner buffers": cells * (1 + 1 + 1 + 1 + 8 + 4 + 8) + robots * cells,
+            "each robot's sensed cells": robots * shape[0] * ((shape[1] + 7) // 8),
+            "scan buffers": robots * (4 * p * p + 8 * disc_cell_count(sensor_cells, shape)),
+            "per-step history": (steps + 1) * (robots * (16 + 8 + 1) + 16)}
+
+
+def check_memory(estimate: dict[str, int]) -> None:
+    """Refuse a run whose :func:`memory_estimate` exceeds ``TROOPERS_MAX_RUN_BYTES`` (default:
+    80 % of this machine's memory), naming what takes the most."""
+    import os
+
+    limit_text = os.environ.get("TROOPERS_MAX_RUN_BYTES")
+    if limit_text is not None:
+        try:
+            limit = int(float(limit_text))
+        except ValueError:
+            raise ScenarioError(f"TROOPERS_MAX_RUN_BYTES = {limit_text!r}: must be a number of bytes") from None
+    else:
+        try:
+            limit = int(0.8 * os.sysconf("SC_PAGE_SIZE") * os.sysconf("SC_PHYS_PAGES"))
+        except (ValueError, OSError, AttributeError):
+            return
+    total = sum(estimate.values())
+    if total > limit:
+        worst = max(estimate, key=estimate.__getitem__)
+        raise ScenarioError(f"this run would need about {total / 2**30:.1f} GiB ({worst}: {estimate[worst] / 2**30:.1f} GiB), "
+                            f"more than the {limit / 2**30:.1f} GiB allowed; reduce the map, the sensor range, "
+                            "the team or t_max / dt (or set TROOPERS_MAX_RUN_BYTES)")
 
 
 class Simulation:
@@ -134,8 +175,15 @@ class Simulation:
         for robot, _ in self.config.losses:
             if robot >= self.n_robots:
                 raise ScenarioError(f"lose {robot}@...: there are only {self.n_robots} robots (0-{self.n_robots - 1})")
-        self._stall_steps = max(1, int(round(self.config.stall_time / self.config.dt)))
+        # a stall window longer than the mission never closes: no longer a buffer than the mission
+        self._stall_steps = max(1, min(int(round(self.config.stall_time / self.config.dt)), self.max_steps + 1))
+        check_memory(memory_estimate(grid.shape, self.n_robots, self.sensor_cells, self.max_steps))
         self.seed: int | None = None
+
+    @property
+    def max_steps(self) -> int:
+        """Steps until ``t_max``."""
+        return int(math.ceil(self.config.t_max / self.config.dt - 1e-9))
 
     # ----------------------------------------------------------------- state a policy may read
     def belief_of(self, robot: int) -> BeliefMap:
@@ -171,10 +219,10 @@ class Simulation:
         self._seen = np.zeros(self.grid.shape, dtype=np.uint8)
         self._own_bits = np.zeros((n, self.grid.shape[0], (self.grid.shape[1] + 7) // 8), dtype=np.uint8)
         self.own_count = np.zeros(n, dtype=np.int64)
-        self._blockers = blocker_cache(n, self.sensor_cells)
+        self._blockers = blocker_cache(n, self.sensor_cells, self.grid.shape)
         self.n_seen = 0
         self.n_explored = 0
-        self._new_cells = np.empty(n * disc_cell_count(self.sensor_cells), dtype=np.int64)
+        self._new_cells = np.empty(n * disc_cell_count(self.sensor_cells, self.grid.shape), dtype=np.int64)
         self.travelled = np.zeros(n)
         self.contacts = np.zeros(n, dtype=np.int64)
         self._wp = np.empty((0, 2))
