@@ -200,3 +200,12 @@ def test_huge_sensor_ranges_and_stall_windows_allocate_no_more_than_the_map(tmp_
     assert small["scan buffers"] < huge["scan buffers"]
     for args in (["--sensor-range", "300"], ["--stall-time", "1e9", "--t-max", "5"]):
         assert main(["run", *args, "--t-max", "5", "--out", str(tmp_path / "out"), "--quiet", "--no-figures"]) == 0
+
+
+def test_sweeps_and_comparisons_of_too_many_trials_are_refused_before_they_are_built(bad, capsys):
+    (bad / "big.toml").write_text('seeds = 1000000\n\n[vary]\n"team.robots" = [1, 2, 3]\n"strategy.name" = ["leader", "nearest"]\n')
+    assert main(["sweep", str(bad / "big.toml"), "--out", str(bad / "out")]) == 2
+    assert "6000000 trials, more than the limit of 100000 (set TROOPERS_MAX_TRIALS" in capsys.readouterr().err
+    assert main(["compare", "--seeds", "1000000000", "--out", str(bad / "out")]) == 2
+    assert "compare: 3000000000 trials, more than the limit" in capsys.readouterr().err
+    assert not (bad / "out").exists()

@@ -327,6 +327,9 @@ def compare_cmd(
             raise _UsageError(f"--strategies: unknown strategy {name!r}; choose from {', '.join(strategy_names())}")
     if not names:
         raise _UsageError("--strategies: give at least one strategy")
+    from .experiments import check_trial_count
+
+    check_trial_count(len(names) * seeds, "compare")
     if seeds < 1:
         raise _UsageError(f"--seeds {seeds}: must be >= 1")
     if workers is not None and workers < 1:

@@ -58,7 +58,7 @@ from .scenario import Scenario, parse_scenario, read_toml, resolve_map_source, r
 from .stats import SUMMARY_COLUMNS, markdown_table, summarize_runs
 
 __all__ = ["Sweep", "Trial", "SweepRun", "load_sweep", "parse_sweep", "trial_seeds", "run_trial", "run_sweep",
-           "open_executor", "RespawningProcessPool", "WORKER_RETRIES", "read_runs", "read_coverage", "summarize", "RUN_METRICS"]
+           "open_executor", "RespawningProcessPool", "WORKER_RETRIES", "MAX_TRIALS", "check_trial_count", "read_runs", "read_coverage", "summarize", "RUN_METRICS"]
 
 #: The summary metrics of a run that ``runs.csv`` holds (lists as JSON); ``events`` and the
 #: wall-clock time are left out (the time goes to ``timings.csv``).
@@ -145,6 +145,22 @@ def load_sweep(path: str | Path) -> Sweep:
     return parse_sweep(read_toml(path, "sweep"), where=str(path), base_dir=path.parent)
 
 
+#: The most trials a sweep or a comparison may have; ``TROOPERS_MAX_TRIALS`` raises it.
+MAX_TRIALS = 100_000
+
+
+def check_trial_count(n: int, where: str) -> None:
+    """Refuse ``n`` trials above :data:`MAX_TRIALS` (or ``TROOPERS_MAX_TRIALS``) before any is built."""
+    text = os.environ.get("TROOPERS_MAX_TRIALS")
+    try:
+        limit = MAX_TRIALS if text is None else int(text)
+    except ValueError:
+        raise ScenarioError(f"TROOPERS_MAX_TRIALS = {text!r}: must be a whole number") from None
+    if n > limit:
+        raise ScenarioError(f"{where}: {n} trials, more than the limit of {limit} "
+                            "(set TROOPERS_MAX_TRIALS to allow more)")
+
+
 def parse_sweep(data: dict, where: str = "sweep", base_dir: Path | None = None) -> Sweep:
     """Validate the table of a sweep file (paths are relative to ``base_dir``)."""
     base_dir = base_dir or Path(".")
@@ -182,6 +198,7 @@ def parse_sweep(data: dict, where: str = "sweep", base_dir: Path | None = None) 
         bases[s] = (read_toml(base_dir / s), (base_dir / s).parent)
 
     factors = tuple((k, tuple(v)) for k, v in vary.items())
+    check_trial_count(math.prod(len(v) for _, v in factors) * seeds, where)
     seed_list = trial_seeds(root, seeds)
     trials: list[Trial] = []
     for combo in itertools.product(*(v for _, v in factors)):
