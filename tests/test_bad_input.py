@@ -44,6 +44,8 @@ def bad(tmp_path):
     Image.fromarray(np.full((40, 40), 255, np.uint8)).save(tmp_path / "white.png")
     (tmp_path / "folder.yaml").mkdir()
     (tmp_path / "folder.toml").mkdir()
+    (tmp_path / "loop.yaml").symlink_to(tmp_path / "loop2.yaml")
+    (tmp_path / "loop2.yaml").symlink_to(tmp_path / "loop.yaml")
     return tmp_path
 
 
@@ -103,6 +105,10 @@ CASES = (
         (["maps", "generate", "blob", "--out", "{d}/out.yaml"], "unknown map generator 'blob'"),
         (["maps", "convert", "open", "{d}/out.png"], "FILE.yaml"),
         (["animate", "{d}/nope"], "not a folder"),
+        (["animate", "{d}/afile"], "afile: not a folder (give the output folder of `troopers run`)"),
+        (["run", "--map", "{d}/black.yaml", "--resolution", "0.1", "--out", "{d}/out"],
+         "a resolution applies to plain images only"),
+        (["run", "--map", "{d}/loop.yaml", "--out", "{d}/out"], "a symbolic link that leads nowhere"),
         (["animate", "{d}/folder.toml"], "manifest.json: manifest file not found"),
         (["reproduce", "--seeds", "1", "--out", "{d}/afile"], "not a folder"),
         (["frobnicate"], "No such command"),

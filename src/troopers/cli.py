@@ -386,6 +386,8 @@ def animate_cmd(
         raise _UsageError(f"--fps {fps}: must be a number > 0")
     if frames < 2:
         raise _UsageError(f"--frames {frames}: must be >= 2")
+    if run_dir.exists() and not run_dir.is_dir():
+        raise _UsageError(f"{run_dir}: not a folder (give the output folder of `troopers run`)")
     gif, mp4 = _animation_targets(out or run_dir / "animation.gif")
     for target in (gif, mp4):
         if target is not None:

@@ -167,6 +167,8 @@ def _check_file(path: Path, what: str) -> None:
     name = cut_text(str(path), 200)
     try:
         if not path.exists():
+            if path.is_symlink():
+                raise MapFormatError(f"{name}: a symbolic link that leads nowhere (a loop, or a missing target)")
             raise MapFormatError(f"{name}: {what} file not found")
         if not path.is_file():
             raise MapFormatError(f"{name}: {what} path is not a file")
@@ -553,7 +555,7 @@ def load_map(
         * ``"gen:KIND:SEED"`` with optional ``":key=value"`` parameters, e.g. ``"gen:rooms:3"``
           or ``"gen:cave:7:fill=0.4"`` (:func:`~troopers.maps.generate.generate`).
     resolution
-        Metres per pixel of a plain image (ignored otherwise).
+        Metres per pixel of a plain image (an error for any other map, which has its own).
     origin
         World ``(x, y)`` of a plain image's lower-left corner (ignored otherwise).
 
@@ -577,6 +579,9 @@ def load_map(
     text = os.fspath(spec)
     if not isinstance(text, str):
         raise MapFormatError(f"map spec must be a path or a name, got {cut(spec)}")
+    if resolution is not None and Path(text).suffix.lower() not in IMAGE_SUFFIXES:
+        raise MapFormatError(f"{cut_text(text, 200)}: a resolution applies to plain images only; "
+                             "this map gives its own (leave --resolution / map.resolution out)")
     if not isinstance(spec, os.PathLike):
         if text.startswith("gen:"):
             return _load_generated(text)
