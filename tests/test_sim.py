@@ -5,10 +5,12 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
+from troopers import Scenario
 from troopers.errors import ScenarioError, StartPositionError
 from troopers.grid import Grid
 from troopers.maps import builtin_map, load_map
 from troopers.policies import make_policy
+from troopers.scenario import build_simulation
 from troopers.sim import SimConfig, Simulation
 from troopers.team import Deployment
 
@@ -61,3 +63,12 @@ def test_nearest_completes_real_maps(shared_maps, name):
     assert r.termination == "complete"
     assert r.explored_fraction >= 0.99
     assert r.wall_contacts == 0
+
+
+def test_the_per_step_history_costs_a_fixed_number_of_bytes_per_step():
+    sim = build_simulation(Scenario(map="paper-fig6", robots=3, strategy="field", t_max=300.0, stall_time=1000.0, seed=2))
+    r = sim.run(seed=2)
+    s = sim.series
+    held = sum(a.nbytes for a in (s._t, s._explored, s._xy, s._roles, s._driven))
+    assert r.steps + 1 == len(s.t) == 3001 and held <= 2 * len(s.t) * (25 * 3 + 16)  # arrays that double
+    assert (r.trajectories == s.xy).all() and (r.t == s.t).all()

@@ -35,21 +35,51 @@ CLEARANCE_CAP = 0.5
 
 class Series:
     """Per-step records: time, explored fraction, positions (metres), roles and which robots the
-    potential field moved in the step that led there."""
+    potential field moved in the step that led there; kept in arrays that double when full, so a
+    step costs ``25 n + 16`` bytes (``n`` robots) however long the mission."""
 
-    def __init__(self) -> None:
-        self.t: list[float] = []
-        self.explored: list[float] = []
-        self.xy: list[np.ndarray] = []
-        self.roles: list[np.ndarray] = []
-        self.field_driven: list[np.ndarray] = []
+    def __init__(self, robots: int, capacity: int = 1024) -> None:
+        self._n = 0
+        self._t = np.empty(capacity)
+        self._explored = np.empty(capacity)
+        self._xy = np.empty((capacity, robots, 2))
+        self._roles = np.empty((capacity, robots), dtype=np.int64)
+        self._driven = np.empty((capacity, robots), dtype=bool)
 
     def record(self, sim: "Simulation") -> None:
-        self.t.append(sim.t)
-        self.explored.append(sim.n_explored / sim._n_reach_free)
-        self.xy.append(sim.xy_world)
-        self.roles.append(sim.roles.copy())
-        self.field_driven.append(sim.field_driven.copy())
+        if self._n == len(self._t):
+            for name in ("_t", "_explored", "_xy", "_roles", "_driven"):
+                old = getattr(self, name)
+                grown = np.empty((2 * len(old), *old.shape[1:]), dtype=old.dtype)
+                grown[: len(old)] = old
+                setattr(self, name, grown)
+        k = self._n
+        self._t[k] = sim.t
+        self._explored[k] = sim.n_explored / sim._n_reach_free
+        self._xy[k] = sim.xy_world
+        self._roles[k] = sim.roles
+        self._driven[k] = sim.field_driven
+        self._n += 1
+
+    @property
+    def t(self) -> np.ndarray:
+        return self._t[: self._n]
+
+    @property
+    def explored(self) -> np.ndarray:
+        return self._explored[: self._n]
+
+    @property
+    def xy(self) -> np.ndarray:
+        return self._xy[: self._n]
+
+    @property
+    def roles(self) -> np.ndarray:
+        return self._roles[: self._n]
+
+    @property
+    def field_driven(self) -> np.ndarray:
+        return self._driven[: self._n]
 
 
 def first_time_at(t: np.ndarray, fraction: np.ndarray, level: float) -> float | None:
@@ -115,8 +145,8 @@ class Result:
     @classmethod
     def from_sim(cls, sim: "Simulation", wall_clock_s: float) -> "Result":
         s = sim.series
-        t = np.asarray(s.t)
-        ex = np.asarray(s.explored)
+        t = s.t.copy()
+        ex = s.explored.copy()
         own = sim.own_count.astype(np.float64)
         summary: dict[str, Any] = {
             "strategy": sim.policy.name,
@@ -148,8 +178,8 @@ class Result:
             "events": list(sim.events),
         }
         belief = np.max(np.stack([b.known for b in sim.beliefs]), axis=0) if sim.beliefs else None
-        return cls(summary=summary, t=t, explored=ex, trajectories=np.asarray(s.xy),
-                   roles=np.asarray(s.roles), belief=belief, grid=sim.grid, events=list(sim.events))
+        return cls(summary=summary, t=t, explored=ex, trajectories=s.xy.copy(),
+                   roles=s.roles.copy(), belief=belief, grid=sim.grid, events=list(sim.events))
 
     def to_frame(self) -> Any:
         """The coverage series as a ``pandas.DataFrame`` (``t``, ``explored_fraction``).

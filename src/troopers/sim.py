@@ -245,7 +245,7 @@ class Simulation:
         self._last_new_t = 0.0
         self._sense()
         self._share()
-        self.series = Series()
+        self.series = Series(n)
         self.series.record(self)
         self.view = TeamView(self)
         self.policy.reset(self.view, np.random.default_rng(policy_ss))
