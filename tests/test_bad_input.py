@@ -215,3 +215,19 @@ def test_sweeps_and_comparisons_of_too_many_trials_are_refused_before_they_are_b
     assert main(["compare", "--seeds", "1000000000", "--out", str(bad / "out")]) == 2
     assert "compare: 3000000000 trials, more than the limit" in capsys.readouterr().err
     assert not (bad / "out").exists()
+
+
+@pytest.mark.parametrize("name, text, message", [
+    ("summary.json", "[1, 2]", "summary.json: must be a JSON object of summary metrics, got list"),
+    ("manifest.json", "[" * 200_000 + "]" * 200_000, "manifest.json: not valid JSON"),
+    ("manifest.json", '{"scenario": {"params": [["k_att"]]}}', "must be (name, value) pairs"),
+])
+def test_animate_on_a_damaged_run_folder_gives_one_message(tmp_path, capsys, name, text, message):
+    pytest.importorskip("matplotlib")
+    run = tmp_path / "run"
+    assert main(["run", "--map", "open", "--robots", "1", "--start", "1,1", "--t-max", "3", "--out", str(run),
+                 "--quiet", "--no-figures"]) == 0
+    (run / name).write_text(text)
+    assert main(["animate", str(run), "--frames", "5", "--quiet"]) == 2
+    err = capsys.readouterr().err
+    assert message in err and "Traceback" not in err and len(err) < 600

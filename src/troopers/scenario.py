@@ -46,7 +46,7 @@ from typing import Any
 import numpy as np
 from scipy import ndimage
 
-from .errors import ScenarioError, TroopersError, cut
+from .errors import ScenarioError, TroopersError, cut, cut_text
 from .grid import Grid
 from .maps import load_map
 from .metrics import Result
@@ -368,8 +368,8 @@ def read_manifest(path: str | Path) -> tuple[Scenario, dict[str, Any]]:
     text = _read_text(path, "manifest", " (a run folder written by `troopers run` has one)")
     try:
         manifest = json.loads(text)
-    except json.JSONDecodeError as exc:
-        raise ScenarioError(f"{where}: not valid JSON ({exc})") from None
+    except (json.JSONDecodeError, RecursionError) as exc:
+        raise ScenarioError(f"{where}: not valid JSON ({cut_text(str(exc) or 'nested too deep', 200)})") from None
     if not isinstance(manifest, dict) or "scenario" not in manifest:
         raise ScenarioError(f"{where}: no 'scenario' entry; not a manifest written by `troopers run`")
     return scenario_from_dict(manifest["scenario"], where), manifest

@@ -22,7 +22,7 @@ from typing import TYPE_CHECKING, Callable
 
 import numpy as np
 
-from .errors import ReplayError
+from .errors import ReplayError, cut_text
 from .scenario import build_simulation, read_manifest
 
 if TYPE_CHECKING:
@@ -131,18 +131,24 @@ class Recorder:
 def _summary_of(run_dir: Path) -> dict:
     path = run_dir / "summary.json"
     try:
-        return json.loads(path.read_text(encoding="utf-8"))
+        summary = json.loads(path.read_text(encoding="utf-8"))
     except FileNotFoundError:
         raise ReplayError(f"{path}: not found; it is needed to check the replay") from None
-    except (OSError, UnicodeDecodeError, json.JSONDecodeError) as exc:
-        raise ReplayError(f"{path}: unreadable ({exc})") from None
+    except (OSError, UnicodeDecodeError, json.JSONDecodeError, RecursionError) as exc:
+        raise ReplayError(f"{path}: unreadable ({cut_text(str(exc) or type(exc).__name__, 200)})") from None
+    if not isinstance(summary, dict):
+        raise ReplayError(f"{path}: must be a JSON object of summary metrics, got {type(summary).__name__}")
+    return summary
 
 
 def _version_changes(manifest: dict) -> list[str]:
     from importlib import metadata
 
     changes = []
-    for pkg, recorded in (manifest.get("versions") or {}).items():
+    versions = manifest.get("versions")
+    if not isinstance(versions, dict):
+        return ["versions: not recorded as a table of package versions"] if versions is not None else []
+    for pkg, recorded in versions.items():
         try:
             now = metadata.version(pkg)
         except metadata.PackageNotFoundError:
