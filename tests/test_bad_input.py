@@ -106,6 +106,7 @@ CASES = (
         (["maps", "convert", "open", "{d}/out.png"], "FILE.yaml"),
         (["animate", "{d}/nope"], "not a folder"),
         (["animate", "{d}/afile"], "afile: not a folder (give the output folder of `troopers run`)"),
+        (["run", "--map", "{d}/white.png", "--resolution", "1e-300", "--out", "{d}/out"], "is outside [0.0001, 1000]"),
         (["run", "--map", "{d}/black.yaml", "--resolution", "0.1", "--out", "{d}/out"],
          "a resolution applies to plain images only"),
         (["run", "--map", "{d}/loop.yaml", "--out", "{d}/out"], "a symbolic link that leads nowhere"),

@@ -169,7 +169,8 @@ class Simulation:
         self.config = config or SimConfig()
         self.n_robots = deployment.robots
         self.resolution = grid.resolution
-        self.sensor_cells = self.config.sensor_range / grid.resolution
+        # a sensor that reaches past the whole map senses what one reaching its diagonal does
+        self.sensor_cells = min(self.config.sensor_range / grid.resolution, math.hypot(*grid.shape) + 2.0)
         self.truth = grid.occupied.astype(np.int8)
         self.planner = Planner(grid.shape)
         for robot, _ in self.config.losses:

@@ -240,10 +240,17 @@ def _number(where: str, key: str, value: Any) -> float:
     return v
 
 
+#: Cell sizes accepted [m]: from a tenth of a millimetre to a kilometre.
+RESOLUTION_RANGE = (1e-4, 1e3)
+
+
 def _check_resolution(where: str, value: Any) -> float:
     v = _number(where, "resolution", value)
     if v <= 0:
         raise MapFormatError(f"{where}: resolution must be > 0 (metres per pixel), got {cut(value)}")
+    low, high = RESOLUTION_RANGE
+    if not low <= v <= high:
+        raise MapFormatError(f"{where}: resolution = {cut(value)} metres per pixel is outside [{low:g}, {high:g}]")
     return v
 
 
