@@ -30,6 +30,7 @@ FILES = {
     "wall.toml": "[team]\nstart = [0.01, 0.01]\n",
     "noroom.toml": "[map]\nsource = 'black.yaml'\n",
     "startint.toml": "[team]\nstart = 5\n",
+    "lostmap.toml": "[map]\nsource = 'gone.yaml'\n",
     "flatstarts.toml": "[team]\nrobots = 2\nstarts = [1.0, 2.0]\n",
     "afile": "x",
 }
@@ -71,6 +72,7 @@ SCENARIOS = [
     ("wall.toml", "inside a wall"),
     ("noroom.toml", "no free cell"),
     ("startint.toml", "team.start = 5: must be one point [x, y]"),
+    ("lostmap.toml", "lostmap.toml: map.source: gone.yaml: map file not found"),
     ("flatstarts.toml", "team.starts = [1.0, 2.0]: must be a list of points"),
     ("nope.toml", "not found"),
     ("folder.toml", "is a folder"),

@@ -46,7 +46,7 @@ from typing import Any
 import numpy as np
 from scipy import ndimage
 
-from .errors import ScenarioError, TroopersError, cut, cut_text
+from .errors import MapFormatError, ScenarioError, TroopersError, cut, cut_text
 from .grid import Grid
 from .maps import load_map
 from .metrics import Result
@@ -295,7 +295,12 @@ def build_simulation(scenario: Scenario) -> Simulation:
                             "read a scenario file with load_scenario(path)")
     for plugin in scenario.plugins:  # in a worker process, a scenario arrives without its plugins loaded
         load_plugin(plugin)
-    grid = load_map(scenario.map, resolution=scenario.map_resolution)
+    try:
+        grid = load_map(scenario.map, resolution=scenario.map_resolution)
+    except MapFormatError as exc:
+        if scenario.source is None:
+            raise
+        raise MapFormatError(f"{scenario.source}: map.source: {exc}") from None
     starts = scenario.starts or (auto_start(grid),)
     deployment = Deployment(points=starts, robots=scenario.robots, spread=scenario.spread)
     policy = make_policy(scenario.strategy, **dict(scenario.params))
