@@ -234,3 +234,19 @@ def test_animate_on_a_damaged_run_folder_gives_one_message(tmp_path, capsys, nam
     assert main(["animate", str(run), "--frames", "5", "--quiet"]) == 2
     err = capsys.readouterr().err
     assert message in err and "Traceback" not in err and len(err) < 600
+
+
+def test_animate_copes_with_odd_but_readable_manifests(tmp_path, capsys):
+    pytest.importorskip("matplotlib")
+    import json
+
+    run = tmp_path / "run"
+    assert main(["run", "--map", "open", "--robots", "1", "--start", "1,1", "--t-max", "3", "--out", str(run),
+                 "--quiet", "--no-figures"]) == 0
+    manifest = json.loads((run / "manifest.json").read_text())
+    (run / "manifest.json").write_text(json.dumps({**manifest, "versions": ["not", "a", "table"]}))
+    assert main(["animate", str(run), "--frames", "5", "--quiet"]) == 0  # the replay still matches
+    manifest["scenario"]["sensor_range"] = 1e6
+    (run / "manifest.json").write_text(json.dumps(manifest))
+    assert main(["animate", str(run), "--frames", "5", "--quiet"]) == 2
+    assert "the replay does not reproduce the recorded run" in capsys.readouterr().err

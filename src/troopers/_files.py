@@ -62,9 +62,12 @@ def output_lock(out: str | Path) -> Iterator[None]:
     file beside the folder (``.NAME.troopers-lock``), removed when released; the operating system
     releases it if the process dies."""
     out = Path(out).resolve()
-    out.parent.mkdir(parents=True, exist_ok=True)
     path = out.parent / f".{out.name}.troopers-lock"
-    fh = open(path, "a+", encoding="utf-8")
+    try:
+        out.parent.mkdir(parents=True, exist_ok=True)
+        fh = open(path, "a+", encoding="utf-8")
+    except OSError as exc:
+        raise ScenarioError(f"cannot write to {out}: {exc.strerror or exc}") from None
     try:
         fcntl.flock(fh, fcntl.LOCK_EX | fcntl.LOCK_NB)
     except OSError:

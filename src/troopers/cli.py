@@ -237,8 +237,8 @@ def run(
     """Run one exploration mission and write summary.json, coverage.csv and figures."""
     if animate:
         _need_matplotlib("--animate")
-    if out is not None:
-        _check_writable(out)
+    out_dir = out or _default_out()
+    _check_writable(out_dir)  # before any simulating
     base: Scenario = load_scenario(scenario) if scenario is not None else DEFAULT_SCENARIO
     starts = tuple(_parse_point(s) for s in start) if start else None
     if map is not None and starts is None:
@@ -261,7 +261,6 @@ def run(
         from .snapshots import Recorder
 
         recorder = Recorder()
-    out_dir = out or _default_out()
     with output_lock(out_dir):
         _run_and_write(sim, sc, out_dir, recorder, figures, quiet, as_json)
 
