@@ -52,6 +52,7 @@ from typing import Any, Callable, Iterable, Iterator, Sequence
 import numpy as np
 
 from ._files import atomic_write_text, output_lock
+from ._limits import env_limit
 from .errors import ScenarioError, TroopersError
 from .maps import load_map
 from .scenario import Scenario, parse_scenario, read_toml, resolve_map_source, run_scenario
@@ -151,11 +152,7 @@ MAX_TRIALS = 100_000
 
 def check_trial_count(n: int, where: str) -> None:
     """Refuse ``n`` trials above :data:`MAX_TRIALS` (or ``TROOPERS_MAX_TRIALS``) before any is built."""
-    text = os.environ.get("TROOPERS_MAX_TRIALS")
-    try:
-        limit = MAX_TRIALS if text is None else int(text)
-    except ValueError:
-        raise ScenarioError(f"TROOPERS_MAX_TRIALS = {text!r}: must be a whole number") from None
+    limit = env_limit("TROOPERS_MAX_TRIALS", MAX_TRIALS)
     if n > limit:
         raise ScenarioError(f"{where}: {n} trials, more than the limit of {limit} "
                             "(set TROOPERS_MAX_TRIALS to allow more)")

@@ -16,12 +16,14 @@ changes the state; policies read a :class:`~troopers.view.TeamView` of it. Termi
 from __future__ import annotations
 
 import math
+import os
 import time
 from dataclasses import dataclass, fields
 from typing import Callable
 
 import numpy as np
 
+from ._limits import env_limit
 from .belief import BeliefMap
 from .errors import ScenarioError
 from .grid import Grid
@@ -117,19 +119,11 @@ def memory_estimate(shape: tuple[int, int], robots: int, sensor_cells: float, st
 def check_memory(estimate: dict[str, int]) -> None:
     """Refuse a run whose :func:`memory_estimate` exceeds ``TROOPERS_MAX_RUN_BYTES`` (default:
     80 % of this machine's memory), naming what takes the most."""
-    import os
-
-    limit_text = os.environ.get("TROOPERS_MAX_RUN_BYTES")
-    if limit_text is not None:
-        try:
-            limit = int(float(limit_text))
-        except ValueError:
-            raise ScenarioError(f"TROOPERS_MAX_RUN_BYTES = {limit_text!r}: must be a number of bytes") from None
-    else:
-        try:
-            limit = int(0.8 * os.sysconf("SC_PAGE_SIZE") * os.sysconf("SC_PHYS_PAGES"))
-        except (ValueError, OSError, AttributeError):
-            return
+    try:
+        physical = int(0.8 * os.sysconf("SC_PAGE_SIZE") * os.sysconf("SC_PHYS_PAGES"))
+    except (ValueError, OSError, AttributeError):  # no such figure on this system: no default limit
+        physical = 1 << 62
+    limit = env_limit("TROOPERS_MAX_RUN_BYTES", physical)
     total = sum(estimate.values())
     if total > limit:
         worst = max(estimate, key=estimate.__getitem__)

@@ -39,6 +39,7 @@ import numpy as np
 import yaml
 from PIL import Image, UnidentifiedImageError
 
+from .._limits import env_limit
 from ..errors import MapFormatError, cut, cut_text
 from ..grid import FREE, OCCUPIED, UNKNOWN, Grid
 from .builtin import BUILTIN_MAPS, builtin_map, builtin_names
@@ -183,16 +184,7 @@ MAX_MAP_CELLS = 8192 * 8192
 
 def max_map_cells() -> int:
     """:data:`MAX_MAP_CELLS`, or the value of ``TROOPERS_MAX_MAP_CELLS``."""
-    value = os.environ.get("TROOPERS_MAX_MAP_CELLS")
-    if value is None:
-        return MAX_MAP_CELLS
-    try:
-        limit = int(value)
-    except ValueError:
-        limit = 0
-    if limit < 1:
-        raise MapFormatError(f"TROOPERS_MAX_MAP_CELLS = {cut(value)}: must be a whole number >= 1")
-    return limit
+    return env_limit("TROOPERS_MAX_MAP_CELLS", MAX_MAP_CELLS)
 
 
 def _open_image(path: Path) -> Image.Image:
