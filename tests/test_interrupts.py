@@ -215,3 +215,13 @@ def _alive(pid: int) -> bool:
     except OSError:
         return False
     return state != "Z"  # a zombie has exited
+
+
+def test_a_dying_worker_stops_compare_with_one_line(tmp_path, monkeypatch, capsys):
+    (tmp_path / "killer.py").write_text(KILLER)
+    monkeypatch.setenv("TROOPERS_TEST_MARKER", str(tmp_path / "marker"))
+    out = tmp_path / "cmp"
+    assert main(["compare", "--plugin", str(tmp_path / "killer.py"), "--strategies", "dies-once,nearest",
+                 "--seeds", "2", "--workers", "2", "--out", str(out), "--quiet"]) == 1
+    assert capsys.readouterr().err.strip() == "a worker process died (killed, or out of memory?); nothing written"
+    assert not out.exists()

@@ -298,6 +298,17 @@ def _run_and_write(sim: Any, sc: Scenario, out_dir: Path, recorder: Any, figures
         _print_summary(result, out_dir, Console())
 
 
+@contextmanager
+def _workers_may_die() -> Iterator[None]:
+    """A worker process that dies (killed, out of memory) stops the command with one line, exit 1."""
+    from concurrent.futures.process import BrokenProcessPool
+
+    try:
+        yield
+    except BrokenProcessPool:
+        raise _Stopped("a worker process died (killed, or out of memory?); nothing written", 1) from None
+
+
 def _plugin_path(spec: str) -> str:
     """A plugin file as an absolute path (worker processes may run elsewhere); a module name as given."""
     return str(Path(spec).resolve()) if spec.endswith(".py") else spec
@@ -336,7 +347,7 @@ def compare_cmd(
     if out is not None:
         _check_writable(out)
     build_simulation(base).reset(0)  # validate the scenario (map, starts, parameters) before any work
-    with _progress_bar(not quiet and _err.is_terminal) as bar:
+    with _progress_bar(not quiet and _err.is_terminal) as bar, _workers_may_die():
         task = bar.add_task(f"compare on {Path(base.map).stem}", total=len(names) * seeds, info="") if bar else None
         result = compare(base, names, range(seeds), workers=workers,
                          progress=(lambda d, n: bar.update(task, completed=d, info=f"{d}/{n} runs")) if bar else None)
@@ -530,7 +541,7 @@ def reproduce_cmd(
             raise _UsageError(f"--also: unknown strategy {name!r}; choose from {', '.join(strategy_names())}")
     out_dir = out or Path("runs") / time.strftime("reproduce-%Y%m%d-%H%M%S")
     start = time.perf_counter()
-    with _progress_bar(not quiet and _err.is_terminal) as bar:
+    with _progress_bar(not quiet and _err.is_terminal) as bar, _workers_may_die():
         total = len(SCENES) * len(dict.fromkeys([*STRATEGIES, *extra])) * seeds
         task = bar.add_task("reproduce", total=total, info="") if bar else None
         scenes = reproduce(seeds, t_max=t_max, workers=workers, also=extra, plugins=plugins,
