@@ -23,7 +23,6 @@ from typing import TYPE_CHECKING
 
 import numpy as np
 
-from .planning import shorten
 from .segment import EPS_PLAN, segment_free
 from .team import pairwise_line_of_sight
 
@@ -186,12 +185,6 @@ class Planning:
         grid = self._sim.grid
         (ax, ay), (bx, by) = grid.to_cell_coords(np.array([a, b]))
         return bool(segment_free(self._map(robot).known, ax, ay, bx, by, EPS_PLAN))
-
-    def shortened(self, robot: int, cells: np.ndarray) -> np.ndarray:
-        """Way points [m] of the cell path ``cells`` (flat indices, starting next to ``robot``)
-        shortened by line of sight over ``robot``'s map."""
-        x, y = self._xy(robot)
-        return self._sim.grid.to_world(shorten(self._map(robot).known, x, y, np.asarray(cells, dtype=np.int64)))
 
 
 class TeamView:
