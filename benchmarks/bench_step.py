@@ -115,15 +115,17 @@ def tiled_grid(size: int, seed: int, layout: str) -> Grid:
 class FullReplanChaser:
     """Naive stand-in for :class:`troopers.policies.planned.FrontierChaser`: every robot it is
     given, every step, runs a full-map Dijkstra from its cell and takes the closest frontier cell
-    of the whole map (no target is kept between steps)."""
+    of the whole map (no target is kept between steps). It reads the simulation it serves
+    directly (a benchmark's reference, not a strategy: strategies see only the team view)."""
 
-    def __init__(self, n_robots: int):
-        pass
+    def __init__(self, sim: Simulation):
+        self.sim = sim
 
     def forget(self, robots: np.ndarray) -> None:
         pass
 
-    def update(self, sim: Simulation, robots: np.ndarray) -> tuple[dict[int, np.ndarray], np.ndarray]:
+    def update(self, view, robots: np.ndarray) -> tuple[dict[int, np.ndarray], np.ndarray]:
+        sim = self.sim
         idle = np.zeros(sim.n_robots, dtype=bool)
         paths: dict[int, np.ndarray] = {}
         for i in robots:
@@ -136,7 +138,8 @@ class FullReplanChaser:
                 idle[i] = True
                 paths[int(i)] = np.empty((0, 2))
             else:
-                paths[int(i)] = shorten(belief.known, x, y, sim.planner.path_to(target))
+                cells = shorten(belief.known, x, y, sim.planner.path_to(target))
+                paths[int(i)] = sim.grid.to_world(cells)
         return paths, idle
 
 
@@ -145,12 +148,15 @@ class FullReplanNearest:
 
     name = "nearest-full-replan"
 
-    def reset(self, sim: Simulation, rng: np.random.Generator) -> None:
-        self._chaser = FullReplanChaser(sim.n_robots)
+    def __init__(self):
+        self.sim: Simulation | None = None  # set by FullRecomputeSimulation
 
-    def act(self, sim: Simulation) -> Action:
-        follow = sim.active.copy()
-        paths, idle = self._chaser.update(sim, np.flatnonzero(follow))
+    def reset(self, view, rng: np.random.Generator) -> None:
+        self._chaser = FullReplanChaser(self.sim)
+
+    def act(self, view) -> Action:
+        follow = np.array(view.active)
+        paths, idle = self._chaser.update(view, np.flatnonzero(follow))
         return Action(follow=follow & ~idle, paths=paths, idle=idle)
 
 
@@ -159,10 +165,11 @@ class FullReplanLeader(LeaderTroopers):
     (:class:`FullReplanChaser`)."""
 
     name = "leader-full-replan"
+    sim: Simulation | None = None  # set by FullRecomputeSimulation
 
-    def reset(self, sim: Simulation, rng: np.random.Generator) -> None:
-        super().reset(sim, rng)
-        self._chaser = FullReplanChaser(sim.n_robots)
+    def reset(self, view, rng: np.random.Generator) -> None:
+        super().reset(view, rng)
+        self._chaser = FullReplanChaser(self.sim)
 
 
 def full_replan_policy(policy):
@@ -188,7 +195,9 @@ class FullRecomputeSimulation(Simulation):
     """
 
     def __init__(self, grid: Grid, deployment: Deployment, policy, config: SimConfig | None = None):
-        super().__init__(grid, deployment, full_replan_policy(policy), config)
+        naive = full_replan_policy(policy)
+        naive.sim = self
+        super().__init__(grid, deployment, naive, config)
 
     def _clear_own_window(self, i: int) -> None:
         h, w = self.grid.shape

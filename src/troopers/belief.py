@@ -36,13 +36,13 @@ _LIST_MIN = 1 << 12  # first capacity of the frontier list
 _CHUNK = 1 << 12  # changed cells re-tested per kernel call
 
 
-@njit(cache=True, inline="always")
+@njit(cache=True)
 def _occupied_or_outside(known: np.ndarray, r: int, c: int) -> bool:
     h, w = known.shape
     return r < 0 or r >= h or c < 0 or c >= w or known[r, c] == 1
 
 
-@njit(cache=True, inline="always")
+@njit(cache=True)
 def _is_frontier(known: np.ndarray, r: int, c: int) -> bool:
     if known[r, c] != 0:
         return False
@@ -62,7 +62,7 @@ def _is_frontier(known: np.ndarray, r: int, c: int) -> bool:
     return False
 
 
-@njit(cache=True, inline="always")
+@njit(cache=True)
 def _retest(known: np.ndarray, fr_bits: np.ndarray, fr_list: np.ndarray, counts: np.ndarray, n_list: int,
             r: int, c: int) -> tuple[int, int]:
     """Re-test ``[r, c]``; returns the change of (list entries, frontier cells)."""

@@ -36,17 +36,17 @@ def set_bits(bits: np.ndarray, rows: np.ndarray, cols: np.ndarray) -> None:
     np.bitwise_or.at(bits, (rows, cols >> 3), (1 << (cols & 7)).astype(np.uint8))
 
 
-@njit(cache=True, inline="always")
+@njit(cache=True)
 def bit(bits: np.ndarray, r: int, c: int) -> bool:
     """Whether the bit of cell ``[r, c]`` is set."""
     return (bits[r, c >> 3] >> (c & 7)) & 1 == 1
 
 
-@njit(cache=True, inline="always")
+@njit(cache=True)
 def set_bit(bits: np.ndarray, r: int, c: int) -> None:
     bits[r, c >> 3] |= np.uint8(1 << (c & 7))
 
 
-@njit(cache=True, inline="always")
+@njit(cache=True)
 def clear_bit(bits: np.ndarray, r: int, c: int) -> None:
     bits[r, c >> 3] &= np.uint8(~(1 << (c & 7)) & 0xFF)

@@ -118,7 +118,7 @@ class FieldParams:
         return -self.nu if self.damping_as_printed else self.nu
 
 
-@njit(cache=True, inline="always")
+@njit(cache=True)
 def _repulse(k: float, rho0: float, rho: float, dx: float, dy: float, f_max: float) -> tuple[float, float]:
     r = max(rho, RHO_MIN)
     mag = k * (1.0 / r - 1.0 / rho0) / (r * r)  # |(q - q_i) / rho^3| = 1 / rho^2
@@ -128,7 +128,7 @@ def _repulse(k: float, rho0: float, rho: float, dx: float, dy: float, f_max: flo
     return mag * dx / rho, mag * dy / rho
 
 
-@njit(cache=True, inline="always")
+@njit(cache=True)
 def closest_obstacle_point(occ: np.ndarray, x: float, y: float, win: int, resolution: float) -> tuple[float, float, float]:
     """The closest point of an occupied cell (``occ == 1``; cells outside the map count) to the
     point ``(x, y)`` (cell coordinates) among the cells within ``win`` cells of its own: the

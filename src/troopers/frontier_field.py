@@ -31,7 +31,7 @@ NONE = 255  # code of a cell the build did not reach
 _ROUND_DOWN = 1.0 - 2.0**-22  # a float64 scaled by this never rounds up to float32 (relative error < 2**-24)
 
 
-@njit(cache=True, inline="always")
+@njit(cache=True)
 def _offset(code: int, w: int) -> int:
     """Flat offset of a direction code (right, left, down, up, then the four diagonals)."""
     if code == 0:

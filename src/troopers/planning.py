@@ -44,12 +44,12 @@ _FIELD_RENT = 2  # a field is rebuilt after searches settled this many times the
 _FIELDS_KEPT = 4  # belief arrays whose fields a planner keeps (one per recent sub-team)
 _NO_FIELD = np.empty(0, dtype=np.uint8)
 _NO_BOUND = np.empty(0, dtype=np.float32)
-_UNBOUNDED = 1 << 62  # a search budget that never runs out
+_UNBOUNDED = 1 << 62  # a search budget that never runs out (passed as np.int64: a literal compiles anew)
 _NO_SOURCES = np.empty(0, dtype=np.int64)
 _SHARED_BACKOFF_MAX = 64  # most calls a shared search that did not pay is left out
 
 
-@njit(cache=True, inline="always")
+@njit(cache=True)
 def _neighbours(kf: np.ndarray, u: int, r: int, c: int, h: int, w: int, cand: np.ndarray) -> tuple[int, int]:
     """Write the known-free 8-neighbours of the flat cell ``u`` (row ``r``, column ``c``) of the
     flat map ``kf`` into ``cand``: right, left, down, up, then the diagonals (+1, +1), (+1, -1),
@@ -103,8 +103,8 @@ def _dijkstra(
 ) -> int:
     """:func:`_search_cells` for one goal (``stop_at_frontier``) or none, without the count of
     settled cells."""
-    return _search_cells(known, goal, starts, 1 if stop_at_frontier else 0, dist, parent, state, base, queue,
-                         max_dist, _UNBOUNDED)[0]
+    return _search_cells(known, goal, starts, np.int64(1 if stop_at_frontier else 0), dist, parent, state, base, queue,
+                         max_dist, np.int64(_UNBOUNDED))[0]
 
 
 @njit(cache=True)
@@ -313,7 +313,8 @@ def _grown(queue: np.ndarray, fill: np.ndarray) -> np.ndarray:
     """A copy of the bucket buffer with twice the capacity."""
     out = np.empty((3, 2 * queue.shape[1]), dtype=queue.dtype)
     for b in range(3):
-        out[b, : fill[b]] = queue[b, : fill[b]]
+        for k in range(fill[b]):  # (element loops: a slice copy compiles a costly shape check)
+            out[b, k] = queue[b, k]
     return out
 
 
@@ -421,7 +422,7 @@ def _plan_many(
     n_shared = 0
     n_pending = int(pending.sum())
     if sources.shape[0] > 0 and n_pending >= 2:
-        goals = 0
+        goals = np.int64(0)  # (typed: a literal would compile _search_cells once more)
         for k in range(n):
             if pending[k] and not bit(mark, starts[k] // w, starts[k] % w):
                 set_bit(mark, starts[k] // w, starts[k] % w)
@@ -444,8 +445,8 @@ def _plan_many(
                 t, settled[k] = _search_guided(known, fr_bits, starts[k], bound, dist, parent, state, own)
             else:
                 one[0] = starts[k]
-                t, settled[k] = _search_cells(known, fr_bits, one, 1, dist, parent, state, own, queue, np.inf,
-                                              _UNBOUNDED)
+                t, settled[k] = _search_cells(known, fr_bits, one, np.int64(1), dist, parent, state, own, queue, np.inf,
+                                              np.int64(_UNBOUNDED))
             if t >= 0:
                 targets[k] = t
                 ways[k] = shorten(known, xy[robots[k], 0], xy[robots[k], 1], _trace(parent, t))
@@ -454,7 +455,9 @@ def _plan_many(
         offsets[k + 1] = offsets[k] + ways[k].shape[0]
     out = np.empty((offsets[n], 2), dtype=np.float64)
     for k in range(n):
-        out[offsets[k] : offsets[k + 1]] = ways[k]
+        for j in range(ways[k].shape[0]):
+            out[offsets[k] + j, 0] = ways[k][j, 0]
+            out[offsets[k] + j, 1] = ways[k][j, 1]
     return targets, offsets, out, settled, shared, n_shared
 
 

@@ -40,7 +40,7 @@ EPS_MOVE = 1e-9  # cells: corner tolerance of motion and sensing
 EPS_PLAN = 1e-6  # cells: corner tolerance of path validation (stricter than any motion)
 
 
-@njit(cache=True, inline="always")
+@njit(cache=True)
 def _blocks(grid: np.ndarray, cx: int, cy: int) -> bool:
     h, w = grid.shape
     if cx < 0 or cy < 0 or cx >= w or cy >= h:
@@ -48,7 +48,7 @@ def _blocks(grid: np.ndarray, cx: int, cy: int) -> bool:
     return grid[cy, cx] != 0
 
 
-@njit(cache=True, inline="always")
+@njit(cache=True)
 def _axis_start(p0: float, c: int, d: float) -> tuple[int, float, float]:
     """Step sign, parameter per cell and parameter of the first boundary crossing on one axis."""
     if d > 0:
@@ -132,6 +132,9 @@ def segment_free(grid: np.ndarray, x0: float, y0: float, x1: float, y1: float, c
     return segment_hit(grid, x0, y0, x1, y1, False, corner_eps)[0] == NO_HIT
 
 
+# Inlined (numba IR) into the sensor scan, its hot path: measured 5 % faster scans. Other kernels
+# are not inlined: LLVM inlines the small ones itself, and inlining the rest multiplied the first
+# run's compile time (48 s instead of 13 s for the default scenario) for no measured gain.
 @njit(cache=True, inline="always")
 def sight_blocker(
     grid: np.ndarray, x0: float, y0: float, cx: int, cy: int, x1: float, y1: float, ex: int, ey: int,
@@ -213,7 +216,7 @@ def segment_sight(grid: np.ndarray, x0: float, y0: float, x1: float, y1: float, 
 INSIDE_MARGIN = 1e-4  # cells: how deep inside a cell a segment must pass for crosses_inside
 
 
-@njit(cache=True, inline="always")
+@njit(cache=True)
 def crosses_inside(x0: float, y0: float, x1: float, y1: float, bx: int, by: int) -> bool:
     """True when the segment passes through the cell ``(bx, by)`` at least :data:`INSIDE_MARGIN`
     inside its boundary, strictly between its end points.

@@ -42,7 +42,7 @@ __all__ = ["sense", "visible_cells_oracle", "disc_cell_count", "blocker_side", "
 FACE_INSET = 0.05  # cells: how far inside a face the sensor aims at it (no grazing-angle hits)
 
 
-@njit(cache=True, inline="always")
+@njit(cache=True)
 def _clear(truth: np.ndarray, x: float, y: float, cx: int, cy: int, tx: float, ty: float, c: int, r: int) -> bool:
     """``segment_hit(truth, x, y, tx, ty, True, EPS_MOVE)`` finds nothing, for an aim point
     ``(tx, ty)`` inside the cell ``[r, c]`` seen from ``(x, y)`` in the free cell ``(cx, cy)``."""
@@ -60,7 +60,7 @@ def _exposed_faces(truth: np.ndarray, x: float, y: float, r: int, c: int) -> tup
     return left, right, below, above
 
 
-@njit(cache=True, inline="always")
+@njit(cache=True)
 def _line_hidden(x: float, y: float, tx: float, ty: float, w: int, b0: int, b1: int, b2: int) -> bool:
     """One of the obstacles ``b0``, ``b1``, ``b2`` (flat indices; -1: none) lies across the line
     from ``(x, y)`` to ``(tx, ty)`` (:func:`crosses_inside`)."""
@@ -86,13 +86,14 @@ def _wall_in_sight(truth: np.ndarray, x: float, y: float, cx: int, cy: int, r: i
         return -1
     # a face's line is traced only when the centre's blocker does not lie across it as well
     w = truth.shape[1]
-    if ((left and not _line_hidden(x, y, c + FACE_INSET, r + 0.5, w, b, -1, -1)
+    none = np.int64(-1)  # (typed, not a literal: one compiled _line_hidden serves every call)
+    if ((left and not _line_hidden(x, y, c + FACE_INSET, r + 0.5, w, b, none, none)
          and _clear(truth, x, y, cx, cy, c + FACE_INSET, r + 0.5, c, r))
-            or (right and not _line_hidden(x, y, c + 1 - FACE_INSET, r + 0.5, w, b, -1, -1)
+            or (right and not _line_hidden(x, y, c + 1 - FACE_INSET, r + 0.5, w, b, none, none)
                 and _clear(truth, x, y, cx, cy, c + 1 - FACE_INSET, r + 0.5, c, r))
-            or (below and not _line_hidden(x, y, c + 0.5, r + FACE_INSET, w, b, -1, -1)
+            or (below and not _line_hidden(x, y, c + 0.5, r + FACE_INSET, w, b, none, none)
                 and _clear(truth, x, y, cx, cy, c + 0.5, r + FACE_INSET, c, r))
-            or (above and not _line_hidden(x, y, c + 0.5, r + 1 - FACE_INSET, w, b, -1, -1)
+            or (above and not _line_hidden(x, y, c + 0.5, r + 1 - FACE_INSET, w, b, none, none)
                 and _clear(truth, x, y, cx, cy, c + 0.5, r + 1 - FACE_INSET, c, r))):
         return -1
     return b
@@ -184,7 +185,7 @@ def sense(
         # obstacle cells that blocked recent lines of sight to free cells: the last one, and per
         # column the last one of an earlier row; a line passing well inside one is blocked
         # (crosses_inside), with no traversal needed
-        last_blocker = -1
+        last_blocker = np.int64(-1)  # (typed: a literal would compile _wall_hidden_by twice)
         col_blocker[:] = -1
         for r in range(max(0, cy - ir), min(h - 1, cy + ir) + 1):
             ddy = r + 0.5 - y
@@ -220,7 +221,7 @@ def sense(
                         if (truth[r, max(c - 1, 0)] != 0 and truth[r, min(c + 1, w - 1)] != 0
                                 and truth[max(r - 1, 0), c] != 0 and truth[min(r + 1, h - 1), c] != 0):
                             visible = False
-                        elif _wall_hidden_by(truth, x, y, r, c, cached, last_blocker, col_blocker[c - cx + ir]):
+                        elif _wall_hidden_by(truth, x, y, r, c, np.int64(cached), last_blocker, col_blocker[c - cx + ir]):
                             visible = False
                         else:
                             b = _wall_in_sight(truth, x, y, cx, cy, r, c)
