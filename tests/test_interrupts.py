@@ -138,7 +138,8 @@ def test_a_reused_run_folder_holds_only_the_new_runs_files(tmp_path):
     (out / "notes.txt").write_text("the user's own file")
     assert main(["run", "--map", "open", "--robots", "1", "--start", "1,1", "--t-max", "5", "--out", str(out),
                  "--quiet", "--no-figures"]) == 0
-    assert sorted(p.name for p in out.iterdir()) == ["coverage.csv", "manifest.json", "notes.txt", "summary.json"]
+    assert sorted(p.name for p in out.iterdir()) == ["coverage.csv", "events.csv", "manifest.json", "notes.txt",
+                                                    "summary.json", "trajectories.csv"]
 
 
 KILLER = '''

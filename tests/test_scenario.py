@@ -68,7 +68,8 @@ def test_cli_options_reach_the_strategy(tmp_path, capsys):
     args = ["run", "--map", "office", "--robots", "3", "--start", "1,1", "--no-figures", "--json"]
     assert main(args + ["--single-leader", "--lose", "2@4", "--out", str(tmp_path / "a")]) == 0
     s = json.loads(capsys.readouterr().out)
-    assert s["leaders_max"] == 1 and any(e["kind"] == "lost" and e["robot"] == 2 for e in s["events"])
+    assert s["leaders_max"] == 1 and s["events"] >= 1
+    assert "4,lost,2," in (tmp_path / "a" / "events.csv").read_text()
     assert main(args + ["--comm-range", "2", "--r-lead", "2", "--rho0-rob", "1", "--rho0-obs", "0.3",
                         "--out", str(tmp_path / "b")]) == 0
     s = json.loads(capsys.readouterr().out)

@@ -16,7 +16,7 @@ import threading
 import time
 from contextlib import contextmanager
 from pathlib import Path
-from typing import Annotated, Any, Iterator, Optional
+from typing import TYPE_CHECKING, Annotated, Any, Iterator, Optional
 
 import typer
 from rich.console import Console
@@ -24,8 +24,10 @@ from rich.table import Table
 
 from ._files import atomic_write_text, output_lock
 from .errors import TroopersError
-from .metrics import Result
-from .scenario import DEFAULT_SCENARIO, Scenario, build_simulation, load_scenario, scenario_to_dict
+
+if TYPE_CHECKING:  # the simulator (numpy, numba, scipy) is imported by the commands that run it
+    from .metrics import Result
+    from .scenario import Scenario
 
 __all__ = ["app", "main"]
 
@@ -68,6 +70,20 @@ def _progress_bar(show: bool) -> Iterator[Any]:
                TimeElapsedColumn())
     with Progress(*columns, console=_err, transient=True) as bar:
         yield bar
+
+
+@contextmanager
+def _compile_notice(quiet: bool) -> Iterator[None]:
+    """One line on stderr when the command compiles the simulator's kernels (a machine's first
+    run of a strategy), so that the wait is explained."""
+    if quiet:
+        yield
+        return
+    from .warmup import on_first_compile
+
+    with on_first_compile(lambda: _err.print("compiling the simulator (once per strategy and machine, then cached) ...",
+                                             highlight=False, soft_wrap=True)):
+        yield
 
 
 def _run_with_progress(sim, sc: Scenario, show: bool, on_step=None) -> Result:
@@ -142,25 +158,9 @@ def _animation_targets(out: Path) -> tuple[Path | None, Path | None]:
     raise _UsageError(f"--out {out}: must end in .gif or .mp4")
 
 
-def _manifest(sc: Scenario) -> dict:
-    """What it takes to reproduce the run: the resolved scenario and the software versions."""
-    import platform
-    from importlib import metadata
-
-    versions = {}
-    for pkg in ("troopers", "numpy", "numba", "scipy", "pyyaml", "pillow", "typer", "rich", "matplotlib"):
-        try:
-            versions[pkg] = metadata.version(pkg)
-        except metadata.PackageNotFoundError:
-            versions[pkg] = None
-    return {"scenario": scenario_to_dict(sc),
-            "seed": sc.seed, "python": platform.python_version(), "platform": platform.platform(),
-            "versions": versions, "command": sys.argv}
-
-
 #: The files a run folder holds (``troopers run``); an earlier run's that a new run does not write are removed.
-RUN_FILES = ("summary.json", "coverage.csv", "manifest.json", "map.png", "coverage.png", "animation.gif",
-             "animation.mp4")
+RUN_FILES = ("summary.json", "coverage.csv", "trajectories.csv", "events.csv", "manifest.json", "map.png",
+             "coverage.png", "animation.gif", "animation.mp4")
 
 
 def _publish(files_dir: Path, out: Path, replaces: tuple[str, ...] = ()) -> None:
@@ -235,6 +235,8 @@ def run(
     quiet: Annotated[bool, typer.Option("--quiet", "-q", help="Print nothing but errors.")] = False,
 ) -> None:
     """Run one exploration mission and write summary.json, coverage.csv and figures."""
+    from .scenario import DEFAULT_SCENARIO, build_simulation, load_scenario
+
     if animate:
         _need_matplotlib("--animate")
     out_dir = out or _default_out()
@@ -255,14 +257,15 @@ def run(
                       params=tuple(sorted(params.items())), comm_range=comm_range, v_max=v_max,
                       stall_time=stall_time, stall_distance=stall_distance, losses=losses,
                       link_loss=link_loss, walls_block_links=walls_block_links)
-    sim = build_simulation(sc)
-    recorder = None
-    if animate:
-        from .snapshots import Recorder
+    with _compile_notice(quiet):
+        sim = build_simulation(sc)
+        recorder = None
+        if animate:
+            from .snapshots import Recorder
 
-        recorder = Recorder()
-    with output_lock(out_dir):
-        _run_and_write(sim, sc, out_dir, recorder, figures, quiet, as_json)
+            recorder = Recorder()
+        with output_lock(out_dir):
+            _run_and_write(sim, sc, out_dir, recorder, figures, quiet, as_json)
 
 
 def _run_and_write(sim: Any, sc: Scenario, out_dir: Path, recorder: Any, figures: bool, quiet: bool,
@@ -272,8 +275,7 @@ def _run_and_write(sim: Any, sc: Scenario, out_dir: Path, recorder: Any, figures
     try:
         out_dir.parent.mkdir(parents=True, exist_ok=True)
         with tempfile.TemporaryDirectory(prefix=".troopers-", dir=out_dir.parent) as tmp:
-            result.save(tmp)
-            atomic_write_text(Path(tmp) / "manifest.json", json.dumps(_manifest(sc), indent=2) + "\n")
+            result.save(tmp)  # with manifest.json: the simulation was built from sc
             if figures:
                 from importlib.util import find_spec
 
@@ -327,6 +329,7 @@ def compare_cmd(
     """Run several strategies on the same seeds; write comparison.csv, comparison.md, runs.csv and a figure."""
     from .compare import compare
     from .policies import strategy_names
+    from .scenario import DEFAULT_SCENARIO, build_simulation, load_scenario
 
     base: Scenario = load_scenario(scenario) if scenario is not None else DEFAULT_SCENARIO
     if plugin:
@@ -347,7 +350,7 @@ def compare_cmd(
     if out is not None:
         _check_writable(out)
     build_simulation(base).reset(0)  # validate the scenario (map, starts, parameters) before any work
-    with _progress_bar(not quiet and _err.is_terminal) as bar, _workers_may_die():
+    with _compile_notice(quiet), _progress_bar(not quiet and _err.is_terminal) as bar, _workers_may_die():
         task = bar.add_task(f"compare on {Path(base.map).stem}", total=len(names) * seeds, info="") if bar else None
         result = compare(base, names, range(seeds), workers=workers,
                          progress=(lambda d, n: bar.update(task, completed=d, info=f"{d}/{n} runs")) if bar else None)
@@ -541,7 +544,7 @@ def reproduce_cmd(
             raise _UsageError(f"--also: unknown strategy {name!r}; choose from {', '.join(strategy_names())}")
     out_dir = out or Path("runs") / time.strftime("reproduce-%Y%m%d-%H%M%S")
     start = time.perf_counter()
-    with _progress_bar(not quiet and _err.is_terminal) as bar, _workers_may_die():
+    with _compile_notice(quiet), _progress_bar(not quiet and _err.is_terminal) as bar, _workers_may_die():
         total = len(SCENES) * len(dict.fromkeys([*STRATEGIES, *extra])) * seeds
         task = bar.add_task("reproduce", total=total, info="") if bar else None
         scenes = reproduce(seeds, t_max=t_max, workers=workers, also=extra, plugins=plugins,
@@ -576,7 +579,7 @@ def sweep_cmd(
     _check_writable(out_dir)
     show = not quiet and _err.is_terminal
     start = time.perf_counter()
-    with open_executor(workers, scheduler) as (executor, in_flight), _progress_bar(show) as bar:
+    with _compile_notice(quiet), open_executor(workers, scheduler) as (executor, in_flight), _progress_bar(show) as bar:
         task = bar.add_task(f"sweep {sweep.name}", total=len(sweep.trials), info="") if bar else None
 
         def tick(done: int, total: int) -> None:

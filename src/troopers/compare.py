@@ -18,6 +18,7 @@ import numpy as np
 
 from .scenario import Scenario, run_scenario
 from .stats import SUMMARY_COLUMNS, markdown_table, mean_ci, summarize_runs
+from .warmup import warm_up
 
 __all__ = ["Comparison", "compare", "mean_ci"]
 
@@ -25,6 +26,7 @@ COLUMNS = ["strategy", *SUMMARY_COLUMNS]
 
 
 def _one(scenario: Scenario) -> tuple[dict, np.ndarray, np.ndarray]:
+    warm_up([scenario])  # once per worker process: the workers compile one at a time, not side by side
     r = run_scenario(scenario)
     return r.summary, r.t, r.explored
 
@@ -91,6 +93,7 @@ def compare(scenario: Scenario, strategies: Sequence[str], seeds: Sequence[int],
                 progress(len(results), len(jobs))
         return results
 
+    warm_up(jobs, builtin_only=True)  # compiled here once, the workers load the cached kernels
     if executor is None:
         with ProcessPoolExecutor(max_workers=workers) as pool:
             results = collect(pool.map(_one, jobs))

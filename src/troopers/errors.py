@@ -7,7 +7,8 @@ from __future__ import annotations
 
 from typing import Any
 
-__all__ = ["TroopersError", "MapFormatError", "ScenarioError", "StartPositionError", "ReplayError", "cut", "cut_text"]
+__all__ = ["TroopersError", "MapFormatError", "ScenarioError", "StartPositionError", "ReplayError", "cut", "cut_text",
+           "interruption_behind"]
 
 
 def cut(value: Any, limit: int = 60) -> str:
@@ -43,3 +44,16 @@ class StartPositionError(TroopersError):
 
 class ReplayError(TroopersError):
     """A run folder cannot be replayed, or its replay does not give the recorded run."""
+
+
+def interruption_behind(exc: BaseException) -> BaseException | None:
+    """The interrupt (Ctrl-C, SIGTERM: a ``BaseException`` that is no ``Exception``) behind
+    ``exc``, if any: compiled kernels report one as a ``SystemError`` caused by it."""
+    seen: set[int] = set()
+    cause: BaseException | None = exc
+    while cause is not None and id(cause) not in seen:
+        if not isinstance(cause, Exception):
+            return cause
+        seen.add(id(cause))
+        cause = cause.__cause__ or cause.__context__
+    return None

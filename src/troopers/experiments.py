@@ -53,17 +53,18 @@ import numpy as np
 
 from ._files import atomic_write_text, output_lock
 from ._limits import env_limit
-from .errors import ScenarioError, TroopersError
+from .errors import ScenarioError, TroopersError, interruption_behind
 from .maps import load_map
 from .scenario import Scenario, parse_scenario, read_toml, resolve_map_source, run_scenario
 from .stats import SUMMARY_COLUMNS, markdown_table, summarize_runs
+from .warmup import warm_up
 
 __all__ = ["Sweep", "Trial", "SweepRun", "load_sweep", "parse_sweep", "trial_seeds", "run_trial", "run_sweep",
            "open_executor", "RespawningProcessPool", "WORKER_RETRIES", "MAX_TRIALS", "check_trial_count", "read_runs", "read_coverage", "summarize", "RUN_METRICS"]
 
 #: The summary metrics of a run that ``runs.csv`` holds (lists as JSON); ``events`` and the
 #: wall-clock time are left out (the time goes to ``timings.csv``).
-RUN_METRICS = ["strategy", "map", "robots", "sensor_range", "dt", "t_max", "termination", "sim_time", "steps",
+RUN_METRICS = ["strategy", "map", "robots", "sensor_range", "comm_range", "dt", "t_max", "termination", "sim_time", "steps",
                "explored_fraction", "t_50", "t_90", "t_99", "t_complete", "path_length", "path_length_total",
                "overlap_rate", "coverage_spread", "stalls", "stall_time_total", "role_changes", "leaders_max",
                "wall_contacts", "min_clearance"]
@@ -266,19 +267,6 @@ def _trial_fields(trial: Trial) -> dict[str, Any]:
             "seed_index": trial.seed_index, "seed": trial.seed}
 
 
-def _interruption(exc: BaseException) -> BaseException | None:
-    """The interrupt (Ctrl-C, SIGTERM: a ``BaseException`` that is no ``Exception``) behind
-    ``exc``, if any: compiled kernels report one as a ``SystemError`` caused by it."""
-    seen: set[int] = set()
-    cause: BaseException | None = exc
-    while cause is not None and id(cause) not in seen:
-        if not isinstance(cause, Exception):
-            return cause
-        seen.add(id(cause))
-        cause = cause.__cause__ or cause.__context__
-    return None
-
-
 def run_trial(trial: Trial) -> dict[str, Any]:
     """Run one trial; never raises: an error is returned in the outcome.
 
@@ -286,11 +274,12 @@ def run_trial(trial: Trial) -> dict[str, Any]:
     second of simulated time, and at the end) and ``wall_clock_s``.
     """
     row = _trial_fields(trial)
+    warm_up([trial.scenario])  # once per worker process: a machine's workers compile one at a time
     start = time.perf_counter()
     try:
         result = run_scenario(trial.scenario)
     except Exception as exc:  # recorded, so that one bad trial does not stop the sweep
-        stop = _interruption(exc)
+        stop = interruption_behind(exc)
         if stop is not None:  # an interrupted trial is no result (compiled code wraps the signal)
             raise stop from None
         detail = traceback.format_exception_only(type(exc), exc)[-1].strip()
@@ -501,6 +490,7 @@ def _run_sweep(sweep: Sweep, out: Path, executor: Executor | None, resume: bool,
     ran = errors = 0
     if progress is not None:
         progress(skipped, len(sweep.trials))
+    warm_up([t.scenario for t in todo], builtin_only=True)  # compiled here once, the workers load the cache
     try:
         for outcome in _finished(todo, executor, in_flight or 2 * (os.cpu_count() or 1)):
             store.add(outcome)

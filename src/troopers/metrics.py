@@ -34,9 +34,10 @@ CLEARANCE_CAP = 0.5
 
 
 class Series:
-    """Per-step records: time, explored fraction, positions (metres), roles and which robots the
-    potential field moved in the step that led there; kept in arrays that double when full, so a
-    step costs ``25 n + 16`` bytes (``n`` robots) however long the mission."""
+    """Per-step records: time, explored fraction, positions (metres), roles, sub-teams (-1 for a
+    lost robot) and which robots the potential field moved in the step that led there; kept in
+    arrays that double when full, so a step costs ``29 n + 16`` bytes (``n`` robots) however
+    long the mission."""
 
     def __init__(self, robots: int, capacity: int = 1024) -> None:
         self._n = 0
@@ -45,10 +46,11 @@ class Series:
         self._xy = np.empty((capacity, robots, 2))
         self._roles = np.empty((capacity, robots), dtype=np.int64)
         self._driven = np.empty((capacity, robots), dtype=bool)
+        self._teams = np.empty((capacity, robots), dtype=np.int32)
 
     def record(self, sim: "Simulation") -> None:
         if self._n == len(self._t):
-            for name in ("_t", "_explored", "_xy", "_roles", "_driven"):
+            for name in ("_t", "_explored", "_xy", "_roles", "_driven", "_teams"):
                 old = getattr(self, name)
                 grown = np.empty((2 * len(old), *old.shape[1:]), dtype=old.dtype)
                 grown[: len(old)] = old
@@ -59,6 +61,7 @@ class Series:
         self._xy[k] = sim.xy_world
         self._roles[k] = sim.roles
         self._driven[k] = sim.field_driven
+        self._teams[k] = np.where(sim.active, sim.team_of, -1)
         self._n += 1
 
     @property
@@ -80,6 +83,10 @@ class Series:
     @property
     def field_driven(self) -> np.ndarray:
         return self._driven[: self._n]
+
+    @property
+    def teams(self) -> np.ndarray:
+        return self._teams[: self._n]
 
 
 def first_time_at(t: np.ndarray, fraction: np.ndarray, level: float) -> float | None:
@@ -116,6 +123,9 @@ class Result:
         ``(steps + 1, robots, 2)`` positions in world metres.
     roles
         ``(steps + 1, robots)`` role per step (1 leader, 0 trooper).
+    teams
+        ``(steps + 1, robots)`` sub-team per step (robots that can reach each other over the
+        radio share one map); -1 once a robot is lost.
     belief
         The union of the sub-teams' final maps (``int8`` -1 / 0 / 1).
     grid
@@ -127,9 +137,11 @@ class Result:
     explored: np.ndarray
     trajectories: np.ndarray
     roles: np.ndarray
+    teams: np.ndarray
     belief: np.ndarray
     grid: Grid
     events: list[dict] = field(default_factory=list)
+    scenario: Any = None  # the Scenario that was run, if any (its manifest.json reproduces the run)
 
     def __getattr__(self, name: str) -> Any:
         summary = self.__dict__.get("summary", {})
@@ -154,6 +166,7 @@ class Result:
             "seed": sim.seed,
             "robots": sim.n_robots,
             "sensor_range": sim.config.sensor_range,
+            "comm_range": None if math.isinf(sim.config.comm_range) else sim.config.comm_range,
             "dt": sim.config.dt,
             "t_max": sim.config.t_max,
             "termination": sim.termination or "running",
@@ -175,11 +188,12 @@ class Result:
             "wall_contacts": int(sim.contacts.sum()),
             "min_clearance": _min_clearance(sim, s),
             "wall_clock_s": round(wall_clock_s, 4),
-            "events": list(sim.events),
+            "events": len(sim.events),
         }
         belief = np.max(np.stack([b.known for b in sim.beliefs]), axis=0) if sim.beliefs else None
-        return cls(summary=summary, t=t, explored=ex, trajectories=s.xy.copy(),
-                   roles=s.roles.copy(), belief=belief, grid=sim.grid, events=list(sim.events))
+        return cls(summary=summary, t=t, explored=ex, trajectories=s.xy.copy(), roles=s.roles.copy(),
+                   teams=s.teams.copy(), belief=belief, grid=sim.grid, events=list(sim.events),
+                   scenario=sim.scenario)
 
     def to_frame(self) -> Any:
         """The coverage series as a ``pandas.DataFrame`` (``t``, ``explored_fraction``).
@@ -208,12 +222,39 @@ class Result:
         lines += [f"{t:.6g},{f:.6f}" for t, f in zip(self.t, self.explored)]
         return "\n".join(lines) + "\n"
 
+    def trajectories_csv(self) -> str:
+        """One row per step and robot: ``t, robot, x, y, role, team`` (metres; role ``leader`` or
+        ``trooper``; the sub-team, -1 once the robot is lost)."""
+        lines = ["t,robot,x,y,role,team"]
+        names = ("trooper", "leader")
+        for k, t in enumerate(self.t):
+            for i in range(self.trajectories.shape[1]):
+                x, y = self.trajectories[k, i]
+                lines.append(f"{t:.6g},{i},{x:.4f},{y:.4f},{names[int(self.roles[k, i])]},{int(self.teams[k, i])}")
+        return "\n".join(lines) + "\n"
+
+    def events_csv(self) -> str:
+        """One row per event: ``t, kind, robot, detail`` (``lost``, ``stall``, or ``role`` with
+        the new role as detail)."""
+        lines = ["t,kind,robot,detail"]
+        lines += [f"{e['t']:.6g},{e['kind']},{e['robot']},{e.get('role', '')}" for e in self.events]
+        return "\n".join(lines) + "\n"
+
     def save(self, out_dir: str | Path) -> Path:
-        """Write ``summary.json`` and ``coverage.csv`` into ``out_dir`` (each atomically)."""
+        """Write ``summary.json``, ``coverage.csv``, ``trajectories.csv``, ``events.csv`` and,
+        for a run of a scenario, ``manifest.json`` (which ``troopers animate`` replays) into
+        ``out_dir``, each atomically."""
         out = Path(out_dir)
         out.mkdir(parents=True, exist_ok=True)
         atomic_write_text(out / "summary.json", self.summary_json())
         atomic_write_text(out / "coverage.csv", self.coverage_csv())
+        atomic_write_text(out / "trajectories.csv", self.trajectories_csv())
+        atomic_write_text(out / "events.csv", self.events_csv())
+        if self.scenario is not None:
+            from .scenario import run_manifest
+
+            ran = self.scenario.replace(seed=self.summary["seed"])  # the seed the run was given
+            atomic_write_text(out / "manifest.json", json.dumps(run_manifest(ran), indent=2) + "\n")
         return out
 
     def is_finite(self) -> bool:

@@ -55,7 +55,8 @@ from .sim import SimConfig, Simulation
 from .team import Deployment
 
 __all__ = ["Scenario", "DEFAULT_SCENARIO", "SCENARIOS_DIR", "builtin_scenarios", "load_scenario", "parse_scenario",
-           "read_toml", "build_simulation", "run_scenario", "auto_start", "scenario_to_dict", "scenario_from_dict", "read_manifest"]
+           "read_toml", "build_simulation", "run_scenario", "auto_start", "scenario_to_dict", "scenario_from_dict", "read_manifest",
+           "run_manifest"]
 
 
 @dataclass(frozen=True)
@@ -304,12 +305,31 @@ def build_simulation(scenario: Scenario) -> Simulation:
     starts = scenario.starts or (auto_start(grid),)
     deployment = Deployment(points=starts, robots=scenario.robots, spread=scenario.spread)
     policy = make_policy(scenario.strategy, **dict(scenario.params))
-    return Simulation(grid, deployment, policy, scenario.sim_config())
+    sim = Simulation(grid, deployment, policy, scenario.sim_config())
+    sim.scenario = scenario
+    return sim
 
 
 def run_scenario(scenario: Scenario) -> Result:
     """Build and run ``scenario`` with its seed."""
     return build_simulation(scenario).run(seed=scenario.seed)
+
+
+def run_manifest(scenario: Scenario) -> dict[str, Any]:
+    """What it takes to reproduce a run of ``scenario`` (``manifest.json``): the resolved
+    scenario, its seed, the software versions and the command line."""
+    import platform
+    import sys
+    from importlib import metadata
+
+    versions = {}
+    for pkg in ("troopers", "numpy", "numba", "scipy", "pyyaml", "pillow", "typer", "rich", "matplotlib"):
+        try:
+            versions[pkg] = metadata.version(pkg)
+        except metadata.PackageNotFoundError:
+            versions[pkg] = None
+    return {"scenario": scenario_to_dict(scenario), "seed": scenario.seed, "python": platform.python_version(),
+            "platform": platform.platform(), "versions": versions, "command": sys.argv}
 
 
 _NONFINITE = {"inf": math.inf, "-inf": -math.inf, "nan": math.nan}

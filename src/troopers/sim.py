@@ -19,7 +19,7 @@ import math
 import os
 import time
 from dataclasses import dataclass, fields
-from typing import Callable
+from typing import Any, Callable
 
 import numpy as np
 
@@ -107,13 +107,13 @@ class SimConfig:
 def memory_estimate(shape: tuple[int, int], robots: int, sensor_cells: float, steps: int) -> dict[str, int]:
     """Bytes a run will hold at most, by what holds them: the maps (ground truth, a belief per
     sub-team, the planner's buffers), each robot's own sensed cells (a bit per cell), the scan
-    buffers and the per-step history of ``steps`` steps (positions, roles, time, coverage)."""
+    buffers and the per-step history of ``steps`` steps (positions, roles, sub-teams, time, coverage)."""
     cells = shape[0] * shape[1]
     p = blocker_side(sensor_cells, shape)
     return {"maps and planner buffers": cells * (1 + 1 + 1 + 1 + 8 + 4 + 8) + robots * cells,
             "each robot's sensed cells": robots * shape[0] * ((shape[1] + 7) // 8),
             "scan buffers": robots * (4 * p * p + 8 * disc_cell_count(sensor_cells, shape)),
-            "per-step history": (steps + 1) * (robots * (16 + 8 + 1) + 16)}
+            "per-step history": (steps + 1) * (robots * (16 + 8 + 1 + 4) + 16)}
 
 
 def check_memory(estimate: dict[str, int]) -> None:
@@ -174,6 +174,7 @@ class Simulation:
         self._stall_steps = max(1, min(int(round(self.config.stall_time / self.config.dt)), self.max_steps + 1))
         check_memory(memory_estimate(grid.shape, self.n_robots, self.sensor_cells, self.max_steps))
         self.seed: int | None = None
+        self.scenario: Any = None  # the Scenario it was built from, if any (a run's manifest.json)
 
     @property
     def max_steps(self) -> int:

@@ -14,7 +14,6 @@ from dataclasses import dataclass
 import numpy as np
 from numba import njit
 from scipy import ndimage
-from scipy.sparse.csgraph import connected_components
 
 from .errors import StartPositionError
 from .grid import Grid
@@ -136,6 +135,8 @@ def components(xy: np.ndarray, active: np.ndarray, comm_range: float, usable: np
     if math.isinf(comm_range) and usable is None:
         labels[idx] = 0
         return labels
+    from scipy.sparse.csgraph import connected_components  # (only a limited radio needs it: imported late)
+
     d = np.hypot(*(xy[idx, None, :] - xy[None, idx, :]).transpose(2, 0, 1))
     adj = d <= comm_range
     if usable is not None:
