@@ -226,6 +226,17 @@ def test_write_replaces_atomically(tmp_path: Path) -> None:
     assert not [p for p in tmp_path.iterdir() if p.suffix == ".tmp"]
 
 
+def test_written_maps_have_a_plain_files_mode(tmp_path: Path) -> None:
+    import os
+
+    umask = os.umask(0o022)
+    try:
+        write_ros_map(Grid(np.eye(4, dtype=bool), 0.1), tmp_path / "m.yaml")
+    finally:
+        os.umask(umask)
+    assert {oct(p.stat().st_mode & 0o777) for p in tmp_path.iterdir()} == {oct(0o644)}
+
+
 @settings(max_examples=25, deadline=None, suppress_health_check=[HealthCheck.too_slow])
 @given(
     occ=st.integers(1, 12).flatmap(
@@ -530,3 +541,19 @@ def test_generator_bad_parameters(kind: str, params: dict, problem: str) -> None
 
 def test_generator_bad_seed() -> None:
     assert "seed" in _err(generate, "rooms", -3)
+
+
+def test_the_generator_table_in_the_docs_gives_every_parameter_and_default() -> None:
+    import inspect
+
+    from troopers.maps import GENERATORS
+
+    doc = (Path(__file__).resolve().parents[1] / "docs" / "scenarios.md").read_text()
+    rows = {line.split("|")[1].strip(" `"): line for line in doc.splitlines() if line.startswith("| `")}
+    assert set(rows) == set(GENERATORS)
+    for kind, fn in GENERATORS.items():
+        for name, p in inspect.signature(fn).parameters.items():
+            if name == "seed":
+                continue
+            default = ",".join(f"{v:g}" for v in p.default) if isinstance(p.default, tuple) else f"{p.default:g}"
+            assert f"`{name}` ({default}" in rows[kind], (kind, name, default)

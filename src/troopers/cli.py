@@ -6,7 +6,6 @@ strategy or key) ends with one clear message on stderr and exit code 2, and writ
 
 from __future__ import annotations
 
-import json
 import math
 import os
 import signal
@@ -40,6 +39,30 @@ class _UsageError(TroopersError):
     pass
 
 
+def _help_defaults() -> dict[str, str]:
+    """What ``troopers run`` uses for an option left out, as its help shows it: the built-in
+    default scenario's value (``scenarios/default.toml``), else the simulator's or the
+    strategy's default (:mod:`troopers.params`). Read without loading the simulator, so that
+    ``--help`` stays instant; the tests hold these to ``DEFAULT_SCENARIO``."""
+    import tomllib
+    from dataclasses import asdict
+    from importlib.resources import files
+
+    from .params import R_LEAD, FieldParams, SimConfig
+
+    scenario = tomllib.loads(files(__package__).joinpath("scenarios", "default.toml").read_text(encoding="utf-8"))
+    team = scenario.get("team", {})
+    values: dict[str, Any] = {**asdict(SimConfig()), **asdict(FieldParams()), "r_lead": R_LEAD}
+    values.update({k: scenario[k] for k in ("seed", "dt", "t_max") if k in scenario})
+    values.update({k: team[k] for k in ("robots", "sensor_range") if k in team})
+    values.update(map=scenario["map"]["source"], strategy=scenario["strategy"]["name"],
+                  start=",".join(f"{v:g}" for v in team["start"]))
+    return {k: f"{v:g}" if isinstance(v, float) else str(v) for k, v in values.items()}
+
+
+_DEFAULT = _help_defaults()
+
+
 def _parse_point(text: str) -> tuple[float, float]:
     try:
         x, y = (float(v) for v in text.split(","))
@@ -64,10 +87,10 @@ def _progress_bar(show: bool) -> Iterator[Any]:
     if not show:
         yield None
         return
-    from rich.progress import BarColumn, Progress, TextColumn, TimeElapsedColumn
+    from rich.progress import BarColumn, Progress, TextColumn, TimeElapsedColumn, TimeRemainingColumn
 
     columns = (TextColumn("[bold]{task.description}"), BarColumn(), TextColumn("{task.fields[info]}"),
-               TimeElapsedColumn())
+               TimeElapsedColumn(), TextColumn("left"), TimeRemainingColumn())
     with Progress(*columns, console=_err, transient=True) as bar:
         yield bar
 
@@ -101,7 +124,9 @@ def _run_with_progress(sim, sc: Scenario, show: bool, on_step=None) -> Result:
                 bar.update(task, completed=s.t,
                            info=f"t = {s.t:.0f} s, {100 * s.n_explored / s._n_reach_free:.1f} % explored")
 
-        return sim.run(seed=sc.seed, on_step=tick)
+        result = sim.run(seed=sc.seed, on_step=tick)
+        bar.update(task, completed=sc.t_max, info=f"{result.termination} at t = {result.sim_time:g} s")  # full, also when early
+        return result
 
 
 def _check_writable(out: Path, what: str = "folder") -> None:
@@ -203,38 +228,42 @@ def _print_summary(result: Result, out: Path, console: Console) -> None:
 @app.command()
 def run(
     scenario: Annotated[Optional[Path], typer.Argument(help="Scenario file (TOML) or a ready scenario (default, paper-fig2, paper-fig3, paper-fig4, paper-fig6); default: the default one.")] = None,
-    map: Annotated[Optional[str], typer.Option("--map", help="Map: ROS YAML, image, built-in name or gen:KIND:SEED.")] = None,
-    resolution: Annotated[Optional[float], typer.Option(help="Metres per cell, for plain image maps.")] = None,
-    strategy: Annotated[Optional[str], typer.Option(help="Strategy: leader (the paper's), field, nearest, utility, random, or one a plugin registers.")] = None,
-    plugin: Annotated[Optional[list[str]], typer.Option(help="A .py file or module that registers strategies (docs/strategies.md); repeatable.")] = None,
-    robots: Annotated[Optional[int], typer.Option(help="Team size.")] = None,
-    start: Annotated[Optional[list[str]], typer.Option(help="X,Y in metres; once: the team deploys around it; repeated: one per robot.")] = None,
-    sensor_range: Annotated[Optional[float], typer.Option(help="Sensor radius (m).")] = None,
-    dt: Annotated[Optional[float], typer.Option(help="Time step (s).")] = None,
-    t_max: Annotated[Optional[float], typer.Option(help="Simulated time limit (s).")] = None,
-    seed: Annotated[Optional[int], typer.Option(help="Random seed (deployment and strategy).")] = None,
-    k_att: Annotated[Optional[float], typer.Option(help="Attraction gain k_att (eq. 6).", rich_help_panel="Potential field")] = None,
-    k_rep_rob: Annotated[Optional[float], typer.Option(help="Robot repulsion gain (eq. 2).", rich_help_panel="Potential field")] = None,
-    rho0_rob: Annotated[Optional[float], typer.Option(help="Robot repulsion range (m).", rich_help_panel="Potential field")] = None,
-    k_rep_obs: Annotated[Optional[float], typer.Option(help="Obstacle repulsion gain (eq. 2).", rich_help_panel="Potential field")] = None,
-    rho0_obs: Annotated[Optional[float], typer.Option(help="Obstacle repulsion range (m).", rich_help_panel="Potential field")] = None,
-    nu: Annotated[Optional[float], typer.Option(help="Viscous coefficient (1/s, eq. 7).", rich_help_panel="Potential field")] = None,
-    r_lead: Annotated[Optional[float], typer.Option(help="Leader detection radius (m).", rich_help_panel="Leaders")] = None,
-    single_leader: Annotated[Optional[bool], typer.Option("--single-leader/--local-leaders", help="Turn local leaders off (on by default).", rich_help_panel="Leaders")] = None,
-    comm_range: Annotated[Optional[float], typer.Option(help="Communication range (m); default unlimited.", rich_help_panel="Team")] = None,
-    link_loss: Annotated[Optional[float], typer.Option(help="Probability that a link fails for a step.", rich_help_panel="Team")] = None,
-    walls_block_links: Annotated[Optional[bool], typer.Option("--walls-block-links/--links-through-walls", help="Radio needs a clear line of sight.", rich_help_panel="Team")] = None,
-    v_max: Annotated[Optional[float], typer.Option(help="Speed cap (m/s).", rich_help_panel="Team")] = None,
-    stall_time: Annotated[Optional[float], typer.Option(help="Stall window (s).", rich_help_panel="Team")] = None,
-    stall_distance: Annotated[Optional[float], typer.Option(help="Stall distance (m).", rich_help_panel="Team")] = None,
-    lose: Annotated[Optional[list[str]], typer.Option(help="Fault: ROBOT@T loses robot ROBOT at T seconds (repeatable).", rich_help_panel="Team")] = None,
-    out: Annotated[Optional[Path], typer.Option(help="Output folder (default runs/<timestamp>).")] = None,
-    figures: Annotated[bool, typer.Option(help="Write map.png and coverage.png (needs matplotlib).")] = True,
-    animate: Annotated[bool, typer.Option("--animate", help="Also write animation.gif (and .mp4 with imageio-ffmpeg).")] = False,
-    as_json: Annotated[bool, typer.Option("--json", help="Print the summary as JSON.")] = False,
-    quiet: Annotated[bool, typer.Option("--quiet", "-q", help="Print nothing but errors.")] = False,
+    map: Annotated[Optional[str], typer.Option("--map", help="Map: ROS YAML, image, built-in name or gen:KIND:SEED[:key=value...] (docs/scenarios.md).", show_default=_DEFAULT["map"])] = None,
+    resolution: Annotated[Optional[float], typer.Option(help="Metres per cell, for plain image maps.", show_default="the map file's")] = None,
+    strategy: Annotated[Optional[str], typer.Option(help="Strategy: leader (the paper's), field, nearest, utility, random, or one a plugin registers.", show_default=_DEFAULT["strategy"])] = None,
+    plugin: Annotated[Optional[list[str]], typer.Option(help="A .py file or module that registers strategies (docs/strategies.md); repeatable.", show_default="none")] = None,
+    robots: Annotated[Optional[int], typer.Option(help="Team size.", show_default=_DEFAULT["robots"])] = None,
+    start: Annotated[Optional[list[str]], typer.Option(help="X,Y in metres; once: the team deploys around it; repeated: one per robot. With --map: the map's most open point.", show_default=_DEFAULT["start"])] = None,
+    sensor_range: Annotated[Optional[float], typer.Option(help="Sensor radius (m).", show_default=_DEFAULT["sensor_range"])] = None,
+    dt: Annotated[Optional[float], typer.Option(help="Time step (s).", show_default=_DEFAULT["dt"])] = None,
+    t_max: Annotated[Optional[float], typer.Option(help="Simulated time limit (s).", show_default=_DEFAULT["t_max"])] = None,
+    seed: Annotated[Optional[int], typer.Option(help="Random seed (deployment and strategy).", show_default=_DEFAULT["seed"])] = None,
+    k_att: Annotated[Optional[float], typer.Option(help="Attraction gain k_att (eq. 6).", rich_help_panel="Potential field", show_default=_DEFAULT["k_att"])] = None,
+    k_rep_rob: Annotated[Optional[float], typer.Option(help="Robot repulsion gain (eq. 2).", rich_help_panel="Potential field", show_default=_DEFAULT["k_rep_rob"])] = None,
+    rho0_rob: Annotated[Optional[float], typer.Option(help="Robot repulsion range (m).", rich_help_panel="Potential field", show_default=_DEFAULT["rho0_rob"])] = None,
+    k_rep_obs: Annotated[Optional[float], typer.Option(help="Obstacle repulsion gain (eq. 2).", rich_help_panel="Potential field", show_default=_DEFAULT["k_rep_obs"])] = None,
+    rho0_obs: Annotated[Optional[float], typer.Option(help="Obstacle repulsion range (m).", rich_help_panel="Potential field", show_default=_DEFAULT["rho0_obs"])] = None,
+    nu: Annotated[Optional[float], typer.Option(help="Viscous coefficient (1/s, eq. 7).", rich_help_panel="Potential field", show_default=_DEFAULT["nu"])] = None,
+    r_lead: Annotated[Optional[float], typer.Option(help="Leader detection radius (m).", rich_help_panel="Leaders", show_default=_DEFAULT["r_lead"])] = None,
+    single_leader: Annotated[Optional[bool], typer.Option("--single-leader/--local-leaders", help="One leader only, or local leaders by the paper's hierarchy.", rich_help_panel="Leaders", show_default="local leaders")] = None,
+    comm_range: Annotated[Optional[float], typer.Option(help="Communication range (m).", rich_help_panel="Team", show_default="unlimited")] = None,
+    link_loss: Annotated[Optional[float], typer.Option(help="Probability that a link fails for a step.", rich_help_panel="Team", show_default=_DEFAULT["link_loss"])] = None,
+    walls_block_links: Annotated[Optional[bool], typer.Option("--walls-block-links/--links-through-walls", help="Whether the radio needs a clear line of sight.", rich_help_panel="Team", show_default="through walls")] = None,
+    v_max: Annotated[Optional[float], typer.Option(help="Speed cap (m/s).", rich_help_panel="Team", show_default=_DEFAULT["v_max"])] = None,
+    stall_time: Annotated[Optional[float], typer.Option(help="Stall window (s).", rich_help_panel="Team", show_default=_DEFAULT["stall_time"])] = None,
+    stall_distance: Annotated[Optional[float], typer.Option(help="Stall distance (m).", rich_help_panel="Team", show_default=_DEFAULT["stall_distance"])] = None,
+    lose: Annotated[Optional[list[str]], typer.Option(help="Fault: ROBOT@T loses robot ROBOT at T seconds (repeatable).", rich_help_panel="Team", show_default="none")] = None,
+    out: Annotated[Optional[Path], typer.Option(help="Output folder.", show_default="runs/<timestamp>")] = None,
+    figures: Annotated[bool, typer.Option(help="Write map.png and coverage.png (needs matplotlib).", show_default="figures")] = True,
+    animate: Annotated[bool, typer.Option("--animate", help="Also write animation.gif (and .mp4 with imageio-ffmpeg).", show_default="off")] = False,
+    as_json: Annotated[bool, typer.Option("--json", help="Print the summary as JSON on stdout (where the files went: on stderr).", show_default="off")] = False,
+    quiet: Annotated[bool, typer.Option("--quiet", "-q", help="Print nothing but errors.", show_default="off")] = False,
 ) -> None:
-    """Run one exploration mission and write summary.json, coverage.csv and figures."""
+    """Run one exploration mission; write summary.json, coverage.csv, trajectories.csv, events.csv,
+    manifest.json and figures.
+
+    An option left out takes the scenario's value; the defaults shown are the built-in default
+    scenario's."""
     from .scenario import DEFAULT_SCENARIO, build_simulation, load_scenario
 
     if animate:
@@ -281,23 +310,31 @@ def _run_and_write(sim: Any, sc: Scenario, out_dir: Path, recorder: Any, figures
 
                 if find_spec("matplotlib") is None:
                     if not quiet:
-                        _err.print("note: matplotlib is not installed, no figures written (pip install 'troopers[viz]')")
+                        _err.print("note: matplotlib is not installed, no figures written (pip install 'troopers[viz]')", soft_wrap=True,
+                                   markup=False, highlight=False)
                 else:
                     from .viz import save_figures
 
                     save_figures(result, tmp)
+            animations = []
             if recorder is not None:
                 from .viz.animate import write_animation
 
                 gif, mp4 = _animation_targets(Path(tmp) / "animation.gif")
-                write_animation(result, recorder.finish(result), gif, mp4)
+                animations = [p.name for p in write_animation(result, recorder.finish(result), gif, mp4)]
+            replaced = [name for name in animations if (out_dir / name).exists()]
             _publish(Path(tmp), out_dir, replaces=RUN_FILES)
     except OSError as exc:
         raise _UsageError(f"cannot write to {out_dir}: {exc.strerror or exc}") from None
     if as_json:
         sys.stdout.write(result.summary_json())
+        if not quiet:
+            _err.print(f"written to {out_dir}", highlight=False, soft_wrap=True)
     elif not quiet:
         _print_summary(result, out_dir, Console())
+    if animations and not quiet:
+        _err.print(f"animation: {', '.join(str(out_dir / n) for n in animations)}"
+                   + (f" (replaced the earlier {', '.join(replaced)})" if replaced else ""), highlight=False, soft_wrap=True)
 
 
 @contextmanager
@@ -320,11 +357,11 @@ def _plugin_path(spec: str) -> str:
 def compare_cmd(
     scenario: Annotated[Optional[Path], typer.Argument(help="Scenario file (TOML) or a ready scenario name; default: the built-in default.")] = None,
     strategies: Annotated[str, typer.Option(help="Comma-separated strategies.")] = "leader,field,nearest",
-    plugin: Annotated[Optional[list[str]], typer.Option(help="A .py file or module that registers strategies; repeatable.")] = None,
+    plugin: Annotated[Optional[list[str]], typer.Option(help="A .py file or module that registers strategies; repeatable.", show_default="none")] = None,
     seeds: Annotated[int, typer.Option(help="Number of seeds (0, 1, ... N-1), the same for every strategy.")] = 20,
-    workers: Annotated[Optional[int], typer.Option(help="Worker processes (default: one per core).")] = None,
-    out: Annotated[Optional[Path], typer.Option(help="Output folder (default runs/compare-<timestamp>).")] = None,
-    quiet: Annotated[bool, typer.Option("--quiet", "-q", help="Print nothing but errors.")] = False,
+    workers: Annotated[Optional[int], typer.Option(help="Worker processes.", show_default="one per core")] = None,
+    out: Annotated[Optional[Path], typer.Option(help="Output folder.", show_default="runs/compare-<timestamp>")] = None,
+    quiet: Annotated[bool, typer.Option("--quiet", "-q", help="Print nothing but errors.", show_default="off")] = False,
 ) -> None:
     """Run several strategies on the same seeds; write comparison.csv, comparison.md, runs.csv and a figure."""
     from .compare import compare
@@ -381,17 +418,17 @@ def compare_cmd(
     except OSError as exc:
         raise _UsageError(f"cannot write to {out_dir}: {exc.strerror or exc}") from None
     if not quiet:
-        Console().print(result.markdown())
-        Console().print(f"written to {out_dir}")
+        sys.stdout.write(result.markdown().rstrip("\n") + "\n")  # as in comparison.md: no terminal width wraps it
+        Console().print(f"written to {out_dir}", highlight=False, soft_wrap=True)
 
 
 @app.command("animate")
 def animate_cmd(
     run_dir: Annotated[Path, typer.Argument(help="Output folder of `troopers run` (with manifest.json and summary.json).")],
-    out: Annotated[Optional[Path], typer.Option(help="FILE.gif (an MP4 is written beside it with imageio-ffmpeg) or FILE.mp4; default RUN_DIR/animation.gif.")] = None,
+    out: Annotated[Optional[Path], typer.Option(help="FILE.gif (an MP4 is written beside it with imageio-ffmpeg) or FILE.mp4.", show_default="RUN_DIR/animation.gif")] = None,
     fps: Annotated[float, typer.Option(help="Frames per second.")] = 15.0,
     frames: Annotated[int, typer.Option(help="Most frames to draw (evenly spaced in simulated time).")] = 150,
-    quiet: Annotated[bool, typer.Option("--quiet", "-q", help="Print nothing but errors.")] = False,
+    quiet: Annotated[bool, typer.Option("--quiet", "-q", help="Print nothing but errors.", show_default="off")] = False,
 ) -> None:
     """Replay a run from its manifest and animate it: the map growing, robots, trajectories, clock."""
     _need_matplotlib("troopers animate")
@@ -421,13 +458,16 @@ def animate_cmd(
                 bar.update(task, description="drawing frames", completed=k, total=n, info=f"{k}/{n}")
 
         result, snapshots = replay_run(run_dir, max_frames=frames, on_step=tick)
+        replaced = [t.name for t in (gif, mp4) if t is not None and t.exists()]
         try:
             target_dir.mkdir(parents=True, exist_ok=True)
             written = write_animation(result, snapshots, gif, mp4, fps=fps, on_frame=drawn)
         except OSError as exc:
             raise _UsageError(f"cannot write to {target_dir}: {exc.strerror or exc}") from None
     if not quiet:
-        Console().print(f"{len(snapshots)} frames of {result.summary['sim_time']:g} s: " + ", ".join(map(str, written)))
+        Console().print(f"{len(snapshots)} frames of {result.summary['sim_time']:g} s: " + ", ".join(map(str, written))
+                        + (f" (replaced the earlier {', '.join(replaced)})" if replaced else ""),
+                        highlight=False, soft_wrap=True)
 
 
 maps_app = typer.Typer(help="List, show, generate and convert maps.", no_args_is_help=True)
@@ -452,8 +492,8 @@ def maps_list() -> None:
 @maps_app.command("show")
 def maps_show(
     spec: Annotated[str, typer.Argument(help="Built-in name, map file or gen:KIND:SEED.")],
-    out: Annotated[Optional[Path], typer.Option(help="PNG to write (default NAME.png).")] = None,
-    resolution: Annotated[Optional[float], typer.Option(help="Metres per cell, for plain images.")] = None,
+    out: Annotated[Optional[Path], typer.Option(help="PNG to write.", show_default="NAME.png")] = None,
+    resolution: Annotated[Optional[float], typer.Option(help="Metres per cell, for plain images.", show_default="the map file's")] = None,
 ) -> None:
     """Draw a map, in metres, to a PNG."""
     _need_matplotlib("troopers maps show")
@@ -491,19 +531,24 @@ def maps_generate(
     kind: Annotated[str, typer.Argument(help="rooms, cave or obstacles.")],
     out: Annotated[Path, typer.Option(help="ROS map YAML to write (a PNG is written beside it).")],
     seed: Annotated[int, typer.Option(help="Generator seed.")] = 0,
+    width: Annotated[Optional[float], typer.Option(help="Map width (m).", show_default="the generator's")] = None,
+    height: Annotated[Optional[float], typer.Option(help="Map height (m).", show_default="the generator's")] = None,
+    resolution: Annotated[Optional[float], typer.Option(help="Metres per cell.", show_default="the generator's")] = None,
 ) -> None:
-    """Generate a seeded map and save it as a ROS map (YAML + PNG)."""
+    """Generate a seeded map and save it as a ROS map (YAML + PNG); `--map gen:KIND:SEED[:key=value...]`
+    makes the same map on the fly (docs/scenarios.md lists every generator's parameters)."""
     from .maps import generate
 
     target = _ros_map_target(out)
-    _save_ros_map(generate(kind, seed), target)
+    sizes = {"width_m": width, "height_m": height, "resolution": resolution}
+    _save_ros_map(generate(kind, seed, **{k: v for k, v in sizes.items() if v is not None}), target)
 
 
 @maps_app.command("convert")
 def maps_convert(
     source: Annotated[str, typer.Argument(help="Map file, built-in name or gen:KIND:SEED.")],
     out: Annotated[Path, typer.Argument(help="ROS map YAML to write.")],
-    resolution: Annotated[Optional[float], typer.Option(help="Metres per cell, for plain images.")] = None,
+    resolution: Annotated[Optional[float], typer.Option(help="Metres per cell, for plain images.", show_default="the map file's")] = None,
 ) -> None:
     """Convert any map the tool reads into a ROS map (YAML + PNG)."""
     from .maps import load_map
@@ -514,13 +559,13 @@ def maps_convert(
 
 @app.command("reproduce")
 def reproduce_cmd(
-    out: Annotated[Optional[Path], typer.Option(help="Output folder (default runs/reproduce-<timestamp>).")] = None,
+    out: Annotated[Optional[Path], typer.Option(help="Output folder.", show_default="runs/reproduce-<timestamp>")] = None,
     seeds: Annotated[int, typer.Option(help="Seeds per scene and strategy (0, 1, ... N-1).")] = 10,
-    workers: Annotated[Optional[int], typer.Option(help="Worker processes (default: one per core).")] = None,
-    t_max: Annotated[Optional[float], typer.Option(help="Replace the scenarios' time limit (s), for a quick check; the report says so.")] = None,
-    also: Annotated[Optional[str], typer.Option(help="Comma-separated strategies to add beside leader, field, nearest and utility.")] = None,
-    plugin: Annotated[Optional[list[str]], typer.Option(help="A .py file or module that registers strategies; repeatable.")] = None,
-    quiet: Annotated[bool, typer.Option("--quiet", "-q", help="Print nothing but errors.")] = False,
+    workers: Annotated[Optional[int], typer.Option(help="Worker processes.", show_default="one per core")] = None,
+    t_max: Annotated[Optional[float], typer.Option(help="Replace the scenarios' time limit (s), for a quick check; the report says so.", show_default="the scenarios'")] = None,
+    also: Annotated[Optional[str], typer.Option(help="Comma-separated strategies to add beside leader, field, nearest and utility.", show_default="none")] = None,
+    plugin: Annotated[Optional[list[str]], typer.Option(help="A .py file or module that registers strategies; repeatable.", show_default="none")] = None,
+    quiet: Annotated[bool, typer.Option("--quiet", "-q", help="Print nothing but errors.", show_default="off")] = False,
 ) -> None:
     """Run the paper's four scenes with leader, field, nearest and utility; write figures 2-7 and report.md."""
     from .policies import load_plugin, strategy_names
@@ -563,13 +608,13 @@ def reproduce_cmd(
 @app.command("sweep")
 def sweep_cmd(
     sweep_file: Annotated[Path, typer.Argument(help="Sweep file (TOML): docs/sweeps.md.")],
-    workers: Annotated[Optional[int], typer.Option(help="Run trials in N worker processes (default: serially).")] = None,
-    scheduler: Annotated[Optional[str], typer.Option(help="Run trials on a Dask cluster, e.g. tcp://HOST:8786 (pip install 'troopers\\[dask]').")] = None,
-    out: Annotated[Optional[Path], typer.Option(help="Output folder (default runs/sweep-<name>).")] = None,
-    resume: Annotated[bool, typer.Option(help="Finish an interrupted sweep in --out: run the trials not recorded, and those that failed.")] = False,
-    keep_errors: Annotated[bool, typer.Option(help="With --resume, keep the failed trials as they are instead of running them again.")] = False,
-    figures: Annotated[bool, typer.Option(help="Write t99_vs_team.png and coverage.png (needs matplotlib).")] = True,
-    quiet: Annotated[bool, typer.Option("--quiet", "-q", help="Print nothing but errors.")] = False,
+    workers: Annotated[Optional[int], typer.Option(help="Run trials in N worker processes.", show_default="serially")] = None,
+    scheduler: Annotated[Optional[str], typer.Option(help="Run trials on a Dask cluster, e.g. tcp://HOST:8786 (pip install 'troopers\\[dask]').", show_default="none")] = None,
+    out: Annotated[Optional[Path], typer.Option(help="Output folder.", show_default="runs/sweep-<name>")] = None,
+    resume: Annotated[bool, typer.Option(help="Finish an interrupted sweep in --out: run the trials not recorded, and those that failed.", show_default="no-resume")] = False,
+    keep_errors: Annotated[bool, typer.Option(help="With --resume, keep the failed trials as they are instead of running them again.", show_default="no-keep-errors")] = False,
+    figures: Annotated[bool, typer.Option(help="Write t99_vs_team.png and coverage.png (needs matplotlib).", show_default="figures")] = True,
+    quiet: Annotated[bool, typer.Option("--quiet", "-q", help="Print nothing but errors.", show_default="off")] = False,
 ) -> None:
     """Run the full factorial of a sweep file, times its seeds; write runs.csv, summary.md/csv and figures."""
     from .experiments import load_sweep, open_executor, run_sweep
@@ -600,9 +645,37 @@ def sweep_cmd(
                         f"in {time.perf_counter() - start:.1f} s: {out_dir}/summary.md")
 
 
+def _print_version(value: bool) -> None:
+    if value:
+        from . import __version__
+
+        Console().print(f"troopers {__version__}", highlight=False)
+        raise typer.Exit()
+
+
 @app.callback()
-def _root() -> None:
+def _root(
+    version: Annotated[bool, typer.Option("--version", callback=_print_version, is_eager=True,
+                                          help="Print the version and exit.")] = False,
+) -> None:
     """troopers: multi-robot exploration with leaders and troopers."""
+
+
+def _command() -> Any:
+    """The click command of the app, its flags shown without a value placeholder in the help
+    (typer writes ``<bool>`` beside a flag that takes no value)."""
+    import click
+
+    def strip(cmd: Any) -> None:
+        for param in [*cmd.params, cmd.get_help_option(click.Context(cmd))]:
+            if getattr(param, "is_flag", False):
+                param.metavar = ""
+        for sub in getattr(cmd, "commands", {}).values():
+            strip(sub)
+
+    cmd = typer.main.get_command(app)
+    strip(cmd)
+    return cmd
 
 
 def _error(message: str) -> int:
@@ -650,7 +723,7 @@ def main(argv: list[str] | None = None) -> int:
     if threading.current_thread() is threading.main_thread():
         previous = signal.signal(signal.SIGTERM, _on_sigterm)
     try:
-        rc = app(args=argv, standalone_mode=False, prog_name="troopers")
+        rc = _command().main(args=argv, standalone_mode=False, prog_name="troopers")
     except TroopersError as exc:
         return _error(str(exc))
     except _Stopped as exc:

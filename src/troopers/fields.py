@@ -27,95 +27,16 @@ O. Khatib, "Real-time obstacle avoidance for manipulators and mobile robots", IJ
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass, fields
 
 import numpy as np
 from numba import njit
 
 from .belief import nearest_frontier
-from .errors import ScenarioError
+from .params import FieldParams
 
 __all__ = ["FieldParams", "trooper_forces", "closest_obstacle_point", "wall_clearance", "RHO_MIN"]
 
 RHO_MIN = 1e-3  # m: distances below this are treated as this (singularity guard)
-
-
-@dataclass(frozen=True)
-class FieldParams:
-    """Parameters of the troopers' potential field (the paper gives no values; these defaults
-    explore the paper's 10 m x 10 m scenes collision-free, see ``docs/parameters.md``).
-
-    Attributes
-    ----------
-    k_att
-        Attraction gain [1/(m^2 s^2)]: ``F_att = k_att (q_goal - q) rho^2``. 1 makes a frontier
-        1 m away pull with 1 m/s^2 and one 3 m away saturate the speed cap.
-    k_rep_rob
-        Robot repulsion gain [m^3/s^2]; 1 balances the attraction at about half of ``rho0_rob``.
-    rho0_rob
-        Robot repulsion range [m]; 1.5 m spreads a team of sensors of 1.5-2.5 m radius.
-    k_rep_obs
-        Obstacle repulsion gain [m^3/s^2]; 0.3 keeps troopers off walls without blocking doors.
-    rho0_obs
-        Obstacle repulsion range [m]; 0.4 m, well below ``rho0_rob`` (eq. 4).
-    nu
-        Viscous coefficient [1/s] of eq. (7); 2 damps oscillations within about a second.
-    f_max
-        Cap on each repulsive term [m/s^2] (the singularity guard).
-    f_att_max
-        Cap on the attraction [m/s^2]; 10 is five times ``nu v_max`` (the speed saturates anyway)
-        and is met by the obstacle repulsion about 0.2 m from a wall. ``inf``: eq. (6) uncapped,
-        as in the paper.
-    sensed_robots_only
-        Repel only the robots the trooper's sensor sees (within ``sensor_range``, in line of
-        sight), as the paper's sensor measures robot distances. Off by default: every robot
-        within ``rho0_rob`` repels, through walls too (``docs/deviations.md``).
-    damping_as_printed
-        Use eq. (7) with the sign as printed, ``F = m dv/dt - nu v``, i.e. ``dv/dt = F + nu v``
-        (an anti-damping). Off by default: the viscous term the text describes, ``-nu v``.
-    guarded_move
-        Stop a trooper's step 2 cm short of a cell its map does not know free (see
-        :mod:`troopers.motion`). On by default; off, only the ground truth clips the move and
-        every touch of a wall is counted in ``wall_contacts``.
-    """
-
-    k_att: float = 1.0
-    k_rep_rob: float = 1.0
-    rho0_rob: float = 1.5
-    k_rep_obs: float = 0.3
-    rho0_obs: float = 0.4
-    nu: float = 2.0
-    f_max: float = 100.0
-    f_att_max: float = 10.0
-    sensed_robots_only: bool = False
-    damping_as_printed: bool = False
-    guarded_move: bool = True
-
-    def __post_init__(self) -> None:
-        for f in fields(self):
-            v = getattr(self, f.name)
-            if isinstance(f.default, bool):
-                if not isinstance(v, bool):
-                    raise ScenarioError(f"{f.name} = {v!r}: must be true or false")
-                continue
-            if not isinstance(v, (int, float)) or isinstance(v, bool) or math.isnan(v) or v < 0 \
-                    or (math.isinf(v) and f.name != "f_att_max"):
-                raise ScenarioError(f"{f.name} = {v!r}: must be a finite number >= 0"
-                                    + (" (or inf: uncapped)" if f.name == "f_att_max" else ""))
-        for name in ("rho0_rob", "rho0_obs", "f_max", "f_att_max"):
-            if getattr(self, name) <= 0:
-                unit = "metres" if name.startswith("rho") else "m/s^2"
-                raise ScenarioError(f"{name} = {getattr(self, name)!r}: must be > 0 ({unit})")
-        if self.rho0_obs >= self.rho0_rob:
-            raise ScenarioError(
-                f"rho0_obs = {self.rho0_obs} m must be smaller than rho0_rob = {self.rho0_rob} m "
-                "(the paper's condition (4): obstacle repulsion only avoids collisions)"
-            )
-
-    @property
-    def damping(self) -> float:
-        """The coefficient ``c`` of ``dv/dt = F - c v``: ``nu``, or ``-nu`` as eq. (7) is printed."""
-        return -self.nu if self.damping_as_printed else self.nu
 
 
 @njit(cache=True)

@@ -18,7 +18,6 @@ from __future__ import annotations
 import math
 import os
 import time
-from dataclasses import dataclass, fields
 from typing import Any, Callable
 
 import numpy as np
@@ -28,6 +27,7 @@ from .belief import BeliefMap
 from .errors import ScenarioError
 from .grid import Grid
 from .metrics import Result, Series
+from .params import SimConfig
 from .motion import follow_paths, integrate_forces
 from .planning import Planner
 from .policies.base import Action, Policy
@@ -36,72 +36,6 @@ from .team import Deployment, components, deploy, pairwise_line_of_sight, reacha
 from .view import Route, TeamView
 
 __all__ = ["SimConfig", "Simulation", "memory_estimate", "check_memory"]
-
-
-@dataclass(frozen=True)
-class SimConfig:
-    """Simulator settings (units in brackets); every value is checked when built.
-
-    Attributes
-    ----------
-    sensor_range
-        Sensor radius [m]. The paper uses 1.5, 2 and 2.5 m.
-    dt
-        Time step [s].
-    t_max
-        Simulated time limit [s].
-    v_max
-        Speed cap [m/s]; the paper's robots have 1 m/s.
-    stall_time, stall_distance
-        A robot is stalled when it moved less than ``stall_distance`` [m] in the last
-        ``stall_time`` [s] while its map still has a frontier.
-    comm_range
-        Communication range [m]; ``inf`` (the paper's base case) makes one sub-team.
-    losses
-        Faults: ``(robot, t)`` pairs; the robot stops, stops sensing and goes silent at ``t`` [s].
-    link_loss
-        Probability in ``[0, 1)`` that a link fails for one step (drawn with the seed).
-    walls_block_links
-        When True, two robots can talk only with a clear line of sight between them.
-    """
-
-    sensor_range: float = 2.0
-    dt: float = 0.1
-    t_max: float = 600.0
-    v_max: float = 1.0
-    stall_time: float = 5.0
-    stall_distance: float = 0.2
-    comm_range: float = math.inf
-    losses: tuple[tuple[int, float], ...] = ()
-    link_loss: float = 0.0
-    walls_block_links: bool = False
-
-    def __post_init__(self) -> None:
-        if not (isinstance(self.link_loss, (int, float)) and 0.0 <= self.link_loss < 1.0):
-            raise ScenarioError(f"link_loss = {self.link_loss!r}: must be a probability in [0, 1)")
-        if not isinstance(self.walls_block_links, bool):
-            raise ScenarioError(f"walls_block_links = {self.walls_block_links!r}: must be true or false")
-        for robot, t in self.losses:
-            if not isinstance(robot, int) or isinstance(robot, bool) or robot < 0:
-                raise ScenarioError(f"lose {robot!r}@{t!r}: the robot must be an index >= 0")
-            if not (isinstance(t, (int, float)) and math.isfinite(t) and t >= 0):
-                raise ScenarioError(f"lose {robot!r}@{t!r}: the time must be a number >= 0 (seconds)")
-        for f in fields(self):
-            if f.name in ("losses", "link_loss", "walls_block_links"):
-                continue
-            value = getattr(self, f.name)
-            unit = {"dt": "seconds", "t_max": "seconds", "stall_time": "seconds", "v_max": "m/s"}.get(f.name, "metres")
-            if not isinstance(value, (int, float)) or isinstance(value, bool) or math.isnan(value) or value <= 0:
-                raise ScenarioError(f"{f.name} = {value!r}: must be a number > 0 ({unit})")
-            if math.isinf(value) and f.name != "comm_range":
-                raise ScenarioError(f"{f.name} = {value!r}: must be finite ({unit})")
-        if self.dt > self.t_max:
-            raise ScenarioError(f"dt = {self.dt} is longer than t_max = {self.t_max}")
-        if self.v_max * self.dt > self.sensor_range:
-            raise ScenarioError(
-                f"dt = {self.dt} s: at v_max = {self.v_max} m/s a robot moves {self.v_max * self.dt:g} m in a step, "
-                f"farther than it senses (sensor_range = {self.sensor_range} m); use dt <= "
-                f"{self.sensor_range / self.v_max:g} s")
 
 
 def memory_estimate(shape: tuple[int, int], robots: int, sensor_cells: float, steps: int) -> dict[str, int]:

@@ -30,8 +30,7 @@ import io as _io
 import json
 import math
 import os
-import tempfile
-from collections.abc import Callable, Mapping
+from collections.abc import Mapping
 from pathlib import Path
 from typing import Any
 
@@ -39,6 +38,7 @@ import numpy as np
 import yaml
 from PIL import Image, UnidentifiedImageError
 
+from .._files import atomic_write_bytes, atomic_write_text
 from .._limits import env_limit
 from ..errors import MapFormatError, cut, cut_text
 from ..grid import FREE, OCCUPIED, UNKNOWN, Grid
@@ -427,22 +427,6 @@ def read_image_map(
 # --------------------------------------------------------------------------- writer
 
 
-def _atomic_write(target: Path, write: Callable[[_io.BufferedWriter], None]) -> None:
-    fd, tmp = tempfile.mkstemp(dir=target.parent, prefix=f".{target.name}.", suffix=".tmp")
-    try:
-        with os.fdopen(fd, "wb") as fh:
-            write(fh)
-            fh.flush()
-            os.fsync(fh.fileno())
-        os.replace(tmp, target)
-    except BaseException:
-        try:
-            os.unlink(tmp)
-        except FileNotFoundError:
-            pass
-        raise
-
-
 def write_ros_map(grid: Grid, yaml_path: str | os.PathLike[str], image_name: str | None = None) -> Path:
     """Write ``grid`` as a ROS ``map_server`` map: an 8-bit image and its YAML.
 
@@ -483,8 +467,9 @@ def write_ros_map(grid: Grid, yaml_path: str | os.PathLike[str], image_name: str
     if not ipath.parent.is_dir():
         raise MapFormatError(f"{ipath}: folder {ipath.parent} does not exist")
     pixels = np.where(grid.occupied[::-1], _WRITE_OCCUPIED, _WRITE_FREE).astype(np.uint8)
-    img = Image.fromarray(pixels)  # 2-D uint8 -> mode "L"
-    _atomic_write(ipath, lambda fh: img.save(fh, format=fmt))
+    image = _io.BytesIO()
+    Image.fromarray(pixels).save(image, format=fmt)  # 2-D uint8 -> mode "L"
+    atomic_write_bytes(ipath, image.getvalue())
     ox, oy = grid.origin
     text = (
         f"image: {json.dumps(name)}\n"
@@ -495,7 +480,7 @@ def write_ros_map(grid: Grid, yaml_path: str | os.PathLike[str], image_name: str
         f"occupied_thresh: {cut(_WRITE_OCCUPIED_THRESH)}\n"
         f"free_thresh: {cut(_WRITE_FREE_THRESH)}\n"
     )
-    _atomic_write(ypath, lambda fh: fh.write(text.encode("utf-8")))
+    atomic_write_text(ypath, text)
     return ypath
 
 

@@ -20,7 +20,7 @@ import numpy as np
 from numba import njit
 
 from ..errors import ScenarioError
-from ..fields import FieldParams
+from ..params import R_LEAD, FieldParams
 from .base import LEADER, TROOPER, Action
 from .field import field_forces
 from .planned import FrontierChaser
@@ -127,7 +127,7 @@ class LeaderTroopers:
 
     name = "leader"
 
-    def __init__(self, r_lead: float = 6.0, single_leader: bool = False, always_closest: bool = False,
+    def __init__(self, r_lead: float = R_LEAD, single_leader: bool = False, always_closest: bool = False,
                  detection: str = "sub-team", **field: float):
         self.params = FieldParams(**field)
         if not (isinstance(r_lead, (int, float)) and math.isfinite(r_lead) and r_lead > 0):

@@ -1,0 +1,160 @@
+"""The parameters of a run, apart from the code that uses them: the simulator's settings and the
+troopers' potential field (Renzaglia & Martinelli, SSRR 2010, eqs. (1)-(7)), with the leader's
+detection radius. Light to import (no numeric stack), so that the command line can show every
+default in its help at once.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, fields
+
+from .errors import ScenarioError
+
+__all__ = ["SimConfig", "FieldParams", "R_LEAD"]
+
+R_LEAD = 6.0  # m: the leader detection radius r_lead of section III-C (the paper gives no value)
+
+
+@dataclass(frozen=True)
+class SimConfig:
+    """Simulator settings (units in brackets); every value is checked when built.
+
+    Attributes
+    ----------
+    sensor_range
+        Sensor radius [m]. The paper uses 1.5, 2 and 2.5 m.
+    dt
+        Time step [s].
+    t_max
+        Simulated time limit [s].
+    v_max
+        Speed cap [m/s]; the paper's robots have 1 m/s.
+    stall_time, stall_distance
+        A robot is stalled when it moved less than ``stall_distance`` [m] in the last
+        ``stall_time`` [s] while its map still has a frontier.
+    comm_range
+        Communication range [m]; ``inf`` (the paper's base case) makes one sub-team.
+    losses
+        Faults: ``(robot, t)`` pairs; the robot stops, stops sensing and goes silent at ``t`` [s].
+    link_loss
+        Probability in ``[0, 1)`` that a link fails for one step (drawn with the seed).
+    walls_block_links
+        When True, two robots can talk only with a clear line of sight between them.
+    """
+
+    sensor_range: float = 2.0
+    dt: float = 0.1
+    t_max: float = 600.0
+    v_max: float = 1.0
+    stall_time: float = 5.0
+    stall_distance: float = 0.2
+    comm_range: float = math.inf
+    losses: tuple[tuple[int, float], ...] = ()
+    link_loss: float = 0.0
+    walls_block_links: bool = False
+
+    def __post_init__(self) -> None:
+        if not (isinstance(self.link_loss, (int, float)) and 0.0 <= self.link_loss < 1.0):
+            raise ScenarioError(f"link_loss = {self.link_loss!r}: must be a probability in [0, 1)")
+        if not isinstance(self.walls_block_links, bool):
+            raise ScenarioError(f"walls_block_links = {self.walls_block_links!r}: must be true or false")
+        for robot, t in self.losses:
+            if not isinstance(robot, int) or isinstance(robot, bool) or robot < 0:
+                raise ScenarioError(f"lose {robot!r}@{t!r}: the robot must be an index >= 0")
+            if not (isinstance(t, (int, float)) and math.isfinite(t) and t >= 0):
+                raise ScenarioError(f"lose {robot!r}@{t!r}: the time must be a number >= 0 (seconds)")
+        for f in fields(self):
+            if f.name in ("losses", "link_loss", "walls_block_links"):
+                continue
+            value = getattr(self, f.name)
+            unit = {"dt": "seconds", "t_max": "seconds", "stall_time": "seconds", "v_max": "m/s"}.get(f.name, "metres")
+            if not isinstance(value, (int, float)) or isinstance(value, bool) or math.isnan(value) or value <= 0:
+                raise ScenarioError(f"{f.name} = {value!r}: must be a number > 0 ({unit})")
+            if math.isinf(value) and f.name != "comm_range":
+                raise ScenarioError(f"{f.name} = {value!r}: must be finite ({unit})")
+        if self.dt > self.t_max:
+            raise ScenarioError(f"dt = {self.dt} is longer than t_max = {self.t_max}")
+        if self.v_max * self.dt > self.sensor_range:
+            raise ScenarioError(
+                f"dt = {self.dt} s: at v_max = {self.v_max} m/s a robot moves {self.v_max * self.dt:g} m in a step, "
+                f"farther than it senses (sensor_range = {self.sensor_range} m); use dt <= "
+                f"{self.sensor_range / self.v_max:g} s")
+
+
+@dataclass(frozen=True)
+class FieldParams:
+    """Parameters of the troopers' potential field (the paper gives no values; these defaults
+    explore the paper's 10 m x 10 m scenes collision-free, see ``docs/parameters.md``).
+
+    Attributes
+    ----------
+    k_att
+        Attraction gain [1/(m^2 s^2)]: ``F_att = k_att (q_goal - q) rho^2``. 1 makes a frontier
+        1 m away pull with 1 m/s^2 and one 3 m away saturate the speed cap.
+    k_rep_rob
+        Robot repulsion gain [m^3/s^2]; 1 balances the attraction at about half of ``rho0_rob``.
+    rho0_rob
+        Robot repulsion range [m]; 1.5 m spreads a team of sensors of 1.5-2.5 m radius.
+    k_rep_obs
+        Obstacle repulsion gain [m^3/s^2]; 0.3 keeps troopers off walls without blocking doors.
+    rho0_obs
+        Obstacle repulsion range [m]; 0.4 m, well below ``rho0_rob`` (eq. 4).
+    nu
+        Viscous coefficient [1/s] of eq. (7); 2 damps oscillations within about a second.
+    f_max
+        Cap on each repulsive term [m/s^2] (the singularity guard).
+    f_att_max
+        Cap on the attraction [m/s^2]; 10 is five times ``nu v_max`` (the speed saturates anyway)
+        and is met by the obstacle repulsion about 0.2 m from a wall. ``inf``: eq. (6) uncapped,
+        as in the paper.
+    sensed_robots_only
+        Repel only the robots the trooper's sensor sees (within ``sensor_range``, in line of
+        sight), as the paper's sensor measures robot distances. Off by default: every robot
+        within ``rho0_rob`` repels, through walls too (``docs/deviations.md``).
+    damping_as_printed
+        Use eq. (7) with the sign as printed, ``F = m dv/dt - nu v``, i.e. ``dv/dt = F + nu v``
+        (an anti-damping). Off by default: the viscous term the text describes, ``-nu v``.
+    guarded_move
+        Stop a trooper's step 2 cm short of a cell its map does not know free (see
+        :mod:`troopers.motion`). On by default; off, only the ground truth clips the move and
+        every touch of a wall is counted in ``wall_contacts``.
+    """
+
+    k_att: float = 1.0
+    k_rep_rob: float = 1.0
+    rho0_rob: float = 1.5
+    k_rep_obs: float = 0.3
+    rho0_obs: float = 0.4
+    nu: float = 2.0
+    f_max: float = 100.0
+    f_att_max: float = 10.0
+    sensed_robots_only: bool = False
+    damping_as_printed: bool = False
+    guarded_move: bool = True
+
+    def __post_init__(self) -> None:
+        for f in fields(self):
+            v = getattr(self, f.name)
+            if isinstance(f.default, bool):
+                if not isinstance(v, bool):
+                    raise ScenarioError(f"{f.name} = {v!r}: must be true or false")
+                continue
+            if not isinstance(v, (int, float)) or isinstance(v, bool) or math.isnan(v) or v < 0 \
+                    or (math.isinf(v) and f.name != "f_att_max"):
+                raise ScenarioError(f"{f.name} = {v!r}: must be a finite number >= 0"
+                                    + (" (or inf: uncapped)" if f.name == "f_att_max" else ""))
+        for name in ("rho0_rob", "rho0_obs", "f_max", "f_att_max"):
+            if getattr(self, name) <= 0:
+                unit = "metres" if name.startswith("rho") else "m/s^2"
+                raise ScenarioError(f"{name} = {getattr(self, name)!r}: must be > 0 ({unit})")
+        if self.rho0_obs >= self.rho0_rob:
+            raise ScenarioError(
+                f"rho0_obs = {self.rho0_obs} m must be smaller than rho0_rob = {self.rho0_rob} m "
+                "(the paper's condition (4): obstacle repulsion only avoids collisions)"
+            )
+
+    @property
+    def damping(self) -> float:
+        """The coefficient ``c`` of ``dv/dt = F - c v``: ``nu``, or ``-nu`` as eq. (7) is printed."""
+        return -self.nu if self.damping_as_printed else self.nu

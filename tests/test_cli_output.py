@@ -1,0 +1,141 @@
+"""What the command line prints and writes besides the summary: the files of a run, the help,
+the version, and the notes it gives."""
+
+from __future__ import annotations
+
+import csv
+import importlib.util
+import io
+import json
+from pathlib import Path
+
+import pytest
+
+import troopers
+from troopers.cli import _DEFAULT, _command, main
+from troopers.params import R_LEAD
+
+RUN = ["run", "--map", "open", "--robots", "2", "--start", "1,1", "--no-figures"]
+
+
+def test_a_run_writes_trajectories_and_events_and_the_summary_counts_the_events(tmp_path):
+    out = tmp_path / "run"
+    assert main(RUN + ["--robots", "3", "--lose", "1@2", "--t-max", "6", "--out", str(out), "--quiet"]) == 0
+    summary = json.loads((out / "summary.json").read_text())
+    with open(out / "trajectories.csv") as f:
+        rows = list(csv.DictReader(f))
+    assert list(rows[0]) == ["t", "robot", "x", "y", "role", "team"]
+    assert len(rows) == 3 * (summary["steps"] + 1)
+    assert {r["role"] for r in rows} <= {"leader", "trooper"}
+    lost = [r for r in rows if r["robot"] == "1" and float(r["t"]) > 2.0 + 1e-9]  # the steps after its loss
+    assert lost and {r["team"] for r in lost} == {"-1"}  # a lost robot belongs to no sub-team
+    with open(out / "events.csv") as f:
+        events = list(csv.DictReader(f))
+    assert list(events[0]) == ["t", "kind", "robot", "detail"]
+    assert summary["events"] == len(events) and ["2", "lost", "1"] in [[e["t"], e["kind"], e["robot"]] for e in events]
+
+
+def test_a_result_saved_from_python_can_be_animated(tmp_path, capsys):
+    if importlib.util.find_spec("matplotlib") is None:
+        pytest.skip("needs matplotlib")
+    troopers.run(map="open", robots=1, starts=((1.0, 1.0),), t_max=2.0).save(tmp_path)
+    assert {"summary.json", "coverage.csv", "trajectories.csv", "events.csv", "manifest.json"} <= {
+        p.name for p in tmp_path.iterdir()}
+    assert main(["animate", str(tmp_path), "--frames", "3", "--out", str(tmp_path / "a.gif")]) == 0
+    assert (tmp_path / "a.gif").stat().st_size > 0
+
+
+def test_json_mode_says_on_stderr_where_the_files_went(tmp_path, capsys):
+    assert main(RUN + ["--t-max", "2", "--json", "--out", str(tmp_path / "r")]) == 0
+    captured = capsys.readouterr()
+    json.loads(captured.out)  # stdout is the summary alone
+    assert f"written to {tmp_path / 'r'}" in captured.err
+
+
+def test_version(capsys):
+    assert main(["--version"]) == 0
+    assert capsys.readouterr().out.strip() == f"troopers {troopers.__version__}"
+
+
+def _options(cmd):
+    for param in cmd.params:
+        if param.param_type_name == "option":
+            yield cmd, param
+    for sub in getattr(cmd, "commands", {}).values():
+        yield from _options(sub)
+
+
+def test_every_option_shows_its_default_and_no_flag_a_placeholder():
+    for cmd, p in _options(_command()):
+        if p.required or p.is_eager:  # --out of maps generate; --version
+            continue
+        single_false_flag = p.is_flag and not p.secondary_opts and p.default is False
+        shown = isinstance(p.show_default, str) or (p.default is not None and not single_false_flag)
+        assert shown, f"{cmd.name} {p.opts}: no default in its help"
+        if p.is_flag:
+            assert p.metavar == "", f"{cmd.name} {p.opts}: a flag shows a value placeholder"
+
+
+def test_the_help_defaults_are_the_default_scenarios():
+    from troopers.fields import FieldParams
+    from troopers.policies.leader import LeaderTroopers
+    from troopers.scenario import DEFAULT_SCENARIO
+
+    sc, config, field = DEFAULT_SCENARIO, DEFAULT_SCENARIO.sim_config(), FieldParams()
+    expected = {"map": sc.map, "strategy": sc.strategy, "robots": sc.robots, "seed": sc.seed, "dt": config.dt,
+                "t_max": config.t_max, "sensor_range": config.sensor_range, "v_max": config.v_max,
+                "stall_time": config.stall_time, "stall_distance": config.stall_distance,
+                "link_loss": config.link_loss, "k_att": field.k_att, "k_rep_rob": field.k_rep_rob,
+                "rho0_rob": field.rho0_rob, "k_rep_obs": field.k_rep_obs, "rho0_obs": field.rho0_obs,
+                "nu": field.nu, "r_lead": LeaderTroopers().r_lead}
+    for key, value in expected.items():
+        assert _DEFAULT[key] == (f"{value:g}" if isinstance(value, float) else str(value)), key
+    assert _DEFAULT["start"] == ",".join(f"{v:g}" for v in sc.starts[0]) and R_LEAD == LeaderTroopers().r_lead
+
+
+def test_help_is_rendered_for_every_command(capsys):
+    for args in (["--help"], ["run", "--help"], ["compare", "--help"], ["maps", "generate", "--help"]):
+        assert main(args) == 0
+        text = capsys.readouterr().out
+        assert "<bool>" not in text and "Usage" in text
+
+
+def test_compares_table_is_not_wrapped_when_stdout_is_a_file(tmp_path, capsys):
+    scenario = tmp_path / "s.toml"
+    scenario.write_text('t_max = 20.0\n[map]\nsource = "open"\n[team]\nrobots = 2\nstart = [1.0, 1.0]\n')
+    assert main(["compare", str(scenario), "--strategies", "nearest,random", "--seeds", "1", "--workers", "1",
+                 "--out", str(tmp_path / "c")]) == 0
+    out = capsys.readouterr().out
+    table = [line for line in out.splitlines() if line.startswith("|")]
+    assert table and all(line.endswith("|") for line in table)
+    assert max(len(line) for line in table) > 80  # a row longer than a terminal's default width, on one line
+    assert table == (tmp_path / "c" / "comparison.md").read_text().splitlines()[: len(table)]
+
+
+def test_a_missing_matplotlib_note_names_the_extra(tmp_path, capsys, monkeypatch):
+    real = importlib.util.find_spec
+    monkeypatch.setattr(importlib.util, "find_spec", lambda name, *a: None if name == "matplotlib" else real(name, *a))
+    assert main(RUN[:-1] + ["--t-max", "1", "--out", str(tmp_path / "r")]) == 0
+    assert "pip install 'troopers[viz]'" in capsys.readouterr().err
+
+
+def test_a_second_animation_says_it_replaced_the_first(tmp_path, capsys):
+    if importlib.util.find_spec("matplotlib") is None:
+        pytest.skip("needs matplotlib")
+    args = RUN + ["--t-max", "1", "--animate", "--out", str(tmp_path / "r")]
+    assert main(args) == 0
+    first = capsys.readouterr().err
+    assert "animation: " in first and "replaced" not in first
+    assert main(args) == 0
+    assert "replaced the earlier animation.gif" in capsys.readouterr().err
+
+
+def test_maps_generate_takes_a_size(tmp_path):
+    from troopers.maps import load_map
+
+    out = tmp_path / "m.yaml"
+    assert main(["maps", "generate", "rooms", "--seed", "3", "--width", "12", "--height", "10", "--resolution", "0.1",
+                 "--out", str(out)]) == 0
+    g = load_map(str(out))
+    assert (g.width_m, g.height_m, g.resolution) == (12.0, 10.0, 0.1)
+    assert g.shape == load_map("gen:rooms:3:width_m=12:height_m=10:resolution=0.1").shape
