@@ -26,7 +26,7 @@ _EXPORTS = {
     "Result": "metrics",
     "Action": "policies", "load_plugin": "policies", "register_strategy": "policies",
     "Scenario": "scenario", "load_scenario": "scenario", "run_scenario": "scenario",
-    "SimConfig": "sim", "Simulation": "sim",
+    "SimConfig": "params", "Simulation": "sim",
     "Deployment": "team",
     "Route": "view", "TeamView": "view",
 }
