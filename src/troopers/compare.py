@@ -56,7 +56,12 @@ class Comparison:
         return markdown_table(self.table(), ["strategy"])
 
     def plot(self, ax: Any = None) -> list[Any]:
-        """Explored fraction over time per strategy: the mean across seeds and the min-max band."""
+        """Explored fraction over time per strategy: the mean across seeds (a line) and the
+        min-max range of the seeds (a shaded band), both named in the legend."""
+        from matplotlib.patches import Patch
+
+        from .viz.figures import coverage_axes
+
         if ax is None:
             import matplotlib.pyplot as plt
 
@@ -66,11 +71,11 @@ class Comparison:
             end = max(t[-1] for t, _ in curves)
             grid = np.linspace(0.0, end, 400)
             f = np.array([np.interp(grid, t, e, right=e[-1]) for t, e in curves]) * 100
-            (line,) = ax.plot(grid, f.mean(axis=0), lw=1.6, label=f"{strategy} (mean of {len(curves)})")
+            (line,) = ax.plot(grid, f.mean(axis=0), lw=1.6, label=f"{strategy}: mean of {len(curves)} seeds")
             artists += [line, ax.fill_between(grid, f.min(axis=0), f.max(axis=0), color=line.get_color(), alpha=0.2)]
-        from .viz.figures import coverage_axes
-
         coverage_axes(ax)
+        band = Patch(fc="0.5", alpha=0.3, label="shaded: min-max range of the seeds")
+        ax.legend(handles=[*artists[::2], band], loc="lower right", fontsize=8)
         return artists
 
 

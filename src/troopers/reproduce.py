@@ -183,35 +183,46 @@ def _baselines(scene: Scene) -> tuple[list[str], list[str]]:
 
 
 def _map_figure(scene: Scene, path: Path, same_time: bool) -> None:
-    import matplotlib.pyplot as plt
+    """The seed-0 map of every strategy, a panel each, with one legend for every colour and mark.
 
-    from ._files import atomic_save_figure
-    from .viz import plot_map
+    With ``same_time`` (fig. 3) the other strategies' runs were stopped when the leader's run
+    ended, and their panels say so instead of calling it a timeout."""
+    from .viz.figures import belief_classes, map_handles, plot_map
+    from .viz.style import map_layout, new_figure, save_png
 
-    rows = -(-len(scene.strategies) // 2)
-    fig, axes = plt.subplots(rows, 2, figsize=(10.4, 5.4 * rows), squeeze=False)
-    t_lead = scene.maps["leader"].sim_time
-    for ax in axes.flat[len(scene.strategies):]:
+    results = [scene.maps[s] for s in scene.strategies]
+    g = results[0].grid
+    cols, rows = 2, -(-len(results) // 2)
+    (w, h), _ = map_layout(g.width_m, g.height_m, long_side=4.4, side=0.0, top=0.0, min_height=0.0)
+    from matplotlib.layout_engine import ConstrainedLayoutEngine
+
+    side = 2.0  # inches of legend on the right
+    size = (cols * (w + 0.2) + side, rows * (h + 0.75) + 0.3)
+    fig = new_figure(size, layout=ConstrainedLayoutEngine(rect=(0, 0, 1 - side / size[0], 1)))
+    axes = fig.subplots(rows, cols, squeeze=False)
+    lead = scene.maps["leader"]
+    state = ("stopped at the leader's completion time" if lead.termination == "complete"
+             else "stopped when the leader's run ended")
+    for ax in axes.flat[len(results):]:
         ax.set_visible(False)
-    for ax, strategy, letter in zip(axes.flat, scene.strategies, "abcdefghijklmnop"):
-        plot_map(scene.maps[strategy], ax=ax)
-        cut = same_time and scene.maps[strategy].termination == "timeout" and strategy != "leader"
-        when = f", stopped at the same time ({t_lead:g} s)" if cut else ""
-        ax.set_title(f"({letter}) {CAPTIONS.get(strategy, strategy)}{when}\n" + ax.get_title(), fontsize=9)
-    fig.tight_layout()
-    atomic_save_figure(fig, path)
+    for ax, strategy, result, letter in zip(axes.flat, scene.strategies, results, "abcdefghijklmnop"):
+        cut = same_time and result.termination == "timeout" and strategy != "leader"
+        plot_map(result, ax=ax, legend=None, state=state if cut else None)
+        ax.set_title(f"({letter}) {CAPTIONS.get(strategy, strategy)}\n" + ax.get_title(), fontsize=8)
+    if same_time:
+        fig.suptitle(f"Every run shown at t = {lead.sim_time:g} s, when the leader's run "
+                     f"{'completed' if lead.termination == 'complete' else 'ended'}", fontsize=9)
+    classes = np.unique(np.concatenate([np.unique(belief_classes(r.belief, r.grid.occupied)) for r in results]))
+    handles = list({h.get_label(): h for r in results for h in map_handles(r, classes)}.values())
+    fig.legend(handles=handles, loc="upper left", bbox_to_anchor=(1 - side / size[0], 0.97), fontsize=7,
+               frameon=False)
+    save_png(fig, path)
 
 
 def _coverage_figure(scene: Scene, path: Path, title: str) -> None:
-    import matplotlib.pyplot as plt
+    from .viz.figures import save_comparison_figure
 
-    from ._files import atomic_save_figure
-
-    fig, ax = plt.subplots(figsize=(7, 4))
-    scene.comparison.plot(ax=ax)
-    ax.set_title(title, fontsize=9)
-    fig.tight_layout()
-    atomic_save_figure(fig, path)
+    save_comparison_figure(scene.comparison, path, title)
 
 
 def _limit_line(scenes: list[Scene]) -> str:
@@ -236,8 +247,8 @@ def write_report(scenes: list[Scene], out_dir: Path, seeds: int, wall_s: float) 
     n = f"{seeds} seed{'s' if seeds > 1 else ''}"
     for name, same_time in (("paper-fig2", False), ("paper-fig3", True), ("paper-fig4", False), ("paper-fig6", False)):
         _map_figure(by[name], out_dir / f"fig{SCENES[name][1][0]}.png", same_time)
-    _coverage_figure(by["paper-fig4"], out_dir / "fig5.png", f"Fig. 5 (scene of fig. 4): explored over time, mean and range of {n}")
-    _coverage_figure(by["paper-fig6"], out_dir / "fig7.png", f"Fig. 7 (scene of fig. 6): explored over time, mean and range of {n}")
+    _coverage_figure(by["paper-fig4"], out_dir / "fig5.png", f"Fig. 5 (scene of fig. 4): explored over time, mean and min-max range of {n}")
+    _coverage_figure(by["paper-fig6"], out_dir / "fig7.png", f"Fig. 7 (scene of fig. 6): explored over time, mean and min-max range of {n}")
     written = [out_dir / f"fig{k}.png" for k in range(2, 8)]
 
     lines = ["# Reproducing Renzaglia & Martinelli (SSRR 2010), figures 2-7", "",

@@ -6,7 +6,9 @@ stored as the cells that became known since the previous one. Knowledge only gro
 section 2), so every cell enters one delta and the memory is bounded by the map size, whatever
 the length of the mission. It starts with a snapshot every step; whenever more than
 ``max_frames`` are kept, neighbours are merged pairwise and the interval doubles, so the frames
-stay evenly spaced in simulated time.
+stay evenly spaced in simulated time. With each snapshot it keeps the way points left to every
+robot that follows a planned path (the leaders' shortest paths to their frontier, Renzaglia &
+Martinelli 2010, section III-A), so that a frame can show where each leader is heading.
 
 Runs are deterministic, so :func:`replay_run` rebuilds a run from its ``manifest.json`` and
 checks it against its ``summary.json`` before anything is drawn.
@@ -29,7 +31,7 @@ if TYPE_CHECKING:
     from .metrics import Result
     from .sim import Simulation
 
-__all__ = ["Snapshots", "Recorder", "replay_run", "ReplayError", "CHECKED_KEYS"]
+__all__ = ["Snapshots", "Recorder", "planned_paths", "replay_run", "ReplayError", "CHECKED_KEYS"]
 
 #: Summary fields a replay must reproduce exactly.
 CHECKED_KEYS = ("termination", "steps", "sim_time", "explored_fraction", "path_length_total", "role_changes")
@@ -37,7 +39,9 @@ CHECKED_KEYS = ("termination", "steps", "sim_time", "explored_fraction", "path_l
 
 @dataclass
 class Snapshots:
-    """Frames of a run: the step of each and the cells (flat indices) that became known by then.
+    """Frames of a run: the step of each and the cells (flat indices) that became known by then;
+    ``paths`` (optional) holds, per frame, ``robot -> way points left (k, 2)`` in world metres for
+    the robots that follow a planned path, the last way point being the target.
 
     Examples
     --------
@@ -51,6 +55,7 @@ class Snapshots:
     steps: list[int]
     cells: list[np.ndarray]
     values: list[np.ndarray]
+    paths: list[dict[int, np.ndarray]] | None = None
 
     def __len__(self) -> int:
         return len(self.steps)
@@ -90,12 +95,13 @@ class Recorder:
         self._steps: list[int] = []
         self._cells: list[np.ndarray] = []
         self._values: list[np.ndarray] = []
+        self._paths: list[dict[int, np.ndarray]] = []
 
     def __call__(self, sim: "Simulation") -> None:
         if sim.steps % self.every == 0 and sim.beliefs:
-            self._capture(sim.steps, reduce(np.maximum, (b.known for b in sim.beliefs)))
+            self._capture(sim.steps, reduce(np.maximum, (b.known for b in sim.beliefs)), planned_paths(sim))
 
-    def _capture(self, step: int, union: np.ndarray) -> None:
+    def _capture(self, step: int, union: np.ndarray, paths: dict[int, np.ndarray] | None = None) -> None:
         if self._known is None:
             self._known = np.full(union.shape, -1, dtype=np.int8)
         cells = np.flatnonzero((self._known < 0) & (union >= 0))
@@ -104,18 +110,20 @@ class Recorder:
         self._steps.append(step)
         self._cells.append(cells)
         self._values.append(values)
+        self._paths.append(paths or {})
         if len(self._steps) > self.max_frames:
             self._thin()
 
     def _thin(self) -> None:
         """Merge frames pairwise (each pair becomes its later frame) and double the interval."""
-        steps, cells, values = [], [], []
+        steps, cells, values, paths = [], [], [], []
         for i in range(0, len(self._steps), 2):
             j = min(i + 2, len(self._steps))
             steps.append(self._steps[j - 1])
             cells.append(np.concatenate(self._cells[i:j]))
             values.append(np.concatenate(self._values[i:j]))
-        self._steps, self._cells, self._values = steps, cells, values
+            paths.append(self._paths[j - 1])
+        self._steps, self._cells, self._values, self._paths = steps, cells, values, paths
         self.every *= 2
 
     def finish(self, result: "Result") -> Snapshots:
@@ -125,7 +133,15 @@ class Recorder:
             final = result.belief if result.belief is not None else self._known
             self._capture(result.steps, final if final is not None else np.full(shape, -1, dtype=np.int8))
         return Snapshots(shape=shape, steps=list(self._steps), cells=list(self._cells),
-                         values=list(self._values))
+                         values=list(self._values), paths=list(self._paths))
+
+
+def planned_paths(sim: "Simulation") -> dict[int, np.ndarray]:
+    """``robot -> way points left`` (world metres) of every active robot that follows a planned
+    path this step (not moved by the potential field)."""
+    remaining = sim.path_remaining
+    followers = np.flatnonzero(sim.active & ~sim.field_driven & (remaining > 0))
+    return {int(i): sim.grid.to_world(sim._wp[sim._wp_next[i] : sim._wp_end[i]]) for i in followers}
 
 
 def _summary_of(run_dir: Path) -> dict:

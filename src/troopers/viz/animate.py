@@ -1,11 +1,15 @@
-"""Animations of a run: the team's map growing, robots by role, trajectories, clock and coverage.
+"""Animations of a run: the team's map growing, every robot by role with its id, trajectories,
+the leaders' planned paths, radio links, a clock and the coverage.
 
 Each frame shows what the team knows at that time in the colours of the paper's fig. 1 as
-:func:`~troopers.viz.figures.plot_map` draws them (unexplored, explored free, frontier, obstacles),
-the trajectories so far (red), the starts (black), the troopers (blue), the leaders (stars; the
-permanent leader and local leaders, Renzaglia & Martinelli 2010, section III-C), the lost robots
-(grey crosses) with each active robot's sensor disc, a clock in simulated seconds and the explored
-fraction, and the explored fraction over time as in the paper's figs. 5 and 7.
+:func:`~troopers.viz.figures.plot_map` draws them (unexplored, explored free, frontier,
+obstacles); each robot in its own colour with its id, its trajectory so far and its sensor disc;
+the leaders (stars; the permanent leader and local leaders, Renzaglia & Martinelli 2010, section
+III-C) and every other robot that follows a planned path, with the path left and its target
+(section III-A); the troopers (dots) and the lost robots (crosses). When the communication range is
+limited, the radio links inside each sub-team are drawn and the sub-teams listed. Beside the map: a
+clock in simulated seconds, the explored fraction, and the explored fraction over time as in the
+paper's figs. 5 and 7.
 
 A GIF is written with Pillow; an MP4 too when ``imageio-ffmpeg`` is installed (the ``video``
 extra). Frames come from :class:`~troopers.snapshots.Snapshots`, so their number is capped.
@@ -23,18 +27,17 @@ from typing import TYPE_CHECKING, Callable
 import numpy as np
 
 from .._files import atomic_write_bytes, usual_mode
-from .figures import MAP_COLOURS, MAP_LUT, belief_classes, block_classes, coverage_axes, map_extent
+from .figures import belief_classes, block_classes, coverage_axes, lost_steps, map_extent
+from .style import (MAP_LUT, layer_handles, line_handle, marker_handle, range_text, robot_colours)
 
 if TYPE_CHECKING:
     from ..metrics import Result
     from ..snapshots import Snapshots
 
-__all__ = ["FrameCanvas", "write_animation", "mp4_available", "block_classes", "MapImage"]
+__all__ = ["FrameCanvas", "write_animation", "mp4_available", "block_classes", "MapImage", "radio_links"]
 
-TRAJECTORY = "tab:red"
-TROOPER = "tab:blue"
-LEADER = "#8e24aa"
-LOST = "0.45"
+LINK = "0.2"  # radio links
+SUBTEAMS_SHOWN = 12  # robots listed by sub-team at most; beyond, only the count of sub-teams
 
 
 def mp4_available() -> bool:
@@ -82,13 +85,24 @@ class MapImage:
         return self.blocks
 
 
-def _lost_since(result: "Result") -> np.ndarray:
-    """Time each robot was lost [s] (inf: never)."""
-    since = np.full(result.trajectories.shape[1], np.inf)
-    for e in result.events:
-        if e.get("kind") == "lost":
-            since[e["robot"]] = min(since[e["robot"]], e["t"])
-    return since
+def radio_links(xy: np.ndarray, teams: np.ndarray, comm_range: float) -> np.ndarray:
+    """Pairs ``(i, j)``, ``i < j``, of robots of one sub-team (``teams >= 0``) within ``comm_range``.
+
+    >>> radio_links(np.array([[0.0, 0], [3, 0], [9, 0]]), np.array([0, 0, 1]), 5.0).tolist()
+    [[0, 1]]
+    """
+    i, j = np.triu_indices(len(xy), 1)
+    near = (teams[i] >= 0) & (teams[i] == teams[j]) & (np.hypot(*(xy[i] - xy[j]).T) <= comm_range + 1e-9)
+    return np.stack([i[near], j[near]], axis=1)
+
+
+def _subteam_text(teams: np.ndarray) -> str:
+    """The sub-teams of a step by member ids, e.g. ``"2 sub-teams: {0 1 2} {3}"``."""
+    groups = [np.flatnonzero(teams == k) for k in np.unique(teams[teams >= 0])]
+    head = f"{len(groups)} sub-team{'s' if len(groups) != 1 else ''}"
+    if len(teams) > SUBTEAMS_SHOWN or not groups:
+        return head
+    return head + ":\n" + " ".join("{" + " ".join(map(str, g)) + "}" for g in groups)
 
 
 class FrameCanvas:
@@ -97,7 +111,7 @@ class FrameCanvas:
     Parameters
     ----------
     result
-        The run (trajectories, roles, coverage, events, ground truth).
+        The run (trajectories, roles, sub-teams, coverage, ground truth).
     size
         Frame size in pixels ``(width, height)``; multiples of 16 suit video codecs.
     dpi
@@ -105,98 +119,127 @@ class FrameCanvas:
     """
 
     def __init__(self, result: "Result", size: tuple[int, int] = (864, 576), dpi: int = 96) -> None:
-        from matplotlib.backends.backend_agg import FigureCanvasAgg
-        from matplotlib.figure import Figure
-        from matplotlib.lines import Line2D
-        from matplotlib.patches import Circle, Patch
+        from matplotlib.collections import LineCollection
+        from matplotlib.patches import Circle
+
+        from .style import new_figure
 
         self.result = result
         self.size = size
-        self._lost = _lost_since(result)
+        self._lost = lost_steps(result)
         s, g = result.summary, result.grid
         traj = result.trajectories
         n = traj.shape[1]
-        fig = Figure(figsize=(size[0] / dpi, size[1] / dpi), dpi=dpi)
-        self.canvas = FigureCanvasAgg(fig)
-        fig.suptitle(f"{s['strategy']} on {s['map']}: {n} robots, sensor range {s['sensor_range']:g} m",
-                     x=0.02, ha="left", fontsize=11, fontweight="bold")
+        self._colours = colours = robot_colours(n)
+        self._comm = s.get("comm_range")
+        fig = new_figure((size[0] / dpi, size[1] / dpi), dpi=dpi)
+        self.canvas = fig.canvas
+        fig.suptitle(f"{s['strategy']} on {s['map']}: {range_text(s)}", x=0.02, ha="left", fontsize=11,
+                     fontweight="bold")
 
         ax = fig.add_axes((0.07, 0.09, 0.60, 0.83))
         # about one block of cells per pixel of the map's box (the box is 0.60 x 0.83 of the figure)
         self._factor = max(1, int(min(g.shape[1] / (0.60 * size[0]), g.shape[0] / (0.83 * size[1]))))
         self._map = MapImage(g.occupied, self._factor)
         first = self._map.blocks
-        x0, _, y0, _ = map_extent(g)
+        x0, x1, y0, y1 = map_extent(g)
         cell = g.resolution * self._factor
         self._image = ax.imshow(MAP_LUT[first], origin="lower", interpolation="nearest",
                                 extent=(x0, x0 + first.shape[1] * cell, y0, y0 + first.shape[0] * cell))
         ax.set_xlabel("x (m)")
         ax.set_ylabel("y (m)")
         ax.set_aspect("equal")
-        self._paths = [ax.plot([], [], color=TRAJECTORY, lw=1.1, alpha=0.85, zorder=2)[0] for _ in range(n)]
-        self._discs = [ax.add_patch(Circle((0, 0), s["sensor_range"], fill=False, lw=0.8, ec=TROOPER,
-                                           alpha=0.35, zorder=2)) for _ in range(n)]
-        starts = ax.scatter(traj[0, :, 0], traj[0, :, 1], c="black", s=14, zorder=3)
-        self._troopers = ax.scatter([], [], c=TROOPER, s=42, edgecolors="white", linewidths=0.8, zorder=4)
-        self._leaders = ax.scatter([], [], marker="*", c=LEADER, s=190, edgecolors="white", linewidths=0.8, zorder=5)
-        self._lost_marks = ax.scatter([], [], marker="X", c=LOST, s=60, edgecolors="white", linewidths=0.6, zorder=4)
-        x0, x1, y0, y1 = map_extent(g)
         ax.set_xlim(x0, x1)
         ax.set_ylim(y0, y1)
+        self._paths = [ax.plot([], [], color=c, lw=1.0, alpha=0.85, zorder=2)[0] for c in colours]
+        # a disc is clipped to the map's axes, so a robot near the edge draws nothing past them
+        self._discs = [ax.add_patch(Circle((0, 0), s["sensor_range"], fill=False, lw=0.8, ec=c, alpha=0.45,
+                                           zorder=2, clip_on=True)) for c in colours]
+        self._links = ax.add_collection(LineCollection([], colors=LINK, linewidths=0.9, alpha=0.8, zorder=3))
+        self._plans = ax.add_collection(LineCollection([], linewidths=1.4, linestyles=(0, (1.0, 1.5)), zorder=3))
+        self._targets = ax.scatter([], [], marker="D", s=46, facecolors="none", linewidths=1.6, zorder=4)
+        starts = ax.scatter(traj[0, :, 0], traj[0, :, 1], c="black", s=12, zorder=3)
+        self._troopers = ax.scatter([], [], s=42, edgecolors="black", linewidths=0.7, zorder=5)
+        self._leaders = ax.scatter([], [], marker="*", s=200, edgecolors="black", linewidths=0.7, zorder=6)
+        self._lost_marks = ax.scatter([], [], marker="X", s=64, edgecolors="black", linewidths=0.7, zorder=5)
+        self._ids = [ax.text(0, 0, str(i), color=c, fontsize=8, fontweight="bold", zorder=7, clip_on=True,
+                             bbox={"boxstyle": "round,pad=0.1", "fc": "white", "ec": "none", "alpha": 0.7})
+                     for i, c in enumerate(colours)]
+        self._id_offset = 0.012 * max(x1 - x0, y1 - y0)
+        for a in (*self._discs, self._links, self._plans, self._targets, *self._ids):
+            a.set_clip_path(ax.patch)
 
-        self._clock = fig.text(0.71, 0.86, "", fontsize=15, fontweight="bold", family="monospace")
-        self._explored = fig.text(0.71, 0.81, "", fontsize=11, family="monospace")
-        c = MAP_COLOURS
-        handles = [Patch(fc=c["unexplored"], ec="0.6", label="unexplored"),
-                   Patch(fc=c["explored free"], ec="0.6", label="explored free"),
-                   Patch(fc=c["frontier"], ec="0.6", label="frontier"),
-                   Patch(fc=c["obstacle"], ec="0.6", label="obstacle, seen"),
-                   Patch(fc=c["unexplored obstacle"], ec="0.6", label="obstacle, not yet seen"),
-                   Line2D([], [], color=TRAJECTORY, lw=1.2, label="trajectory"),
-                   Line2D([], [], ls="", marker="o", mfc="black", mec="black", ms=4, label="start"),
-                   Line2D([], [], ls="", marker="*", mfc=LEADER, mec="white", ms=13, label="leader"),
-                   Line2D([], [], ls="", marker="o", mfc=TROOPER, mec="white", ms=7, label="trooper"),
-                   Line2D([], [], ls="", marker="X", mfc=LOST, mec="white", ms=8, label="lost")]
-        fig.legend(handles=handles, loc="upper left", bbox_to_anchor=(0.70, 0.78), fontsize=8.5,
-                   frameon=False, handlelength=1.6)
+        self._clock = fig.text(0.71, 0.87, "", fontsize=15, fontweight="bold", family="monospace")
+        self._explored = fig.text(0.71, 0.83, "", fontsize=11, family="monospace")
+        self._teams = fig.text(0.71, 0.815, "", fontsize=8.5, va="top", family="monospace")
+        handles = [*layer_handles(),
+                   line_handle("trajectory (robot's colour)", lw=1.0),
+                   marker_handle("o", "start", "black", 4),
+                   marker_handle("o", "trooper (id beside it)", "white", 7),
+                   marker_handle("*", "leader", "white", 13),
+                   marker_handle("X", "lost", "white", 8),
+                   line_handle("planned path", lw=1.4, ls=(0, (1.0, 1.5))),
+                   marker_handle("D", "target of the path", "none", 6, "0.25"),
+                   marker_handle("o", f"sensor range ({s['sensor_range']:g} m)", "none", 11, "0.4")]
+        if self._comm is not None:
+            handles.append(line_handle(f"radio link (<= {self._comm:g} m)", LINK, lw=0.9))
+        fig.legend(handles=handles, loc="upper left", bbox_to_anchor=(0.70, 0.735 if self._comm is not None else 0.79),
+                   fontsize=7.5, frameon=False, handlelength=1.6, labelspacing=0.35)
 
-        cov = fig.add_axes((0.75, 0.10, 0.22, 0.22))
+        cov = fig.add_axes((0.76, 0.08, 0.21, 0.17))
         t_end = max(float(result.t[-1]), 1e-9)
-        cov.plot(result.t, 100 * result.explored, color="0.85", lw=1.0)
-        self._curve = cov.plot([], [], color=TRAJECTORY, lw=1.5, label="explored")[0]
-        self._now = cov.plot([], [], "o", color=TRAJECTORY, ms=4)[0]
+        cov.plot(result.t, 100 * result.explored, color="0.8", lw=1.0, label="whole run")
+        self._curve = cov.plot([], [], color="black", lw=1.5, label="so far")[0]
+        self._now = cov.plot([], [], "o", color="black", ms=3.5)[0]
         coverage_axes(cov)
-        cov.get_legend().remove()
+        cov.legend(loc="lower right", fontsize=6.5, frameon=False, handlelength=1.2)
         cov.set_xlim(0, t_end)
         cov.tick_params(labelsize=7)
         cov.xaxis.label.set_fontsize(8)
         cov.yaxis.label.set_fontsize(8)
 
         # blitting: draw the static parts once, then only what changes from frame to frame
-        self._dynamic = [self._image, *ax.spines.values(), starts, *self._paths, *self._discs, self._lost_marks,
-                         self._troopers, self._leaders, self._clock, self._explored, self._curve, self._now]
+        self._dynamic = [self._image, *ax.spines.values(), starts, *self._paths, *self._discs, self._links,
+                         self._plans, self._targets, self._lost_marks, self._troopers, self._leaders, *self._ids,
+                         self._clock, self._explored, self._teams, self._curve, self._now]
         for a in self._dynamic:
             a.set_animated(True)
         self.canvas.draw()
         self._background = self.canvas.copy_from_bbox(fig.bbox)
         self._fig = fig
 
-    def draw(self, step: int, known: np.ndarray) -> np.ndarray:
-        """The frame at ``step`` with the team's map ``known`` as an ``(h, w, 3)`` ``uint8`` array."""
+    def _markers(self, artist, xy: np.ndarray, mask: np.ndarray) -> None:
+        artist.set_offsets(xy[mask].reshape(-1, 2))
+        artist.set_facecolors([self._colours[i] for i in np.flatnonzero(mask)])
+
+    def draw(self, step: int, known: np.ndarray, paths: dict[int, np.ndarray] | None = None) -> np.ndarray:
+        """The frame at ``step`` with the team's map ``known`` and the planned ``paths`` (robot ->
+        way points left, world metres) as an ``(h, w, 3)`` ``uint8`` array."""
         r = self.result
         step = min(step, len(r.t) - 1)
         t = float(r.t[step])
         xy = r.trajectories[step]
-        lost = self._lost <= t + 1e-9
+        lost = (self._lost >= 0) & (self._lost <= step)
         leader = (r.roles[step] == 1) & ~lost
+        teams = np.where(lost, -1, r.teams[step]) if getattr(r, "teams", None) is not None else np.where(lost, -1, 0)
         self._image.set_data(MAP_LUT[self._map.update(known)])
-        for i, (line, disc) in enumerate(zip(self._paths, self._discs)):
-            line.set_data(r.trajectories[: step + 1, i, 0], r.trajectories[: step + 1, i, 1])
+        for i, (line, disc, label) in enumerate(zip(self._paths, self._discs, self._ids)):
+            end = self._lost[i] if lost[i] else step
+            line.set_data(r.trajectories[: end + 1, i, 0], r.trajectories[: end + 1, i, 1])
             disc.center = (xy[i, 0], xy[i, 1])
             disc.set_visible(not lost[i])
-        self._troopers.set_offsets(xy[~leader & ~lost].reshape(-1, 2))
-        self._leaders.set_offsets(xy[leader].reshape(-1, 2))
-        self._lost_marks.set_offsets(xy[lost].reshape(-1, 2))
+            label.set_position((xy[i, 0] + self._id_offset, xy[i, 1] + self._id_offset))
+        self._markers(self._troopers, xy, ~leader & ~lost)
+        self._markers(self._leaders, xy, leader)
+        self._markers(self._lost_marks, xy, lost)
+        plans = {i: p for i, p in (paths or {}).items() if not lost[i] and len(p)}
+        self._plans.set_segments([np.vstack([xy[i], p]) for i, p in plans.items()])
+        self._plans.set_colors([self._colours[i] for i in plans])
+        self._targets.set_offsets(np.array([p[-1] for p in plans.values()]).reshape(-1, 2))
+        self._targets.set_edgecolors([self._colours[i] for i in plans])
+        if self._comm is not None:
+            self._links.set_segments([xy[[i, j]] for i, j in radio_links(xy, teams, self._comm)])
+            self._teams.set_text(_subteam_text(teams))
         self._clock.set_text(f"t = {t:6.1f} s")
         self._explored.set_text(f"{100 * r.explored[step]:5.1f} % explored")
         self._curve.set_data(r.t[: step + 1], 100 * r.explored[: step + 1])
@@ -221,7 +264,9 @@ def write_animation(result: "Result", snapshots: "Snapshots", gif: Path | None, 
         final.flat[cells] = values
     # one palette for every frame, from the last frame (every colour in use) and the first
     first = next(snapshots.beliefs()).copy()
-    sample = np.concatenate([canvas.draw(snapshots.steps[-1], final), canvas.draw(snapshots.steps[0], first)])
+    paths = snapshots.paths or [{}] * len(snapshots)
+    sample = np.concatenate([canvas.draw(snapshots.steps[-1], final, paths[-1]),
+                             canvas.draw(snapshots.steps[0], first, paths[0])])
     palette = Image.fromarray(sample).quantize(colors=255, dither=Image.Dither.NONE)
 
     writer, mp4_tmp = None, None
@@ -234,8 +279,8 @@ def write_animation(result: "Result", snapshots: "Snapshots", gif: Path | None, 
                                     quality=7, macro_block_size=16, ffmpeg_log_level="error")
     frames = []
     try:
-        for k, (step, known) in enumerate(zip(snapshots.steps, snapshots.beliefs())):
-            rgb = canvas.draw(step, known)
+        for k, (step, known, planned) in enumerate(zip(snapshots.steps, snapshots.beliefs(), paths)):
+            rgb = canvas.draw(step, known, planned)
             if gif is not None:
                 frames.append(Image.fromarray(rgb).quantize(palette=palette, dither=Image.Dither.NONE))
             if writer is not None:

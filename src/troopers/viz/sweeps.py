@@ -1,5 +1,10 @@
 """Figures of a sweep: ``t_99`` against team size per strategy, and explored fraction over time
-per strategy, one panel per map (or base scenario) and team size."""
+per strategy, one panel per map (or base scenario) and team size.
+
+In the ``t_99`` figure the strategies sit side by side at each team size (dodged), so their 95 %
+confidence intervals do not hide each other, and each point says over how many of its runs the
+mean was taken (the runs that reached 99 %). Figures are plain ``Figure`` objects (no pyplot).
+"""
 
 from __future__ import annotations
 
@@ -10,6 +15,7 @@ import numpy as np
 
 from ..stats import mean_ci
 from .figures import coverage_axes
+from .style import new_figure, save_png, wrap
 
 __all__ = ["plot_t99_vs_team", "plot_sweep_coverage", "save_sweep_figures"]
 
@@ -43,48 +49,73 @@ def _grouped(rows: Sequence[dict], keys: Sequence[str]) -> dict[str, dict[str, l
 
 def _colours(groups: dict[str, dict[str, list[dict]]]) -> dict[str, Any]:
     """One colour per line, the same in every panel."""
-    import matplotlib.pyplot as plt
+    import matplotlib
 
     names = list(dict.fromkeys(line for lines in groups.values() for line in lines))
-    cycle = plt.rcParams["axes.prop_cycle"].by_key()["color"]
+    cycle = matplotlib.rcParams["axes.prop_cycle"].by_key()["color"]
     return {name: cycle[i % len(cycle)] for i, name in enumerate(names)}
 
 
 def _subplots(n_rows: int, n_cols: int, size: tuple[float, float]) -> tuple[Any, np.ndarray]:
-    import matplotlib.pyplot as plt
+    fig = new_figure((size[0] * n_cols, size[1] * n_rows + 0.4), layout="constrained")
+    return fig, fig.subplots(n_rows, n_cols, squeeze=False)
 
-    fig, axes = plt.subplots(n_rows, n_cols, figsize=(size[0] * n_cols, size[1] * n_rows), squeeze=False,
-                             constrained_layout=True)
-    return fig, axes
+
+def _suptitle(fig: Any, text: str) -> None:
+    fig.suptitle(wrap(text, max(40, int(15 * fig.get_figwidth()))), fontsize=8.5)
+
+
+def dodge(n_lines: int, sizes: Sequence[float]) -> np.ndarray:
+    """x offsets of ``n_lines`` lines at each team size: centred, together at most 60 % of the
+    smallest gap between sizes.
+
+    >>> dodge(3, [2, 4, 8]).tolist()
+    [-0.6, 0.0, 0.6]
+    """
+    gaps = np.diff(np.unique(np.asarray(sizes, dtype=float)))
+    width = 0.6 * (gaps.min() if len(gaps) else 1.0)
+    step = width / max(n_lines - 1, 1) if n_lines > 1 else 0.0
+    return (np.arange(n_lines) - (n_lines - 1) / 2) * step
 
 
 def plot_t99_vs_team(rows: Sequence[dict], keys: Sequence[str]) -> Any:
-    """Mean ``t_99`` over the runs that reached 99 % (95 % interval as error bars) against team
-    size, a line per strategy; a point is missing where no run reached 99 %."""
+    """Mean ``t_99`` over the runs that reached 99 % with its 95 % confidence interval against
+    team size, a line per strategy, dodged; beside each point ``reached/runs``. A point is
+    missing where no run reached 99 %."""
     from matplotlib.ticker import MaxNLocator
 
     groups = _grouped(rows, keys)
     colour = _colours(groups)
     n = max(1, len(groups))
-    fig, axes = _subplots((n + 3) // 4, min(n, 4), (4.2, 3.3))
+    fig, axes = _subplots((n + 3) // 4, min(n, 4), (4.4, 3.4))
     for ax, (panel, lines) in zip(axes.flat, groups.items()):
-        for line, members in lines.items():
+        all_sizes = sorted({r["robots"] for members in lines.values() for r in members})
+        for offset, (line, members) in zip(dodge(len(lines), all_sizes), lines.items()):
             sizes = sorted({r["robots"] for r in members})
-            stats = [mean_ci(r["t_99"] for r in members if r["robots"] == k) for k in sizes]
-            reached = [(k, m, h or 0.0) for k, (m, h) in zip(sizes, stats) if m is not None]
-            if reached:
-                x, m, h = zip(*reached)
+            points = []
+            for k in sizes:
+                values = [r["t_99"] for r in members if r["robots"] == k]
+                m, h = mean_ci(values)
+                if m is not None:
+                    points.append((k + offset, m, h or 0.0, f"{sum(v is not None for v in values)}/{len(values)}"))
+            if points:
+                x, m, h, counts = zip(*points)
                 ax.errorbar(x, m, yerr=h, marker="o", ms=4, capsize=3, lw=1.4, color=colour[line], label=line)
-        ax.set_title(panel, fontsize=9)
+                for xi, mi, text in zip(x, m, counts):
+                    ax.annotate(text, (xi, mi), xytext=(4, 2), textcoords="offset points", fontsize=6.5,
+                                color=colour[line])
+        ax.set_title(wrap(panel, 52), fontsize=9)
         ax.xaxis.set_major_locator(MaxNLocator(integer=True))
         ax.set_ylim(bottom=0)
         ax.set_xlabel("team size (robots)")
-        ax.set_ylabel("t_99 (s)")
+        ax.set_ylabel("t_99 (s), mean and 95 % CI")
         ax.grid(alpha=0.3)
         if ax.has_data():
             ax.legend(fontsize=7)
     for ax in axes.flat[len(groups):]:
         ax.set_visible(False)
+    _suptitle(fig, "Time to 99 % explored: mean over the runs that reached 99 % (bars: 95 % CI); "
+                   "beside each point, runs that reached 99 % / runs")
     return fig
 
 
@@ -108,21 +139,18 @@ def plot_sweep_coverage(rows: Sequence[dict], curves: dict[str, tuple[np.ndarray
                                 for t, e in chosen])
             ax.plot(grid, f.mean(axis=0), lw=1.4, color=colour[line], label=f"{line} ({len(chosen)})")
             ax.fill_between(grid, f.min(axis=0), f.max(axis=0), color=colour[line], alpha=0.18)
-        ax.set_title(f"{panel}, {size} robots", fontsize=9)
+        ax.set_title(wrap(f"{panel}, {size} robots", 44), fontsize=9)
         coverage_axes(ax)
     for ax in axes.flat[len(panels):]:
         ax.set_visible(False)
+    _suptitle(fig, "Explored over time: line, mean over the seeds (their number in brackets); "
+                   "shaded, min-max range of the seeds")
     return fig
 
 
 def save_sweep_figures(out: str | Path, rows: Sequence[dict], curves: dict[str, tuple[np.ndarray, np.ndarray]],
                        keys: Sequence[str]) -> list[Path]:
     """Write ``t99_vs_team.png`` and ``coverage.png`` into ``out``."""
-    import matplotlib
-
-    matplotlib.use("Agg")
-    from .._files import atomic_save_figure
-
-    return [atomic_save_figure(plot(), Path(out) / name, dpi=110) for name, plot in (
+    return [save_png(plot(), Path(out) / name, dpi=110) for name, plot in (
         ("t99_vs_team.png", lambda: plot_t99_vs_team(rows, keys)),
         ("coverage.png", lambda: plot_sweep_coverage(rows, curves, keys)))]
