@@ -1,4 +1,5 @@
-"""Animation frames: the map is drawn the right way up, in metres, and every snapshot is a frame."""
+"""Animation frames: the map is drawn the right way up, in metres, and every snapshot is a frame;
+robots, leaders' paths, radio links and sensor discs are drawn and named."""
 
 from __future__ import annotations
 
@@ -71,6 +72,94 @@ def test_gif_has_one_frame_per_snapshot(run, tmp_path):
     with Image.open(written[0]) as im:
         assert im.n_frames == len(snaps) and im.size == (864, 576)
     assert [p.name for p in tmp_path.iterdir()] == ["a.gif"]  # no temporary file left
+
+
+@pytest.fixture(scope="module")
+def limited():
+    """Three robots with a 6 m radio range (sub-teams form)."""
+    rec = Recorder(max_frames=8)
+    result = build_simulation(Scenario(map="office", robots=3, t_max=10.0, comm_range=6.0)).run(seed=0, on_step=rec)
+    return result, rec.finish(result)
+
+
+def legend_labels(canvas: FrameCanvas) -> set[str]:
+    return {t.get_text() for t in canvas._fig.legends[0].get_texts()}
+
+
+def test_leaders_planned_path_and_target_are_recorded_and_drawn(limited):
+    result, snaps = limited
+    frame = next(k for k, p in enumerate(snaps.paths) if 0 in p)  # robot 0 leads from the start
+    path = snaps.paths[frame][0]
+    assert path.ndim == 2 and path.shape[1] == 2 and len(path) >= 1
+    canvas = FrameCanvas(result)
+    canvas.draw(snaps.steps[frame], result.belief, snaps.paths[frame])
+    targets = canvas._targets.get_offsets()
+    assert len(targets) == len(snaps.paths[frame]) and np.allclose(targets[0], path[-1])
+    assert np.allclose(canvas._plans.get_segments()[0][0], result.trajectories[snaps.steps[frame], 0])
+    assert {"planned path", "target of the path", "leader"} <= legend_labels(canvas)
+
+
+def test_radio_links_join_the_robots_of_a_sub_team_within_range(limited, run):
+    from troopers.viz.animate import radio_links
+
+    result, _ = limited
+    canvas = FrameCanvas(result)
+    for step in (0, result.steps):
+        canvas.draw(step, result.belief)
+        xy, teams = result.trajectories[step], result.teams[step]
+        links = radio_links(xy, teams, 6.0)
+        assert len(canvas._links.get_segments()) == len(links)
+        assert all(teams[i] == teams[j] and np.hypot(*(xy[i] - xy[j])) <= 6.0 for i, j in links)
+        assert f"{len(np.unique(teams))} sub-team" in canvas._teams.get_text()
+    assert "radio link (<= 6 m)" in legend_labels(canvas)
+    unlimited = FrameCanvas(run[0])
+    unlimited.draw(1, run[0].belief)
+    assert len(unlimited._links.get_segments()) == 0 and not any("radio" in t for t in legend_labels(unlimited))
+
+
+def test_robot_ids_follow_the_robots(limited):
+    result, _ = limited
+    canvas = FrameCanvas(result)
+    canvas.draw(result.steps, result.belief)
+    xy = result.trajectories[result.steps]
+    for i, label in enumerate(canvas._ids):
+        assert label.get_text() == str(i) and np.hypot(*(np.array(label.get_position()) - xy[i])) < 0.5
+
+
+def test_sensor_discs_are_never_drawn_past_the_map(run):
+    result, _ = run
+    canvas = FrameCanvas(result)
+    with_discs = canvas.draw(0, result.belief)  # the robots start 1 m from the map's edge, r = 2 m
+    for disc in canvas._discs:
+        disc.set_alpha(0.0)
+    without = canvas.draw(0, result.belief)
+    rows, cols = np.nonzero((with_discs != without).any(axis=2))
+    assert len(rows) > 0
+    box = canvas._image.axes.bbox  # display pixels, y from the bottom
+    assert cols.min() >= box.x0 - 1 and cols.max() <= box.x1 + 1
+    ys = with_discs.shape[0] - rows
+    assert ys.min() >= box.y0 - 1 and ys.max() <= box.y1 + 1
+
+
+def test_the_legend_names_every_layer_and_mark(limited):
+    from troopers.viz.style import MAP_LABELS
+
+    canvas = FrameCanvas(limited[0])
+    assert set(MAP_LABELS.values()) | {"start", "trooper (id beside it)", "lost", "sensor range (2 m)"} <= \
+        legend_labels(canvas)
+
+
+def test_a_large_map_is_shown_around_what_the_team_explored():
+    from troopers.grid import Grid
+    from troopers.viz.animate import view_window
+
+    grid = Grid(np.zeros((2000, 3000), bool), 0.05)
+    known = np.full(grid.shape, -1, np.int8)
+    known[1000:1100, 1500:1700] = 0
+    fake = type("R", (), {"grid": grid, "belief": known, "trajectories": np.array([[[80.0, 52.0]]]),
+                          "summary": {"sensor_range": 2.0}})()
+    r0, r1, c0, c1 = view_window(fake)
+    assert (r0, c0) == (1000 - 60, 1500 - 60) and (r1, c1) == (1100 + 60, 1700 + 60)
 
 
 # ------------------------------------------------------------------------------ the commands

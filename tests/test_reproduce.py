@@ -53,6 +53,20 @@ def test_fig3_others_are_shown_and_measured_at_the_leaders_time(scenes):
     assert less.says.startswith("when `leader`'s run ends, `field` has explored less")
 
 
+def test_fig3_panels_say_the_runs_are_shown_at_the_leaders_time(scenes, tmp_path):
+    from troopers.reproduce import _map_figure
+
+    fig3 = next(s for s in scenes if s.name == "paper-fig3")
+    fig = _map_figure(fig3, tmp_path / "fig3.png", same_time=True)
+    titles = {s: ax.get_title() for s, ax in zip(fig3.strategies, fig.axes)}
+    for strategy, title in titles.items():
+        cut = strategy != "leader" and fig3.maps[strategy].termination == "timeout"
+        assert ("timeout" not in title) and (("leader's" in title) == cut), title
+    assert f"t = {fig3.maps['leader'].sim_time:g} s" in fig._suptitle.get_text()
+    labels = {t.get_text() for t in fig.legends[0].get_texts()}
+    assert {"explored free", "obstacle, seen", "start", "driven as leader", "robot 0"} <= labels
+
+
 def test_report_states_the_claims_the_measured_numbers_and_the_baselines(scenes, tmp_path):
     written = write_report(scenes, tmp_path, seeds=2, wall_s=1.0)
     names = {p.name for p in tmp_path.iterdir()}

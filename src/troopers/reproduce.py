@@ -27,7 +27,7 @@ from __future__ import annotations
 from concurrent.futures import Executor, ProcessPoolExecutor
 from dataclasses import dataclass
 from pathlib import Path
-from typing import Callable, Sequence
+from typing import Any, Callable, Sequence
 
 import numpy as np
 
@@ -182,7 +182,7 @@ def _baselines(scene: Scene) -> tuple[list[str], list[str]]:
     return lines, wins
 
 
-def _map_figure(scene: Scene, path: Path, same_time: bool) -> None:
+def _map_figure(scene: Scene, path: Path, same_time: bool) -> Any:
     """The seed-0 map of every strategy, a panel each, with one legend for every colour and mark.
 
     With ``same_time`` (fig. 3) the other strategies' runs were stopped when the leader's run
@@ -217,6 +217,7 @@ def _map_figure(scene: Scene, path: Path, same_time: bool) -> None:
     fig.legend(handles=handles, loc="upper left", bbox_to_anchor=(1 - side / size[0], 0.97), fontsize=7,
                frameon=False)
     save_png(fig, path)
+    return fig
 
 
 def _coverage_figure(scene: Scene, path: Path, title: str) -> None:

@@ -2,6 +2,6 @@
 
 from __future__ import annotations
 
-from .figures import plot_coverage, plot_map, save_figures
+from .figures import plot_coverage, plot_map, save_comparison_figure, save_figures, save_map_preview
 
-__all__ = ["plot_map", "plot_coverage", "save_figures"]
+__all__ = ["plot_map", "plot_coverage", "save_figures", "save_map_preview", "save_comparison_figure"]

@@ -27,14 +27,14 @@ from typing import TYPE_CHECKING, Callable
 import numpy as np
 
 from .._files import atomic_write_bytes, usual_mode
-from .figures import belief_classes, block_classes, coverage_axes, lost_steps, map_extent
+from .figures import belief_classes, block_classes, coverage_axes, lost_steps
 from .style import (MAP_LUT, layer_handles, line_handle, marker_handle, range_text, robot_colours)
 
 if TYPE_CHECKING:
     from ..metrics import Result
     from ..snapshots import Snapshots
 
-__all__ = ["FrameCanvas", "write_animation", "mp4_available", "block_classes", "MapImage", "radio_links"]
+__all__ = ["FrameCanvas", "write_animation", "mp4_available", "block_classes", "MapImage", "radio_links", "view_window"]
 
 LINK = "0.2"  # radio links
 SUBTEAMS_SHOWN = 12  # robots listed by sub-team at most; beyond, only the count of sub-teams
@@ -105,6 +105,37 @@ def _subteam_text(teams: np.ndarray) -> str:
     return head + ":\n" + " ".join("{" + " ".join(map(str, g)) + "}" for g in groups)
 
 
+def view_window(result: "Result") -> tuple[int, int, int, int]:
+    """Rows and columns ``(r0, r1, c0, c1)`` of the map an animation shows: what the team knew at
+    the end and where it drove, grown by the sensor range and a metre (so that the window's edge
+    is never a frontier), within the map; the whole map once most of it is in view.
+
+    >>> from troopers.grid import Grid
+    >>> g = Grid(np.zeros((400, 600), bool), 0.05)
+    >>> known = np.full((400, 600), -1, np.int8); known[100:120, 100:140] = 0
+    >>> r = type("R", (), {"grid": g, "belief": known, "trajectories": np.array([[[5.5, 5.5]]]),
+    ...                    "summary": {"sensor_range": 1.0}})()
+    >>> view_window(r)
+    (60, 160, 60, 180)
+    """
+    g = result.grid
+    h, w = g.shape
+    if result.belief is None:
+        return 0, h, 0, w
+    known = np.asarray(result.belief) >= 0
+    rows, cols = np.flatnonzero(known.any(axis=1)), np.flatnonzero(known.any(axis=0))
+    cxy = g.to_cell_coords(result.trajectories.reshape(-1, 2))
+    margin = int(np.ceil((result.summary["sensor_range"] + 1.0) / g.resolution))
+    r0 = int(min(rows.min(initial=h), np.floor(cxy[:, 1].min()))) - margin
+    r1 = int(max(rows.max(initial=0) + 1, np.ceil(cxy[:, 1].max()))) + margin
+    c0 = int(min(cols.min(initial=w), np.floor(cxy[:, 0].min()))) - margin
+    c1 = int(max(cols.max(initial=0) + 1, np.ceil(cxy[:, 0].max()))) + margin
+    r0, r1, c0, c1 = max(r0, 0), min(r1, h), max(c0, 0), min(c1, w)
+    if (r1 - r0) * (c1 - c0) > 0.6 * h * w:
+        return 0, h, 0, w
+    return r0, r1, c0, c1
+
+
 class FrameCanvas:
     """One figure, redrawn for every frame (matplotlib's Agg canvas, no window).
 
@@ -138,11 +169,13 @@ class FrameCanvas:
                      fontweight="bold")
 
         ax = fig.add_axes((0.07, 0.09, 0.60, 0.83))
+        self._window = (r0, r1, c0, c1) = view_window(result)
         # about one block of cells per pixel of the map's box (the box is 0.60 x 0.83 of the figure)
-        self._factor = max(1, int(min(g.shape[1] / (0.60 * size[0]), g.shape[0] / (0.83 * size[1]))))
-        self._map = MapImage(g.occupied, self._factor)
+        self._factor = max(1, int(min((c1 - c0) / (0.60 * size[0]), (r1 - r0) / (0.83 * size[1]))))
+        self._map = MapImage(g.occupied[r0:r1, c0:c1], self._factor)
         first = self._map.blocks
-        x0, x1, y0, y1 = map_extent(g)
+        x0, y0 = g.origin[0] + c0 * g.resolution, g.origin[1] + r0 * g.resolution
+        x1, y1 = g.origin[0] + c1 * g.resolution, g.origin[1] + r1 * g.resolution
         cell = g.resolution * self._factor
         self._image = ax.imshow(MAP_LUT[first], origin="lower", interpolation="nearest",
                                 extent=(x0, x0 + first.shape[1] * cell, y0, y0 + first.shape[0] * cell))
@@ -222,7 +255,8 @@ class FrameCanvas:
         lost = (self._lost >= 0) & (self._lost <= step)
         leader = (r.roles[step] == 1) & ~lost
         teams = np.where(lost, -1, r.teams[step]) if getattr(r, "teams", None) is not None else np.where(lost, -1, 0)
-        self._image.set_data(MAP_LUT[self._map.update(known)])
+        r0, r1, c0, c1 = self._window
+        self._image.set_data(MAP_LUT[self._map.update(known[r0:r1, c0:c1])])
         for i, (line, disc, label) in enumerate(zip(self._paths, self._discs, self._ids)):
             end = self._lost[i] if lost[i] else step
             line.set_data(r.trajectories[: end + 1, i, 0], r.trajectories[: end + 1, i, 1])

@@ -179,6 +179,8 @@ def plot_map(result: "Result", ax: Any = None, legend: str | None = "inside", st
 
     ``legend`` is ``"inside"`` (upper right), ``"outside"`` (right of the axes) or None (the
     caller draws one from :func:`map_handles`); ``state`` replaces the termination in the title.
+    Artists carry a ``gid``: ``"leader i"`` / ``"trooper i"`` (or ``"robot i"``) lines, ``"start"``,
+    ``"final"``, ``"leader"`` and ``"lost"`` markers, ``"id i"`` labels.
     """
     ax = _axes(ax)
     g = result.grid
@@ -194,21 +196,25 @@ def plot_map(result: "Result", ax: Any = None, legend: str | None = "inside", st
         end = lost[i] if lost[i] >= 0 else len(traj) - 1
         points, seg = traj[: end + 1, i], led[:end, i]
         if led.any():
-            artists += ax.plot(*_runs(points, ~seg).T, color=colour, alpha=0.9, zorder=2, **TROOPER_STYLE)
-            artists += ax.plot(*_runs(points, seg).T, color=colour, alpha=0.9, zorder=2, **LEADER_STYLE)
+            artists += ax.plot(*_runs(points, ~seg).T, color=colour, alpha=0.9, zorder=2, gid=f"trooper {i}",
+                               **TROOPER_STYLE)
+            artists += ax.plot(*_runs(points, seg).T, color=colour, alpha=0.9, zorder=2, gid=f"leader {i}",
+                               **LEADER_STYLE)
         else:
-            artists += ax.plot(points[:, 0], points[:, 1], color=colour, alpha=0.9, zorder=2, **PLAIN_STYLE)
+            artists += ax.plot(points[:, 0], points[:, 1], color=colour, alpha=0.9, zorder=2, gid=f"robot {i}",
+                               **PLAIN_STYLE)
     final = traj[np.where(lost >= 0, lost, len(traj) - 1), np.arange(n)]
     gone, leads = lost >= 0, (roles[-1] == 1) & (lost < 0)
-    artists.append(ax.scatter(traj[0, :, 0], traj[0, :, 1], c="black", s=10, zorder=3))
-    for mask, marker, size in ((~gone & ~leads, "o", 30), (leads, "*", 150), (gone, "X", 60)):
+    artists.append(ax.scatter(traj[0, :, 0], traj[0, :, 1], c="black", s=10, zorder=3, gid="start"))
+    for mask, marker, size, gid in ((~gone & ~leads, "o", 30, "final"), (leads, "*", 150, "leader"),
+                                    (gone, "X", 60, "lost")):
         if mask.any():
-            artists.append(ax.scatter(final[mask, 0], final[mask, 1], marker=marker, s=size, zorder=4,
+            artists.append(ax.scatter(final[mask, 0], final[mask, 1], marker=marker, s=size, zorder=4, gid=gid,
                                       c=[colours[i] for i in np.flatnonzero(mask)], edgecolors="black",
                                       linewidths=0.7))
     for i in range(n):
         artists.append(ax.annotate(str(i), final[i], xytext=(4, 4), textcoords="offset points", fontsize=7,
-                                   fontweight="bold", color=colours[i], zorder=5,
+                                   fontweight="bold", color=colours[i], zorder=5, gid=f"id {i}",
                                    bbox={"boxstyle": "round,pad=0.1", "fc": "white", "ec": "none", "alpha": 0.7}))
     width_in = ax.get_position().width * ax.figure.get_figwidth()
     ax.set_title(map_title(result.summary, state, max(30, int(width_in * 14))), fontsize=8.5)
@@ -268,7 +274,7 @@ def save_map_preview(grid: "Grid", start_xy: tuple[float, float] | None, path: s
                Patch(fc=MAP_COLOURS["obstacle"], ec="0.55", lw=0.6, label="obstacle")]
     if start_xy is not None:
         ax.plot(*start_xy, ls="", marker="P", ms=11, mfc=robot_colours(3)[2], mec="white", mew=1.0, zorder=3)
-        handles.append(marker_handle("P", f"default start ({start_xy[0]:g}, {start_xy[1]:g})",
+        handles.append(marker_handle("P", f"default start ({start_xy[0]:.1f}, {start_xy[1]:.1f})",
                                      robot_colours(3)[2], 10, "white"))
     ax.set_title(f"{grid.name}: {grid.width_m:g} m x {grid.height_m:g} m, {grid.resolution:g} m/cell", fontsize=9)
     ax.legend(handles=handles, loc="upper left", bbox_to_anchor=(1.03, 1.0), fontsize=7.5, frameon=False,
