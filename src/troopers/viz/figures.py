@@ -257,8 +257,7 @@ def save_figures(result: "Result", out_dir: str | Path) -> list[Path]:
     plot_map(result, ax=ax, legend="outside")
     written = [save_png(fig, out / "map.png", dpi=120)]
     fig = new_figure((6, 3.5))
-    plot_coverage(result, ax=fig.add_subplot())
-    fig.tight_layout()
+    plot_coverage(result, ax=fig.add_axes((0.11, 0.14, 0.86, 0.77)))  # fixed margins: no layout pass
     written.append(save_png(fig, out / "coverage.png", dpi=120))
     return written
 
