@@ -1,0 +1,151 @@
+"""The Rerun writer: the same content as the MCAP file, in a ``.rrd`` recording.
+
+Time is the timeline ``sim_time`` (simulated seconds, a duration timeline). Everything lives in
+a 3-D scene in world metres (z = 0) under ``world/``; maps are ``GridMap`` archetypes with ROS
+occupancy values (-1 unknown, 0 free, 100 occupied) and the RViz map colours. Rerun has no
+partial image update, so each sub-team's belief is cut into square tiles
+(``world/belief/team_{k}/tile_{row}_{col}``) and only the tiles that changed are logged again.
+``rerun`` is imported only when a :class:`RerunSink` is made.
+"""
+
+from __future__ import annotations
+
+import json
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from ._ros2 import to_ros_cells
+from .recorder import Meta
+
+__all__ = ["RerunSink", "ENTITIES", "TIMELINE"]
+
+TIMELINE = "sim_time"
+
+#: entity path -> what it carries (``{k}``: sub-team label).
+ENTITIES: dict[str, str] = {
+    "world/truth": "GridMap, ground truth (static)",
+    "world/belief/team_{k}/tile_{row}_{col}": "GridMap tiles of sub-team k's map",
+    "world/robots": "Points3D, robots coloured by role, labelled by id",
+    "world/trajectories": "LineStrips3D, one strip per robot",
+    "world/plans": "LineStrips3D, planned paths",
+    "world/links": "LineStrips3D, radio links within a sub-team",
+    "world/frontier": "Points3D, frontier cells (class id = sub-team)",
+    "coverage": "Scalars, explored fraction",
+    "roles": "TextLog, roles and sub-teams on change",
+}
+
+_LEADER = (217, 38, 38, 255)
+_TROOPER = (38, 89, 217, 255)
+_LOST = (128, 128, 128, 160)
+
+
+class RerunSink:
+    """Writes a run to a Rerun ``.rrd`` file.
+
+    Parameters
+    ----------
+    path
+        The ``.rrd`` file to write.
+    tile
+        Side, in cells, of the square tiles the belief maps are logged in.
+    application_id
+        The Rerun application id of the recording.
+    """
+
+    def __init__(self, path: str | Path, tile: int = 256, application_id: str = "troopers") -> None:
+        try:
+            import rerun as rr
+        except ImportError:
+            from .mcap_sink import _missing
+
+            raise _missing("rerun") from None
+        self._rr = rr
+        self.path = Path(path)
+        self.tile = int(tile)
+        self.rec = rr.RecordingStream(application_id)
+        self.rec.save(str(self.path))
+        self.counts: dict[str, int] = {}
+
+    def _at(self, t: int) -> None:
+        self.rec.set_time(TIMELINE, duration=np.timedelta64(int(t), "ns"))
+
+    def _log(self, entity: str, *archetypes, static: bool = False, t: int | None = None) -> None:
+        if t is not None:
+            self._at(t)
+        self.rec.log(entity, *archetypes, static=static)
+        key = entity if not entity.startswith("world/belief/") else "/".join(entity.split("/")[:3])
+        self.counts[key] = self.counts.get(key, 0) + 1
+
+    def _grid_map(self, cells: np.ndarray, r0: int, c0: int):
+        rr = self._rr
+        m = self._meta
+        h, w = cells.shape
+        data = np.ascontiguousarray(to_ros_cells(cells)).view(np.uint8)
+        return rr.GridMap(data=data.tobytes(), format=rr.components.ImageFormat(width=w, height=h, color_model="L",
+                                                                                channel_datatype="U8"),
+                          cell_size=m.resolution,
+                          translation=[m.origin[0] + c0 * m.resolution, m.origin[1] + r0 * m.resolution, 0.0],
+                          colormap=rr.components.Colormap.RvizMap)
+
+    # ------------------------------------------------------------------ the sink
+    def start(self, meta: Meta) -> None:
+        self._meta = meta
+        self._log("world/truth", self._grid_map(meta.truth, 0, 0), static=True)
+        self._log("scenario", self._rr.TextDocument(json.dumps(meta.scenario, default=str, indent=1, sort_keys=True),
+                                                    media_type="text/plain"), static=True)
+
+    def _tiles(self, t: int, team: int, known: np.ndarray, r0: int, r1: int, c0: int, c1: int) -> None:
+        s = self.tile
+        self._at(t)
+        for tr in range(r0 // s, (r1 - 1) // s + 1):
+            for tc in range(c0 // s, (c1 - 1) // s + 1):
+                a, c = tr * s, tc * s
+                self._log(f"world/belief/team_{team}/tile_{tr}_{tc}", self._grid_map(known[a:a + s, c:c + s], a, c))
+
+    def grid_full(self, t: int, team: int, known: np.ndarray) -> None:
+        self._tiles(t, team, known, 0, known.shape[0], 0, known.shape[1])
+
+    def grid_update(self, t: int, team: int, r0: int, c0: int, block: np.ndarray, known: np.ndarray) -> None:
+        self._tiles(t, team, known, r0, r0 + block.shape[0], c0, c0 + block.shape[1])
+
+    def grid_clear(self, t: int, team: int) -> None:
+        self._log(f"world/belief/team_{team}", self._rr.Clear(recursive=True), t=t)
+
+    def poses(self, t: int, xy: np.ndarray, roles: np.ndarray, teams: np.ndarray) -> None:
+        rr = self._rr
+        colors = [_LOST if tm < 0 else _LEADER if r else _TROOPER for r, tm in zip(roles.tolist(), teams.tolist())]
+        pos = np.column_stack([xy, np.zeros(len(xy))])
+        self._log("world/robots", rr.Points3D(pos, colors=colors, radii=0.15,
+                                              labels=[str(i) for i in range(len(xy))]), t=t)
+
+    def roles(self, t: int, info: dict) -> None:
+        self._log("roles", self._rr.TextLog(json.dumps(info)), t=t)
+
+    def coverage(self, t: int, value: float) -> None:
+        self._log("coverage", self._rr.Scalars(value), t=t)
+
+    def frontier(self, t: int, points: np.ndarray) -> None:
+        self._log("world/frontier", self._rr.Points3D(points[:, :3], class_ids=points[:, 3].astype(np.uint16),
+                                                      radii=0.5 * self._meta.resolution), t=t)
+
+    def links(self, t: int, segments: np.ndarray, teams: np.ndarray) -> None:
+        strips = np.concatenate([segments, np.zeros((*segments.shape[:2], 1))], axis=2) if len(segments) else []
+        self._log("world/links", self._rr.LineStrips3D(strips, colors=(26, 179, 77, 200), radii=0.015), t=t)
+
+    def plans(self, t: int, paths: dict[int, np.ndarray]) -> None:
+        strips = [np.column_stack([p, np.zeros(len(p))]) for _, p in sorted(paths.items())]
+        self._log("world/plans", self._rr.LineStrips3D(strips, colors=(242, 153, 26, 255), radii=0.025,
+                                                       labels=[str(r) for r in sorted(paths)]), t=t)
+
+    def trajectories(self, t: int, paths: list[tuple[np.ndarray, np.ndarray]]) -> None:
+        strips = [np.column_stack([xy, np.zeros(len(xy))]) for xy, _ in paths]
+        self._log("world/trajectories", self._rr.LineStrips3D(strips, radii=0.02,
+                                                              labels=[str(i) for i in range(len(paths))]), t=t)
+
+    def close(self, summary: dict[str, Any]) -> None:
+        self._log("summary", self._rr.TextDocument(json.dumps(summary, default=str, indent=1, sort_keys=True),
+                                                   media_type="text/plain"), static=True)
+        self.rec.flush()
+        self.rec.disconnect()
