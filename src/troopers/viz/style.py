@@ -100,8 +100,8 @@ def line_handle(label: str, colour: Any = "0.25", **style: Any) -> Any:
     return Line2D([], [], color=colour, label=label, **style)
 
 
-def map_layout(width_m: float, height_m: float, long_side: float = 6.4, side: float = 2.3,
-               top: float = 0.6, min_height: float = 3.4) -> tuple[tuple[float, float], tuple[float, float, float, float]]:
+def map_layout(width_m: float, height_m: float, long_side: float = 6.4, side: float = 2.3, top: float = 0.6,
+               min_height: float = 3.4) -> tuple[tuple[float, float], tuple[float, float, float, float]]:
     """Figure size (inches) and map axes rectangle (figure fraction) for a map of ``width_m`` x
     ``height_m``: the axes has the map's aspect, its longer side ``long_side`` inches, with room
     for ``side`` inches of legend on the right and ``top`` inches of title.
