@@ -118,6 +118,14 @@ class Sink(Protocol):
     def close(self, summary: dict[str, Any]) -> None: ...
 
 
+def _due(t: float, last: float, period: float) -> bool:
+    """Whether a sample sent at ``last`` is followed by one at ``t``: the first sample, then one at
+    every multiple of ``period`` (so grids fall on whole seconds, whatever ``dt``)."""
+    if last == -math.inf or period <= 0:
+        return True
+    return math.floor(t / period + _EPS) > math.floor(last / period + _EPS)
+
+
 def chain(*callbacks: Callable[["Simulation"], None] | None) -> Callable[["Simulation"], None]:
     """One ``on_step`` callback that calls each of ``callbacks`` (None ones skipped) in turn.
 
@@ -179,12 +187,12 @@ class RunRecorder:
         self._sim = sim
         self._rows_from(sim.series)
         self._track_teams(sim)
-        t = sim.t
-        if t - self._t_grid >= self.rates.grid_period - _EPS:
+        t, r = sim.t, self.rates
+        if _due(t, self._t_grid, r.grid_period):
             self._grids(sim)
-        if t - self._t_marker >= self.rates.marker_period - _EPS:
+        if _due(t, self._t_marker, r.marker_period):
             self._markers(sim)
-        if t - self._t_path >= self.rates.path_period - _EPS:
+        if _due(t, self._t_path, r.path_period):
             self._trajectories(sim)
 
     def finish(self, result: "Result", sim: "Simulation | None" = None) -> "Result":
@@ -197,12 +205,13 @@ class RunRecorder:
         if self._sim is None:
             self._start(sim)
             self._sim = sim
-        self._rows_from(sim.series)
+        self._rows_from(sim.series, final=True)
         self._track_teams(sim)
         self._grids(sim)
         self._markers(sim)
         self._trajectories(sim)
-        summary = dict(result.summary)
+        # the wall clock is left out, so that one seed gives one file, byte for byte
+        summary = {k: v for k, v in result.summary.items() if k != "wall_clock_s"}
         for s in self.sinks:
             s.close(summary)
         self.closed = True
@@ -227,7 +236,7 @@ class RunRecorder:
         for s in self.sinks:
             s.start(meta)
 
-    def _rows_from(self, series) -> None:
+    def _rows_from(self, series, final: bool = False) -> None:
         t_all, xy_all = series.t, series.xy
         roles_all, teams_all, explored = series.roles, series.teams, series.explored
         n = len(t_all)
@@ -248,7 +257,7 @@ class RunRecorder:
                         "leaders": [i for i, r in enumerate(key[0]) if r and key[1][i] >= 0]}
                 for s in self.sinks:
                     s.roles(t, info)
-            if k % every == 0 or k == n - 1:
+            if k % every == 0 or final and k == n - 1:
                 for s in self.sinks:
                     s.poses(t, xy, roles_all[k], teams)
                     s.coverage(t, float(explored[k]))

@@ -65,8 +65,11 @@ class RerunSink:
         self.path = Path(path)
         self.tile = int(tile)
         self.rec = rr.RecordingStream(application_id)
+        self.rec.set_log_time_enabled(False)  # simulated time only: the wall clock says nothing about a run
+        self.rec.set_log_tick_enabled(False)
         self.rec.save(str(self.path))
         self.counts: dict[str, int] = {}
+        self._team_tiles: dict[int, set[str]] = {}
 
     def _at(self, t: int) -> None:
         self.rec.set_time(TIMELINE, duration=np.timedelta64(int(t), "ns"))
@@ -102,7 +105,9 @@ class RerunSink:
         for tr in range(r0 // s, (r1 - 1) // s + 1):
             for tc in range(c0 // s, (c1 - 1) // s + 1):
                 a, c = tr * s, tc * s
-                self._log(f"world/belief/team_{team}/tile_{tr}_{tc}", self._grid_map(known[a:a + s, c:c + s], a, c))
+                entity = f"world/belief/team_{team}/tile_{tr}_{tc}"
+                self._team_tiles.setdefault(team, set()).add(entity)
+                self._log(entity, self._grid_map(known[a:a + s, c:c + s], a, c))
 
     def grid_full(self, t: int, team: int, known: np.ndarray) -> None:
         self._tiles(t, team, known, 0, known.shape[0], 0, known.shape[1])
@@ -111,7 +116,8 @@ class RerunSink:
         self._tiles(t, team, known, r0, r0 + block.shape[0], c0, c0 + block.shape[1])
 
     def grid_clear(self, t: int, team: int) -> None:
-        self._log(f"world/belief/team_{team}", self._rr.Clear(recursive=True), t=t)
+        for entity in sorted(self._team_tiles.pop(team, ())):
+            self._log(entity, self._rr.Clear(recursive=False), t=t)
 
     def poses(self, t: int, xy: np.ndarray, roles: np.ndarray, teams: np.ndarray) -> None:
         rr = self._rr
