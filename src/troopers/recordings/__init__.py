@@ -27,7 +27,6 @@ from .recorder import Rates, RunRecorder, Sink, chain, ns
 if TYPE_CHECKING:
     from ..metrics import Result
     from ..scenario import Scenario
-    from ..sim import Simulation
 
 __all__ = ["MissingExtraError", "Rates", "RunRecorder", "Sink", "chain", "ns", "open_recorder", "record_run",
            "write_mcap", "write_rerun", "McapSink", "RerunSink", "TOPICS", "ENTITIES"]

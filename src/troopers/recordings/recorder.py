@@ -22,7 +22,6 @@ What it sends, and how often (:class:`Rates`):
 
 from __future__ import annotations
 
-import json
 import math
 from dataclasses import dataclass
 from typing import TYPE_CHECKING, Any, Callable, Protocol
@@ -360,6 +359,3 @@ class RunRecorder:
         for s in self.sinks:
             s.trajectories(t, out)
 
-
-def summary_json(summary: dict[str, Any]) -> str:
-    return json.dumps(summary, default=str, sort_keys=True)
