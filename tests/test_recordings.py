@@ -249,6 +249,14 @@ def test_record_run_is_deterministic_and_thins_by_rate(tmp_path):
     assert (tmp_path / "a.mcap").read_bytes() == (tmp_path / "b.mcap").read_bytes()
 
 
+def test_full_grids_every_full_period(tmp_path):
+    scene = Scenario(map="open", robots=2, t_max=3.0)
+    record_run(scene, mcap=tmp_path / "a.mcap", rates=Rates(full_period=1.0))
+    msgs, *_ = read_mcap(tmp_path / "a.mcap")
+    assert not msgs["/belief/team_0_updates"]
+    assert [lt for lt, _, _ in msgs["/belief/team_0"]] == [lt for lt, _, _ in msgs["/frontier"]]
+
+
 @pytest.mark.parametrize("extra, module", [("mcap", "mcap.writer"), ("rerun", "rerun")])
 def test_a_missing_extra_says_what_to_install(tmp_path, monkeypatch, extra, module):
     monkeypatch.setitem(sys.modules, module, None)

@@ -10,9 +10,9 @@ What it sends, and how often (:class:`Rates`):
 - every step (``pose_every``): robot positions, roles, sub-teams and the explored fraction,
   read from the run's own :class:`~troopers.metrics.Series`, so the first row (t = 0) and the
   last are included;
-- every ``grid_period`` s: each sub-team's belief map, as a full grid when the sub-team is new or
-  its members changed since the last grid (merged maps change anywhere), otherwise as the
-  bounding box of the cells that changed. Beliefs change only by sensing within
+- every ``grid_period`` s: each sub-team's belief map, as a full grid when the sub-team is new, its
+  members changed since the last grid (merged maps change anywhere) or ``full_period`` s have
+  passed since its last full grid, otherwise as the bounding box of the cells that changed. Beliefs change only by sensing within
   ``sensor_range`` of the team's robots or by regrouping (Renzaglia & Martinelli 2010: robots in
   range share one map), so the changed cells are searched only in the box the team's robots swept
   since the last grid, grown by the sensor range. The frontier cells go with each grid;
@@ -61,6 +61,9 @@ class Rates:
         Seconds between two trajectory messages.
     path_spacing
         Metres between two kept points of a trajectory (a robot that stands still adds none).
+    full_period
+        Seconds between two full grids of a sub-team whose members did not change (0: never):
+        viewers that do not apply partial updates show a map at most this old.
     max_frontier_points
         At most this many frontier points per sample: beyond it, frontier cells are pooled into
         square blocks of 2, 4, 8, ... cells and one point is sent per block.
@@ -71,12 +74,13 @@ class Rates:
     marker_period: float = 0.5
     path_period: float = 2.0
     path_spacing: float = 0.25
+    full_period: float = 10.0
     max_frontier_points: int = 20_000
 
     def __post_init__(self) -> None:
         if not (isinstance(self.pose_every, int) and self.pose_every >= 1):
             raise ValueError(f"pose_every must be an integer >= 1, got {self.pose_every!r}")
-        for name in ("grid_period", "marker_period", "path_period", "path_spacing"):
+        for name in ("grid_period", "marker_period", "path_period", "path_spacing", "full_period"):
             v = getattr(self, name)
             if not (isinstance(v, (int, float)) and math.isfinite(v) and v >= 0):
                 raise ValueError(f"{name} must be a finite number >= 0, got {v!r}")
@@ -172,6 +176,7 @@ class RunRecorder:
         self._last_roles: tuple | None = None
         self._copies: dict[int, np.ndarray] = {}  # team label -> map as last sent
         self._dirty: set[int] = set()
+        self._t_full: dict[int, float] = {}  # team label -> time of its last full grid
         self._swept: dict[int, list[int]] = {}  # team label -> [r0, r1, c0, c1] swept since the last grid
         self._prev_members: dict[int, frozenset[int]] | None = None
         self._t_grid = self._t_marker = self._t_path = -math.inf
@@ -287,8 +292,11 @@ class RunRecorder:
         labels = sorted(self._prev_members or {})
         for k in labels:
             known = sim.beliefs[k].known
-            if k not in self._copies or k in self._dirty:
+            keyframe = self.rates.full_period > 0 and _due(sim.t, self._t_full.get(k, -math.inf),
+                                                          self.rates.full_period)
+            if k not in self._copies or k in self._dirty or keyframe:
                 self._copies[k] = known.copy()
+                self._t_full[k] = sim.t
                 for s in self.sinks:
                     s.grid_full(t, k, known)
             else:
@@ -306,6 +314,7 @@ class RunRecorder:
                         s.grid_update(t, k, a, c, block, known)
         for k in [k for k in self._copies if k not in labels]:
             del self._copies[k]
+            self._t_full.pop(k, None)
             for s in self.sinks:
                 s.grid_clear(t, k)
         self._dirty.clear()
