@@ -249,6 +249,26 @@ def test_record_run_is_deterministic_and_thins_by_rate(tmp_path):
     assert (tmp_path / "a.mcap").read_bytes() == (tmp_path / "b.mcap").read_bytes()
 
 
+def test_an_interrupted_run_leaves_readable_files(tmp_path):
+    pytest.importorskip("rerun")
+    sim = build_simulation(Scenario(map="open", robots=2, t_max=3.0))
+    rec = open_recorder(mcap=tmp_path / "a.mcap", rerun=tmp_path / "a.rrd")
+
+    def stop(s):
+        rec(s)
+        if s.steps == 5:
+            raise KeyboardInterrupt
+
+    with pytest.raises(KeyboardInterrupt):
+        sim.run(seed=0, on_step=stop)
+    rec.abort()
+    msgs, summary, *_ = read_mcap(tmp_path / "a.mcap")
+    assert len(msgs["/robots/poses"]) == 6 and summary.statistics.message_end_time == ns(0.5)
+    from rerun.chunk import RrdReader
+
+    assert any(c.entity_path == "/coverage" for c in RrdReader(tmp_path / "a.rrd").stream())
+
+
 def test_full_grids_every_full_period(tmp_path):
     scene = Scenario(map="open", robots=2, t_max=3.0)
     record_run(scene, mcap=tmp_path / "a.mcap", rates=Rates(full_period=1.0))

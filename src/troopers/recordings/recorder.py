@@ -221,6 +221,15 @@ class RunRecorder:
         self.closed = True
         return result
 
+    def abort(self) -> None:
+        """Close every sink without the final state (a run that was interrupted): the files stay
+        readable, up to the last step recorded."""
+        if self.closed:
+            return
+        for s in self.sinks:
+            s.close({"termination": "interrupted"})
+        self.closed = True
+
     # ------------------------------------------------------------------ pieces
     def _start(self, sim: "Simulation") -> None:
         cfg = sim.config
