@@ -400,20 +400,13 @@ def compare_cmd(
             keys = [k for k in result.runs[0] if k not in ("events", "path_length")]
             rows = [",".join(keys)] + [",".join("" if r[k] is None else str(r[k]) for k in keys) for r in result.runs]
             atomic_write_text(Path(tmp) / "runs.csv", "\n".join(rows) + "\n")
-            try:
-                import matplotlib
-            except ImportError:
-                pass
-            else:
-                matplotlib.use("Agg")
-                import matplotlib.pyplot as plt
+            from importlib.util import find_spec
 
-                fig, ax = plt.subplots(figsize=(7, 4))
-                result.plot(ax=ax)
-                ax.set_title(f"{Path(base.map).stem}: explored over time, {seeds} seeds", fontsize=9)
-                fig.tight_layout()
-                fig.savefig(Path(tmp) / "coverage.png", dpi=120)
-                plt.close(fig)
+            if find_spec("matplotlib") is not None:
+                from .viz import save_comparison_figure
+
+                save_comparison_figure(result, Path(tmp) / "coverage.png",
+                                       f"{Path(base.map).stem}: explored over time, {seeds} seeds")
             _publish(Path(tmp), out_dir)
     except OSError as exc:
         raise _UsageError(f"cannot write to {out_dir}: {exc.strerror or exc}") from None
@@ -495,32 +488,20 @@ def maps_show(
     out: Annotated[Optional[Path], typer.Option(help="PNG to write.", show_default="NAME.png")] = None,
     resolution: Annotated[Optional[float], typer.Option(help="Metres per cell, for plain images.", show_default="the map file's")] = None,
 ) -> None:
-    """Draw a map, in metres, to a PNG."""
+    """Draw a map, in metres, to a PNG, with the start a run on it uses by default."""
     _need_matplotlib("troopers maps show")
     if out is not None:
         if out.suffix.lower() != ".png":
             raise _UsageError(f"--out {out}: must end in .png")
         _check_writable(out, "file")
-    import matplotlib
-
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
-
-    from ._files import atomic_save_figure
     from .maps import load_map
+    from .scenario import auto_start
+    from .viz import save_map_preview
 
     g = load_map(spec, resolution=resolution)
     target = out or Path(f"{Path(g.name).stem or 'map'}.png")
-    fig, ax = plt.subplots(figsize=(6, 6 * g.height_m / g.width_m + 0.5))
-    x0, y0 = g.origin
-    ax.imshow(~g.occupied, origin="lower", cmap="gray", extent=(x0, x0 + g.width_m, y0, y0 + g.height_m),
-              interpolation="nearest")
-    ax.set_title(f"{g.name}: {g.width_m:g} m x {g.height_m:g} m, {g.resolution:g} m/cell", fontsize=9)
-    ax.set_xlabel("x (m)")
-    ax.set_ylabel("y (m)")
-    fig.tight_layout()
     try:
-        atomic_save_figure(fig, target, dpi=110)
+        save_map_preview(g, auto_start(g), target)
     except OSError as exc:
         raise _UsageError(f"cannot write to {target}: {exc.strerror or exc}") from None
     Console().print(f"wrote {target}")
