@@ -102,7 +102,7 @@ class McapSink:
         self._send("/map", "nav_msgs/msg/OccupancyGrid", 0,
                    encode.occupancy_grid(0, FRAME, meta.truth, meta.resolution, meta.origin))
 
-    def grid_full(self, t: int, team: int, known: np.ndarray) -> None:
+    def grid_full(self, t: int, team: int, known: np.ndarray, changed: tuple[int, int, int, int] | None = None) -> None:
         m = self._meta
         self._send(f"/belief/team_{team}", "nav_msgs/msg/OccupancyGrid", t,
                    encode.occupancy_grid(t, FRAME, known, m.resolution, m.origin))

@@ -108,7 +108,9 @@ class Sink(Protocol):
     positions in world metres, maps as troopers ``int8`` arrays, row 0 at the bottom)."""
 
     def start(self, meta: Meta) -> None: ...
-    def grid_full(self, t: int, team: int, known: np.ndarray) -> None: ...
+    def grid_full(self, t: int, team: int, known: np.ndarray, changed: tuple[int, int, int, int] | None) -> None:
+        """The whole map; ``changed`` is None when the team is new or regrouped, else the box
+        ``(r0, r1, c0, c1)`` that changed since the previous sample (a periodic full grid)."""
     def grid_update(self, t: int, team: int, r0: int, c0: int, block: np.ndarray, known: np.ndarray) -> None: ...
     def grid_clear(self, t: int, team: int) -> None: ...
     def poses(self, t: int, xy: np.ndarray, roles: np.ndarray, teams: np.ndarray) -> None: ...
@@ -301,26 +303,30 @@ class RunRecorder:
         labels = sorted(self._prev_members or {})
         for k in labels:
             known = sim.beliefs[k].known
-            keyframe = self.rates.full_period > 0 and _due(sim.t, self._t_full.get(k, -math.inf),
-                                                          self.rates.full_period)
-            if k not in self._copies or k in self._dirty or keyframe:
+            if k not in self._copies or k in self._dirty:
                 self._copies[k] = known.copy()
                 self._t_full[k] = sim.t
                 for s in self.sinks:
-                    s.grid_full(t, k, known)
-            else:
-                r0, r1, c0, c1 = self._swept.get(k, (0, 0, 0, 0))
-                old = self._copies[k]
-                diff = known[r0:r1, c0:c1] != old[r0:r1, c0:c1]
-                if diff.any():
-                    rows = np.flatnonzero(diff.any(axis=1))
-                    cols = np.flatnonzero(diff.any(axis=0))
-                    a, b = r0 + int(rows[0]), r0 + int(rows[-1]) + 1
-                    c, d = c0 + int(cols[0]), c0 + int(cols[-1]) + 1
-                    block = known[a:b, c:d]
-                    old[a:b, c:d] = block
-                    for s in self.sinks:
-                        s.grid_update(t, k, a, c, block, known)
+                    s.grid_full(t, k, known, None)
+                continue
+            r0, r1, c0, c1 = self._swept.get(k, (0, 0, 0, 0))
+            old = self._copies[k]
+            diff = known[r0:r1, c0:c1] != old[r0:r1, c0:c1]
+            box = (0, 0, 0, 0)
+            if diff.any():
+                rows = np.flatnonzero(diff.any(axis=1))
+                cols = np.flatnonzero(diff.any(axis=0))
+                box = (r0 + int(rows[0]), r0 + int(rows[-1]) + 1, c0 + int(cols[0]), c0 + int(cols[-1]) + 1)
+                a, b, c, d = box
+                old[a:b, c:d] = known[a:b, c:d]
+            if self.rates.full_period > 0 and _due(sim.t, self._t_full[k], self.rates.full_period):
+                self._t_full[k] = sim.t
+                for s in self.sinks:
+                    s.grid_full(t, k, known, box)
+            elif box[1] > box[0]:
+                a, b, c, d = box
+                for s in self.sinks:
+                    s.grid_update(t, k, a, c, known[a:b, c:d], known)
         for k in [k for k in self._copies if k not in labels]:
             del self._copies[k]
             self._t_full.pop(k, None)

@@ -109,8 +109,11 @@ class RerunSink:
                 self._team_tiles.setdefault(team, set()).add(entity)
                 self._log(entity, self._grid_map(known[a:a + s, c:c + s], a, c))
 
-    def grid_full(self, t: int, team: int, known: np.ndarray) -> None:
-        self._tiles(t, team, known, 0, known.shape[0], 0, known.shape[1])
+    def grid_full(self, t: int, team: int, known: np.ndarray, changed: tuple[int, int, int, int] | None = None) -> None:
+        # tiles stay until replaced: a periodic full grid only needs the tiles that changed
+        r0, r1, c0, c1 = (0, known.shape[0], 0, known.shape[1]) if changed is None else changed
+        if r1 > r0 and c1 > c0:
+            self._tiles(t, team, known, r0, r1, c0, c1)
 
     def grid_update(self, t: int, team: int, r0: int, c0: int, block: np.ndarray, known: np.ndarray) -> None:
         self._tiles(t, team, known, r0, r0 + block.shape[0], c0, c0 + block.shape[1])
