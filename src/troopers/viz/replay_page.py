@@ -82,6 +82,7 @@ window.replay (set once the data are decoded; window.replay.ready is then true):
   screen(id)        {x, y}: where robot id is drawn, in CSS pixels from the map canvas's corner
   frontierCells(), knownCells()         frontier and known cells of the map shown
   draws             frames drawn so far; lastDrawMs: the time the last one took
+  loadMs            milliseconds from the start of the navigation to the hook being ready
   meta              the run's metadata (map, robots, ranges, termination, ...)
 """
 
