@@ -139,3 +139,29 @@ def test_maps_generate_takes_a_size(tmp_path):
     g = load_map(str(out))
     assert (g.width_m, g.height_m, g.resolution) == (12.0, 10.0, 0.1)
     assert g.shape == load_map("gen:rooms:3:width_m=12:height_m=10:resolution=0.1").shape
+
+
+def test_a_run_writes_its_replay_page_and_recordings_where_asked(tmp_path, capsys):
+    pytest.importorskip("mcap_ros2")
+    pytest.importorskip("rerun")
+    out, mcap, rrd = tmp_path / "r", tmp_path / "run.mcap", tmp_path / "run.rrd"
+    assert main(RUN + ["--t-max", "2", "--html", "--record", str(mcap), "--rerun", str(rrd), "--out", str(out)]) == 0
+    err = capsys.readouterr().err
+    assert f"replay page: {out / 'replay.html'}" in err and f"MCAP recording: {mcap}" in err
+    assert f"Rerun recording: {rrd}" in err
+    assert (out / "replay.html").read_text().lstrip().lower().startswith("<!doctype html")
+    assert mcap.stat().st_size > 0 and rrd.stat().st_size > 0
+    assert main(["replay", str(out), "--out", str(tmp_path / "again.html"), "--quiet"]) == 0
+    assert (tmp_path / "again.html").stat().st_size > 0
+
+
+@pytest.mark.parametrize("args, message", [
+    (["--record", "run.txt"], "must end in .mcap"), (["--rerun", "run.mcap"], "must end in .rrd")])
+def test_a_recording_needs_its_files_suffix(tmp_path, capsys, args, message):
+    assert main(RUN + ["--out", str(tmp_path / "r")] + [args[0], str(tmp_path / args[1])]) == 2
+    assert message in capsys.readouterr().err and not (tmp_path / "r").exists()
+
+
+def test_replay_refuses_a_folder_that_is_no_run(tmp_path, capsys):
+    assert main(["replay", str(tmp_path)]) == 2
+    assert "manifest.json" in capsys.readouterr().err and not (tmp_path / "replay.html").exists()

@@ -3,16 +3,15 @@
 from __future__ import annotations
 
 import fcntl
-import io
 import os
 import tempfile
 from contextlib import contextmanager
 from pathlib import Path
-from typing import Any, Iterator
+from typing import Iterator
 
 from .errors import ScenarioError
 
-__all__ = ["atomic_write_text", "atomic_write_bytes", "atomic_save_figure", "usual_mode", "output_lock"]
+__all__ = ["atomic_write_text", "atomic_write_bytes", "usual_mode", "output_lock"]
 
 
 _UMASK = os.umask(0o022)  # read once, at import: os.umask can only be read by setting it
@@ -41,17 +40,6 @@ def atomic_write_bytes(path: str | Path, data: bytes) -> None:
 def atomic_write_text(path: str | Path, text: str) -> None:
     """Text version of :func:`atomic_write_bytes` (UTF-8)."""
     atomic_write_bytes(path, text.encode("utf-8"))
-
-
-def atomic_save_figure(fig: Any, path: str | Path, dpi: int = 120) -> Path:
-    """Save a matplotlib figure as PNG with :func:`atomic_write_bytes`, and close it."""
-    import matplotlib.pyplot as plt
-
-    buf = io.BytesIO()
-    fig.savefig(buf, format="png", dpi=dpi)
-    plt.close(fig)
-    atomic_write_bytes(path, buf.getvalue())
-    return Path(path)
 
 
 @contextmanager

@@ -185,7 +185,7 @@ def _animation_targets(out: Path) -> tuple[Path | None, Path | None]:
 
 #: The files a run folder holds (``troopers run``); an earlier run's that a new run does not write are removed.
 RUN_FILES = ("summary.json", "coverage.csv", "trajectories.csv", "events.csv", "manifest.json", "map.png",
-             "coverage.png", "animation.gif", "animation.mp4")
+             "coverage.png", "animation.gif", "animation.mp4", "replay.html")
 
 
 def _publish(files_dir: Path, out: Path, replaces: tuple[str, ...] = ()) -> None:
@@ -256,6 +256,9 @@ def run(
     out: Annotated[Optional[Path], typer.Option(help="Output folder.", show_default="runs/<timestamp>")] = None,
     figures: Annotated[bool, typer.Option(help="Write map.png and coverage.png (needs matplotlib).", show_default="figures")] = True,
     animate: Annotated[bool, typer.Option("--animate", help="Also write animation.gif (and .mp4 with imageio-ffmpeg).", show_default="off")] = False,
+    html: Annotated[bool, typer.Option("--html", help="Also write replay.html: the run to play, scrub and inspect in a browser (one file, offline).", show_default="off")] = False,
+    record: Annotated[Optional[Path], typer.Option(help="Also record the run to FILE.mcap (ROS 2 messages, for Foxglove and ros2 bag; pip install 'troopers\\[mcap]').", show_default="none")] = None,
+    rerun: Annotated[Optional[Path], typer.Option(help="Also record the run to FILE.rrd for the Rerun viewer (pip install 'troopers\\[rerun]').", show_default="none")] = None,
     as_json: Annotated[bool, typer.Option("--json", help="Print the summary as JSON on stdout (where the files went: on stderr).", show_default="off")] = False,
     quiet: Annotated[bool, typer.Option("--quiet", "-q", help="Print nothing but errors.", show_default="off")] = False,
 ) -> None:
@@ -286,21 +289,108 @@ def run(
                       params=tuple(sorted(params.items())), comm_range=comm_range, v_max=v_max,
                       stall_time=stall_time, stall_distance=stall_distance, losses=losses,
                       link_loss=link_loss, walls_block_links=walls_block_links)
+    extras: list[Any] = ([_Animation()] if animate else []) + ([_ReplayPage()] if html else [])
+    for path, kind in ((record, "mcap"), (rerun, "rerun")):
+        if path is not None:
+            extras.append(_Recording(path, kind))
     with _compile_notice(quiet):
         sim = build_simulation(sc)
-        recorder = None
-        if animate:
-            from .snapshots import Recorder
-
-            recorder = Recorder()
         with output_lock(out_dir):
-            _run_and_write(sim, sc, out_dir, recorder, figures, quiet, as_json)
+            _run_and_write(sim, sc, out_dir, extras, figures, quiet, as_json)
 
 
-def _run_and_write(sim: Any, sc: Scenario, out_dir: Path, recorder: Any, figures: bool, quiet: bool,
+class _Animation:
+    """``--animate``: frames recorded during the run, drawn into animation.gif (and .mp4) after it."""
+
+    what = "animation"
+
+    def __init__(self) -> None:
+        from .snapshots import Recorder
+
+        self.recorder = Recorder()
+
+    def targets(self, out_dir: Path) -> list[Path]:
+        return [p for p in _animation_targets(out_dir / "animation.gif") if p is not None]
+
+    def write(self, result: Any, sim: Any, folder: Path) -> None:
+        from .viz.animate import write_animation
+
+        write_animation(result, self.recorder.finish(result), *_animation_targets(folder / "animation.gif"))
+
+
+class _ReplayPage:
+    """``--html``: frames recorded during the run, embedded in the self-contained replay.html."""
+
+    what = "replay page"
+
+    def __init__(self) -> None:
+        from .snapshots import Recorder
+        from .viz.replay_page import REPLAY_FRAMES
+
+        self.recorder = Recorder(max_frames=REPLAY_FRAMES)
+
+    def targets(self, out_dir: Path) -> list[Path]:
+        return [out_dir / "replay.html"]
+
+    def write(self, result: Any, sim: Any, folder: Path) -> None:
+        from .viz.replay_page import write_replay_page
+
+        write_replay_page(result, self.recorder.finish(result), folder / "replay.html")
+
+
+class _Recording:
+    """``--record FILE.mcap`` / ``--rerun FILE.rrd``: the run streamed to a robotics viewer's file
+    at the path given (docs/recordings.md); an interrupted run leaves no file."""
+
+    def __init__(self, path: Path, kind: str):
+        suffix = {"mcap": ".mcap", "rerun": ".rrd"}[kind]
+        if path.suffix.lower() != suffix:
+            raise _UsageError(f"--{'record' if kind == 'mcap' else 'rerun'} {path}: must end in {suffix}")
+        _check_writable(path, "file")
+        self.path, self.kind, self.what = path, kind, f"{'MCAP' if kind == 'mcap' else 'Rerun'} recording"
+        self._files: Any = None
+
+    def targets(self, out_dir: Path) -> list[Path]:
+        return [self.path]
+
+    def start(self) -> None:
+        from .recordings import open_recorder
+
+        self._files = open_recorder(**{self.kind: self.path})
+
+    def recorder(self, sim: Any) -> None:
+        self._files(sim)
+
+    def abort(self) -> None:
+        if self._files is not None:
+            self._files.abort()
+            self.path.unlink(missing_ok=True)
+
+    def write(self, result: Any, sim: Any, folder: Path) -> None:
+        self._files.finish(result, sim)
+
+
+def _run_and_write(sim: Any, sc: Scenario, out_dir: Path, extras: list[Any], figures: bool, quiet: bool,
                    as_json: bool) -> None:
-    """Simulate, write the run's files into ``out_dir`` (replacing an earlier run's) and report."""
-    result = _run_with_progress(sim, sc, show=not (quiet or as_json) and _err.is_terminal, on_step=recorder)
+    """Simulate (recording for ``extras``), write the run's files into ``out_dir`` (replacing an
+    earlier run's) and report."""
+    existed = {t for extra in extras for t in extra.targets(out_dir) if t.exists()}
+
+    def record(s: Any) -> None:
+        for extra in extras:
+            extra.recorder(s)
+
+    for extra in extras:
+        if hasattr(extra, "start"):
+            extra.start()
+    try:
+        result = _run_with_progress(sim, sc, show=not (quiet or as_json) and _err.is_terminal,
+                                    on_step=record if extras else None)
+    except BaseException:
+        for extra in extras:
+            if hasattr(extra, "abort"):
+                extra.abort()
+        raise
     try:
         out_dir.parent.mkdir(parents=True, exist_ok=True)
         with tempfile.TemporaryDirectory(prefix=".troopers-", dir=out_dir.parent) as tmp:
@@ -316,13 +406,8 @@ def _run_and_write(sim: Any, sc: Scenario, out_dir: Path, recorder: Any, figures
                     from .viz import save_figures
 
                     save_figures(result, tmp)
-            animations = []
-            if recorder is not None:
-                from .viz.animate import write_animation
-
-                gif, mp4 = _animation_targets(Path(tmp) / "animation.gif")
-                animations = [p.name for p in write_animation(result, recorder.finish(result), gif, mp4)]
-            replaced = [name for name in animations if (out_dir / name).exists()]
+            for extra in extras:
+                extra.write(result, sim, Path(tmp))
             _publish(Path(tmp), out_dir, replaces=RUN_FILES)
     except OSError as exc:
         raise _UsageError(f"cannot write to {out_dir}: {exc.strerror or exc}") from None
@@ -332,9 +417,11 @@ def _run_and_write(sim: Any, sc: Scenario, out_dir: Path, recorder: Any, figures
             _err.print(f"written to {out_dir}", highlight=False, soft_wrap=True)
     elif not quiet:
         _print_summary(result, out_dir, Console())
-    if animations and not quiet:
-        _err.print(f"animation: {', '.join(str(out_dir / n) for n in animations)}"
-                   + (f" (replaced the earlier {', '.join(replaced)})" if replaced else ""), highlight=False, soft_wrap=True)
+    for extra in extras if not quiet else ():
+        targets = extra.targets(out_dir)
+        again = [t.name for t in targets if t in existed]
+        _err.print(f"{extra.what}: {', '.join(map(str, targets))}"
+                   + (f" (replaced the earlier {', '.join(again)})" if again else ""), highlight=False, soft_wrap=True)
 
 
 @contextmanager
@@ -460,6 +547,35 @@ def animate_cmd(
     if not quiet:
         Console().print(f"{len(snapshots)} frames of {result.summary['sim_time']:g} s: " + ", ".join(map(str, written))
                         + (f" (replaced the earlier {', '.join(replaced)})" if replaced else ""),
+                        highlight=False, soft_wrap=True)
+
+
+@app.command("replay")
+def replay_cmd(
+    run_dir: Annotated[Path, typer.Argument(help="Output folder of `troopers run` (with manifest.json and summary.json).")],
+    out: Annotated[Optional[Path], typer.Option(help="HTML file to write.", show_default="RUN_DIR/replay.html")] = None,
+    frames: Annotated[Optional[int], typer.Option(help="Most frames to keep (evenly spaced in simulated time).", show_default="2000")] = None,
+    quiet: Annotated[bool, typer.Option("--quiet", "-q", help="Print nothing but errors.", show_default="off")] = False,
+) -> None:
+    """Replay a run from its manifest into replay.html: play, scrub, toggle layers, follow a robot."""
+    from .viz.replay_page import REPLAY_FRAMES, replay_page_for_run
+
+    if frames is not None and frames < 2:
+        raise _UsageError(f"--frames {frames}: must be >= 2")
+    if run_dir.exists() and not run_dir.is_dir():
+        raise _UsageError(f"{run_dir}: not a folder (give the output folder of `troopers run`)")
+    target = out or run_dir / "replay.html"
+    if target.suffix.lower() not in (".html", ".htm"):
+        raise _UsageError(f"--out {target}: must end in .html")
+    _check_writable(target, "file")
+    replaced = target.exists()
+    try:
+        with _compile_notice(quiet):
+            written = replay_page_for_run(run_dir, target, max_frames=frames or REPLAY_FRAMES)
+    except OSError as exc:
+        raise _UsageError(f"cannot write to {target}: {exc.strerror or exc}") from None
+    if not quiet:
+        Console().print(f"wrote {written}" + (" (replaced the earlier one)" if replaced else ""),
                         highlight=False, soft_wrap=True)
 
 
