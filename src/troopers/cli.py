@@ -742,6 +742,59 @@ def sweep_cmd(
                         f"in {time.perf_counter() - start:.1f} s: {out_dir}/summary.md")
 
 
+@app.command("tune")
+def tune_cmd(
+    study_file: Annotated[Path, typer.Argument(help="Study file (TOML): docs/tuning.md.")],
+    workers: Annotated[Optional[int], typer.Option(help="Run each trial's runs in N worker processes.", show_default="serially")] = None,
+    scheduler: Annotated[Optional[str], typer.Option(help="Run each trial's runs on a Dask cluster, e.g. tcp://HOST:8786 (pip install 'troopers\\[dask]').", show_default="none")] = None,
+    storage: Annotated[Optional[str], typer.Option(help="Optuna storage URL, e.g. sqlite:///study.db or postgresql://...", show_default="sqlite:///OUT/study.db")] = None,
+    out: Annotated[Optional[Path], typer.Option(help="Output folder.", show_default="runs/tune-<name>")] = None,
+    trials: Annotated[Optional[int], typer.Option(help="Finished (complete or pruned) trials to reach, instead of the study file's.", show_default="the study file's")] = None,
+    resume: Annotated[bool, typer.Option(help="Continue the study in --out / --storage: count its finished trials, ask again those that were running when it stopped.", show_default="no-resume")] = False,
+    figures: Annotated[bool, typer.Option(help="Write history.png, importances.png and objective_vs_params.png (needs matplotlib).", show_default="figures")] = True,
+    quiet: Annotated[bool, typer.Option("--quiet", "-q", help="Print nothing but errors; the progress bar is shown only on a terminal.", show_default="off")] = False,
+) -> None:
+    """Tune a strategy's parameters with Optuna over training maps and seeds; write best.toml, trials.csv, figures and report.md (with a held-out test)."""
+    from .experiments import open_executor
+    from .tune import _optuna, load_study, run_tune
+
+    _optuna()
+    if trials is not None and trials < 1:
+        raise _UsageError(f"--trials {trials}: must be >= 1")
+    study = load_study(study_file)
+    out_dir = out or Path("runs") / f"tune-{study.name}"
+    _check_writable(out_dir)
+    if storage is None and not resume and (out_dir / "study.db").exists():
+        raise _UsageError(f"{out_dir}: already holds a study (study.db); pass --resume to continue it, "
+                          "or choose another --out")
+    show = not quiet and _err.is_terminal
+    start = time.perf_counter()
+    n_trials = trials or study.trials
+    with _compile_notice(quiet), open_executor(workers, scheduler) as (executor, in_flight), _progress_bar(show) as bar:
+        task = bar.add_task(f"tune {study.name}", total=n_trials, info="") if bar else None
+
+        def tick(done: int, total: int, info: str) -> None:
+            if bar is not None:
+                bar.update(task, completed=done, info=f"{done}/{total} trials" + (f"; {info}" if info else ""))
+
+        try:
+            done = run_tune(study, out_dir, executor=executor, in_flight=in_flight, storage=storage, resume=resume,
+                            trials=n_trials, progress=tick, figures=figures)
+        except (KeyboardInterrupt, _Terminated) as exc:
+            raise _Stopped(f"{'terminated' if isinstance(exc, _Terminated) else 'interrupted'}: the finished "
+                           f"trials are in the study's storage ({storage or out_dir / 'study.db'}); run again with "
+                           "--resume to finish the study",
+                           _TERMINATE_CODE if isinstance(exc, _Terminated) else _INTERRUPT_CODE) from None
+        except OSError as exc:
+            raise _UsageError(f"cannot write to {out_dir}: {exc.strerror or exc}") from None
+    if not quiet:
+        Console().print(f"{done.ran} trials run now, {done.before} finished before ({done.pruned} pruned, "
+                        f"{done.failed} failed in all), in {time.perf_counter() - start:.1f} s; best: "
+                        + ", ".join(f"{k} = {v:.4g}" if isinstance(v, float) else f"{k} = {v}"
+                                    for k, v in done.best_params.items())
+                        + f"; {out_dir}/report.md and {out_dir}/best.toml", highlight=False, soft_wrap=True)
+
+
 def _print_version(value: bool) -> None:
     if value:
         from . import __version__
