@@ -1,0 +1,223 @@
+"""`troopers tune`: the study file, a run, resume, the held-out evaluation and determinism."""
+
+from __future__ import annotations
+
+import csv
+from pathlib import Path
+
+import pytest
+
+optuna = pytest.importorskip("optuna")
+
+from troopers.cli import main  # noqa: E402
+from troopers.experiments import Trial  # noqa: E402
+from troopers.scenario import load_scenario  # noqa: E402
+from troopers.tune import _evaluate, load_study, parse_study, score  # noqa: E402
+
+STUDY = """
+name = "tiny"
+trials = 3
+seed = 7
+
+[set]
+t_max = 12.0
+team.robots = 2
+strategy.name = "field"
+
+[params]
+k_att = {low = 0.3, high = 4.0, log = true}
+nu = {low = 0.8, high = 4.0}
+k_rep_obs = 0.3
+
+[train]
+maps = ["open", "cup"]
+seeds = 2
+
+[test]
+maps = ["open"]
+seeds = 2
+root_seed = 5
+
+[pruner]
+startup_trials = 1
+"""
+
+
+def write(tmp_path: Path, text: str = STUDY, name: str = "study.toml") -> Path:
+    path = tmp_path / name
+    path.write_text(text)
+    return path
+
+
+def trials_rows(out: Path) -> list[dict[str, str]]:
+    with open(out / "trials.csv", newline="") as fh:
+        return list(csv.DictReader(fh))
+
+
+@pytest.fixture(scope="module")
+def tuned(tmp_path_factory) -> Path:
+    tmp = tmp_path_factory.mktemp("tune")
+    out = tmp / "out"
+    assert main(["tune", str(write(tmp)), "--out", str(out), "--quiet"]) == 0
+    return out
+
+
+# ------------------------------------------------------------------------------ the study file
+@pytest.mark.parametrize("change, expected", [
+    (("seed = 7", "seed = 7\nbogus = 1"), "unknown key bogus"),
+    (("k_rep_obs = 0.3", "k_rep_obs = 0.3\nk_nope = {low = 1.0, high = 2.0}"), "params.k_nope"),
+    (("nu = {low = 0.8, high = 4.0}", "nu = {low = 4.0, high = 4.0}"), "params.nu: empty range"),
+    (("nu = {low = 0.8, high = 4.0}", "nu = {low = 0.8, high = 4.0}\nrho0_obs = {low = 0.2, high = 2.0}"),
+     "params.rho0_obs.high = 2.0: outside what strategy 'field' accepts"),
+    (("nu = {low = 0.8, high = 4.0}",
+      "nu = {low = 0.8, high = 4.0}\nrho0_obs = {low = 0.2, high = 1.0}\nrho0_rob = {low = 0.8, high = 3.0}"),
+     "the ranges allow a combination strategy 'field' refuses"),
+    (('maps = ["open", "cup"]', 'maps = ["open", "no-such-map.yaml"]'), "train.maps[1] = 'no-such-map.yaml'"),
+    (('objective = "x"\n[set]', None), None),
+])
+def test_bad_study_files_exit_2_and_write_nothing(tmp_path, capsys, change, expected):
+    old, new = change
+    if new is None:  # an unknown objective
+        text, expected = STUDY.replace("[set]", old, 1), "objective = 'x'"
+    else:
+        assert old in STUDY
+        text = STUDY.replace(old, new, 1)
+    path = write(tmp_path, text)
+    out = tmp_path / "out"
+    assert main(["tune", str(path), "--out", str(out)]) == 2
+    err = " ".join(capsys.readouterr().err.split())
+    assert str(path) in err and expected in err, err
+    assert not out.exists()
+
+
+def test_log_range_needs_a_positive_low(tmp_path):
+    data = {"train": {"maps": ["open"]}, "params": {"k_att": {"low": 0.0, "high": 1.0, "log": True}}}
+    with pytest.raises(Exception, match="log range needs low > 0"):
+        parse_study(data, where="s.toml")
+
+
+def test_ranges_and_choices_parse(tmp_path):
+    study = load_study(write(tmp_path, STUDY.replace("k_rep_obs = 0.3", "single_leader = [true, false]\nr_lead = {low = 4, high = 9}")
+                             .replace('strategy.name = "field"', 'strategy.name = "leader"')))
+    kinds = {p.name: p.kind for p in study.params}
+    assert kinds == {"k_att": "float", "nu": "float", "single_leader": "categorical", "r_lead": "int"}
+    assert study.strategy == "leader" and study.train.runs == 4 and study.test.runs == 2
+
+
+def test_score_puts_completion_first():
+    done = {"status": "ok", "termination": "complete", "t_max": 100.0}
+    slow_but_complete = score([{**done, "t_99": 90.0}] * 2, 2, 100.0)["score"]
+    fast_but_one_timeout = score([{**done, "t_99": 10.0}, {**done, "termination": "timeout", "t_99": 10.0}], 2, 100.0)["score"]
+    assert slow_but_complete < fast_but_one_timeout
+
+
+# ------------------------------------------------------------------------------ a run
+def test_a_study_writes_best_trials_and_report(tuned, tmp_path):
+    for name in ("best.toml", "trials.csv", "report.md", "evaluation.csv", "study.db", "history.png"):
+        assert (tuned / name).is_file(), name
+    rows = trials_rows(tuned)
+    assert len(rows) == 3 and {r["state"] for r in rows} <= {"COMPLETE", "PRUNED"}
+    best = load_scenario(tuned / "best.toml")
+    assert best.strategy == "field" and dict(best.params)["k_rep_obs"] == 0.3
+    assert {"k_att", "nu"} <= dict(best.params).keys()
+    assert main(["run", str(tuned / "best.toml"), "--out", str(tmp_path / "run"), "--no-figures", "--quiet"]) == 0
+    assert (tmp_path / "run" / "summary.json").is_file()
+
+
+def test_report_shows_train_and_test_side_by_side(tuned):
+    report = (tuned / "report.md").read_text()
+    for row in ("| tuned | train |", "| tuned | test |", "| default | train |", "| default | test |"):
+        assert row in report
+    assert "Per test map" in report and "95 %" in report
+    with open(tuned / "evaluation.csv", newline="") as fh:
+        sets = {(r["params"], r["set"]) for r in csv.DictReader(fh)}
+    assert sets == {("tuned", "train"), ("tuned", "test"), ("default", "train"), ("default", "test")}
+
+
+def test_rerun_without_resume_is_refused(tuned, tmp_path, capsys):
+    before = (tuned / "trials.csv").read_text()
+    assert main(["tune", str(write(tmp_path)), "--out", str(tuned), "--quiet"]) == 2
+    assert "--resume" in capsys.readouterr().err
+    assert (tuned / "trials.csv").read_text() == before
+
+
+def test_same_study_same_trials(tuned, tmp_path):
+    out = tmp_path / "again"
+    assert main(["tune", str(write(tmp_path)), "--out", str(out), "--quiet", "--workers", "2"]) == 0
+    assert strip_wall(trials_rows(out)) == strip_wall(trials_rows(tuned))
+
+    def settings(path: Path) -> list[str]:
+        return [line for line in path.read_text().splitlines() if not line.startswith("#")]
+
+    assert settings(out / "best.toml") == settings(tuned / "best.toml")
+
+
+# ------------------------------------------------------------------------------ resume
+def strip_wall(rows):
+    return [{k: v for k, v in r.items() if k != "wall_s"} for r in rows]
+
+
+def test_resume_continues_with_the_finished_trials(tuned, tmp_path):
+    out = tmp_path / "out"
+    path = write(tmp_path)
+    assert main(["tune", str(path), "--out", str(out), "--trials", "2", "--quiet"]) == 0
+    first = strip_wall(trials_rows(out))
+    assert len(first) == 2
+    assert main(["tune", str(path), "--out", str(out), "--resume", "--quiet"]) == 0
+    rows = strip_wall(trials_rows(out))
+    assert rows[:2] == first and len(rows) == 3
+    assert rows == strip_wall(trials_rows(tuned))  # as if it had run straight through
+
+
+def test_a_trial_running_when_killed_is_asked_again(tuned, tmp_path):
+    out = tmp_path / "out"
+    path = write(tmp_path)
+    assert main(["tune", str(path), "--out", str(out), "--trials", "2", "--quiet"]) == 0
+    storage = f"sqlite:///{out / 'study.db'}"
+    killed = optuna.load_study(study_name="tiny", storage=storage)
+    killed.ask()  # a trial left RUNNING, as by a process that was killed
+    assert main(["tune", str(path), "--out", str(out), "--resume", "--quiet"]) == 0
+    states = [r["state"] for r in trials_rows(out)]
+    assert states.count("FAIL") == 1 and len(states) == 4
+    def settings(rows):  # the re-asked trial has a new number, and the same parameters and results
+        return [{k: v for k, v in r.items() if k not in ("wall_s", "number")} for r in rows]
+
+    assert settings(r for r in trials_rows(out) if r["state"] != "FAIL") == settings(trials_rows(tuned))
+    assert "1 failed" in (out / "report.md").read_text()
+
+
+def test_resume_refuses_a_changed_study(tuned, tmp_path, capsys):
+    changed = write(tmp_path, STUDY.replace("seed = 7", "seed = 8"))
+    before = (tuned / "trials.csv").read_text()
+    assert main(["tune", str(changed), "--out", str(tuned), "--resume", "--quiet"]) == 2
+    assert "different study definition" in capsys.readouterr().err
+    assert (tuned / "trials.csv").read_text() == before
+
+
+def test_storage_url_by_option(tmp_path):
+    db = tmp_path / "elsewhere.db"
+    out = tmp_path / "out"
+    assert main(["tune", str(write(tmp_path)), "--out", str(out), "--storage", f"sqlite:///{db}",
+                 "--trials", "1", "--quiet", "--no-figures"]) == 0
+    assert db.is_file() and not (out / "study.db").exists() and (out / "best.toml").is_file()
+
+
+# ------------------------------------------------------------------------------ pruning and multi-objective
+def test_a_pruned_trial_stops_after_its_first_stage(tmp_path):
+    study = load_study(write(tmp_path))
+    runs = study.runs({}, study.train, "t")
+    labels = [r.params[0][1] for r in runs]
+    seen: list[int] = []
+    assert _evaluate(runs, None, 1, labels, lambda k, rows: seen.append(len(rows)) or True, stage_size=2) is None
+    assert seen == [2]
+    full = _evaluate(runs, None, 1, labels, lambda k, rows: False, stage_size=2)
+    assert [r["map"] for r in full] == ["open", "cup", "open", "cup"]
+    assert all(isinstance(r, dict) for r in full) and isinstance(runs[0], Trial)
+
+
+def test_multi_objective_study(tmp_path):
+    out = tmp_path / "out"
+    text = STUDY.replace("seed = 7", 'seed = 7\nobjective = "multi"').replace("[pruner]\nstartup_trials = 1", "")
+    assert main(["tune", str(write(tmp_path, text)), "--out", str(out), "--trials", "2", "--quiet", "--no-figures"]) == 0
+    assert "maximise completion" in (out / "report.md").read_text()
+    load_scenario(out / "best.toml")
