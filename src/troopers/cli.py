@@ -374,18 +374,15 @@ def _run_and_write(sim: Any, sc: Scenario, out_dir: Path, extras: list[Any], fig
                    as_json: bool) -> None:
     """Simulate (recording for ``extras``), write the run's files into ``out_dir`` (replacing an
     earlier run's) and report."""
+    from .recordings import chain
+
     existed = {t for extra in extras for t in extra.targets(out_dir) if t.exists()}
-
-    def record(s: Any) -> None:
-        for extra in extras:
-            extra.recorder(s)
-
     for extra in extras:
         if hasattr(extra, "start"):
             extra.start()
     try:
         result = _run_with_progress(sim, sc, show=not (quiet or as_json) and _err.is_terminal,
-                                    on_step=record if extras else None)
+                                    on_step=chain(*(extra.recorder for extra in extras)) if extras else None)
     except BaseException:
         for extra in extras:
             if hasattr(extra, "abort"):
