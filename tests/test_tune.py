@@ -105,10 +105,13 @@ def test_ranges_and_choices_parse(tmp_path):
 
 
 def test_score_puts_completion_first():
-    done = {"status": "ok", "termination": "complete", "t_max": 100.0}
+    done = {"status": "ok", "termination": "complete", "t_max": 100.0, "explored_fraction": 1.0}
     slow_but_complete = score([{**done, "t_99": 90.0}] * 2, 2, 100.0)["score"]
     fast_but_one_timeout = score([{**done, "t_99": 10.0}, {**done, "termination": "timeout", "t_99": 10.0}], 2, 100.0)["score"]
     assert slow_but_complete < fast_but_one_timeout
+    stuck = {"status": "ok", "termination": "stalled", "t_99": None, "t_max": 100.0}
+    assert score([{**stuck, "explored_fraction": 0.8}], 1, 100.0)["score"] < \
+        score([{**stuck, "explored_fraction": 0.3}], 1, 100.0)["score"]  # explored breaks ties
 
 
 # ------------------------------------------------------------------------------ a run

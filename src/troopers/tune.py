@@ -30,11 +30,13 @@ maps and seeds the objective is computed over, and a held-out set of test maps a
     [pruner]
     kind = "median"             # or "none"
 
-The objective ``completion-then-time`` (minimised) is ``(1 - completion) * N + mean_t99 / t_max``
-over the ``N`` training runs: ``completion`` is the fraction of runs that end ``complete``,
-``mean_t99`` the mean time to 99 % explored, a run that never reaches it counting ``t_max``. The
-second term lies in ``[0, 1]`` and one more incomplete run adds exactly 1, so completion comes
-first and time breaks ties (a lexicographic order). ``multi`` makes a two-objective study
+The objective ``completion-then-time`` (minimised) is
+``2 N (1 - completion) + mean_t99 / t_max + (1 - mean_explored)`` over the ``N`` training runs:
+``completion`` is the fraction of runs that end ``complete``, ``mean_t99`` the mean time to 99 %
+explored (a run that never reaches it counts ``t_max``), ``mean_explored`` the mean explored
+fraction at the end. The last two terms together lie in ``[0, 2)`` and one more incomplete run
+adds exactly 2, so completion comes first; among equal completions the time decides, and the
+explored fraction separates runs that all time out before 99 % (where the time term is flat). ``multi`` makes a two-objective study
 (maximise completion, minimise mean ``t_99``; Optuna cannot prune those).
 
 Each trial is deterministic: its runs use the fixed seeds of ``[train]``, and the sampler is
@@ -451,20 +453,23 @@ def _t99(row: dict[str, Any]) -> float:
 
 def score(rows: Sequence[dict[str, Any]], n_total: int, t_max: float) -> dict[str, float]:
     """The objective of a set of run rows (``runs.csv`` fields; errors count as incomplete at
-    ``t_max``): ``completion``, ``mean_t99`` (``t_max`` for a run that never reached 99 %) and
-    ``score = (1 - completion) * n_total + mean_t99 / t_max`` (lower is better).
+    ``t_max``, explored 0): ``completion``, ``mean_t99`` (``t_max`` for a run that never
+    reached 99 %), ``mean_explored`` and
+    ``score = 2 n_total (1 - completion) + mean_t99 / t_max + (1 - mean_explored)`` (lower is better).
 
-    >>> rows = [{"status": "ok", "termination": "complete", "t_99": 50.0, "t_max": 100.0},
-    ...         {"status": "ok", "termination": "timeout", "t_99": None, "t_max": 100.0}]
+    >>> rows = [{"status": "ok", "termination": "complete", "t_99": 50.0, "t_max": 100.0, "explored_fraction": 1.0},
+    ...         {"status": "ok", "termination": "timeout", "t_99": None, "t_max": 100.0, "explored_fraction": 0.5}]
     >>> score(rows, 2, 100.0)
-    {'completion': 0.5, 'mean_t99': 75.0, 'score': 1.75}
+    {'completion': 0.5, 'mean_t99': 75.0, 'mean_explored': 0.75, 'score': 3.0}
     """
     done = [r.get("status") == "ok" and r.get("termination") == "complete" for r in rows]
     t99 = [_t99(r) if r.get("status") == "ok" else t_max for r in rows]
+    explored = [float(r.get("explored_fraction") or 0.0) if r.get("status") == "ok" else 0.0 for r in rows]
     completion = float(np.mean(done)) if rows else 0.0
     mean_t99 = float(np.mean(t99)) if rows else t_max
-    return {"completion": completion, "mean_t99": mean_t99,
-            "score": (1.0 - completion) * n_total + mean_t99 / t_max}
+    mean_explored = float(np.mean(explored)) if rows else 0.0
+    return {"completion": completion, "mean_t99": mean_t99, "mean_explored": mean_explored,
+            "score": 2.0 * n_total * (1.0 - completion) + mean_t99 / t_max + (1.0 - mean_explored)}
 
 
 def _row(outcome_row: dict[str, Any], t_max: float) -> dict[str, Any]:
@@ -652,6 +657,7 @@ def _run_tune(study: Study, out: Path, executor: Executor | None, in_flight: int
             trial.set_user_attr("completion", s["completion"])
             trial.set_user_attr("mean_t99", s["mean_t99"])
             trial.set_user_attr("score", s["score"])
+            trial.set_user_attr("mean_explored", s["mean_explored"])
             trial.set_user_attr("runs", rows)
             ostudy.tell(trial, [s["completion"], s["mean_t99"]] if study.objective == "multi" else s["score"])
             info = f"trial {trial.number}: completion {100 * s['completion']:.0f} %, mean t_99 {s['mean_t99']:.1f} s"
@@ -775,7 +781,7 @@ def _csv_text(header: Sequence[str], rows: Sequence[Sequence[Any]]) -> str:
 
 def _write_trials_csv(path: Path, study: Study, trials: Sequence[Any], states: Any) -> None:
     names = [p.name for p in study.tuned]
-    header = ["number", "state", "score", "completion", "mean_t99", "pruned_after_stage", "wall_s", *names, "error"]
+    header = ["number", "state", "score", "completion", "mean_t99", "mean_explored", "pruned_after_stage", "wall_s", *names, "error"]
     rows = []
     for t in trials:
         if study.objective == "multi":
@@ -784,7 +790,7 @@ def _write_trials_csv(path: Path, study: Study, trials: Sequence[Any], states: A
             value = t.value if t.state == states.COMPLETE else (
                 t.intermediate_values[t.last_step] if t.state == states.PRUNED and t.last_step is not None else None)
         rows.append([t.number, t.state.name, value, t.user_attrs.get("completion"), t.user_attrs.get("mean_t99"),
-                     t.user_attrs.get("pruned_after_stage"), t.user_attrs.get("wall_s"),
+                     t.user_attrs.get("mean_explored"), t.user_attrs.get("pruned_after_stage"), t.user_attrs.get("wall_s"),
                      *(t.params.get(n) for n in names), t.user_attrs.get("error")])
     atomic_write_text(path, _csv_text(header, rows))
 
@@ -951,7 +957,7 @@ def _report(study: Study, ostudy: Any, best: Any, best_values: dict[str, Any], e
     n_failed = sum(t.state == states.FAIL for t in trials)
     lines = [f"# Tuning study `{study.name}`", "",
              f"Study file `{study.source}`, strategy `{study.strategy}`, objective `{study.objective}`"
-             + (" (`(1 - completion) * N + mean_t99 / t_max`, N = "
+             + (" (`2 N (1 - completion) + mean_t99 / t_max + (1 - mean_explored)`, N = "
                 f"{study.train.runs} training runs; lower is better)" if study.objective != "multi" else
                 " (maximise completion, minimise mean t_99)") + ".", "",
              f"- trials: {len(trials)} in the storage: {n_complete} complete, {n_pruned} pruned"
