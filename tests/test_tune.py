@@ -224,3 +224,16 @@ def test_multi_objective_study(tmp_path):
     assert main(["tune", str(write(tmp_path, text)), "--out", str(out), "--trials", "2", "--quiet", "--no-figures"]) == 0
     assert "maximise completion" in (out / "report.md").read_text()
     load_scenario(out / "best.toml")
+
+
+def test_map_files_are_relative_to_the_study_file(tmp_path):
+    folder = tmp_path / "studies"
+    folder.mkdir()
+    assert main(["maps", "generate", "rooms", "--seed", "3", "--width", "8", "--height", "6",
+                 "--out", str(folder / "small.yaml")]) == 0
+    path = write(folder, STUDY.replace('maps = ["open"]', 'maps = ["small.yaml"]'))
+    out = tmp_path / "out"
+    assert main(["tune", str(path), "--out", str(out), "--trials", "1", "--quiet", "--no-figures"]) == 0
+    best = load_scenario(out / "best.toml")
+    assert Path(best.map).resolve() == (folder / "small.yaml").resolve()
+    assert "| small | tuned |" in (out / "report.md").read_text()

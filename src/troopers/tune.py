@@ -704,8 +704,13 @@ def _finish(study: Study, ostudy: Any, out: Path, executor: Executor | None, in_
         f"The best parameters of study {study.name!r} ({study.source}), trial {best.number} of {len(trials)};",
         f"map: the first {'test' if study.test else 'training'} map. Written by `troopers tune`."])
     atomic_write_text(out / "best.toml", text)
+    from .scenario import scenario_to_dict
+
     loaded = load_scenario(out / "best.toml")  # what `troopers run best.toml` runs
-    if loaded.replace(source=None) != best_sc.replace(source=None):
+    def settings(sc: Scenario) -> dict[str, Any]:
+        return {k: v for k, v in scenario_to_dict(sc).items() if k != "source"}
+
+    if settings(loaded) != settings(best_sc):
         raise TroopersError(f"{out / 'best.toml'}: does not read back as the best scenario (a bug; please report it)")
     _write_trials_csv(out / "trials.csv", study, trials, states)
     importances = _importances(ostudy, optuna, study)
