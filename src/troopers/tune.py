@@ -46,13 +46,11 @@ killed and resumed asks the same parameters as one that ran straight through.
 
 from __future__ import annotations
 
-import copy
 import hashlib
 import io
 import itertools
 import json
 import math
-import os
 import time
 from concurrent.futures import Executor
 from dataclasses import dataclass, field
@@ -686,8 +684,6 @@ def _finish(study: Study, ostudy: Any, out: Path, executor: Executor | None, in_
     failed = sum(t.state == states.FAIL for t in trials)
 
     # held-out evaluation: the best and the default parameters, on train (best: from its trial) and test
-    t_max_train = study.scenario({}, study.train.maps[0]).t_max
-    train_labels = [m.label for _ in study.train.seeds for m in study.train.maps]
     evaluation: dict[str, list[dict[str, Any]]] = {"tuned/train": best.user_attrs["runs"]}
     todo = [("default/train", {}, study.train)]
     if study.test is not None:
@@ -697,7 +693,6 @@ def _finish(study: Study, ostudy: Any, out: Path, executor: Executor | None, in_
         labels = [m.label for _ in which.seeds for m in which.maps]
         warm_up([r.scenario for r in runs[:1]], builtin_only=True)
         evaluation[key] = _evaluate(runs, executor, in_flight, labels) or []
-    del train_labels, t_max_train
 
     best_sc = study.scenario(best_values, (study.test or study.train).maps[0])
     text = scenario_toml(best_sc, header=[
