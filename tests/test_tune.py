@@ -12,7 +12,8 @@ optuna = pytest.importorskip("optuna")
 from troopers.cli import main  # noqa: E402
 from troopers.experiments import Trial  # noqa: E402
 from troopers.scenario import load_scenario  # noqa: E402
-from troopers.tune import _evaluate, load_study, parse_study, score  # noqa: E402
+from troopers.tune import load_study, parse_study, score  # noqa: E402
+from troopers.tune.search import _evaluate  # noqa: E402
 
 STUDY = """
 name = "tiny"

@@ -753,7 +753,8 @@ def tune_cmd(
 ) -> None:
     """Tune a strategy's parameters with Optuna over training maps and seeds; write best.toml, trials.csv, figures and report.md (with a held-out test)."""
     from .experiments import open_executor
-    from .tune import _optuna, load_study, run_tune
+    from .tune import load_study, run_tune
+    from .tune.search import _optuna
 
     _optuna()
     if trials is not None and trials < 1:

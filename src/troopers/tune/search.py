@@ -1,0 +1,264 @@
+"""Running a tuning study: Optuna's storage, sampler and pruner, the trials over the executors, resume."""
+
+from __future__ import annotations
+
+import time
+from concurrent.futures import Executor
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any, Callable
+
+import numpy as np
+
+from .._files import atomic_write_text, output_lock
+from ..errors import ScenarioError, TroopersError
+from ..experiments import Trial, _finished
+from ..scenario import Scenario, load_scenario
+from ..warmup import warm_up
+from .objective import _row, score
+from .report import _figures, _importances, _report, _write_eval_csv, _write_trials_csv, scenario_toml
+from .study import Study, _strip
+
+
+def _evaluate(runs: list[Trial], executor: Executor | None, in_flight: int, labels: list[str],
+              on_stage: Callable[[int, list[dict[str, Any]]], bool] | None = None,
+              stage_size: int = 0) -> list[dict[str, Any]] | None:
+    """Run ``runs`` on the executor; after each full stage (``stage_size`` runs, in order),
+    ``on_stage(k, rows so far)`` may stop the rest (returns None then)."""
+    results: dict[int, dict[str, Any]] = {}
+    stages = len(runs) // stage_size if stage_size else 0
+    stage = 0
+    gen = _finished(runs, executor, in_flight)
+    try:
+        for outcome in gen:
+            row = outcome["row"]
+            row["map"] = labels[row["trial"]]
+            results[row["trial"]] = _row(row, runs[row["trial"]].scenario.t_max)
+            while on_stage is not None and stage < stages - 1 and \
+                    all(i in results for i in range((stage + 1) * stage_size)):
+                if on_stage(stage, [results[i] for i in range((stage + 1) * stage_size)]):
+                    return None
+                stage += 1
+    finally:
+        gen.close()
+    return [results[i] for i in range(len(runs))]
+
+
+# ------------------------------------------------------------------------------ running a study
+@dataclass
+class TuneRun:
+    """What :func:`run_tune` did."""
+
+    out: Path
+    ran: int
+    before: int
+    pruned: int
+    failed: int
+    best_params: dict[str, Any]
+    best_value: Any
+    report: Path
+    evaluation: dict[str, Any] = field(default_factory=dict)
+
+
+def _optuna() -> Any:
+    try:
+        import optuna
+    except ImportError:
+        raise TroopersError("troopers tune needs Optuna: pip install 'troopers[tune]'") from None
+    optuna.logging.set_verbosity(optuna.logging.WARNING)
+    return optuna
+
+
+def default_storage(out: Path) -> str:
+    return f"sqlite:///{(out / 'study.db').resolve()}"
+
+
+def _sampler(optuna: Any, study: Study, finished: int) -> Any:
+    seed = int(np.random.SeedSequence([study.seed, finished]).generate_state(1, np.uint32)[0])
+    return optuna.samplers.TPESampler(seed=seed, n_startup_trials=study.sampler_startup)
+
+
+def _pruner(optuna: Any, study: Study) -> Any:
+    if study.pruner == "none":
+        return optuna.pruners.NopPruner()
+    return optuna.pruners.MedianPruner(n_startup_trials=study.pruner_startup, n_warmup_steps=study.pruner_warmup)
+
+
+def _finished_trials(ostudy: Any, optuna: Any) -> list[Any]:
+    states = (optuna.trial.TrialState.COMPLETE, optuna.trial.TrialState.PRUNED)
+    return ostudy.get_trials(deepcopy=False, states=states)
+
+
+def open_study(study: Study, storage: str, resume: bool, where: str) -> Any:
+    """Create the Optuna study, or load it with ``resume`` (checking that it is the same study
+    definition); RUNNING trials left by a killed process are marked FAIL."""
+    optuna = _optuna()
+    try:
+        names = [s.study_name for s in optuna.study.get_all_study_summaries(storage)]
+    except Exception as exc:  # noqa: BLE001 - any storage error is the user's URL
+        raise TroopersError(f"cannot open the Optuna storage {storage}: {exc}") from None
+    directions = ["maximize", "minimize"] if study.objective == "multi" else ["minimize"]
+    if study.name in names:
+        ostudy = optuna.load_study(study_name=study.name, storage=storage, sampler=_sampler(optuna, study, 0),
+                                   pruner=_pruner(optuna, study))
+        if ostudy.trials and not resume:
+            raise ScenarioError(f"{where}: already holds study {study.name!r} ({len(ostudy.trials)} trials); "
+                                "pass --resume to continue it, or choose another --out / --storage")
+        recorded = ostudy.user_attrs.get("definition")
+        if recorded is not None and recorded != study.digest():
+            raise ScenarioError(f"{where}: study {study.name!r} was written by a different study definition; "
+                                "cannot resume it with this file (choose another --out / --storage)")
+    else:
+        ostudy = optuna.create_study(study_name=study.name, storage=storage, directions=directions,
+                                     sampler=_sampler(optuna, study, 0), pruner=_pruner(optuna, study))
+    ostudy.set_user_attr("definition", study.digest())
+    for t in ostudy.get_trials(deepcopy=False, states=(optuna.trial.TrialState.RUNNING,)):
+        ostudy.tell(t.number, state=optuna.trial.TrialState.FAIL)
+    return ostudy
+
+
+def run_tune(study: Study, out: str | Path, executor: Executor | None = None, in_flight: int = 1,
+             storage: str | None = None, resume: bool = False, trials: int | None = None,
+             progress: Callable[[int, int, str], None] | None = None, figures: bool = True) -> TuneRun:
+    """Run ``study`` until ``trials`` (default: the file's) trials are finished (complete or
+    pruned), then evaluate the best parameters on the training and test sets and write the
+    folder ``out`` (``best.toml``, ``trials.csv``, ``report.md``, figures). The folder is locked
+    for the duration; the Optuna storage defaults to ``sqlite:///OUT/study.db``."""
+    out = Path(out)
+    with output_lock(out):
+        return _run_tune(study, out, executor, in_flight, storage, resume, trials or study.trials, progress, figures)
+
+
+def _run_tune(study: Study, out: Path, executor: Executor | None, in_flight: int, storage: str | None,
+              resume: bool, n_trials: int, progress: Callable[[int, int, str], None] | None, figures: bool) -> TuneRun:
+    optuna = _optuna()
+    start = time.perf_counter()
+    if storage is None and not resume and (out / "study.db").exists():
+        raise ScenarioError(f"{out}: already holds a study (study.db); pass --resume to continue it, "
+                            "or choose another --out")
+    if storage is None:
+        out.mkdir(parents=True, exist_ok=True)
+    url = storage or default_storage(out)
+    ostudy = open_study(study, url, resume, str(out) if storage is None else url)
+    out.mkdir(parents=True, exist_ok=True)
+    before = len(_finished_trials(ostudy, optuna))
+    t_max_train = study.scenario({}, study.train.maps[0]).t_max
+    labels = [m.label for _ in study.train.seeds for m in study.train.maps]
+    warm_up([study.scenario({}, m) for m in study.train.maps], builtin_only=True)
+    ran = failed_now = 0
+    fails_in_a_row = 0
+    if progress is not None:
+        progress(min(before, n_trials), n_trials, "")
+    while len(_finished_trials(ostudy, optuna)) < n_trials:
+        finished = len(_finished_trials(ostudy, optuna))
+        ostudy.sampler = _sampler(optuna, study, finished)
+        trial = ostudy.ask()
+        t0 = time.perf_counter()
+        try:
+            values = {p.name: p.suggest(trial) for p in study.params}
+            try:
+                runs = study.runs(values, study.train, f"trial{trial.number}")
+            except ScenarioError as exc:  # a combination the strategy refuses (the corners were fine)
+                trial.set_user_attr("error", _strip(str(exc), study.source))
+                ostudy.tell(trial, state=optuna.trial.TrialState.FAIL)
+                failed_now += 1
+                fails_in_a_row += 1
+                if fails_in_a_row >= max(10, n_trials):
+                    raise ScenarioError(f"{study.source}: {fails_in_a_row} trials in a row had parameters the "
+                                        f"strategy refuses (last: {_strip(str(exc), study.source)}); narrow the ranges")
+                continue
+            fails_in_a_row = 0
+            pruned_at: list[int] = []
+
+            def on_stage(k: int, rows: list[dict[str, Any]]) -> bool:
+                if study.objective == "multi":
+                    return False
+                trial.report(score(rows, study.train.runs, t_max_train)["score"], step=k)
+                if trial.should_prune():
+                    pruned_at.append(k)
+                    return True
+                return False
+
+            rows = _evaluate(runs, executor, in_flight, labels, on_stage, stage_size=len(study.train.maps))
+        except BaseException:
+            try:  # an interrupt: the trial is no result (resume asks it again)
+                ostudy.tell(trial, state=optuna.trial.TrialState.FAIL)
+            except Exception:  # noqa: BLE001
+                pass
+            raise
+        trial.set_user_attr("wall_s", round(time.perf_counter() - t0, 3))
+        ran += 1
+        if rows is None:
+            trial.set_user_attr("pruned_after_stage", pruned_at[0])
+            ostudy.tell(trial, state=optuna.trial.TrialState.PRUNED)
+            info = f"trial {trial.number} pruned"
+        else:
+            s = score(rows, study.train.runs, t_max_train)
+            trial.set_user_attr("completion", s["completion"])
+            trial.set_user_attr("mean_t99", s["mean_t99"])
+            trial.set_user_attr("score", s["score"])
+            trial.set_user_attr("mean_explored", s["mean_explored"])
+            trial.set_user_attr("runs", rows)
+            ostudy.tell(trial, [s["completion"], s["mean_t99"]] if study.objective == "multi" else s["score"])
+            info = f"trial {trial.number}: completion {100 * s['completion']:.0f} %, mean t_99 {s['mean_t99']:.1f} s"
+        if progress is not None:
+            progress(min(len(_finished_trials(ostudy, optuna)), n_trials), n_trials, info)
+    return _finish(study, ostudy, out, executor, in_flight, before, ran, figures, start, n_trials)
+
+
+def _best(study: Study, ostudy: Any, optuna: Any) -> Any:
+    complete = ostudy.get_trials(deepcopy=False, states=(optuna.trial.TrialState.COMPLETE,))
+    if not complete:
+        raise TroopersError(f"{study.source}: no trial of study {study.name!r} completed (all pruned or failed)")
+    if study.objective == "multi":
+        return min(complete, key=lambda t: (-t.values[0], t.values[1], t.number))
+    return min(complete, key=lambda t: (t.value, t.number))
+
+
+def _finish(study: Study, ostudy: Any, out: Path, executor: Executor | None, in_flight: int, before: int, ran: int,
+            figures: bool, start: float, n_trials: int) -> TuneRun:
+    optuna = _optuna()
+    states = optuna.trial.TrialState
+    trials = ostudy.get_trials(deepcopy=False)
+    best = _best(study, ostudy, optuna)
+    best_values = {p.name: best.params[p.name] for p in study.tuned}
+    pruned = sum(t.state == states.PRUNED for t in trials)
+    failed = sum(t.state == states.FAIL for t in trials)
+
+    # held-out evaluation: the best and the default parameters, on train (best: from its trial) and test
+    evaluation: dict[str, list[dict[str, Any]]] = {"tuned/train": best.user_attrs["runs"]}
+    todo = [("default/train", {}, study.train)]
+    if study.test is not None:
+        todo += [("tuned/test", best_values, study.test), ("default/test", {}, study.test)]
+    for key, values, which in todo:
+        runs = study.runs(values, which, key.replace("/", "-"))
+        labels = [m.label for _ in which.seeds for m in which.maps]
+        warm_up([r.scenario for r in runs[:1]], builtin_only=True)
+        evaluation[key] = _evaluate(runs, executor, in_flight, labels) or []
+
+    best_sc = study.scenario(best_values, (study.test or study.train).maps[0])
+    text = scenario_toml(best_sc, header=[
+        f"The best parameters of study {study.name!r} ({study.source}), trial {best.number} of {len(trials)};",
+        f"map: the first {'test' if study.test else 'training'} map. Written by `troopers tune`."])
+    atomic_write_text(out / "best.toml", text)
+    from ..scenario import scenario_to_dict
+
+    loaded = load_scenario(out / "best.toml")  # what `troopers run best.toml` runs
+    def settings(sc: Scenario) -> dict[str, Any]:
+        return {k: v for k, v in scenario_to_dict(sc).items() if k != "source"}
+
+    if settings(loaded) != settings(best_sc):
+        raise TroopersError(f"{out / 'best.toml'}: does not read back as the best scenario (a bug; please report it)")
+    _write_trials_csv(out / "trials.csv", study, trials, states)
+    importances = _importances(ostudy, optuna, study)
+    figure_files = _figures(out, study, ostudy, states, importances) if figures else []
+    wall = time.perf_counter() - start
+    report = out / "report.md"
+    atomic_write_text(report, _report(study, ostudy, best, best_values, evaluation, importances, figure_files,
+                                      trials, states, wall, ran, before, n_trials))
+    _write_eval_csv(out / "evaluation.csv", evaluation)
+    return TuneRun(out=out, ran=ran, before=before, pruned=pruned, failed=failed, best_params=best_values,
+                   best_value=best.values if study.objective == "multi" else best.value, report=report,
+                   evaluation=evaluation)
+
+
