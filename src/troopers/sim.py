@@ -244,6 +244,10 @@ class Simulation:
 
     def _share(self) -> None:
         """Regroup into sub-teams; merged sub-teams unite their maps, split ones copy them."""
+        cfg = self.config
+        if (math.isinf(cfg.comm_range) and cfg.link_loss == 0.0 and not cfg.walls_block_links
+                and len(self.beliefs) == 1 and self.active.any()):
+            return  # an unlimited radio keeps one team one (what the regrouping below would find)
         labels = components(self.xy_world, self.active, self.config.comm_range, self._usable_links())
         live = labels >= 0
         if np.array_equal(labels[live], self.team_of[live]) and self._teams_consistent(labels):
