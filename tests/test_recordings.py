@@ -232,7 +232,8 @@ def test_rerun_recording_reads_back(recorded):
 
 
 def test_recorder_runs_beside_other_callbacks(recorded):
-    snaps = recorded["snaps"]
+    snaps = recorded["snaps"]  # the other callback, chained with the recorder, saw the steps too
+    assert len(snaps) > 2  # (finish alone would add only the last step)
     assert snaps.steps[-1] == recorded["result"].summary["steps"]
 
 

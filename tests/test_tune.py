@@ -10,6 +10,7 @@ import pytest
 optuna = pytest.importorskip("optuna")
 
 from troopers.cli import main  # noqa: E402
+from troopers.errors import ScenarioError  # noqa: E402
 from troopers.experiments import Trial  # noqa: E402
 from troopers.scenario import load_scenario  # noqa: E402
 from troopers.tune import load_study, parse_study, score  # noqa: E402
@@ -93,7 +94,7 @@ def test_bad_study_files_exit_2_and_write_nothing(tmp_path, capsys, change, expe
 
 def test_log_range_needs_a_positive_low(tmp_path):
     data = {"train": {"maps": ["open"]}, "params": {"k_att": {"low": 0.0, "high": 1.0, "log": True}}}
-    with pytest.raises(Exception, match="log range needs low > 0"):
+    with pytest.raises(ScenarioError, match="log range needs low > 0"):
         parse_study(data, where="s.toml")
 
 
@@ -238,3 +239,17 @@ def test_map_files_are_relative_to_the_study_file(tmp_path):
     best = load_scenario(out / "best.toml")
     assert Path(best.map).resolve() == (folder / "small.yaml").resolve()
     assert "| small | tuned |" in (out / "report.md").read_text()
+
+
+def test_a_refused_combination_is_not_asked_again(tmp_path):
+    from troopers.tune.search import _sampler
+
+    study = load_study(write(tmp_path))
+
+    def first_ask(refused: int) -> dict:
+        ostudy = optuna.create_study(sampler=_sampler(optuna, study, 0, refused))
+        trial = ostudy.ask()
+        return {p.name: p.suggest(trial) for p in study.params}
+
+    assert first_ask(0) == first_ask(0)  # deterministic
+    assert first_ask(0) != first_ask(1)  # after a refusal, another point

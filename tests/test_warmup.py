@@ -32,9 +32,10 @@ def test_a_pools_parent_never_runs_a_plugins_code_to_warm_up(tmp_path, monkeypat
     monkeypatch.setattr(warmup, "_warm", set())
     sc = DEFAULT_SCENARIO.replace(strategy="marks-its-process", plugins=(str(tmp_path / "plugin.py"),), t_max=5.0)
     warmup.warm_up([sc], builtin_only=True)
-    assert not (tmp_path / "marker").exists() and warmup._warm == {"nearest"}
+    assert not (tmp_path / "marker").exists() and warmup._warm == {("nearest", False, False)}
     warmup.warm_up([sc])  # a worker warms up the strategy it runs
-    assert (tmp_path / "marker").exists() and warmup._warm == {"nearest", "marks-its-process"}
+    assert (tmp_path / "marker").exists() and warmup._warm == {("nearest", False, False),
+                                                               ("marks-its-process", False, False)}
 
 
 def test_each_strategy_is_warmed_up_once_per_process(monkeypatch):
@@ -52,13 +53,16 @@ def test_each_strategy_is_warmed_up_once_per_process(monkeypatch):
     monkeypatch.setattr(troopers.scenario, "build_simulation", FakeSim)
     monkeypatch.setattr(warmup, "_warm", set())
     scenarios = [DEFAULT_SCENARIO.replace(strategy=s) for s in ("leader", "nearest", "leader")]
+    scenarios.append(DEFAULT_SCENARIO.replace(comm_range=4.0, params=(("r_lead", 3.0),)))  # sub-teams: other kernels
     warmup.warm_up(scenarios)
     warmup.warm_up(scenarios)
     dt = DEFAULT_SCENARIO.dt
-    assert runs == [("leader", warmup.WARM_UP_STEPS * dt), ("nearest", warmup.WARM_UP_STEPS * dt)]
+    assert runs == [("leader", warmup.WARM_UP_STEPS * dt), ("nearest", warmup.WARM_UP_STEPS * dt),
+                    ("leader", warmup.WARM_UP_STEPS * dt)]
 
 
-def test_the_warm_up_lock_is_held_by_one_process_at_a_time():
+def test_the_warm_up_lock_is_held_by_one_process_at_a_time(tmp_path, monkeypatch):
+    monkeypatch.setattr(warmup, "_lock_path", lambda: tmp_path / "compile.lock")  # not the machine's own
     probe = ("import fcntl, sys\nf = open(sys.argv[1], 'a')\n"
              "try:\n    fcntl.flock(f, fcntl.LOCK_EX | fcntl.LOCK_NB)\nexcept BlockingIOError:\n    sys.exit(3)\n")
     with warmup._machine_lock():

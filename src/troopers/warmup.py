@@ -16,6 +16,7 @@ calls. Two helpers keep that true when many processes start at once, and visible
 from __future__ import annotations
 
 import fcntl
+import math
 import os
 import tempfile
 from contextlib import contextmanager
@@ -27,9 +28,15 @@ if TYPE_CHECKING:
 
 __all__ = ["warm_up", "on_first_compile", "WARM_UP_STEPS"]
 
-WARM_UP_STEPS = 5  # simulated steps a warm-up runs: enough to call every kernel of a strategy's step
+WARM_UP_STEPS = 5  # simulated steps a warm-up runs: enough to call the kernels of a step (late ones may follow)
 
-_warm: set[str] = set()  # strategies this process has warmed up
+_warm: set[tuple[str, bool, bool]] = set()  # the kinds of run (:func:`_kind`) this process has warmed up
+
+
+def _kind(sc: "Scenario") -> tuple[str, bool, bool]:
+    """What decides which kernels a run calls: its strategy, a limited radio (sub-teams) and walls
+    that block the radio (line-of-sight links)."""
+    return sc.strategy, math.isfinite(sc.comm_range), bool(sc.walls_block_links)
 
 
 def _lock_path() -> Path:
@@ -53,8 +60,8 @@ def _machine_lock() -> Iterator[None]:
 
 
 def warm_up(scenarios: Iterable["Scenario"], steps: int = WARM_UP_STEPS, builtin_only: bool = False) -> None:
-    """Run the first scenario of each strategy not warmed up yet in this process for ``steps``
-    steps, under the machine-wide compile lock.
+    """Run the first scenario of each kind (strategy, limited radio, walls blocking it) not
+    warmed up yet in this process for ``steps`` steps, under the machine-wide compile lock.
 
     Only compiles (or loads) kernels; the runs are thrown away. A scenario that fails here is
     left for the real run to report. With ``builtin_only`` (a pool's parent) no plugin's code
@@ -69,8 +76,8 @@ def warm_up(scenarios: Iterable["Scenario"], steps: int = WARM_UP_STEPS, builtin
     for sc in scenarios:
         if builtin_only and sc.strategy not in BUILTIN_STRATEGIES:
             sc = sc.replace(strategy="nearest", params=(), plugins=())
-        if sc.strategy not in _warm:
-            todo.setdefault(sc.strategy, sc)
+        if _kind(sc) not in _warm:
+            todo.setdefault(_kind(sc), sc)
     if not todo:
         return
     with _machine_lock():
@@ -81,7 +88,7 @@ def warm_up(scenarios: Iterable["Scenario"], steps: int = WARM_UP_STEPS, builtin
                 stop = interruption_behind(exc)
                 if stop is not None:
                     raise stop from None
-            _warm.add(sc.strategy)
+            _warm.add(_kind(sc))
 
 
 @contextmanager

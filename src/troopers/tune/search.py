@@ -73,8 +73,10 @@ def default_storage(out: Path) -> str:
     return f"sqlite:///{(out / 'study.db').resolve()}"
 
 
-def _sampler(optuna: Any, study: Study, finished: int) -> Any:
-    seed = int(np.random.SeedSequence([study.seed, finished]).generate_state(1, np.uint32)[0])
+def _sampler(optuna: Any, study: Study, finished: int, refused: int = 0) -> Any:
+    """The sampler for the next trial: seeded by the study seed, the finished trials and the
+    refused combinations since the last finished one (so a refused point is not asked again)."""
+    seed = int(np.random.SeedSequence([study.seed, finished, refused]).generate_state(1, np.uint32)[0])
     return optuna.samplers.TPESampler(seed=seed, n_startup_trials=study.sampler_startup)
 
 
@@ -151,7 +153,7 @@ def _run_tune(study: Study, out: Path, executor: Executor | None, in_flight: int
         progress(min(before, n_trials), n_trials, "")
     while len(_finished_trials(ostudy, optuna)) < n_trials:
         finished = len(_finished_trials(ostudy, optuna))
-        ostudy.sampler = _sampler(optuna, study, finished)
+        ostudy.sampler = _sampler(optuna, study, finished, fails_in_a_row)
         trial = ostudy.ask()
         t0 = time.perf_counter()
         try:
