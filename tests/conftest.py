@@ -8,7 +8,9 @@ example database) to look for new failures: ``HYPOTHESIS_PROFILE=dev python -m p
 
 The real-map tests skip when ../shared/maps is missing, except where the maps are required: when
 ``CI`` is set (to anything but ``""``, ``0`` or ``false``) or ``TROOPERS_REQUIRE_SHARED_MAPS=1``;
-there they fail (:func:`shared_maps_missing`).
+there they fail (:func:`shared_maps_missing`). In the same places every package of the ``test``
+extra must be importable: a test that would skip for want of one fails the session at its start
+instead (:func:`pytest_sessionstart`; ``TROOPERS_REQUIRE_EXTRAS=1`` asks for it elsewhere).
 """
 
 from __future__ import annotations
@@ -49,6 +51,24 @@ def shared_maps_missing(what: Path) -> None:
     if shared_maps_required():
         pytest.fail(message + "; CI or TROOPERS_REQUIRE_SHARED_MAPS=1 requires them", pytrace=False)
     pytest.skip(message)
+
+
+#: Modules of the ``test`` extra that tests import (or skip without).
+TEST_EXTRA_MODULES = ("matplotlib", "imageio", "imageio_ffmpeg", "pandas", "pyarrow", "distributed", "gymnasium",
+                      "pettingzoo", "mcap", "mcap_ros2", "rerun", "optuna", "playwright")
+
+
+def pytest_sessionstart(session: pytest.Session) -> None:
+    """Where CI runs (or ``TROOPERS_REQUIRE_EXTRAS`` is set), stop at once when a package of the
+    test extra is missing, rather than let its tests skip unseen."""
+    if not (shared_maps_required() or _env_flag("TROOPERS_REQUIRE_EXTRAS")):
+        return
+    from importlib.util import find_spec
+
+    missing = [m for m in TEST_EXTRA_MODULES if find_spec(m) is None]
+    if missing:
+        pytest.exit(f"the test extra is not fully installed (missing: {', '.join(missing)}); "
+                    "pip install -e '.[viz,test]'", returncode=1)
 
 
 def random_truth(rng: np.random.Generator, h: int, w: int, density: float) -> np.ndarray:
