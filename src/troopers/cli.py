@@ -762,9 +762,6 @@ def tune_cmd(
     study = load_study(study_file)
     out_dir = out or Path("runs") / f"tune-{study.name}"
     _check_writable(out_dir)
-    if storage is None and not resume and (out_dir / "study.db").exists():
-        raise _UsageError(f"{out_dir}: already holds a study (study.db); pass --resume to continue it, "
-                          "or choose another --out")
     show = not quiet and _err.is_terminal
     start = time.perf_counter()
     n_trials = trials or study.trials
