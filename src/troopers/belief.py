@@ -28,7 +28,7 @@ from numba import njit
 from .bitmap import bit, bitmap, bits_at, clear_bit, pack, set_bit, unpack
 from .grid import UNKNOWN
 
-__all__ = ["BeliefMap", "frontier_mask", "nearest_frontier", "BUCKET"]
+__all__ = ["union_known", "BeliefMap", "frontier_mask", "nearest_frontier", "BUCKET"]
 
 BUCKET = 8  # cells per side of the blocks whose frontier cells are counted
 _BRUTE_MAX = 512  # up to this many frontier cells a query scans the list instead
@@ -314,3 +314,11 @@ def frontier_mask(known: np.ndarray) -> np.ndarray:
                 u = u & ~sealed
             out |= u
     return (known == 0) & out
+
+
+def union_known(beliefs: list) -> np.ndarray:
+    """What any sub-team knows (the maps never disagree on a known cell: the world is static)."""
+    known = beliefs[0].known.copy()
+    for b in beliefs[1:]:
+        np.maximum(known, b.known, out=known)
+    return known

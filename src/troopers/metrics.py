@@ -20,6 +20,7 @@ from typing import TYPE_CHECKING, Any
 import numpy as np
 
 from ._files import atomic_write_text
+from .belief import union_known
 from .fields import wall_clearance
 from .grid import Grid
 
@@ -190,7 +191,7 @@ class Result:
             "wall_clock_s": round(wall_clock_s, 4),
             "events": len(sim.events),
         }
-        belief = np.max(np.stack([b.known for b in sim.beliefs]), axis=0) if sim.beliefs else None
+        belief = union_known(sim.beliefs) if sim.beliefs else None
         return cls(summary=summary, t=t, explored=ex, trajectories=s.xy.copy(), roles=s.roles.copy(),
                    teams=s.teams.copy(), belief=belief, grid=sim.grid, events=list(sim.events),
                    scenario=sim.scenario)

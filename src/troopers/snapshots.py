@@ -18,12 +18,12 @@ from __future__ import annotations
 
 import json
 from dataclasses import dataclass
-from functools import reduce
 from pathlib import Path
 from typing import TYPE_CHECKING, Callable
 
 import numpy as np
 
+from .belief import union_known
 from .errors import ReplayError, cut_text
 from .scenario import build_simulation, read_manifest
 
@@ -99,7 +99,7 @@ class Recorder:
 
     def __call__(self, sim: "Simulation") -> None:
         if sim.steps % self.every == 0 and sim.beliefs:
-            self._capture(sim.steps, reduce(np.maximum, (b.known for b in sim.beliefs)), planned_paths(sim))
+            self._capture(sim.steps, union_known(sim.beliefs), planned_paths(sim))
 
     def _capture(self, step: int, union: np.ndarray, paths: dict[int, np.ndarray] | None = None) -> None:
         if self._known is None:

@@ -27,9 +27,10 @@ import math
 import numpy as np
 from numba import njit
 
+from ..belief import union_known
 from ..bitmap import unpack
 
-__all__ = ["CHANNELS", "N_CHANNELS", "write_crops", "union_known", "global_state"]
+__all__ = ["CHANNELS", "N_CHANNELS", "write_crops", "global_state"]
 
 #: The names of the channels of a crop, in order.
 CHANNELS = ("free", "occupied", "unknown", "frontier", "robots")
@@ -90,14 +91,6 @@ def write_crops(known: np.ndarray, fr_bits: np.ndarray, xy: np.ndarray, robots: 
             b = int(math.floor(xy[j, 0])) - c0
             if 0 <= a < crop and 0 <= b < crop:
                 out[i, 4, a, b] = 1
-
-
-def union_known(beliefs: list) -> np.ndarray:
-    """What any sub-team knows (the maps never disagree on a known cell: the world is static)."""
-    known = beliefs[0].known.copy()
-    for b in beliefs[1:]:
-        np.maximum(known, b.known, out=known)
-    return known
 
 
 def global_state(beliefs: list, xy: np.ndarray, active: np.ndarray) -> np.ndarray:

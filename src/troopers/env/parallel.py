@@ -22,7 +22,8 @@ from ..scenario import build_simulation
 from ..sim import Simulation
 from .config import EnvConfig
 from .drive import CommandRelay, candidate_targets, frontier_path, velocity_force
-from .observe import N_CHANNELS, global_state, union_known, write_crops
+from ..belief import union_known
+from .observe import N_CHANNELS, global_state, write_crops
 from .render import frame
 from .reward import AreaCredit
 
