@@ -165,3 +165,24 @@ def test_a_recording_needs_its_files_suffix(tmp_path, capsys, args, message):
 def test_replay_refuses_a_folder_that_is_no_run(tmp_path, capsys):
     assert main(["replay", str(tmp_path)]) == 2
     assert "manifest.json" in capsys.readouterr().err and not (tmp_path / "replay.html").exists()
+
+
+def test_animate_and_html_share_one_recording_of_the_run(tmp_path):
+    if importlib.util.find_spec("matplotlib") is None:
+        pytest.skip("needs matplotlib")
+    from PIL import Image
+
+    from troopers.snapshots import ANIMATION_FRAMES, Recorder
+
+    calls = []
+    real = Recorder.__call__
+    Recorder.__call__ = lambda self, sim: (calls.append(id(self)), real(self, sim))[1]
+    try:
+        assert main(RUN + ["--t-max", "20", "--animate", "--html", "--out", str(tmp_path / "r"), "--quiet"]) == 0
+    finally:
+        Recorder.__call__ = real
+    assert len(set(calls)) == 1  # one recorder, called once a step
+    steps = json.loads((tmp_path / "r" / "summary.json").read_text())["steps"]
+    assert len(calls) == steps - 1 and steps > ANIMATION_FRAMES
+    with Image.open(tmp_path / "r" / "animation.gif") as gif:
+        assert gif.n_frames <= ANIMATION_FRAMES  # the animation thins the page's frames

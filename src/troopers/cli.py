@@ -289,7 +289,8 @@ def run(
                       params=tuple(sorted(params.items())), comm_range=comm_range, v_max=v_max,
                       stall_time=stall_time, stall_distance=stall_distance, losses=losses,
                       link_loss=link_loss, walls_block_links=walls_block_links)
-    extras: list[Any] = ([_Animation()] if animate else []) + ([_ReplayPage()] if html else [])
+    frames = _frame_recorder(animate, html)
+    extras: list[Any] = ([_Animation(frames)] if animate else []) + ([_ReplayPage(frames)] if html else [])
     for path, kind in ((record, "mcap"), (rerun, "rerun")):
         if path is not None:
             extras.append(_Recording(path, kind))
@@ -299,23 +300,37 @@ def run(
             _run_and_write(sim, sc, out_dir, extras, figures, quiet, as_json)
 
 
+def _frame_recorder(animate: bool, html: bool) -> Any:
+    """One frame recorder for ``--animate`` and ``--html`` together (the page keeps more frames;
+    the animation thins a copy of them), or None."""
+    if not (animate or html):
+        return None
+    from .snapshots import ANIMATION_FRAMES, Recorder
+
+    if html:
+        from .viz.replay_page import REPLAY_FRAMES
+
+        return Recorder(max_frames=REPLAY_FRAMES)
+    return Recorder(max_frames=ANIMATION_FRAMES)
+
+
 class _Animation:
     """``--animate``: frames recorded during the run, drawn into animation.gif (and .mp4) after it."""
 
     what = "animation"
 
-    def __init__(self) -> None:
-        from .snapshots import Recorder
-
-        self.recorder = Recorder()
+    def __init__(self, recorder: Any) -> None:
+        self.recorder = recorder
 
     def targets(self, out_dir: Path) -> list[Path]:
         return [p for p in _animation_targets(out_dir / "animation.gif") if p is not None]
 
     def write(self, result: Any, sim: Any, folder: Path) -> None:
+        from .snapshots import ANIMATION_FRAMES
         from .viz.animate import write_animation
 
-        write_animation(result, self.recorder.finish(result), *_animation_targets(folder / "animation.gif"))
+        write_animation(result, self.recorder.finish(result).thinned(ANIMATION_FRAMES),
+                        *_animation_targets(folder / "animation.gif"))
 
 
 class _ReplayPage:
@@ -323,11 +338,8 @@ class _ReplayPage:
 
     what = "replay page"
 
-    def __init__(self) -> None:
-        from .snapshots import Recorder
-        from .viz.replay_page import REPLAY_FRAMES
-
-        self.recorder = Recorder(max_frames=REPLAY_FRAMES)
+    def __init__(self, recorder: Any) -> None:
+        self.recorder = recorder
 
     def targets(self, out_dir: Path) -> list[Path]:
         return [out_dir / "replay.html"]
@@ -382,7 +394,7 @@ def _run_and_write(sim: Any, sc: Scenario, out_dir: Path, extras: list[Any], fig
             extra.start()
     try:
         result = _run_with_progress(sim, sc, show=not (quiet or as_json) and _err.is_terminal,
-                                    on_step=chain(*(extra.recorder for extra in extras)) if extras else None)
+                                    on_step=chain(*dict.fromkeys(extra.recorder for extra in extras)) if extras else None)
     except BaseException:
         for extra in extras:
             if hasattr(extra, "abort"):

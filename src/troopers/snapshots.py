@@ -31,7 +31,7 @@ if TYPE_CHECKING:
     from .metrics import Result
     from .sim import Simulation
 
-__all__ = ["Snapshots", "Recorder", "planned_paths", "replay_run", "ReplayError", "CHECKED_KEYS"]
+__all__ = ["Snapshots", "Recorder", "planned_paths", "replay_run", "ReplayError", "CHECKED_KEYS", "ANIMATION_FRAMES"]
 
 #: Summary fields a replay must reproduce exactly.
 CHECKED_KEYS = ("termination", "steps", "sim_time", "explored_fraction", "path_length_total", "role_changes")
@@ -60,12 +60,47 @@ class Snapshots:
     def __len__(self) -> int:
         return len(self.steps)
 
+    def thinned(self, max_frames: int) -> "Snapshots":
+        """The same run in at most ``max_frames`` frames: neighbours merged pairwise (as the
+        :class:`Recorder` does) until few enough are left; the last frame is kept.
+
+        >>> s = Snapshots((1, 4), [1, 2, 3, 4], [np.array([k]) for k in range(4)],
+        ...               [np.array([0], np.int8)] * 4)
+        >>> t = s.thinned(2)
+        >>> t.steps, [c.tolist() for c in t.cells]
+        ([2, 4], [[0, 1], [2, 3]])
+        """
+        if max_frames < 2:
+            raise ValueError("max_frames must be >= 2")
+        steps, cells, values = list(self.steps), list(self.cells), list(self.values)
+        paths = list(self.paths) if self.paths is not None else [{} for _ in steps]
+        while len(steps) > max_frames:
+            steps, cells, values, paths = _merge_pairs(steps, cells, values, paths)
+        return Snapshots(self.shape, steps, cells, values, paths if self.paths is not None else None)
+
     def beliefs(self):
         """Yield the known map (``int8`` -1 / 0 / 1) of every frame in turn (one buffer, updated)."""
         known = np.full(self.shape, -1, dtype=np.int8)
         for cells, values in zip(self.cells, self.values):
             known.flat[cells] = values
             yield known
+
+
+def _merge_pairs(steps: list[int], cells: list[np.ndarray], values: list[np.ndarray],
+                 paths: list[dict[int, np.ndarray]]) -> tuple[list, list, list, list]:
+    """Frames merged pairwise: each pair becomes its later frame, with the cells of both."""
+    out: tuple[list, list, list, list] = ([], [], [], [])
+    for i in range(0, len(steps), 2):
+        j = min(i + 2, len(steps))
+        out[0].append(steps[j - 1])
+        out[1].append(np.concatenate(cells[i:j]))
+        out[2].append(np.concatenate(values[i:j]))
+        out[3].append(paths[j - 1])
+    return out
+
+
+#: Frames an animation keeps by default (a replay page keeps more: ``viz.replay_page.REPLAY_FRAMES``).
+ANIMATION_FRAMES = 150
 
 
 class Recorder:
@@ -86,7 +121,7 @@ class Recorder:
     True
     """
 
-    def __init__(self, max_frames: int = 150, every: int = 1) -> None:
+    def __init__(self, max_frames: int = ANIMATION_FRAMES, every: int = 1) -> None:
         if max_frames < 2 or every < 1:
             raise ValueError("max_frames must be >= 2 and every >= 1")
         self.max_frames = max_frames
@@ -115,15 +150,9 @@ class Recorder:
             self._thin()
 
     def _thin(self) -> None:
-        """Merge frames pairwise (each pair becomes its later frame) and double the interval."""
-        steps, cells, values, paths = [], [], [], []
-        for i in range(0, len(self._steps), 2):
-            j = min(i + 2, len(self._steps))
-            steps.append(self._steps[j - 1])
-            cells.append(np.concatenate(self._cells[i:j]))
-            values.append(np.concatenate(self._values[i:j]))
-            paths.append(self._paths[j - 1])
-        self._steps, self._cells, self._values, self._paths = steps, cells, values, paths
+        """Merge frames pairwise and double the interval."""
+        self._steps, self._cells, self._values, self._paths = _merge_pairs(self._steps, self._cells, self._values,
+                                                                           self._paths)
         self.every *= 2
 
     def finish(self, result: "Result") -> Snapshots:
