@@ -19,7 +19,7 @@ from .errors import StartPositionError
 from .grid import Grid
 from .segment import EPS_MOVE, NO_HIT, segment_hit
 
-__all__ = ["Deployment", "deploy", "reachable_free", "components", "pairwise_line_of_sight"]
+__all__ = ["Deployment", "deploy", "reachable_free", "components", "radio_links", "pairwise_line_of_sight"]
 
 
 @dataclass(frozen=True)
@@ -112,6 +112,21 @@ def pairwise_line_of_sight(truth: np.ndarray, xy: np.ndarray) -> np.ndarray:
             out[i, j] = free
             out[j, i] = free
     return out
+
+
+def radio_links(xy: np.ndarray, teams: np.ndarray, comm_range: float, usable: np.ndarray | None = None) -> np.ndarray:
+    """Pairs ``(i, j)``, ``i < j``, of robots of one sub-team (``teams >= 0``) within ``comm_range``
+    of each other (as :func:`components` links them), and where ``usable`` (``bool (n, n)``, e.g.
+    :func:`pairwise_line_of_sight`) allows.
+
+    >>> radio_links(np.array([[0.0, 0], [3, 0], [9, 0]]), np.array([0, 0, 1]), 5.0).tolist()
+    [[0, 1]]
+    """
+    i, j = np.triu_indices(len(xy), 1)
+    near = (teams[i] >= 0) & (teams[i] == teams[j]) & (np.hypot(*(xy[i] - xy[j]).T) <= comm_range)
+    if usable is not None:
+        near &= usable[i, j]
+    return np.stack([i[near], j[near]], axis=1)
 
 
 def components(xy: np.ndarray, active: np.ndarray, comm_range: float, usable: np.ndarray | None = None) -> np.ndarray:

@@ -29,7 +29,7 @@ from typing import TYPE_CHECKING, Any, Callable, Protocol
 import numpy as np
 
 from ..snapshots import planned_paths
-from ..team import pairwise_line_of_sight
+from ..team import pairwise_line_of_sight, radio_links
 
 if TYPE_CHECKING:
     from ..metrics import Result
@@ -359,12 +359,8 @@ class RunRecorder:
         self._t_marker = sim.t
         xy = sim.xy_world
         teams = np.where(sim.active, sim.team_of, -1)
-        i, j = np.triu_indices(sim.n_robots, 1)
-        ok = (teams[i] >= 0) & (teams[i] == teams[j])
-        ok &= np.hypot(*(xy[i] - xy[j]).T) <= sim.config.comm_range
-        if sim.config.walls_block_links and ok.any():
-            ok &= pairwise_line_of_sight(sim.truth, sim.xy)[i, j]
-        i, j = i[ok], j[ok]
+        usable = pairwise_line_of_sight(sim.truth, sim.xy) if sim.config.walls_block_links else None
+        i, j = radio_links(xy, teams, sim.config.comm_range, usable).T
         segments = np.stack([xy[i], xy[j]], axis=1)
         paths = {r: np.vstack([xy[r], wp]) for r, wp in planned_paths(sim).items()}
         for s in self.sinks:

@@ -11,7 +11,7 @@ from pathlib import Path
 from typing import Any
 
 from ..errors import ScenarioError, TroopersError, cut
-from ..experiments import Trial, _trial_scenario, check_trial_count, trial_seeds
+from ..experiments import Trial, _flatten, _trial_scenario, check_trial_count, trial_seeds
 from ..maps import load_map
 from ..scenario import Scenario, read_toml
 
@@ -154,16 +154,6 @@ def _jsonable(v: Any) -> Any:
     if isinstance(v, float) and not math.isfinite(v):
         return str(v)
     return v
-
-
-def _flatten(table: dict, prefix: str = "") -> dict[str, Any]:
-    out: dict[str, Any] = {}
-    for k, v in table.items():
-        if isinstance(v, dict):
-            out.update(_flatten(v, f"{prefix}{k}."))
-        else:
-            out[f"{prefix}{k}"] = v
-    return out
 
 
 def _is_number(v: Any) -> bool:

@@ -27,6 +27,7 @@ from typing import TYPE_CHECKING, Callable
 import numpy as np
 
 from .._files import atomic_write_bytes, usual_mode
+from ..team import radio_links
 from .figures import belief_classes, block_classes, coverage_axes, lost_steps
 from .style import (MAP_LUT, layer_handles, line_handle, marker_handle, range_text, robot_colours)
 
@@ -34,7 +35,7 @@ if TYPE_CHECKING:
     from ..metrics import Result
     from ..snapshots import Snapshots
 
-__all__ = ["FrameCanvas", "write_animation", "mp4_available", "block_classes", "MapImage", "radio_links", "view_window"]
+__all__ = ["FrameCanvas", "write_animation", "mp4_available", "block_classes", "MapImage", "view_window"]
 
 LINK = "0.2"  # radio links
 SUBTEAMS_SHOWN = 12  # robots listed by sub-team at most; beyond, only the count of sub-teams
@@ -83,17 +84,6 @@ class MapImage:
         self.blocks[r0 // f : -(-r1 // f), c0 // f : -(-c1 // f)] = block_classes(self.classes[r0:r1, c0:c1], f)
         self.known[:] = known
         return self.blocks
-
-
-def radio_links(xy: np.ndarray, teams: np.ndarray, comm_range: float) -> np.ndarray:
-    """Pairs ``(i, j)``, ``i < j``, of robots of one sub-team (``teams >= 0``) within ``comm_range``.
-
-    >>> radio_links(np.array([[0.0, 0], [3, 0], [9, 0]]), np.array([0, 0, 1]), 5.0).tolist()
-    [[0, 1]]
-    """
-    i, j = np.triu_indices(len(xy), 1)
-    near = (teams[i] >= 0) & (teams[i] == teams[j]) & (np.hypot(*(xy[i] - xy[j]).T) <= comm_range + 1e-9)
-    return np.stack([i[near], j[near]], axis=1)
 
 
 def _subteam_text(teams: np.ndarray) -> str:

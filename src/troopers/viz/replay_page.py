@@ -33,8 +33,7 @@ Communication links are drawn between active robots of one sub-team within the c
 range: a run records its sub-teams (who shares a map), not the individual radio links, so a link
 the run lost (``link_loss``, walls) may be drawn; with an unlimited range no links are drawn.
 
-The page exposes a small test hook, ``window.replay`` (documented in the template and in
-:data:`HOOK_DOC`).
+The page exposes a small test hook, ``window.replay``, documented at the top of the template.
 """
 
 from __future__ import annotations
@@ -53,8 +52,7 @@ if TYPE_CHECKING:
     from ..metrics import Result
     from ..snapshots import Snapshots
 
-__all__ = ["write_replay_page", "replay_page_for_run", "replay_payload", "render_page", "REPLAY_FRAMES",
-           "HOOK_DOC"]
+__all__ = ["write_replay_page", "replay_page_for_run", "replay_payload", "render_page", "REPLAY_FRAMES"]
 
 #: Frames a replay page holds at most (animations hold 150).
 REPLAY_FRAMES = 2000
@@ -64,28 +62,6 @@ POSITION_SAMPLES = 8000
 #: showing its most important layer (as :func:`~troopers.viz.figures.block_classes` does).
 IMAGE_CELLS = 1_600_000
 FORMAT = 1  # version of the embedded data
-
-HOOK_DOC = """\
-window.replay (set once the data are decoded; window.replay.ready is then true):
-  frames            number of frames
-  frame             the frame shown (0 .. frames - 1)
-  seek(i)           show frame i (clamped); returns the frame shown
-  step(k)           move k frames (default 1; negative: back)
-  play(), pause(), playing, speed (simulated seconds per second; 0 = one frame per display frame)
-  time()            simulated time of the frame shown [s]
-  simStep()         the run's step of the frame shown
-  explored()        the explored fraction shown (the run's coverage series at the frame's step)
-  layers            {name: shown?} for truth, explored, frontier, sensors, trajectories, links, paths
-  toggle(name, on?) flip a layer (or set it to on); returns whether it is shown
-  highlight(id|null), follow(id|null)   the robot highlighted / followed
-  robot(id)         {id, x, y, role: "leader"|"trooper"|"lost", team} at the frame shown
-  screen(id)        {x, y}: where robot id is drawn, in CSS pixels from the map canvas's corner
-  frontierCells(), knownCells()         frontier and known cells of the map shown
-  draws             frames drawn so far; lastDrawMs: the time the last one took
-  loadMs            milliseconds from the start of the navigation to the hook being ready
-  meta              the run's metadata (map, robots, ranges, termination, ...)
-"""
-
 
 def _blob(array: np.ndarray) -> str:
     """``array`` (little-endian) zlib-compressed and base64-encoded."""
