@@ -15,7 +15,7 @@ import json
 import math
 from dataclasses import dataclass, field
 from pathlib import Path
-from typing import TYPE_CHECKING, Any
+from typing import TYPE_CHECKING, Any, Callable
 
 import numpy as np
 
@@ -38,10 +38,12 @@ class Series:
     """Per-step records: time, explored fraction, positions (metres), roles, sub-teams (-1 for a
     lost robot) and which robots the potential field moved in the step that led there; kept in
     arrays that double when full, so a step costs ``29 n + 16`` bytes (``n`` robots) however
-    long the mission."""
+    long the mission. Positions are kept in cell coordinates and given in metres by
+    ``to_world`` (a grid's :meth:`~troopers.grid.Grid.to_world`) when read."""
 
-    def __init__(self, robots: int, capacity: int = 1024) -> None:
+    def __init__(self, robots: int, to_world: Callable[[np.ndarray], np.ndarray], capacity: int = 1024) -> None:
         self._n = 0
+        self._to_world = to_world
         self._t = np.empty(capacity)
         self._explored = np.empty(capacity)
         self._xy = np.empty((capacity, robots, 2))
@@ -59,10 +61,10 @@ class Series:
         k = self._n
         self._t[k] = sim.t
         self._explored[k] = sim.n_explored / sim._n_reach_free
-        self._xy[k] = sim.xy_world
+        self._xy[k] = sim.xy
         self._roles[k] = sim.roles
         self._driven[k] = sim.field_driven
-        self._teams[k] = np.where(sim.active, sim.team_of, -1)
+        self._teams[k] = sim.labels
         self._n += 1
 
     @property
@@ -75,7 +77,7 @@ class Series:
 
     @property
     def xy(self) -> np.ndarray:
-        return self._xy[: self._n]
+        return self._to_world(self._xy[: self._n])
 
     @property
     def roles(self) -> np.ndarray:
@@ -192,7 +194,7 @@ class Result:
             "events": len(sim.events),
         }
         belief = union_known(sim.beliefs) if sim.beliefs else None
-        return cls(summary=summary, t=t, explored=ex, trajectories=s.xy.copy(), roles=s.roles.copy(),
+        return cls(summary=summary, t=t, explored=ex, trajectories=s.xy, roles=s.roles.copy(),
                    teams=s.teams.copy(), belief=belief, grid=sim.grid, events=list(sim.events),
                    scenario=sim.scenario)
 

@@ -23,7 +23,7 @@ from numba import njit
 
 from .segment import EPS_MOVE, NO_HIT, segment_hit
 
-__all__ = ["integrate_forces", "follow_paths", "move_clipped", "GUARD_M"]
+__all__ = ["integrate_forces", "follow_paths", "move_clipped", "stalled_robots", "GUARD_M"]
 
 _EPS = 1e-6  # how far inside its last free cell a clipped robot stops (cells)
 GUARD_M = 0.02  # m: how far short of a cell not known free a guarded move stops
@@ -164,3 +164,19 @@ def follow_paths(
         xy[i, 1] = y
         vel[i, 0] = vx
         vel[i, 1] = vy
+
+
+@njit(cache=True)
+def stalled_robots(
+    xy: np.ndarray, past: np.ndarray, active: np.ndarray, team: np.ndarray, team_has_frontier: np.ndarray,
+    resolution: float, stall_distance: float, before: np.ndarray, now: np.ndarray,
+) -> bool:
+    """Write into ``now`` which robots are stalled (DESIGN section 2): active, with a frontier left
+    in their sub-team's map, and closer than ``stall_distance`` [m] to where they were at ``past``
+    (positions in cells). Returns whether that differs from ``before``."""
+    changed = False
+    for i in range(xy.shape[0]):
+        moved = math.hypot(xy[i, 0] - past[i, 0], xy[i, 1] - past[i, 1]) * resolution
+        now[i] = active[i] and team_has_frontier[team[i]] and moved < stall_distance
+        changed |= now[i] != before[i]
+    return changed

@@ -28,7 +28,7 @@ from .errors import ScenarioError
 from .grid import Grid
 from .metrics import Result, Series
 from .params import SimConfig
-from .motion import follow_paths, integrate_forces
+from .motion import follow_paths, integrate_forces, stalled_robots
 from .planning import Planner
 from .policies.base import Action, Policy
 from .sensing import blocker_cache, blocker_side, disc_cell_count, sense
@@ -143,6 +143,7 @@ class Simulation:
         self.active = np.ones(n, dtype=bool)
         self.team_of = np.zeros(n, dtype=np.int64)
         self.beliefs = [BeliefMap(self.grid.shape)]
+        self._regrouped()
         start_rc = np.floor(self.xy[:, ::-1]).astype(np.int64)
         self._reach_free = reachable_free(self.grid, start_rc)
         self._n_reach_free = int(self._reach_free.sum())
@@ -159,8 +160,11 @@ class Simulation:
         self._wp_next = np.zeros(n, dtype=np.int64)
         self._wp_end = np.zeros(n, dtype=np.int64)
         self.roles = np.zeros(n, dtype=np.int64)
-        self.field_driven = np.zeros(n, dtype=bool)  # moved by a force in the last step
+        self._none_driven = np.zeros(n, dtype=bool)
+        self.field_driven = self._none_driven  # moved by a force in the last step
         self.stalled = np.zeros(n, dtype=bool)
+        self._stalled_next = np.zeros(n, dtype=bool)
+        self._one_team_has_frontier = np.zeros(1, dtype=bool)
         self._hist = np.empty((self._stall_steps, n, 2))
         self._hist[0] = self.xy
         self.t = 0.0
@@ -175,7 +179,7 @@ class Simulation:
         self._last_new_t = 0.0
         self._sense()
         self._share()
-        self.series = Series(n)
+        self.series = Series(n, self.grid.to_world)
         self.series.record(self)
         self.view = TeamView(self)
         self.policy.reset(self.view, np.random.default_rng(policy_ss))
@@ -186,24 +190,29 @@ class Simulation:
         if self.termination is not None:
             return True
         cfg = self.config
-        self._apply_losses()
+        if cfg.losses:
+            self._apply_losses()
         action = self.policy.act(self.view)
         self._apply_roles(action)
         self._set_paths(action.paths)
         follow = np.flatnonzero(action.follow & self.active)
-        follow_paths(self.truth, self.xy, self.vel, self._wp, self._wp_next, self._wp_end, follow,
-                     cfg.v_max, cfg.dt, self.resolution, self.contacts, self.travelled)
+        if len(follow):
+            follow_paths(self.truth, self.xy, self.vel, self._wp, self._wp_next, self._wp_end, follow,
+                         cfg.v_max, cfg.dt, self.resolution, self.contacts, self.travelled)
         others = self.active & ~action.follow
-        self.field_driven = others if action.force is not None else np.zeros(self.n_robots, dtype=bool)
         if action.force is not None:
+            self.field_driven = others
             force = np.asarray(action.force, dtype=np.float64)
+            driven = np.flatnonzero(others)
             for team, belief in enumerate(self.beliefs):
-                integrate_forces(self.truth, belief.known, self.xy, self.vel, force,
-                                 np.flatnonzero(others & (self.team_of == team)), float(action.damping),
-                                 bool(action.guarded), cfg.v_max, cfg.dt, self.resolution, self.contacts, self.travelled)
+                robots = driven if len(self.beliefs) == 1 else driven[self.team_of[driven] == team]
+                if len(robots):
+                    integrate_forces(self.truth, belief.known, self.xy, self.vel, force, robots,
+                                     float(action.damping), bool(action.guarded), cfg.v_max, cfg.dt,
+                                     self.resolution, self.contacts, self.travelled)
         else:
+            self.field_driven = self._none_driven
             self.vel[others] = 0.0
-        self.vel[~self.active] = 0.0
         self.t = (self.steps + 1) * cfg.dt
         self.steps += 1
         if self._sense() > 0:
@@ -230,7 +239,7 @@ class Simulation:
     def _sense(self) -> int:
         total_new = 0
         for team, belief in enumerate(self.beliefs):
-            robots = np.flatnonzero(self.active & (self.team_of == team))
+            robots = self._members[team]
             if len(robots) == 0:
                 continue
             n_new, n_seen, n_expl = sense(self.truth, belief.known, self._seen, self._reach_free,
@@ -241,6 +250,11 @@ class Simulation:
             self.n_explored += n_expl
             total_new += n_new
         return total_new
+
+    def _regrouped(self) -> None:
+        """After a change of sub-teams or of the active robots: each sub-team's active robots."""
+        self._members = [np.flatnonzero(self.active & (self.team_of == team)) for team in range(len(self.beliefs))]
+        self.labels = np.where(self.active, self.team_of, -1)
 
     def _share(self) -> None:
         """Regroup into sub-teams; merged sub-teams unite their maps, split ones copy them."""
@@ -267,6 +281,7 @@ class Simulation:
             new_beliefs.append(belief)
         self.beliefs = new_beliefs
         self.team_of = np.where(live, labels, 0)
+        self._regrouped()
 
     def _usable_links(self) -> np.ndarray | None:
         cfg = self.config
@@ -309,6 +324,7 @@ class Simulation:
                 self.vel[robot] = 0.0
                 self.stalled[robot] = False
                 self.events.append({"t": round(self.t, 9), "kind": "lost", "robot": int(robot)})
+                self._regrouped()
 
     def _apply_roles(self, action: Action) -> None:
         if action.roles is None:
@@ -318,26 +334,33 @@ class Simulation:
             self.roles = roles
             self.leaders_max = int(roles.sum())
             return
-        for i in np.flatnonzero((roles != self.roles) & self.active):  # a lost robot changes no role
-            self.role_changes += 1
-            self.events.append({"t": round(self.t, 9), "kind": "role", "robot": int(i),
-                                "role": "leader" if roles[i] else "trooper"})
+        changed = roles != self.roles
+        if changed.any():
+            for i in np.flatnonzero(changed & self.active):  # a lost robot changes no role
+                self.role_changes += 1
+                self.events.append({"t": round(self.t, 9), "kind": "role", "robot": int(i),
+                                    "role": "leader" if roles[i] else "trooper"})
+            self.leaders_max = max(self.leaders_max, int(roles.sum()))
         self.roles = roles
-        self.leaders_max = max(self.leaders_max, int(roles.sum()))
 
     def _update_stalls(self) -> None:
         k = self.steps % self._stall_steps
         if self.steps >= self._stall_steps:
-            moved = np.hypot(*(self.xy - self._hist[k]).T) * self.resolution
-            has_frontier = np.array([b.n_frontier > 0 for b in self.beliefs])[self.team_of]
-            now = self.active & has_frontier & (moved < self.config.stall_distance)
-            for i in np.flatnonzero(now & ~self.stalled):
-                self.stalls += 1
-                self._stall_started[i] = self.t
-                self.events.append({"t": round(self.t, 9), "kind": "stall", "robot": int(i)})
-            for i in np.flatnonzero(~now & self.stalled):
-                self._stall_total += self.t - self._stall_started[i]
-            self.stalled = now
+            if len(self.beliefs) == 1:
+                has_frontier = self._one_team_has_frontier
+                has_frontier[0] = self.beliefs[0].n_frontier > 0
+            else:
+                has_frontier = np.array([b.n_frontier > 0 for b in self.beliefs])
+            now = self._stalled_next
+            if stalled_robots(self.xy, self._hist[k], self.active, self.team_of, has_frontier, self.resolution,
+                              self.config.stall_distance, self.stalled, now):
+                for i in np.flatnonzero(now & ~self.stalled):
+                    self.stalls += 1
+                    self._stall_started[i] = self.t
+                    self.events.append({"t": round(self.t, 9), "kind": "stall", "robot": int(i)})
+                for i in np.flatnonzero(~now & self.stalled):
+                    self._stall_total += self.t - self._stall_started[i]
+            self._stalled_next, self.stalled = self.stalled, now
         self._hist[k] = self.xy
 
     def stall_time_total(self) -> float:
@@ -346,7 +369,7 @@ class Simulation:
 
     def _no_reachable_frontier(self) -> bool:
         for team, belief in enumerate(self.beliefs):
-            robots = np.flatnonzero(self.active & (self.team_of == team))
+            robots = self._members[team]
             if len(robots) == 0 or belief.n_frontier == 0:
                 continue
             cells = np.floor(self.xy[robots][:, ::-1]).astype(np.int64)
@@ -362,7 +385,7 @@ class Simulation:
             self.termination = "complete"
         elif action.idle is not None and action.idle[self.active].all() and self._no_reachable_frontier():
             self.termination = "complete"
-        elif self.stalled[self.active].all() and self.t - self._last_new_t >= cfg.stall_time:
+        elif self.t - self._last_new_t >= cfg.stall_time and self.stalled[self.active].all():
             self.termination = "complete" if self._no_reachable_frontier() else "stalled"
         elif self.t >= cfg.t_max - 1e-9:
             self.termination = "timeout"
