@@ -14,26 +14,46 @@ lapsed searches by A* with the field's distances as the heuristic (they stay low
 Robots of one map that replan in the same step share one search from all frontier cells
 (:meth:`Planner.plan_many`).
 
+Two options change the paths (:class:`PathCost`; off by default, so the paper's leader is
+unchanged). *Clearance*: costmap inflation, the idea of the inflation layer of the ROS
+navigation ``costmap_2d``: a cell at distance ``d`` (cells, centre to centre) from its nearest
+known occupied cell (or the map's edge) costs ``weight * max(0, 1 - d / radius)`` extra per unit
+of length, a step ``u -> v`` of length ``l`` costs ``l (1 + (p(u) + p(v)) / 2)``, and the search
+is an exact Dijkstra (binary heap) on that cost. Unknown cells are not obstacles for the
+clearance (they are never entered either); since occupied cells only appear, a cell's
+clearance is final once no unknown cell lies closer than its nearest obstacle, and it is
+computed lazily, only for the cells a search reaches, and cached once final
+(:func:`_clear_d2`). Line-of-sight shortening then keeps a shortcut only where it comes no
+closer to walls than the stretch of path it replaces. *View poses*: a frontier target is seen
+from a cell within ``view`` cells of each of its unknown neighbours with a line of sight over
+known-free cells; the path ends at the closest such cell the search settled
+(:func:`_view_pose`). With either option each robot searches on its own: no frontier-field
+answers and no shared search (their distances are plain lengths), though a field's distances
+still guide A* under clearance alone (they stay lower bounds of any inflated cost).
+
 References
 ----------
 E. W. Dijkstra, "A note on two problems in connexion with graphs", 1959.
 P. E. Hart, N. J. Nilsson, B. Raphael, "A formal basis for the heuristic determination of
 minimum cost paths", 1968.
 B. Yamauchi, "Frontier-based exploration using multiple robots", Agents 1998.
+D. V. Lu, D. Hershberger, W. D. Smart, "Layered costmaps for context-sensitive navigation",
+IROS 2014 (the inflation layer of ROS ``costmap_2d``).
 """
 
 from __future__ import annotations
 
 import math
+from dataclasses import dataclass
 
 import numpy as np
 from numba import njit
 
 from .bitmap import bit, bitmap, clear_bit, set_bit, set_bits, unpack
 from .frontier_field import FrontierField, descend, encode_field
-from .segment import EPS_PLAN, segment_free
+from .segment import EPS_PLAN, NO_HIT, segment_free, segment_hit
 
-__all__ = ["Planner"]
+__all__ = ["Planner", "PathCost", "shorten", "shorten_clear"]
 
 _SQRT2 = math.sqrt(2.0)
 _MAX_SID = 1 << 30  # search ids before the state array is cleared (state values stay < 2**62)
@@ -46,6 +66,8 @@ _NO_FIELD = np.empty(0, dtype=np.uint8)
 _NO_BOUND = np.empty(0, dtype=np.float32)
 _UNBOUNDED = 1 << 62  # a search budget that never runs out (passed as np.int64: a literal compiles anew)
 _NO_SOURCES = np.empty(0, dtype=np.int64)
+_NO_CLR = np.empty(0, dtype=np.int32)
+_NO_OFF = np.empty(0, dtype=np.int64)
 _SHARED_BACKOFF_MAX = 64  # most calls a shared search that did not pay is left out
 
 
@@ -461,6 +483,382 @@ def _plan_many(
     return targets, offsets, out, settled, shared, n_shared
 
 
+# ------------------------------------------------------------------ clearance and view poses
+@dataclass(frozen=True)
+class PathCost:
+    """How a search weighs paths, in cells (see the module docstring).
+
+    ``radius``: inflation radius (0: plain path length); ``weight``: extra cost per unit of
+    length at a wall (falling linearly to 0 at ``radius``); ``view``: view-pose range (0: paths
+    end at the target cell itself).
+    """
+
+    radius: float = 0.0
+    weight: float = 0.0
+    view: float = 0.0
+
+    @property
+    def inflated(self) -> bool:
+        return self.radius > 0.0 and self.weight > 0.0
+
+    @property
+    def plain(self) -> bool:
+        """True when the options change nothing: the planner's usual searches answer."""
+        return not self.inflated and self.view <= 0.0
+
+
+def disc_offsets(radius: float) -> tuple[np.ndarray, np.ndarray, np.ndarray, int]:
+    """Row and column offsets of the cells whose centre lies closer than ``radius`` cells to the
+    origin's, sorted by squared distance (then row, column), the squared distances, and the
+    value that stands for "nothing closer than ``radius``" (an integer above ``radius ** 2``)."""
+    k = int(math.ceil(radius))
+    dr, dc = np.mgrid[-k : k + 1, -k : k + 1]
+    d2 = (dr * dr + dc * dc).ravel()
+    keep = d2 < radius * radius
+    dr, dc, d2 = dr.ravel()[keep], dc.ravel()[keep], d2[keep]
+    order = np.lexsort((dc, dr, d2))
+    return (dr[order].astype(np.int64), dc[order].astype(np.int64), d2[order].astype(np.int64),
+            int(math.floor(radius * radius)) + 1)
+
+
+@njit(cache=True)
+def _clear_d2(kf: np.ndarray, h: int, w: int, v: int, clr: np.ndarray, odr: np.ndarray, odc: np.ndarray,
+              od2: np.ndarray, cap: int) -> int:
+    """Squared distance (cells, centre to centre) from the flat cell ``v`` to its nearest known
+    occupied cell or to the outside of the map, ``cap`` when none is within the offsets' disc.
+
+    ``clr`` caches final values as ``d2 + 1`` (0: not final yet). A value is final once no
+    unknown cell lies closer than the obstacle found (or within the disc when none is): cells
+    only ever become known, so nothing can come closer then."""
+    c = clr[v]
+    if c > 0:
+        return c - 1
+    r = v // w
+    col = v - r * w
+    final = True
+    d2 = cap
+    for k in range(od2.shape[0]):
+        rr = r + odr[k]
+        cc = col + odc[k]
+        if rr < 0 or rr >= h or cc < 0 or cc >= w:
+            d2 = od2[k]
+            break
+        s = kf[rr * w + cc]
+        if s > 0:
+            d2 = od2[k]
+            break
+        if s < 0:
+            final = False
+    if final:
+        clr[v] = d2 + 1
+    return d2
+
+
+@njit(cache=True)
+def _penalty(d2: int, radius: float, weight: float) -> float:
+    """Extra cost per unit of length at squared clearance ``d2``: ``weight * max(0, 1 - d / radius)``."""
+    d = math.sqrt(d2)
+    return weight * (1.0 - d / radius) if d < radius else 0.0
+
+
+@njit(cache=True)
+def _cell_penalty(kf: np.ndarray, h: int, w: int, v: int, clr: np.ndarray, odr: np.ndarray, odc: np.ndarray,
+                  od2: np.ndarray, cap: int, radius: float, weight: float) -> float:
+    if weight <= 0.0 or od2.shape[0] == 0:
+        return 0.0
+    return _penalty(_clear_d2(kf, h, w, v, clr, odr, odc, od2, cap), radius, weight)
+
+
+@njit(cache=True)
+def _search_costed(
+    known: np.ndarray, goal: np.ndarray, starts: np.ndarray, goals: int, bound: np.ndarray, dist: np.ndarray,
+    parent: np.ndarray, state: np.ndarray, base: int, max_cost: float, clr: np.ndarray, odr: np.ndarray,
+    odc: np.ndarray, od2: np.ndarray, cap: int, radius: float, weight: float, pen: np.ndarray,
+) -> tuple[int, int]:
+    """Dijkstra (binary heap on ``(cost, cell)``) from the flat cells ``starts`` over the
+    known-free 8-connected cells, a step ``u -> v`` of length ``l`` costing
+    ``l * (1 + (pen[u] + pen[v]) / 2)`` with the clearance penalties of :func:`_cell_penalty`
+    (computed when a cell is first reached, into ``pen``). Returns ``(result, cells expanded)``.
+
+    With ``goals == 1`` the result is the goal cell (``goal`` bitmap) of least cost, the lowest
+    flat index among equally cheap ones, or -1; with ``goals == 0`` every cell of cost up to
+    ``max_cost`` is settled and the result is -1. ``bound`` (empty: none) is a lower bound per
+    cell of its plain path length to the closest goal, which makes this A*; the cost is never
+    below the length, so it stays a lower bound, and a cell whose cost improves after it was
+    expanded is expanded again (the rounded bound is not quite consistent). ``state`` as in
+    :func:`_search_cells`: ``base - 1`` expanded, ``base`` reached.
+    """
+    h, w = known.shape
+    kf = known.reshape(-1)
+    guided = bound.shape[0] > 0
+    keys = np.empty(1024, dtype=np.float64)
+    cells = np.empty(1024, dtype=np.int64)
+    size = 0
+    settled = base - 1
+    for s in starts:
+        if state[s] >= settled:
+            continue
+        dist[s] = 0.0
+        parent[s] = -1
+        state[s] = base
+        pen[s] = _cell_penalty(kf, h, w, s, clr, odr, odc, od2, cap, radius, weight)
+        kv = bound[s] if guided else 0.0
+        if size == keys.shape[0]:
+            keys = np.concatenate((keys, np.empty(size, dtype=np.float64)))
+            cells = np.concatenate((cells, np.empty(size, dtype=np.int64)))
+        i = size
+        size += 1
+        while i > 0:
+            j = (i - 1) // 2
+            if kv < keys[j] or (kv == keys[j] and s < cells[j]):
+                keys[i], cells[i] = keys[j], cells[j]
+                i = j
+            else:
+                break
+        keys[i], cells[i] = kv, s
+    n_expanded = 0
+    cand = np.empty(8, dtype=np.int64)
+    while size > 0:
+        f, u = keys[0], cells[0]  # pop the smallest (key, cell)
+        size -= 1
+        kl, cl = keys[size], cells[size]
+        i = 0
+        while True:
+            j = 2 * i + 1
+            if j >= size:
+                break
+            if j + 1 < size and (keys[j + 1] < keys[j] or (keys[j + 1] == keys[j] and cells[j + 1] < cells[j])):
+                j += 1
+            if keys[j] < kl or (keys[j] == kl and cells[j] < cl):
+                keys[i], cells[i] = keys[j], cells[j]
+                i = j
+            else:
+                break
+        keys[i], cells[i] = kl, cl
+        du = dist[u]
+        if f != du + (bound[u] if guided else 0.0):
+            continue  # superseded by a cheaper way to u
+        if du > max_cost:
+            break
+        state[u] = settled
+        r = u // w
+        c = u - r * w
+        if goals == 1 and bit(goal, r, c):
+            return u, n_expanded
+        n_expanded += 1
+        m, m_straight = _neighbours(kf, u, r, c, h, w, cand)
+        pu = pen[u]
+        for k in range(m):
+            v = cand[k]
+            st = state[v]
+            if st < settled:
+                pen[v] = _cell_penalty(kf, h, w, v, clr, odr, odc, od2, cap, radius, weight)
+            nd = du + (1.0 if k < m_straight else _SQRT2) * (1.0 + 0.5 * (pu + pen[v]))
+            if st >= settled and nd >= dist[v]:
+                continue
+            dist[v] = nd
+            parent[v] = u
+            state[v] = base
+            if size == keys.shape[0]:
+                keys = np.concatenate((keys, np.empty(size, dtype=np.float64)))
+                cells = np.concatenate((cells, np.empty(size, dtype=np.int64)))
+            kv = nd + (bound[v] if guided else 0.0)
+            i = size  # push (kv, v)
+            size += 1
+            while i > 0:
+                j = (i - 1) // 2
+                if kv < keys[j] or (kv == keys[j] and v < cells[j]):
+                    keys[i], cells[i] = keys[j], cells[j]
+                    i = j
+                else:
+                    break
+            keys[i], cells[i] = kv, v
+    return -1, n_expanded
+
+
+@njit(cache=True)
+def _sees_all(known: np.ndarray, px: float, py: float, unknown: np.ndarray, m: int, view: float) -> bool:
+    """Whether each of the ``m`` flat cells ``unknown`` lies within ``view`` cells of the point
+    ``(px, py)`` with a line of sight over known-free cells (the end cell itself excepted)."""
+    w = known.shape[1]
+    for k in range(m):
+        ux = unknown[k] % w + 0.5
+        uy = unknown[k] // w + 0.5
+        if math.hypot(ux - px, uy - py) > view:
+            return False
+        if segment_hit(known, px, py, ux, uy, True, EPS_PLAN)[0] != NO_HIT:
+            return False
+    return True
+
+
+@njit(cache=True)
+def _unknown_neighbours(known: np.ndarray, target: int, out: np.ndarray) -> int:
+    h, w = known.shape
+    tr = target // w
+    tc = target - tr * w
+    m = 0
+    for dr in range(-1, 2):
+        for dc in range(-1, 2):
+            rr = tr + dr
+            cc = tc + dc
+            if (dr != 0 or dc != 0) and 0 <= rr < h and 0 <= cc < w and known[rr, cc] < 0:
+                out[m] = rr * w + cc
+                m += 1
+    return m
+
+
+@njit(cache=True)
+def _view_pose(known: np.ndarray, target: int, start: int, view: float, dist: np.ndarray, state: np.ndarray,
+               settled: int) -> int:
+    """The closest cell (least ``dist``, then lowest index) among those the last search settled
+    (``state == settled``) from which every unknown 8-neighbour of ``target`` is seen
+    (:func:`_sees_all` from the cell's centre), if it is cheaper to reach than ``target``;
+    otherwise, and when that cell is ``start`` (the robot scanned from there and still left
+    the target a frontier), ``target`` itself.
+
+    Every cell cheaper than the target was settled by a search that stopped at the target, so
+    this is the closest such pose of all, or the target."""
+    h, w = known.shape
+    unknown = np.empty(8, dtype=np.int64)
+    m = _unknown_neighbours(known, target, unknown)
+    if m == 0:
+        return target
+    tr = target // w
+    tc = target - tr * w
+    k = int(math.ceil(view)) + 2
+    r0, r1 = max(0, tr - k), min(h - 1, tr + k)
+    c0, c1 = max(0, tc - k), min(w - 1, tc + k)
+    n = 0
+    cand = np.empty((r1 - r0 + 1) * (c1 - c0 + 1), dtype=np.int64)
+    limit = dist[target]
+    for r in range(r0, r1 + 1):
+        for c in range(c0, c1 + 1):
+            v = r * w + c
+            if state[v] == settled and dist[v] < limit:
+                cand[n] = v
+                n += 1
+    keys = np.empty(n, dtype=np.float64)
+    for j in range(n):
+        keys[j] = dist[cand[j]]
+    order = np.argsort(keys, kind="mergesort")  # stable: equal costs keep the lower index first
+    for j in range(n):
+        v = cand[order[j]]
+        if _sees_all(known, v % w + 0.5, v // w + 0.5, unknown, m, view):
+            return target if v == start else v
+    return target
+
+
+@njit(cache=True)
+def _segment_worst(kf: np.ndarray, h: int, w: int, x0: float, y0: float, x1: float, y1: float, clr: np.ndarray,
+                   odr: np.ndarray, odc: np.ndarray, od2: np.ndarray, cap: int, radius: float,
+                   weight: float) -> float:
+    """The largest clearance penalty of the cells the segment passes through (a traversal in the
+    manner of :mod:`troopers.segment`; at a corner both side cells count)."""
+    cx = int(math.floor(x0))
+    cy = int(math.floor(y0))
+    ex = int(math.floor(x1))
+    ey = int(math.floor(y1))
+    worst = _cell_penalty(kf, h, w, cy * w + cx, clr, odr, odc, od2, cap, radius, weight)
+    dx = x1 - x0
+    dy = y1 - y0
+    sx = 1 if dx > 0 else (-1 if dx < 0 else 0)
+    sy = 1 if dy > 0 else (-1 if dy < 0 else 0)
+    tdx = abs(1.0 / dx) if dx != 0 else np.inf
+    tdy = abs(1.0 / dy) if dy != 0 else np.inf
+    tmx = ((cx + 1 - x0) / dx if dx > 0 else (cx - x0) / dx) if dx != 0 else np.inf
+    tmy = ((cy + 1 - y0) / dy if dy > 0 else (cy - y0) / dy) if dy != 0 else np.inf
+    length = math.hypot(dx, dy)
+    teps = EPS_PLAN / length if length > 0 else 0.0
+    kx = abs(ex - cx)
+    ky = abs(ey - cy)
+    while kx > 0 or ky > 0:
+        if kx > 0 and ky > 0 and abs(tmx - tmy) <= teps:
+            for v in (cy * w + cx + sx, (cy + sy) * w + cx):
+                worst = max(worst, _cell_penalty(kf, h, w, v, clr, odr, odc, od2, cap, radius, weight))
+            cx += sx
+            cy += sy
+            tmx += tdx
+            tmy += tdy
+            kx -= 1
+            ky -= 1
+        elif ky == 0 or (kx > 0 and tmx < tmy):
+            cx += sx
+            tmx += tdx
+            kx -= 1
+        else:
+            cy += sy
+            tmy += tdy
+            ky -= 1
+        if cx < 0 or cy < 0 or cx >= w or cy >= h:
+            return np.inf
+        worst = max(worst, _cell_penalty(kf, h, w, cy * w + cx, clr, odr, odc, od2, cap, radius, weight))
+    return worst
+
+
+@njit(cache=True)
+def shorten_clear(known: np.ndarray, x0: float, y0: float, cells: np.ndarray, clr: np.ndarray, odr: np.ndarray,
+                  odc: np.ndarray, od2: np.ndarray, cap: int, radius: float, weight: float) -> np.ndarray:
+    """:func:`shorten` that keeps the margin: a shortcut from the current way point (or the
+    start point) to path cell ``j`` is taken only when its segment is known free and none of the
+    cells it passes through has a larger clearance penalty than the worst cell of the stretch
+    of path it replaces (start cell included), so it comes no closer to a wall than that path."""
+    h, w = known.shape
+    kf = known.reshape(-1)
+    m = cells.shape[0]
+    pp = np.empty(m, dtype=np.float64)
+    for j in range(m):
+        pp[j] = _cell_penalty(kf, h, w, cells[j], clr, odr, odc, od2, cap, radius, weight)
+    start_pen = _cell_penalty(kf, h, w, int(math.floor(y0)) * w + int(math.floor(x0)), clr, odr, odc, od2, cap,
+                              radius, weight)
+    out = np.empty((m, 2), dtype=np.float64)
+    k = 0
+    ax, ay = x0, y0
+    anchor_pen = start_pen
+    i = -1
+    while i < m - 1:
+        lo = i + 1
+        hi = m
+        step = 1
+        while lo < m - 1:
+            cand = min(lo + step, m - 1)
+            if _shortcut_ok(known, kf, h, w, ax, ay, cells, pp, anchor_pen, i, cand, clr, odr, odc, od2, cap, radius,
+                            weight):
+                lo = cand
+                step *= 2
+            else:
+                hi = cand
+                break
+        while hi - lo > 1:
+            mid = (lo + hi) // 2
+            if _shortcut_ok(known, kf, h, w, ax, ay, cells, pp, anchor_pen, i, mid, clr, odr, odc, od2, cap, radius,
+                            weight):
+                lo = mid
+            else:
+                hi = mid
+        ax = cells[lo] % w + 0.5
+        ay = cells[lo] // w + 0.5
+        anchor_pen = pp[lo]
+        out[k, 0] = ax
+        out[k, 1] = ay
+        k += 1
+        i = lo
+    return out[:k].copy()
+
+
+@njit(cache=True)
+def _shortcut_ok(known: np.ndarray, kf: np.ndarray, h: int, w: int, ax: float, ay: float, cells: np.ndarray,
+                 pp: np.ndarray, anchor_pen: float, i: int, j: int, clr: np.ndarray, odr: np.ndarray, odc: np.ndarray,
+                 od2: np.ndarray, cap: int, radius: float, weight: float) -> bool:
+    if not _visible(known, ax, ay, cells[j]):
+        return False
+    allowed = anchor_pen
+    for k in range(i + 1, j + 1):
+        allowed = max(allowed, pp[k])
+    bx = cells[j] % w + 0.5
+    by = cells[j] // w + 0.5
+    return _segment_worst(kf, h, w, ax, ay, bx, by, clr, odr, odc, od2, cap, radius, weight) <= allowed + 1e-12
+
+
 class _FieldRecord:
     """Per belief array: its frontier field (or None), the search work done since it was built,
     and what a robot's own search on it costs lately."""
@@ -472,6 +870,14 @@ class _FieldRecord:
         self.search_cost = float(_CHEAP)  # running mean of the cells a robot's own search settles
         self.shared_skip = 0  # calls of plan_many left without a shared search
         self._backoff = 0
+        self.clearance: dict[float, np.ndarray] = {}  # inflation radius -> cache of _clear_d2
+
+    def clearance_cache(self, radius: float) -> np.ndarray:
+        """The final clearances of this belief for ``radius`` (:func:`_clear_d2`); zeros at first."""
+        clr = self.clearance.get(radius)
+        if clr is None:
+            clr = self.clearance[radius] = np.zeros(self.known.size, dtype=np.int32)
+        return clr
 
     def shared_paid(self, cells: int, answered: int) -> None:
         """Book a shared search: one that cost more per robot it answered than their own searches
@@ -503,6 +909,69 @@ class Planner:
         self._fields: list[_FieldRecord] = []
         self.fields_built = 0
         self._last_from_field = False
+        self._pen: np.ndarray | None = None  # clearance penalty per cell reached by a costed search
+        self._offsets: dict[float, tuple] = {}  # inflation radius -> disc_offsets
+
+    # ------------------------------------------------------------------ clearance and view poses
+    def _cost_args(self, known: np.ndarray, cost: PathCost) -> tuple:
+        """The clearance arguments of the costed kernels for ``cost`` on the belief ``known``."""
+        if not cost.inflated:
+            return _NO_CLR, _NO_OFF, _NO_OFF, _NO_OFF, np.int64(0), 0.0, 0.0
+        offs = self._offsets.get(cost.radius)
+        if offs is None:
+            offs = self._offsets[cost.radius] = disc_offsets(cost.radius)
+        odr, odc, od2, cap = offs
+        return (self._record(known).clearance_cache(cost.radius), odr, odc, od2, np.int64(cap), float(cost.radius),
+                float(cost.weight))
+
+    def _pens(self) -> np.ndarray:
+        if self._pen is None:
+            self._pen = np.empty(self.shape[0] * self.shape[1], dtype=np.float64)
+        return self._pen
+
+    def _search_cost(self, known: np.ndarray, goal: np.ndarray, starts: np.ndarray, goals: int, cost: PathCost,
+                     bound: np.ndarray = _NO_BOUND, max_cost: float = math.inf) -> tuple[int, int]:
+        base = self._next_base()
+        return _search_costed(known, goal, starts, np.int64(goals), bound, self._dist, self._parent, self._state,
+                              base, float(max_cost), *self._cost_args(known, cost), self._pens())
+
+    def _goal_of(self, known: np.ndarray, target: int, start: int, cost: PathCost) -> int:
+        """Where the path of the last search to ``target`` ends: its view pose, or the target."""
+        if cost.view <= 0.0:
+            return target
+        return int(_view_pose(known, np.int64(target), np.int64(start), float(cost.view), self._dist, self._state,
+                              np.int64((self._sid << 32) - 1)))
+
+    def _waypoints(self, known: np.ndarray, x: float, y: float, cells: np.ndarray, cost: PathCost | None) -> np.ndarray:
+        if cost is None or not cost.inflated:
+            return shorten(known, x, y, cells)
+        clr, odr, odc, od2, cap, radius, weight = self._cost_args(known, cost)
+        return shorten_clear(known, x, y, cells, clr, odr, odc, od2, cap, radius, weight)
+
+    def _plan_costed(self, known: np.ndarray, fr_bits: np.ndarray, xy: np.ndarray, robots: np.ndarray,
+                     cost: PathCost, rec: "_FieldRecord", frontier_cells: np.ndarray | None,
+                     ) -> list[tuple[int, np.ndarray | None]]:
+        """:meth:`plan_many` under ``cost``: one search per robot (A* on the field's bound where
+        there is one and no view poses are asked for), then its view pose and the shortening."""
+        out: list[tuple[int, np.ndarray | None]] = []
+        w = self.shape[1]
+        guided = cost.view <= 0.0
+        for i in robots.tolist():
+            x, y = float(xy[i, 0]), float(xy[i, 1])
+            start = int(math.floor(y)) * w + int(math.floor(x))
+            bound = rec.field.bound if guided and rec.field is not None else _NO_BOUND
+            t, n = self._search_cost(known, fr_bits, np.array([start], dtype=np.int64), 1, cost, bound)
+            if guided:
+                rec.work += max(int(n) - _CHEAP, 0)
+            if t < 0:
+                out.append((-1, None))
+                continue
+            goal = self._goal_of(known, int(t), start, cost)
+            out.append((int(t), self._waypoints(known, x, y, _trace(self._parent, goal), cost)))
+        self._last_from_field = False
+        if guided and rec.work >= (_FIELD_RENT * rec.field.size if rec.field is not None else _FIRST_FIELD):
+            self._build_field(rec, fr_bits, frontier_cells)
+        return out
 
     def _next_base(self) -> int:
         """The ``base`` of a new search (see :func:`_dijkstra`)."""
@@ -540,7 +1009,7 @@ class Planner:
         return float(self._dist[target])
 
     def plan(
-        self, known: np.ndarray, fr_bits: np.ndarray, xy: tuple[float, float]
+        self, known: np.ndarray, fr_bits: np.ndarray, xy: tuple[float, float], cost: PathCost | None = None
     ) -> tuple[int, np.ndarray | None]:
         """Nearest frontier from the point ``xy`` (cell coordinates) and the shortened path to it.
 
@@ -550,8 +1019,11 @@ class Planner:
         there is one); a field is (re)built once the searches of this belief have settled
         ``_FIELD_RENT`` times more cells (beyond ``_CHEAP`` each) than the last build did. Of
         several equally close frontier cells, which one is taken depends on what answered.
+        With a ``cost`` (:class:`PathCost`) that is not plain, "closest" is by that cost and the
+        path may end at a view pose of the target (:meth:`plan_many`).
         """
-        return self.plan_many(known, fr_bits, np.array([xy], dtype=np.float64), np.zeros(1, dtype=np.int64))[0]
+        return self.plan_many(known, fr_bits, np.array([xy], dtype=np.float64), np.zeros(1, dtype=np.int64),
+                              cost=cost)[0]
 
     # ------------------------------------------------------------------ frontier fields
     def _record(self, known: np.ndarray) -> "_FieldRecord":
@@ -585,7 +1057,7 @@ class Planner:
 
     def plan_many(
         self, known: np.ndarray, fr_bits: np.ndarray, xy: np.ndarray, robots: np.ndarray,
-        frontier_cells: np.ndarray | None = None,
+        frontier_cells: np.ndarray | None = None, cost: PathCost | None = None,
     ) -> list[tuple[int, np.ndarray | None]]:
         """:meth:`plan` for the robots ``robots`` at ``xy[robots]`` (cell coordinates), all
         sharing the map ``known``, in one compiled call; one ``(target, waypoints)`` per robot.
@@ -598,6 +1070,10 @@ class Planner:
         and the robots it did not reach search on their own (:func:`_plan_many`). Where shared
         searches do not pay (robots far apart, a long frontier), they are tried ever more rarely
         (:meth:`_FieldRecord.shared_paid`).
+
+        A ``cost`` that is not plain (:class:`PathCost`: clearance, view poses) takes the target
+        of least cost, one search per robot (:meth:`_plan_costed`); the target returned is
+        still the frontier cell, the way points may end at its view pose.
         """
         robots = np.asarray(robots, dtype=np.int64)
         if len(robots) == 0:
@@ -605,6 +1081,9 @@ class Planner:
         known = np.ascontiguousarray(known)
         fr_bits = np.ascontiguousarray(fr_bits)
         rec = self._record(known)
+        if cost is not None and not cost.plain:
+            return self._plan_costed(known, fr_bits, np.ascontiguousarray(xy, dtype=np.float64), robots, cost, rec,
+                                     frontier_cells)
         codes, bound = (rec.field.codes, rec.field.bound) if rec.field is not None else (_NO_FIELD, _NO_BOUND)
         if self._sid + len(robots) + 1 >= _MAX_SID:
             self._state[:] = 0
@@ -647,31 +1126,48 @@ class Planner:
     def _start(self, xy: tuple[float, float]) -> np.ndarray:
         return np.array([int(math.floor(xy[1])) * self.shape[1] + int(math.floor(xy[0]))], dtype=np.int64)
 
-    def nearest_target(self, known: np.ndarray, targets: np.ndarray, xy: tuple[float, float]) -> int:
-        """Position in ``targets`` (flat cells) of the one closest by path length from the point
-        ``xy`` (cell coordinates), or -1 when none is reachable. The search stops at the first
-        target it settles; :meth:`distance_to` and :meth:`waypoints_to` then read it."""
+    def nearest_target(self, known: np.ndarray, targets: np.ndarray, xy: tuple[float, float],
+                       cost: PathCost | None = None) -> int:
+        """Position in ``targets`` (flat cells) of the one closest by path length (or of least
+        ``cost``) from the point ``xy`` (cell coordinates), or -1 when none is reachable. The
+        search stops at the first target it settles; :meth:`distance_to` and
+        :meth:`waypoints_to` then read it."""
         mark = self._marks()
         w = self.shape[1]
         targets = np.asarray(targets, dtype=np.int64)
         set_bits(mark, targets // w, targets % w)
         try:
-            found = self._search(known, mark, self._start(xy), True)
+            if cost is not None and not cost.plain:
+                found = self._search_cost(np.ascontiguousarray(known), mark, self._start(xy), 1, cost)[0]
+            else:
+                found = self._search(known, mark, self._start(xy), True)
             return -1 if found < 0 else int(np.flatnonzero(targets == found)[0])
         finally:
             mark[targets // w, (targets % w) >> 3] = 0
 
     def distances_within(
-        self, known: np.ndarray, targets: np.ndarray, xy: tuple[float, float], radius: float = math.inf
+        self, known: np.ndarray, targets: np.ndarray, xy: tuple[float, float], radius: float = math.inf,
+        cost: PathCost | None = None,
     ) -> np.ndarray:
-        """Path lengths (cells) from the point ``xy`` to the flat cells ``targets``: the search
-        settles only the cells within ``radius`` cells, so farther or unreachable targets get
-        ``inf``. :meth:`waypoints_to` then works for every target with a finite distance."""
+        """Path lengths (cells; with a ``cost``, its cost) from the point ``xy`` to the flat
+        cells ``targets``: the search settles only the cells within ``radius``, so farther or
+        unreachable targets get ``inf``. :meth:`waypoints_to` then works for every target with
+        a finite distance."""
+        if cost is not None and not cost.plain:
+            self._search_cost(np.ascontiguousarray(known), self._marks(), self._start(xy), 0, cost,
+                              max_cost=float(radius))
+            base = self._sid << 32
+            return np.where(self._state[targets] == base - 1, self._dist[targets], np.inf)
         base = self._next_base()
         _dijkstra(np.ascontiguousarray(known), self._marks(), self._start(xy), False, self._dist, self._parent,
                   self._state, base, self._queue, float(radius))
         return np.where(self._state[targets] == base - 1, self._dist[targets], np.inf)
 
-    def waypoints_to(self, known: np.ndarray, xy: tuple[float, float], target: int) -> np.ndarray:
-        """Shortened way points from the point ``xy`` to ``target``, reached by the last search."""
-        return shorten(np.ascontiguousarray(known), float(xy[0]), float(xy[1]), _trace(self._parent, target))
+    def waypoints_to(self, known: np.ndarray, xy: tuple[float, float], target: int,
+                     cost: PathCost | None = None) -> np.ndarray:
+        """Shortened way points from the point ``xy`` to ``target``, reached by the last search;
+        with a ``cost``, shortened keeping the margin, and ending at the target's view pose
+        when it asks for view poses (the last search must then have been under that cost)."""
+        known = np.ascontiguousarray(known)
+        goal = target if cost is None else self._goal_of(known, int(target), int(self._start(xy)[0]), cost)
+        return self._waypoints(known, float(xy[0]), float(xy[1]), _trace(self._parent, goal), cost)

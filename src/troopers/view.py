@@ -26,6 +26,8 @@ import numpy as np
 from .segment import EPS_PLAN, segment_free
 from .team import pairwise_line_of_sight
 
+from .planning import PathCost
+
 if TYPE_CHECKING:
     from .belief import BeliefMap
     from .planning import Planner
@@ -53,9 +55,11 @@ class Route:
         ``(k, 2)`` way points in world metres, from the robot's position (excluded) to the
         target cell's centre, shortened by line of sight.
     distance
-        The length [m] of the shortest grid path the search found, when the query measured it
-        (:meth:`Planning.closest_of`, :meth:`Planning.route_to`); None for the answers of
-        :meth:`Planning.closest_frontier`, which may come from a precomputed frontier field.
+        The length [m] of the shortest grid path the search found to ``target``, when the query
+        measured it (:meth:`Planning.closest_of`, :meth:`Planning.route_to`); under a clearance
+        cost (:meth:`Planning.cost`) its cost in metres of plain path (at least the length).
+        None for the answers of :meth:`Planning.closest_frontier`, which may come from a
+        precomputed frontier field.
     index
         Position of ``target`` in the targets the query was given (-1 when it was not given any).
     """
@@ -110,7 +114,10 @@ class BeliefView:
 class Planning:
     """Shortest paths over a sub-team's known-free cells (8-connected, no corner cutting), as
     the leader of Renzaglia & Martinelli (SSRR 2010, section III-A) plans them; see
-    :class:`~troopers.planning.Planner` for the search and its speed-ups."""
+    :class:`~troopers.planning.Planner` for the search and its speed-ups.
+
+    Every query takes an optional ``cost`` (:meth:`cost`): paths that keep a margin from
+    walls, and routes that end at a view pose of the target instead of the target itself."""
 
     def __init__(self, sim: "Simulation"):
         self._sim = sim
@@ -126,13 +133,25 @@ class Planning:
     def _route(self, target: int, cells: np.ndarray, distance: float | None = None, index: int = -1) -> Route:
         return Route(int(target), read_only(self._sim.grid.to_world(cells)), distance, index, read_only(cells))
 
-    # ------------------------------------------------------------------ queries
-    def closest_frontier(self, robot: int) -> Route | None:
-        """The route to ``robot``'s closest frontier cell by path length; None when its map has
-        no reachable frontier."""
-        return self.closest_frontiers(np.array([robot]))[int(robot)]
+    def cost(self, clearance: float = 0.0, clearance_weight: float = 0.0, view_margin: float | None = None,
+             ) -> PathCost | None:
+        """The planner's cost for these options: ``clearance`` [m] the inflation radius and
+        ``clearance_weight`` the extra cost per metre at a wall (either 0: plain lengths);
+        ``view_margin`` [m], when given, asks for view poses seen within ``sensor_range -
+        view_margin``. None when nothing is asked for."""
+        res = self._sim.resolution
+        view = 0.0 if view_margin is None else max(self._sim.config.sensor_range - view_margin, 0.0) / res
+        cost = PathCost(clearance / res if clearance_weight > 0 else 0.0, clearance_weight if clearance > 0 else 0.0,
+                        view)
+        return None if cost.plain else cost
 
-    def closest_frontiers(self, robots: np.ndarray) -> dict[int, Route | None]:
+    # ------------------------------------------------------------------ queries
+    def closest_frontier(self, robot: int, cost: PathCost | None = None) -> Route | None:
+        """The route to ``robot``'s closest frontier cell by path length (or least ``cost``);
+        None when its map has no reachable frontier."""
+        return self.closest_frontiers(np.array([robot]), cost)[int(robot)]
+
+    def closest_frontiers(self, robots: np.ndarray, cost: PathCost | None = None) -> dict[int, Route | None]:
         """:meth:`closest_frontier` for several robots; robots of one map that ask together
         share one search where that is cheaper (:meth:`~troopers.planning.Planner.plan_many`)."""
         sim = self._sim
@@ -141,36 +160,37 @@ class Planning:
         for team in np.unique(sim.team_of[robots]):
             mine = robots[sim.team_of[robots] == team]
             b = sim.beliefs[team]
-            answers = self._planner.plan_many(b.known, b.frontier_bits, sim.xy, mine, b.frontier_flat())
+            answers = self._planner.plan_many(b.known, b.frontier_bits, sim.xy, mine, b.frontier_flat(), cost)
             for i, (target, wps) in zip(mine.tolist(), answers):
                 out[i] = None if target < 0 else self._route(target, wps)
         return out
 
-    def closest_of(self, robot: int, targets: np.ndarray) -> Route | None:
+    def closest_of(self, robot: int, targets: np.ndarray, cost: PathCost | None = None) -> Route | None:
         """The route to whichever of ``targets`` (flat cells) is closest to ``robot`` by path
         length (:attr:`Route.index` says which); None when none is reachable."""
         targets = np.asarray(targets, dtype=np.int64)
         if len(targets) == 0:
             return None
         known, xy = self._map(robot).known, self._xy(robot)
-        k = self._planner.nearest_target(known, targets, xy)
+        k = self._planner.nearest_target(known, targets, xy, cost)
         if k < 0:
             return None
         t = int(targets[k])
         distance = self._planner.distance_to(t) * self._sim.resolution
-        return self._route(t, self._planner.waypoints_to(known, xy, t), distance, k)
+        return self._route(t, self._planner.waypoints_to(known, xy, t, cost), distance, k)
 
-    def route_to(self, robot: int, target: int) -> Route | None:
+    def route_to(self, robot: int, target: int, cost: PathCost | None = None) -> Route | None:
         """The route from ``robot`` to the flat cell ``target``; None when it is unreachable."""
-        return self.closest_of(robot, np.array([target]))
+        return self.closest_of(robot, np.array([target]), cost)
 
-    def distances(self, robot: int, targets: np.ndarray, radius: float = math.inf) -> np.ndarray:
+    def distances(self, robot: int, targets: np.ndarray, radius: float = math.inf,
+                  cost: PathCost | None = None) -> np.ndarray:
         """Path lengths [m] from ``robot`` to each of ``targets`` (flat cells); ``inf`` for the
         unreachable ones and, with ``radius`` [m], for those farther than it (the search then
         stops there, so its cost follows the radius, not the map)."""
         known, xy = self._map(robot).known, self._xy(robot)
         cells = self._planner.distances_within(known, np.asarray(targets, dtype=np.int64), xy,
-                                               radius / self._sim.resolution)
+                                               radius / self._sim.resolution, cost)
         return cells * self._sim.resolution
 
     def distance_field(self, robot: int) -> np.ndarray:

@@ -23,7 +23,7 @@ from ..errors import ScenarioError
 from ..params import R_LEAD, FieldParams
 from .base import LEADER, TROOPER, Action
 from .field import field_forces
-from .planned import FrontierChaser
+from .planned import FrontierChaser, PathOptions
 
 if TYPE_CHECKING:
     from ..view import TeamView
@@ -121,6 +121,10 @@ class LeaderTroopers:
         can talk to, directly or through its sub-team) or ``"range"`` (any leader within
         ``r_lead``, links or not). With links by range alone and ``r_lead <= comm_range`` the two
         agree; they differ when walls or link losses cut links.
+    clearance, clearance_weight, view_poses, view_margin
+        The leaders' path options (:class:`~troopers.policies.planned.PathOptions`); off by
+        default, so that a leader takes the paper's closest frontier by a shortest path. With
+        them, its target is the frontier of least cost and its path may end at a view pose.
     **field
         The potential field's parameters (:class:`~troopers.fields.FieldParams`).
     """
@@ -128,7 +132,8 @@ class LeaderTroopers:
     name = "leader"
 
     def __init__(self, r_lead: float = R_LEAD, single_leader: bool = False, always_closest: bool = False,
-                 detection: str = "sub-team", **field: float):
+                 detection: str = "sub-team", clearance: float = 0.0, clearance_weight: float = 2.0,
+                 view_poses: bool = False, view_margin: float = 0.25, **field: float):
         self.params = FieldParams(**field)
         if not (isinstance(r_lead, (int, float)) and math.isfinite(r_lead) and r_lead > 0):
             raise ScenarioError(f"r_lead = {r_lead!r}: must be a finite number > 0 (metres)")
@@ -145,6 +150,7 @@ class LeaderTroopers:
         self.single_leader = single_leader
         self.always_closest = always_closest
         self.detection = detection
+        self.paths = PathOptions(clearance, clearance_weight, view_poses, view_margin)
 
     def reset(self, view: "TeamView", rng: np.random.Generator) -> None:
         if self.r_lead > view.comm_range:
@@ -152,7 +158,7 @@ class LeaderTroopers:
                 f"r_lead = {self.r_lead} m exceeds comm_range = {view.comm_range} m "
                 "(the paper's condition (9): R_com >= r_lead)"
             )
-        self._chaser = FrontierChaser(view.n_robots)
+        self._chaser = FrontierChaser(view.n_robots, self.paths)
         self._force = np.zeros((view.n_robots, 2))
         self.roles = np.zeros(view.n_robots, dtype=np.int64)
 

@@ -7,13 +7,23 @@ B. Yamauchi, "Frontier-based exploration using multiple robots", Proc. Agents 19
 
 from __future__ import annotations
 
-from .planned import PlannedTeam
+from .planned import PathOptions, PlannedTeam
 
 __all__ = ["NearestFrontier"]
 
 
 class NearestFrontier(PlannedTeam):
     """Each robot follows a shortest path to its nearest frontier cell, replanning only when its
-    target stops being a frontier, it arrives, or it has no path (Yamauchi 1998)."""
+    target stops being a frontier, it arrives, or it has no path (Yamauchi 1998).
+
+    Parameters
+    ----------
+    clearance, clearance_weight, view_poses, view_margin
+        Path options (:class:`~troopers.policies.planned.PathOptions`, ``docs/parameters.md``).
+    """
 
     name = "nearest"
+
+    def __init__(self, clearance: float = 0.0, clearance_weight: float = 2.0, view_poses: bool = False,
+                 view_margin: float = 0.25):
+        self.paths = PathOptions(clearance, clearance_weight, view_poses, view_margin)

@@ -6,23 +6,84 @@ waits on a frontier (DESIGN section 2). The paper's leaders (Renzaglia & Martine
 III-A) and the ``nearest`` baseline take the closest frontier cell; ``random`` and ``utility``
 choose among frontier *targets*, one representative cell per piece of frontier
 (:func:`frontier_targets`), by overriding :meth:`FrontierChaser.choose`.
+
+Every planned strategy takes the path options of :class:`PathOptions` (``clearance``,
+``clearance_weight``, ``view_poses``, ``view_margin``; see :mod:`troopers.planning`). With view
+poses a robot's path ends where it sees its target's unknown neighbours; if it arrives there and
+the target is still a frontier (the scan missed it), its next path to that target goes to the
+target cell itself, so it cannot wait on a frontier.
 """
 
 from __future__ import annotations
 
+import math
+from dataclasses import dataclass
 from typing import TYPE_CHECKING
 
 import numpy as np
 from numba import njit
 
 from ..belief import BeliefMap
+from ..errors import ScenarioError
+from ..planning import PathCost
 from ..view import BeliefView
 from .base import Action
 
 if TYPE_CHECKING:
     from ..view import Route, TeamView
 
-__all__ = ["FrontierChaser", "PlannedTeam", "frontier_targets", "nearest_plan"]
+__all__ = ["FrontierChaser", "PlannedTeam", "PathOptions", "frontier_targets", "nearest_plan"]
+
+CLEARANCE_MAX = 2.0  # m: largest inflation radius (a cell's clearance scans a disc of this radius)
+WEIGHT_MAX = 100.0  # largest clearance weight
+
+
+def _number(key: str, value: object, low: float, high: float, unit: str) -> float:
+    if (not isinstance(value, (int, float)) or isinstance(value, bool) or not math.isfinite(value)
+            or not low <= value <= high):
+        raise ScenarioError(f"{key} = {value!r}: must be a number from {low:g} to {high:g}{unit}")
+    return float(value)
+
+
+@dataclass(frozen=True)
+class PathOptions:
+    """How a planned robot's paths are made (validated strategy parameters).
+
+    Attributes
+    ----------
+    clearance
+        Inflation radius [m] (0 to 2; 0: plain shortest paths): cells closer than this to a
+        known wall cost extra.
+    clearance_weight
+        Extra cost per metre of path at a wall (0 to 100), falling linearly to 0 at
+        ``clearance``; 0: plain shortest paths.
+    view_poses
+        Paths end at the closest cell that sees the target's unknown neighbours within
+        ``sensor_range - view_margin``, not at the target cell.
+    view_margin
+        Metres kept off the sensor range for view poses (0 to the sensor range).
+    """
+
+    clearance: float = 0.0
+    clearance_weight: float = 2.0
+    view_poses: bool = False
+    view_margin: float = 0.25
+
+    def __post_init__(self) -> None:
+        object.__setattr__(self, "clearance", _number("clearance", self.clearance, 0.0, CLEARANCE_MAX, " (metres)"))
+        object.__setattr__(self, "clearance_weight",
+                           _number("clearance_weight", self.clearance_weight, 0.0, WEIGHT_MAX, ""))
+        if not isinstance(self.view_poses, bool):
+            raise ScenarioError(f"view_poses = {self.view_poses!r}: must be true or false")
+        object.__setattr__(self, "view_margin", _number("view_margin", self.view_margin, 0.0, math.inf, " (metres)"))
+
+    def cost(self, view: "TeamView") -> PathCost | None:
+        """The planner's cost for a run (None: the plain shortest paths)."""
+        if self.view_poses and self.view_margin >= view.sensor_range:
+            raise ScenarioError(f"view_margin = {self.view_margin}: must be below sensor_range = "
+                                f"{view.sensor_range} m (view poses see within sensor_range - view_margin)")
+        return view.planning.cost(self.clearance, self.clearance_weight,
+                                  self.view_margin if self.view_poses else None)
 
 Choice = tuple[int, "Route | None"]
 
@@ -118,10 +179,10 @@ def frontier_targets(belief: "BeliefView | BeliefMap", spacing: int) -> np.ndarr
                                         else belief.frontier_flat()), h, w, max(1, int(spacing)))
 
 
-def nearest_plan(view: "TeamView", robot: int) -> Choice:
-    """The closest frontier cell of ``robot`` by path length and the route to it (Yamauchi
-    1998; the paper's leader): ``(-1, None)`` when its map has no reachable frontier."""
-    route = view.planning.closest_frontier(robot)
+def nearest_plan(view: "TeamView", robot: int, cost: PathCost | None = None) -> Choice:
+    """The closest frontier cell of ``robot`` by path length (or least ``cost``) and the route to
+    it (Yamauchi 1998; the paper's leader): ``(-1, None)`` when its map has no reachable frontier."""
+    route = view.planning.closest_frontier(robot, cost)
     return (-1, None) if route is None else (route.target, route)
 
 
@@ -129,10 +190,17 @@ class FrontierChaser:
     """Per-robot frontier targets and the decision of when to replan.
 
     :meth:`choose` picks the new targets; here every robot takes its nearest frontier cell.
+    ``options`` (:class:`PathOptions`) shape the paths; :attr:`cost` is the planner's cost they
+    give for the run (None: plain shortest paths), set at the first :meth:`update`.
     """
 
-    def __init__(self, n_robots: int):
+    def __init__(self, n_robots: int, options: "PathOptions | None" = None):
         self.target = np.full(n_robots, -1, dtype=np.int64)
+        self.options = options or PathOptions()
+        self.cost: PathCost | None = None
+        self._cost_set = False
+        self._posed = np.zeros(n_robots, dtype=bool)  # the route to target ends at a view pose
+        self._direct: list[set[int]] = [set() for _ in range(n_robots)]  # targets to approach directly
 
     def forget(self, robots: np.ndarray) -> None:
         """Drop the targets of ``robots`` (their next update replans)."""
@@ -140,11 +208,17 @@ class FrontierChaser:
 
     def update(self, view: "TeamView", robots: np.ndarray) -> tuple[dict[int, "Route | np.ndarray"], np.ndarray]:
         """Replan where needed for ``robots``; return new routes and the idle mask."""
+        if not self._cost_set:
+            self.cost, self._cost_set = self.options.cost(view), True
         idle = np.zeros(view.n_robots, dtype=bool)
         paths: dict[int, "Route | np.ndarray"] = {}
         need = robots[self._needs_plan(view, robots)]
+        if self.cost is not None and self.cost.view > 0:
+            self._arrived_at_poses(view, need)
         self.target[need] = -1
         for i, (target, route) in self.choose(view, need).items():
+            if self.cost is not None and self.cost.view > 0 and target >= 0 and route is not None:
+                route = self._direct_if_seen(view, i, target, route)
             self.target[i] = target
             if target < 0 or route is None:
                 idle[i] = True
@@ -153,10 +227,31 @@ class FrontierChaser:
                 paths[i] = route
         return paths, idle
 
+    def _arrived_at_poses(self, view: "TeamView", robots: np.ndarray) -> None:
+        """Remember the targets that are still frontiers though the robot reached their view pose."""
+        w = view.shape[1]
+        for i in robots.tolist():
+            t = int(self.target[i])
+            if t >= 0 and self._posed[i] and view.path_remaining[i] == 0 \
+                    and view.belief_of(i).is_frontier(np.array([t // w]), np.array([t % w]))[0]:
+                self._direct[i].add(t)
+
+    def _direct_if_seen(self, view: "TeamView", i: int, target: int, route: "Route") -> "Route | None":
+        """The route to ``target`` itself where a view pose of it did not resolve it; marks
+        whether the route ends at a view pose."""
+        if target in self._direct[i]:
+            cost = self.cost
+            plain = PathCost(cost.radius, cost.weight, 0.0) if cost is not None else None
+            route = view.planning.route_to(i, target, None if plain is None or plain.plain else plain) or route
+        end = route.waypoints[-1] if len(route.waypoints) else None
+        centre = view.cell_centres(np.array([target]))[0]
+        self._posed[i] = end is not None and not np.allclose(end, centre)
+        return route
+
     def choose(self, view: "TeamView", robots: np.ndarray) -> dict[int, Choice]:
         """New ``(target, route)`` for each of ``robots`` (which have no target now); target -1
         means: no reachable frontier. Other robots keep ``self.target``."""
-        routes = view.planning.closest_frontiers(robots)
+        routes = view.planning.closest_frontiers(robots, self.cost)
         return {i: (-1, None) if r is None else (r.target, r) for i, r in routes.items()}
 
     def _needs_plan(self, view: "TeamView", robots: np.ndarray) -> np.ndarray:
@@ -172,13 +267,18 @@ class FrontierChaser:
 
 
 class PlannedTeam:
-    """A strategy in which every active robot travels to the targets of one chaser."""
+    """A strategy in which every active robot travels to the targets of one chaser.
+
+    :attr:`paths` (:class:`PathOptions`) are its path options; a subclass that takes them as
+    parameters sets it in its ``__init__``.
+    """
 
     name = "planned"
+    paths = PathOptions()
 
     def chaser(self, view: "TeamView", rng: np.random.Generator) -> FrontierChaser:
         """The chaser of a new episode."""
-        return FrontierChaser(view.n_robots)
+        return FrontierChaser(view.n_robots, self.paths)
 
     def reset(self, view: "TeamView", rng: np.random.Generator) -> None:
         self._chaser = self.chaser(view, rng)

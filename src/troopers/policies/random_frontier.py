@@ -21,7 +21,7 @@ from typing import TYPE_CHECKING
 import numpy as np
 
 from ..errors import ScenarioError
-from .planned import Choice, FrontierChaser, PlannedTeam, frontier_targets, nearest_plan
+from .planned import Choice, FrontierChaser, PathOptions, PlannedTeam, frontier_targets, nearest_plan
 
 if TYPE_CHECKING:
     from ..view import TeamView
@@ -40,8 +40,9 @@ def check_spacing(target_spacing: float) -> float:
 class RandomChaser(FrontierChaser):
     """Uniformly random reachable frontier targets, drawn with ``rng``."""
 
-    def __init__(self, n_robots: int, rng: np.random.Generator, spacing_cells: int):
-        super().__init__(n_robots)
+    def __init__(self, n_robots: int, rng: np.random.Generator, spacing_cells: int,
+                 options: PathOptions | None = None):
+        super().__init__(n_robots, options)
         self.rng = rng
         self.spacing = spacing_cells
 
@@ -55,15 +56,15 @@ class RandomChaser(FrontierChaser):
                 targets[team] = frontier_targets(view.belief(team), self.spacing)
             cands = targets[team]
             if len(cands) == 0:
-                out[i] = nearest_plan(view, i)
+                out[i] = nearest_plan(view, i, self.cost)
                 continue
-            route = planning.route_to(i, int(cands[int(self.rng.integers(len(cands)))]))
+            route = planning.route_to(i, int(cands[int(self.rng.integers(len(cands)))]), self.cost)
             if route is None:
-                reachable = cands[np.isfinite(planning.distances(i, cands))]
+                reachable = cands[np.isfinite(planning.distances(i, cands, cost=self.cost))]
                 if len(reachable) == 0:  # a frontier cell may still be reachable: take the nearest
-                    out[i] = nearest_plan(view, i)
+                    out[i] = nearest_plan(view, i, self.cost)
                     continue
-                route = planning.route_to(i, int(reachable[int(self.rng.integers(len(reachable)))]))
+                route = planning.route_to(i, int(reachable[int(self.rng.integers(len(reachable)))]), self.cost)
             out[i] = (route.target, route)
         return out
 
@@ -77,12 +78,16 @@ class RandomFrontier(PlannedTeam):
         Size [m] of the squares that split the frontier into pieces, one target each (default
         1 m: a few targets along each wall of a 10 m room, below the paper's sensor ranges of
         1.5-2.5 m, so a target's scan resolves its whole piece).
+    clearance, clearance_weight, view_poses, view_margin
+        Path options (:class:`~troopers.policies.planned.PathOptions`, ``docs/parameters.md``).
     """
 
     name = "random"
 
-    def __init__(self, target_spacing: float = 1.0):
+    def __init__(self, target_spacing: float = 1.0, clearance: float = 0.0, clearance_weight: float = 2.0,
+                 view_poses: bool = False, view_margin: float = 0.25):
         self.target_spacing = check_spacing(target_spacing)
+        self.paths = PathOptions(clearance, clearance_weight, view_poses, view_margin)
 
     def chaser(self, view: "TeamView", rng: np.random.Generator) -> FrontierChaser:
-        return RandomChaser(view.n_robots, rng, int(round(self.target_spacing / view.resolution)))
+        return RandomChaser(view.n_robots, rng, int(round(self.target_spacing / view.resolution)), self.paths)

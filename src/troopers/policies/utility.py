@@ -39,7 +39,7 @@ from numba import njit
 
 from ..errors import ScenarioError
 from ..segment import EPS_PLAN, segment_free
-from .planned import Choice, FrontierChaser, PlannedTeam, frontier_targets, nearest_plan
+from .planned import Choice, FrontierChaser, PathOptions, PlannedTeam, frontier_targets, nearest_plan
 from .random_frontier import check_spacing
 
 if TYPE_CHECKING:
@@ -66,8 +66,8 @@ def discount(known: np.ndarray, targets: np.ndarray, utility: np.ndarray, assign
 class UtilityChaser(FrontierChaser):
     """Targets by the greedy cost-utility assignment of Burgard et al. (2005)."""
 
-    def __init__(self, n_robots: int, beta: float, spacing_cells: int):
-        super().__init__(n_robots)
+    def __init__(self, n_robots: int, beta: float, spacing_cells: int, options: PathOptions | None = None):
+        super().__init__(n_robots, options)
         self.beta = beta
         self.spacing = spacing_cells
 
@@ -91,11 +91,11 @@ class UtilityChaser(FrontierChaser):
         cost: dict[int, np.ndarray] = {}  # metres, inf beyond the robot's search radius
         slack = 1.0 / self.beta  # metres: the farthest detour U can pay for
         for i in (int(i) for i in robots):
-            nearest = planning.closest_of(i, cands)
+            nearest = planning.closest_of(i, cands, self.cost)
             if nearest is None:  # no target reachable (a frontier cell may still be): take the nearest
-                out[i] = nearest_plan(view, i)
+                out[i] = nearest_plan(view, i, self.cost)
                 continue
-            cost[i] = planning.distances(i, cands, nearest.distance + slack)
+            cost[i] = planning.distances(i, cands, nearest.distance + slack, self.cost)
         while cost:
             best = (-math.inf, 0, 0)
             for i, v in cost.items():  # robots in index order: ties go to the lower index
@@ -107,7 +107,7 @@ class UtilityChaser(FrontierChaser):
             del cost[i]
             target = int(cands[k])
             discount(known, cands, utility, target, sensor_cells)
-            out[i] = (target, planning.route_to(i, target))
+            out[i] = (target, planning.route_to(i, target, self.cost))
         return out
 
 
@@ -124,16 +124,21 @@ class CoordinatedUtility(PlannedTeam):
     target_spacing
         Size [m] of the squares that split the frontier into pieces, one target each (default
         1 m; see :class:`~troopers.policies.random_frontier.RandomFrontier`).
+    clearance, clearance_weight, view_poses, view_margin
+        Path options (:class:`~troopers.policies.planned.PathOptions`, ``docs/parameters.md``);
+        under a clearance cost, ``V`` is that cost (metres of plain path, at least the length).
     """
 
     name = "utility"
 
-    def __init__(self, beta: float = 0.2, target_spacing: float = 1.0):
+    def __init__(self, beta: float = 0.2, target_spacing: float = 1.0, clearance: float = 0.0,
+                 clearance_weight: float = 2.0, view_poses: bool = False, view_margin: float = 0.25):
         if (not isinstance(beta, (int, float)) or isinstance(beta, bool) or not math.isfinite(beta)
                 or beta <= 0):
             raise ScenarioError(f"beta = {beta!r}: must be a finite number > 0 (1/m)")
         self.beta = float(beta)
         self.target_spacing = check_spacing(target_spacing)
+        self.paths = PathOptions(clearance, clearance_weight, view_poses, view_margin)
 
     def chaser(self, view: "TeamView", rng: np.random.Generator) -> FrontierChaser:
-        return UtilityChaser(view.n_robots, self.beta, int(round(self.target_spacing / view.resolution)))
+        return UtilityChaser(view.n_robots, self.beta, int(round(self.target_spacing / view.resolution)), self.paths)
