@@ -18,17 +18,25 @@ kernels it calls, in the same process:
 ``metrics``  per-step records, stalls and the end test
 ``other``    the rest of ``Simulation.step``: Python dispatch between the phases
 
-Times are medians per step in microseconds, on a shared machine (the load average is printed).
+Times are per step in microseconds: ``mean`` (what a mission costs: it includes the rare steps
+that plan) and ``median`` of a run without the phase clocks, and per phase the medians of a
+second run with them. ``ref/inc`` (``leader`` and ``nearest``) is the full-recompute reference
+of ``bench_step.py`` (every disc cell re-tested, frontiers rebuilt from the whole map, every
+planned robot replanned every step), median over its first ``--ref-steps`` steps, divided by
+the incremental median over the same steps. On a shared machine (the load average is printed).
 """
 
 from __future__ import annotations
 
 import argparse
+import math
 import os
 import statistics
 import sys
 import time
 from collections import defaultdict
+
+from bench_step import STRATEGY_NAMES, FullRecomputeSimulation, time_steps
 
 from troopers import sim as sim_module
 from troopers.scenario import DEFAULT_SCENARIO, build_simulation
@@ -57,11 +65,20 @@ class PhaseClock:
         return timed
 
 
-def measure(strategy: str, robots: int, steps: int) -> dict[str, float]:
-    """Median microseconds per step, in all and per phase."""
+def measure(strategy: str, robots: int, steps: int, ref_steps: int) -> dict[str, float]:
+    """Microseconds per step (mean and median of an unwrapped run), per phase (medians of a
+    wrapped run), and the full-recompute reference's median over the first ``ref_steps`` steps
+    divided by the incremental median over the same steps (``leader`` and ``nearest``)."""
     sc = DEFAULT_SCENARIO.replace(map=MAP, starts=(), robots=robots, sensor_range=3.5, strategy=strategy,
                                   params=(), t_max=600.0)
     build_simulation(sc).run(seed=0)  # warm-up: every kernel compiled or loaded
+    clean = time_steps(build_simulation(sc), steps, 0).ms
+    out = {"steps": len(clean), "total": 1e3 * statistics.median(clean), "mean": 1e3 * statistics.fmean(clean),
+           "ref/inc": math.nan}
+    if strategy in STRATEGY_NAMES:
+        base = build_simulation(sc)
+        ref = time_steps(FullRecomputeSimulation(base.grid, base.deployment, base.policy, base.config), ref_steps, 0)
+        out["ref/inc"] = ref.median / statistics.median(clean[: len(ref.ms)])
     sim = build_simulation(sc)
     clock = PhaseClock()
     originals = {name: getattr(sim_module, name) for name in ("follow_paths", "integrate_forces")}
@@ -75,14 +92,12 @@ def measure(strategy: str, robots: int, steps: int) -> dict[str, float]:
         for name in ("_update_stalls", "_check_end"):
             setattr(sim, name, clock.wrap("metrics", getattr(sim, name)))
         sim.series.record = clock.wrap("metrics", sim.series.record)
-        totals: list[float] = []
         per_phase: dict[str, list[float]] = defaultdict(list)
         for _ in range(steps):
             clock.step.clear()
             t0 = time.perf_counter()
             done = sim.step()
             total = time.perf_counter() - t0
-            totals.append(total)
             for phase in PHASES[:-1]:
                 per_phase[phase].append(clock.step[phase])
             per_phase["other"].append(total - sum(clock.step.values()))
@@ -91,7 +106,6 @@ def measure(strategy: str, robots: int, steps: int) -> dict[str, float]:
     finally:
         for name, fn in originals.items():
             setattr(sim_module, name, fn)
-    out = {"steps": len(totals), "total": 1e6 * statistics.median(totals)}
     out.update({p: 1e6 * statistics.median(v) for p, v in per_phase.items()})
     return out
 
@@ -99,15 +113,17 @@ def measure(strategy: str, robots: int, steps: int) -> dict[str, float]:
 def main(argv: list[str] | None = None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     ap.add_argument("--steps", type=int, default=300, help="timed steps per configuration")
+    ap.add_argument("--ref-steps", type=int, default=40, help="timed steps of the full-recompute reference")
     args = ap.parse_args(argv)
     print(f"map {MAP} (250 x 250 cells), sensor 3.5 m; load average {os.getloadavg()[0]:.2f}; "
-          "median microseconds per step\n")
-    print(f"{'strategy':9s} {'robots':>6s} {'steps':>6s} {'total':>8s} " + " ".join(f"{p:>8s}" for p in PHASES))
+          "microseconds per step (phases: medians)\n")
+    print(f"{'strategy':9s} {'robots':>6s} {'steps':>6s} {'mean':>8s} {'median':>8s} " + " ".join(f"{p:>8s}" for p in PHASES)
+          + f" {'ref/inc':>8s}")
     for strategy in STRATEGIES:
         for robots in (1, 2, 3):
-            r = measure(strategy, robots, args.steps)
-            print(f"{strategy:9s} {robots:6d} {r['steps']:6d} {r['total']:8.1f} "
-                  + " ".join(f"{r[p]:8.1f}" for p in PHASES))
+            r = measure(strategy, robots, args.steps, args.ref_steps)
+            print(f"{strategy:9s} {robots:6d} {r['steps']:6d} {r['mean']:8.1f} {r['total']:8.1f} "
+                  + " ".join(f"{r[p]:8.1f}" for p in PHASES) + f" {r['ref/inc']:8.1f}")
     print("\ntarget (issue 17): at most 100 us per step for 1-3 robots")
     return 0
 

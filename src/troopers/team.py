@@ -19,7 +19,7 @@ from .errors import StartPositionError
 from .grid import Grid
 from .segment import EPS_MOVE, NO_HIT, segment_hit
 
-__all__ = ["Deployment", "deploy", "reachable_free", "components", "radio_links", "pairwise_line_of_sight"]
+__all__ = ["Deployment", "deploy", "reachable_free", "components", "radio_links", "pairwise_line_of_sight", "by_team"]
 
 
 @dataclass(frozen=True)
@@ -162,3 +162,12 @@ def components(xy: np.ndarray, active: np.ndarray, comm_range: float, usable: np
         first.setdefault(int(lb), len(first))
         labels[idx[k]] = first[int(lb)]
     return labels
+
+
+def by_team(team: np.ndarray, robots: np.ndarray, n_teams: int) -> list[tuple[int, np.ndarray]]:
+    """``robots`` grouped by their sub-team label ``team[robot]``, in label order; with a single
+    sub-team (``n_teams == 1``) the one group costs nothing."""
+    if n_teams == 1:
+        return [(0, robots)] if len(robots) else []
+    labels = team[robots]
+    return [(int(t), robots[labels == t]) for t in np.unique(labels)]

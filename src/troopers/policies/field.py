@@ -12,6 +12,7 @@ from typing import TYPE_CHECKING
 import numpy as np
 
 from ..fields import FieldParams, trooper_forces
+from ..team import by_team
 from .base import Action
 
 if TYPE_CHECKING:
@@ -25,12 +26,10 @@ _ALL_SEEN.flags.writeable = False
 
 def field_forces(view: "TeamView", params: FieldParams, troopers: np.ndarray, out: np.ndarray) -> None:
     """Field force on ``troopers``, each from its own sub-team's map (one kernel call per sub-team)."""
-    team = view.team
-    teams = team[troopers]
     sight = view.sensed_robots() if params.sensed_robots_only else _ALL_SEEN
-    for t in np.unique(teams):
-        b = view.belief(int(t))
-        trooper_forces(b.known, *b.frontier_set, view.xy_cells, view.active, troopers[teams == t], view.resolution,
+    for t, members in by_team(view.team, troopers, view.n_teams):
+        b = view.belief(t)
+        trooper_forces(b.known, *b.frontier_set, view.xy_cells, view.active, members, view.resolution,
                        params.k_att, params.k_rep_rob, params.rho0_rob, params.k_rep_obs, params.rho0_obs,
                        params.f_max, params.f_att_max, sight, params.sensed_robots_only, out)
 
