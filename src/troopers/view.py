@@ -218,6 +218,17 @@ class TeamView:
         self.planning = Planning(sim)
         self._sight_step = -1
         self._sight = np.zeros((0, 0), dtype=bool)
+        self._views: dict[str, tuple[object, np.ndarray]] = {}
+        self._xy_at, self._xy_of = -1, None
+
+    def _read_only(self, name: str, a: np.ndarray) -> np.ndarray:
+        """The read-only view of the simulator's array ``a``, made again only when the simulator
+        replaced ``a``."""
+        src, v = self._views.get(name, (None, None))
+        if src is not a:
+            v = read_only(a)
+            self._views[name] = (a, v)
+        return v
 
     # ------------------------------------------------------------------ the team
     @property
@@ -237,33 +248,36 @@ class TeamView:
     @property
     def xy(self) -> np.ndarray:
         """``(n, 2)`` positions [m]."""
-        return read_only(self._sim.xy_world)
+        sim = self._sim
+        if self._xy_at != sim.steps or self._xy_of is not sim.xy:  # positions change only in a step
+            self._xy, self._xy_at, self._xy_of = read_only(sim.xy_world), sim.steps, sim.xy
+        return self._xy
 
     @property
     def xy_cells(self) -> np.ndarray:
         """``(n, 2)`` positions in continuous cell coordinates (x = column, y = row)."""
-        return read_only(self._sim.xy)
+        return self._read_only("xy_cells", self._sim.xy)
 
     @property
     def vel(self) -> np.ndarray:
         """``(n, 2)`` velocities [m/s]."""
-        return read_only(self._sim.vel)
+        return self._read_only("vel", self._sim.vel)
 
     @property
     def active(self) -> np.ndarray:
         """``(n,)`` False for lost robots."""
-        return read_only(self._sim.active)
+        return self._read_only("active", self._sim.active)
 
     @property
     def roles(self) -> np.ndarray:
         """``(n,)`` roles of the last step (1 leader, 0 trooper)."""
-        return read_only(self._sim.roles)
+        return self._read_only("roles", self._sim.roles)
 
     @property
     def team(self) -> np.ndarray:
         """``(n,)`` sub-team label of each robot (0 .. ``n_teams - 1``; robots that can talk,
         directly or through others, share a label and a map)."""
-        return read_only(self._sim.team_of)
+        return self._read_only("team", self._sim.team_of)
 
     @property
     def n_teams(self) -> int:
