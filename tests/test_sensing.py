@@ -120,7 +120,7 @@ def test_incremental_scans_equal_full_rescans():
 
 
 def test_a_robot_walking_in_small_steps_senses_what_full_rescans_see():
-    """The blocker cache is hit on most cells when a robot moves a little between scans."""
+    """Scans from nearby points, each adding what the robot newly sees, sum up to full rescans."""
     rng = np.random.default_rng(11)
     truth = random_truth(rng, 60, 60, 0.15)
     truth[28:33, 5:55] = 0  # a corridor to walk along
@@ -136,11 +136,10 @@ def test_a_robot_walking_in_small_steps_senses_what_full_rescans_see():
         sense(truth, belief, np.zeros((h, w), np.uint8), truth == 0, own, count, cache, xy, np.array([0]), 10.0, buf)
         expected |= visible_cells_oracle(truth, xy[0, 0], xy[0, 1], 10.0)
         assert np.array_equal(belief >= 0, expected)
-    assert (cache >= 0).any()
 
 
 def test_a_wrong_blocker_cache_changes_nothing():
-    """Cached blockers are hints, checked before use: random ones give the same scan."""
+    """Whatever the ``blockers`` argument holds (the kernel does not use it), the scan is the same."""
     rng = np.random.default_rng(5)
     truth = random_truth(rng, 50, 50, 0.2)
     free = np.argwhere(truth == 0)
@@ -194,8 +193,8 @@ def traced_scan(truth, x, y, radius):
 @settings(max_examples=30, deadline=None)
 @given(st.integers(0, 100_000), st.floats(3.0, 14.0), st.floats(0.05, 0.4))
 def test_scans_equal_tracing_every_line_of_sight(seed, radius, density):
-    """Whatever shortcut the scan takes (walls' insides, blockers of this scan and of the last,
-    a face's line left untraced when the centre's blocker lies across it), it senses exactly the
+    """Whatever shortcut the scan takes (walls' insides, cells skipped in obstacles' shadows, a
+    face's line left untraced when the centre's blocker lies across it), it senses exactly the
     cells that tracing every line of sight senses; also when walking in small steps."""
     rng = np.random.default_rng(seed)
     truth = random_truth(rng, 36, 44, density)

@@ -9,22 +9,28 @@ robot see a wall it runs along at a grazing angle, whose cell centres lie behind
 neighbours. The 8 cells touching the robot's own are always sensed, so a frontier that a robot
 reaches is resolved.
 
-The scan visits only the robot's disc and skips cells the robot has already sensed itself (the
-ground truth is static and each cell's test depends on that cell alone, so sensing it again could
-change nothing). Per-step cost therefore grows with what is in view, never with the map.
+The scan splits the disc around the robot's cell into four quarters (up, down, left, right: the
+cells whose row, or column, offset is the larger one) and sweeps each outward, one row (or column)
+at a time. Every obstacle met casts a *shadow*: the range of directions through its square shrunk
+by :data:`SHADOW_MARGIN` (a run of adjacent obstacles in a row casts one, of their common
+rectangle). A line of sight whose direction lies strictly inside a shadow cast by a nearer row
+passes that deep inside an obstacle before it ends, so the exact traversal reports it blocked
+(the guarantee of :func:`~troopers.segment.crosses_inside`). The shadows of the rows swept so far
+are kept merged and sorted; a cell whose aim points (its centre; for an obstacle the whole square
+:data:`FACE_INSET` inside its faces) all lie strictly inside one merged shadow is hidden and is
+not visited: each row skips such cells as whole spans, computed from the shadow's bounds. Of the
+other cells, a scan looks only at those that are occupied (they cast the shadows) or that the
+robot has not sensed yet (they are tested): a bitmap of these cells over the disc, built per scan
+64 cells at a time from the map and the robot's sensed bits (and transposed for the column
+sweeps), lets a sweep jump over free cells sensed before. A cell not skipped and not sensed before
+is tested exactly as always (:func:`~troopers.segment.sight_blocker`; an obstacle through
+``_wall_in_sight``). So the sensed cells are exactly those of tracing every line of sight, and a
+scan's cost follows what is in view (the walls in sight, the cells newly seen, the rims of the
+shadows, and a few operations per line of the disc), never the hidden part of the disc nor the
+map.
 
-The cells a robot cannot see are tested again at every scan, so those tests are kept cheap, with
-the same outcome as tracing every line of sight with :func:`~troopers.segment.segment_hit`: the
-inside of a wall (an obstacle whose four side neighbours are occupied) is rejected before any
-trace; a line of sight that passes well inside an obstacle cell that blocked a recent line of
-sight is blocked (:func:`~troopers.segment.crosses_inside`, a sufficient condition). The
-candidates are, in this order, the obstacle that hid the same cell from the same robot at its
-last scan (kept per robot in a small window cache: a robot moves a few cells per step, so what
-hid a cell usually still does), the last blocker of this scan and the last one in the same
-column; an obstacle cell is hidden when each of its lines passes well inside one of them. Every
-other line is traced by :func:`~troopers.segment.sight_blocker`, the same traversal as
-``segment_hit``; of an obstacle's lines, a face's is traced only when the obstacle that blocked
-the line to its centre does not already lie across it.
+The new cells of each robot are reported in row-major order (ascending flat index), the order of
+a plain row-by-row scan, robot after robot.
 """
 
 from __future__ import annotations
@@ -32,14 +38,22 @@ from __future__ import annotations
 import math
 
 import numpy as np
-from numba import njit
+from llvmlite import ir as llvm_ir
+from numba import njit, types
+from numba.cpython.unsafe.numbers import trailing_zeros
+from numba.extending import intrinsic
 
-from .segment import EPS_MOVE, crosses_inside, sight_blocker
+from .segment import EPS_MOVE, INSIDE_MARGIN, crosses_inside, sight_blocker
 
-__all__ = ["sense", "visible_cells_oracle", "disc_cell_count", "blocker_side", "blocker_cache", "FACE_INSET"]
+__all__ = ["sense", "scan_counts", "visible_cells_oracle", "traced_cells", "disc_cell_count", "blocker_side",
+           "blocker_cache", "FACE_INSET", "SHADOW_MARGIN"]
 
 
 FACE_INSET = 0.05  # cells: how far inside a face the sensor aims at it (no grazing-angle hits)
+# cells: how far an obstacle's square is shrunk for its shadow: crosses_inside's margin, plus room
+# for the rounding of the shadow's bounds (below 1e-12 cells on any map), so that a direction
+# inside a shadow passes at least INSIDE_MARGIN inside the obstacle
+SHADOW_MARGIN = INSIDE_MARGIN + 1e-6
 
 
 @njit(cache=True)
@@ -99,20 +113,500 @@ def _wall_in_sight(truth: np.ndarray, x: float, y: float, cx: int, cy: int, r: i
     return b
 
 
+
+
 @njit(cache=True)
-def _wall_hidden_by(truth: np.ndarray, x: float, y: float, r: int, c: int, b0: int, b1: int, b2: int) -> bool:
-    """Every line of sight :func:`_wall_in_sight` would trace to the obstacle ``[r, c]`` is
-    blocked by one of the obstacles ``b0``, ``b1``, ``b2`` (a sufficient test, by
-    :func:`crosses_inside`; -1: no candidate)."""
-    if b0 < 0 and b1 < 0 and b2 < 0:
-        return False
+def _take(truth: np.ndarray, belief: np.ndarray, seen: np.ndarray, reach_free: np.ndarray, bits: np.ndarray,
+          own_count: np.ndarray, i: int, r: int, c: int, new_cells: np.ndarray, acc: np.ndarray) -> None:
+    """Robot ``i`` senses ``[r, c]``, which it had not sensed before: its bit (``bits``, its rows of
+    the own-sensed bit set) and count, the belief (a new cell goes to ``new_cells``) and ``seen``;
+    ``acc`` counts new cells, newly seen and newly explored ones."""
+    bits[r, c >> 3] |= np.uint8(1 << (c & 7))
+    own_count[i] += 1
+    if belief[r, c] < 0:
+        belief[r, c] = truth[r, c]
+        new_cells[acc[0]] = r * truth.shape[1] + c
+        acc[0] += 1
+    if seen[r, c] == 0:
+        seen[r, c] = 1
+        acc[1] += 1
+        if reach_free[r, c]:
+            acc[2] += 1
+
+
+@njit(cache=True)
+def _occupied(truth: np.ndarray, axis: int, line: int, s: int) -> bool:
+    """The cell ``s`` (a column when ``axis`` is 0, else a row) of the swept ``line`` is in the map
+    and occupied."""
+    if axis == 0:
+        return 0 <= s < truth.shape[1] and truth[line, s] != 0
+    return 0 <= s < truth.shape[0] and truth[s, line] != 0
+
+
+@njit(cache=True)
+def _run_shadow(truth: np.ndarray, axis: int, line: int, side0: int, ja: int, jb: int, g: float, pm0: float,
+                pm1: float) -> tuple[float, float]:
+    """The shadow of the obstacles ``ja .. jb`` (secondary offsets from ``side0``) of the swept line,
+    one more on each side where that one is occupied too (it may lie in a skipped span): the
+    open range of directions ``secondary / primary`` through their rectangle shrunk by
+    :data:`SHADOW_MARGIN`, whose primary extent (shrunk) is ``[pm0, pm1]``, ``pm0 > 0``."""
+    if _occupied(truth, axis, line, side0 + ja - 1):
+        ja -= 1
+    if _occupied(truth, axis, line, side0 + jb + 1):
+        jb += 1
+    s0 = ja - g + SHADOW_MARGIN
+    s1 = jb + 1 - g - SHADOW_MARGIN
+    lo = s0 / pm1 if s0 >= 0.0 else s0 / pm0
+    hi = s1 / pm0 if s1 >= 0.0 else s1 / pm1
+    return lo, hi
+
+
+@intrinsic
+def _load8(typingctx, arr, r, c):
+    """The 8 bytes of the 2-d ``int8`` array ``arr`` from ``[r, c]`` on, as one ``uint64``: one
+    unaligned load (the caller checks that the row holds them and that a row's items are adjacent)."""
+    if not (isinstance(arr, types.Array) and arr.ndim == 2 and arr.dtype.bitwidth == 8):
+        return None
+    sig = types.uint64(arr, types.intp, types.intp)
+
+    def codegen(context, builder, signature, args):
+        ary = context.make_array(signature.args[0])(context, builder, args[0])
+        stride0 = builder.extract_value(ary.strides, 0)
+        offset = builder.add(builder.mul(args[1], stride0), args[2])
+        ptr = builder.gep(builder.bitcast(ary.data, llvm_ir.IntType(8).as_pointer()), [offset])
+        return builder.load(builder.bitcast(ptr, llvm_ir.IntType(64).as_pointer()), align=1)
+
+    return sig, codegen
+
+
+_ONES = np.uint64(0x0101010101010101)
+_PACK = np.uint64(0x0102040810204080)
+_TRANSPOSE_MASKS = np.array([0x00000000FFFFFFFF, 0x0000FFFF0000FFFF, 0x00FF00FF00FF00FF, 0x0F0F0F0F0F0F0F0F,
+                             0x3333333333333333, 0x5555555555555555], dtype=np.uint64)
+
+
+@njit(cache=True)
+def _mark_interesting(truth: np.ndarray, bits: np.ndarray, r: int, c_a: int, c_b: int, c_base: int,
+                      out: np.ndarray, kr: int) -> None:
+    """Write the bitmap row ``out[kr]`` (bit ``c - c_base`` for the column ``c``) for the cells
+    ``[r, c_a .. c_b]`` of the map: set where the cell is occupied or not yet sensed by the robot
+    (``bits``: its rows of sensed bits); the words' other bits are cleared. A word's 64 cells
+    are read as 8 loads of 8 cells and one of their 64 sensed bits, where the map allows."""
     w = truth.shape[1]
-    left, right, below, above = _exposed_faces(truth, x, y, r, c)
-    return (_line_hidden(x, y, c + 0.5, r + 0.5, w, b0, b1, b2)
-            and (not left or _line_hidden(x, y, c + FACE_INSET, r + 0.5, w, b0, b1, b2))
-            and (not right or _line_hidden(x, y, c + 1 - FACE_INSET, r + 0.5, w, b0, b1, b2))
-            and (not below or _line_hidden(x, y, c + 0.5, r + FACE_INSET, w, b0, b1, b2))
-            and (not above or _line_hidden(x, y, c + 0.5, r + 1 - FACE_INSET, w, b0, b1, b2)))
+    nb = bits.shape[1]
+    fast = truth.strides[1] == 1 and bits.strides[1] == 1
+    p_a = c_a - c_base
+    p_b = c_b - c_base
+    all_ones = ~np.uint64(0)
+    for wi in range(p_a >> 6, (p_b >> 6) + 1):
+        c0 = c_base + 64 * wi  # the column of the word's bit 0
+        lo_bit = max(p_a - 64 * wi, 0)
+        hi_bit = min(p_b - 64 * wi, 63)
+        mask = (all_ones if hi_bit == 63 else (np.uint64(1) << np.uint64(hi_bit + 1)) - np.uint64(1)) \
+            & ~((np.uint64(1) << np.uint64(lo_bit)) - np.uint64(1))
+        if fast and c0 >= 0 and c0 + 64 <= w and (c0 >> 3) + 9 <= nb:
+            occ = np.uint64(0)
+            for g in range(8):
+                v = _load8(truth, r, c0 + 8 * g)
+                v |= v >> np.uint64(4)
+                v |= v >> np.uint64(2)
+                v |= v >> np.uint64(1)
+                occ |= (((v & _ONES) * _PACK) >> np.uint64(56)) << np.uint64(8 * g)
+            b = c0 >> 3
+            s = c0 & 7
+            sensed = _load8(bits, r, b) >> np.uint64(s)
+            if s > 0:
+                sensed |= np.uint64(bits[r, b + 8]) << np.uint64(64 - s)
+            out[kr, wi] = (occ | ~sensed) & mask
+        else:
+            v = np.uint64(0)
+            for k in range(lo_bit, hi_bit + 1):
+                c = c0 + k
+                if truth[r, c] != 0 or not (bits[r, c >> 3] >> (c & 7)) & 1:
+                    v |= np.uint64(1) << np.uint64(k)
+            out[kr, wi] = v
+
+
+@njit(cache=True)
+def _transpose(a: np.ndarray, t: np.ndarray) -> None:
+    """``t`` = the bit matrix ``a`` transposed: bit ``j`` of ``a[i]`` (row ``i``, column ``j``,
+    64 columns a word) is bit ``i`` of ``t[j]``; both ``[64 n, n]`` ``uint64``."""
+    n = a.shape[1]
+    blk = np.empty(64, dtype=np.uint64)
+    for bi in range(n):
+        for bj in range(n):
+            nz = False
+            for k in range(64):
+                blk[k] = a[64 * bi + k, bj]
+                nz = nz or blk[k] != 0
+            if nz:
+                s = 32
+                for lvl in range(6):
+                    m = _TRANSPOSE_MASKS[lvl]
+                    us = np.uint64(s)
+                    for k in range(64):
+                        if (k & s) == 0:
+                            x = ((blk[k] >> us) ^ blk[k + s]) & m
+                            blk[k] ^= x << us
+                            blk[k + s] ^= x
+                    s >>= 1
+            for k in range(64):
+                t[64 * bj + k, bi] = blk[k]
+
+
+@njit(cache=True)
+def _next_bit(bm: np.ndarray, row: int, b0: int, b1: int) -> int:
+    """The first set bit of the bitmap row ``bm[row]`` in ``b0 .. b1``, or ``b1 + 1``."""
+    if b0 > b1:
+        return b1 + 1
+    wi = b0 >> 6
+    v = bm[row, wi] >> np.uint64(b0 & 63)
+    if v != 0:
+        return min(b0 + np.int64(trailing_zeros(v)), b1 + 1)
+    wi += 1
+    while (wi << 6) <= b1:
+        v = bm[row, wi]
+        if v != 0:
+            return min((wi << 6) + np.int64(trailing_zeros(v)), b1 + 1)
+        wi += 1
+    return b1 + 1
+
+
+@njit(cache=True)
+def _sweep(truth: np.ndarray, belief: np.ndarray, seen: np.ndarray, reach_free: np.ndarray, bits: np.ndarray,
+           own_count: np.ndarray, i: int, x: float, y: float, cx: int, cy: int, axis: int, sign: int,
+           rlo: np.ndarray, rhi: np.ndarray, clo: np.ndarray, chi: np.ndarray, ir: int, new_cells: np.ndarray,
+           acc: np.ndarray, sh: np.ndarray, nsh: np.ndarray, bm: np.ndarray) -> None:
+    """Sweep one quarter of robot ``i``'s disc outward from its cell ``(cx, cy)``: the rows above
+    (``axis`` 0, ``sign`` 1) or below (0, -1) it, or the columns right (1, 1) or left (1, -1) of it.
+
+    A line ``ip`` cells out holds the cells of secondary offset ``j`` (column, or row, minus the
+    robot's), ``|j| <= ip`` for rows and ``|j| < ip`` for columns, so the four quarters share no
+    cell; ``rlo, rhi`` (per row) and ``clo, chi`` (per column) bound the disc, window-indexed.
+    In local coordinates (primary: distance out along the sweep, secondary: along the line, both
+    from the robot) a direction is ``secondary / primary``, increasing with ``j`` along a line.
+    ``sh`` holds the merged shadows of the lines swept so far (sorted, disjoint open ranges;
+    ``sh[cur]``, ``sh[cur + 1]``: lower and upper bounds), ``nsh`` the shadows cast by the current
+    line, merged in once it is done (only a nearer line's obstacle is sure to be crossed before
+    the cell a line of sight ends in). ``acc[3:6]`` count the cells visited, traced, and traced
+    but hidden."""
+    h, w = truth.shape
+    fin = FACE_INSET
+    if axis == 0:
+        f = y - cy if sign > 0 else 1.0 - (y - cy)  # the robot's depth into the line before the first
+        g = x - cx  # the robot's offset into its cell along the lines
+        side0 = cx
+    else:
+        f = x - cx if sign > 0 else 1.0 - (x - cx)
+        g = y - cy
+        side0 = cy
+    off = ir + 2  # bm's window starts off rows and columns before the robot's cell
+    cur = 0
+    ns = 0
+    ca = cb = fa = fb = 0
+    n_vis = 0
+    n_tr = 0
+    n_hid = 0
+    for ip in range(1, ir + 1):
+        if axis == 0:
+            line = cy + sign * ip
+            if line < 0 or line >= h:
+                break
+            ja = rlo[line - cy + ir] - cx
+            jb = rhi[line - cy + ir] - cx
+            if ip == 1:  # the cells touching the robot's: in the scan (as obstacles that cast shadows) even
+                ja = min(ja, max(0, cx - 1) - cx)  # out of the disc
+                jb = max(jb, min(w - 1, cx + 1) - cx)
+            lim = ip
+            n_side = w
+        else:
+            line = cx + sign * ip
+            if line < 0 or line >= w:
+                break
+            ja = clo[line - cx + ir] - cy
+            jb = chi[line - cx + ir] - cy
+            if ip == 1:
+                ja = min(ja, 0)
+                jb = max(jb, 0)
+            lim = ip - 1
+            n_side = h
+        ja = max(ja, -lim)
+        jb = min(jb, lim)
+        if ja > jb:  # beyond the disc (each line's part of it holds the cell at j = 0 if any)
+            break
+        # where the quarter's edge (not the disc's) ends the line, two more cells are looked at for
+        # the shadows they cast into this quarter (not sensed: they belong to the next quarter)
+        ea = max(ja - 2, -side0) if ja == -lim else ja
+        eb = min(jb + 2, n_side - 1 - side0) if jb == lim else jb
+        if axis == 0:  # cell j of the line: [r0 + j dr, c0 + j dc]; bit j + off of bm[brow]
+            r0, c0, dr, dc = line, cx, 0, 1
+            brow = line - cy + off
+        else:
+            r0, c0, dr, dc = cy, line, 1, 0
+            brow = line - cx + off
+        p0 = ip - f  # the line's primary extent is [p0, p0 + 1], p0 >= 0
+        pc = p0 + 0.5  # cell centres
+        pi0 = p0 + fin  # obstacles' aim points
+        pi1 = p0 + 1.0 - fin
+        pm0 = p0 + SHADOW_MARGIN  # shadows
+        pm1 = p0 + 1.0 - SHADOW_MARGIN
+        nn = 0
+        in_run = False
+        run_a = 0
+        last = ea - 2  # the last cell visited
+        # the first shadow that may cover a centre at ea or beyond: upper bound above (ea - g + 0.5) / pc
+        u0 = (ea - g + 0.5) / pc
+        q = 0
+        qe = ns
+        while q < qe:
+            mid = (q + qe) >> 1
+            if sh[cur + 1, mid] <= u0:
+                q = mid + 1
+            else:
+                qe = mid
+        qc = -1  # the shadow whose spans on this line ca .. fb hold
+        seg_end = ea - 1
+        mode = 0  # of the cells up to seg_end: 0 open, 1 centres in shadow q, 2 hidden (skipped)
+        j = ea
+        while j <= eb:
+            if j > seg_end:
+                while q < ns:
+                    if q != qc:
+                        lo = sh[cur, q]
+                        hi = sh[cur + 1, q]
+                        # centres strictly inside: j + 0.5 - g in (lo pc, hi pc); whole aim squares:
+                        # [j + fin - g, j + 1 - fin - g] inside (lo p, hi p) for p in [pi0, pi1]
+                        if lo * pc + g - 0.5 >= eb:  # (sorted: this one and the rest beyond the line)
+                            q = ns
+                            break
+                        ca = int(math.floor(lo * pc + g - 0.5)) + 1
+                        cb = int(math.ceil(hi * pc + g - 0.5)) - 1
+                        fa = max(ca, int(math.floor(max(lo * pi0, lo * pi1) + g - fin)) + 1)
+                        fb = min(cb, int(math.ceil(min(hi * pi0, hi * pi1) + g + fin - 1.0)) - 1)
+                        qc = q
+                    if cb < j or cb < ca:
+                        q += 1
+                    else:
+                        break
+                if q >= ns:
+                    mode = 0
+                    seg_end = eb
+                elif j < ca:
+                    mode = 0
+                    seg_end = ca - 1
+                elif fa <= j <= fb:
+                    mode = 2
+                    seg_end = fb
+                elif j < fa <= fb:
+                    mode = 1
+                    seg_end = fa - 1
+                else:
+                    mode = 1
+                    seg_end = cb
+                seg_end = min(seg_end, eb)
+                if mode == 2:  # hidden: skipped as a span
+                    if in_run:
+                        lo, hi = _run_shadow(truth, axis, line, side0, run_a, last, g, pm0, pm1)
+                        nsh[0, nn] = lo
+                        nsh[1, nn] = hi
+                        nn += 1
+                        in_run = False
+                    j = seg_end + 1
+                    continue
+            te = seg_end  # the cells j .. te: open (mode 0) or their centres in a shadow (1)
+            while True:
+                # the next cell that is occupied or not yet sensed: the others (free, sensed before)
+                # neither cast a shadow nor need a test; they only end a run of obstacles
+                jn = _next_bit(bm, brow, j + off, te + off) - off
+                if in_run and jn != last + 1:
+                    lo, hi = _run_shadow(truth, axis, line, side0, run_a, last, g, pm0, pm1)
+                    nsh[0, nn] = lo
+                    nsh[1, nn] = hi
+                    nn += 1
+                    in_run = False
+                if jn > te:
+                    j = te + 1
+                    break
+                j = jn
+                n_vis += 1
+                r = r0 + j * dr
+                c = c0 + j * dc
+                if truth[r, c] == 0:
+                    if in_run:
+                        lo, hi = _run_shadow(truth, axis, line, side0, run_a, last, g, pm0, pm1)
+                        nsh[0, nn] = lo
+                        nsh[1, nn] = hi
+                        nn += 1
+                        in_run = False
+                    last = j
+                    j += 1
+                    if mode == 1 or j <= ja or j > jb + 1 or (bits[r, c >> 3] >> (c & 7)) & 1:
+                        continue  # in a shadow, another quarter's, or sensed before
+                    n_tr += 1
+                    if _clear(truth, x, y, cx, cy, c + 0.5, r + 0.5, c, r):
+                        _take(truth, belief, seen, reach_free, bits, own_count, i, r, c, new_cells, acc)
+                    else:
+                        n_hid += 1
+                    continue
+                if not in_run:
+                    in_run = True
+                    run_a = j
+                last = j
+                j += 1
+                if j <= ja or j > jb + 1 or (bits[r, c >> 3] >> (c & 7)) & 1:
+                    continue
+                if (truth[r, max(c - 1, 0)] != 0 and truth[r, min(c + 1, w - 1)] != 0
+                        and truth[max(r - 1, 0), c] != 0 and truth[min(r + 1, h - 1), c] != 0):
+                    continue  # inside a wall (an index clamped at the map's edge reads [r, c] itself)
+                n_tr += 1
+                if _wall_in_sight(truth, x, y, cx, cy, r, c) == -1:
+                    _take(truth, belief, seen, reach_free, bits, own_count, i, r, c, new_cells, acc)
+                else:
+                    n_hid += 1
+        if in_run:
+            lo, hi = _run_shadow(truth, axis, line, side0, run_a, last, g, pm0, pm1)
+            nsh[0, nn] = lo
+            nsh[1, nn] = hi
+            nn += 1
+        if nn > 0:  # merge this line's shadows (sorted: they follow j) into the others
+            dst = 2 - cur
+            a1 = 0
+            a2 = 0
+            nt = 0
+            while a1 < ns or a2 < nn:
+                if a2 >= nn or (a1 < ns and sh[cur, a1] <= nsh[0, a2]):
+                    lo = sh[cur, a1]
+                    hi = sh[cur + 1, a1]
+                    a1 += 1
+                else:
+                    lo = nsh[0, a2]
+                    hi = nsh[1, a2]
+                    a2 += 1
+                if nt > 0 and lo < sh[dst + 1, nt - 1]:  # overlapping (not only touching): one range
+                    if hi > sh[dst + 1, nt - 1]:
+                        sh[dst + 1, nt - 1] = hi
+                elif nt < sh.shape[1]:  # (beyond the room for them, shadows are dropped: fewer skips)
+                    sh[dst, nt] = lo
+                    sh[dst + 1, nt] = hi
+                    nt += 1
+            cur = dst
+            ns = nt
+    acc[3] += n_vis
+    acc[4] += n_tr
+    acc[5] += n_hid
+
+
+@njit(cache=True)
+def _disc_spans(truth: np.ndarray, x: float, y: float, cx: int, cy: int, radius: float, ir: int,
+                rlo: np.ndarray, rhi: np.ndarray, clo: np.ndarray, chi: np.ndarray) -> None:
+    """The disc's cells in the window of rows ``cy - ir .. cy + ir`` and as many columns: per row
+    the columns ``rlo .. rhi`` (``rlo > rhi``: none), per column the rows ``clo .. chi``.
+
+    A cell is in when its centre is within ``radius`` of ``(x, y)``, decided by the same floating-
+    point expressions as always (a span from the square root, then the test per cell), so that the
+    disc stays the same to the last cell. Both tests are monotone in the distance along each axis,
+    so each row's part is one run of columns holding ``cx`` (if any), and the rows' parts shrink
+    away from ``cy``: a column's part is one run of rows too."""
+    h, w = truth.shape
+    r2 = radius * radius
+    for k in range(2 * ir + 1):
+        r = cy - ir + k
+        c_lo, c_hi = w, -1
+        if 0 <= r < h:
+            ddy = r + 0.5 - y
+            ddy2 = ddy * ddy
+            rest = r2 - ddy2
+            if rest >= 0.0:
+                half = math.sqrt(rest)
+                c_lo = max(0, int(math.ceil(x - 0.5 - half)))
+                c_hi = min(w - 1, int(math.floor(x - 0.5 + half)))
+                while c_lo <= c_hi and (c_lo + 0.5 - x) ** 2 + ddy2 > r2:
+                    c_lo += 1
+                while c_hi >= c_lo and (c_hi + 0.5 - x) ** 2 + ddy2 > r2:
+                    c_hi -= 1
+                if c_lo > c_hi:
+                    c_lo, c_hi = w, -1
+        rlo[k] = c_lo
+        rhi[k] = c_hi
+    clo[:] = h
+    chi[:] = -1
+    for step in (1, -1):  # rows leave the disc column by column going out; each column's last row
+        k = ir
+        while 0 <= k <= 2 * ir and rlo[k] <= rhi[k]:
+            lo = rlo[k]
+            hi = rhi[k]
+            kn = k + step
+            if 0 <= kn <= 2 * ir and rlo[kn] <= rhi[kn]:
+                nlo, nhi = rlo[kn], rhi[kn]
+            else:
+                nlo, nhi = hi + 1, hi
+            for c in range(lo, min(hi, nlo - 1) + 1):
+                if step > 0:
+                    chi[c - cx + ir] = cy - ir + k
+                else:
+                    clo[c - cx + ir] = cy - ir + k
+            for c in range(max(lo, nhi + 1), hi + 1):
+                if step > 0:
+                    chi[c - cx + ir] = cy - ir + k
+                else:
+                    clo[c - cx + ir] = cy - ir + k
+            k = kn
+
+
+@njit(cache=True)
+def _sense_impl(truth: np.ndarray, belief: np.ndarray, seen: np.ndarray, reach_free: np.ndarray,
+                own_bits: np.ndarray, own_count: np.ndarray, xy: np.ndarray, robots: np.ndarray, radius: float,
+                new_cells: np.ndarray, acc: np.ndarray) -> None:
+    """:func:`sense`, counting into ``acc``: new cells, newly seen, newly explored, cells visited,
+    cells traced, cells traced but hidden."""
+    h, w = truth.shape
+    ir = int(math.ceil(radius)) + 1
+    rlo = np.empty(2 * ir + 1, dtype=np.int64)
+    rhi = np.empty(2 * ir + 1, dtype=np.int64)
+    clo = np.empty(2 * ir + 1, dtype=np.int64)
+    chi = np.empty(2 * ir + 1, dtype=np.int64)
+    sh = np.empty((4, 4 * ir + 8), dtype=np.float64)  # merged shadows: room for two per line
+    nsh = np.empty((2, 2 * ir + 4), dtype=np.float64)
+    nw = (2 * ir + 5 + 63) // 64  # the bitmaps' window: 2 ir + 5 cells a side, in words of 64
+    bm_rows = np.zeros((64 * nw, nw), dtype=np.uint64)
+    bm_cols = np.zeros((64 * nw, nw), dtype=np.uint64)
+    up = np.int64(1)  # (typed, not literals: one compiled _sweep serves every quarter)
+    down = np.int64(-1)
+    rows = np.int64(0)
+    cols = np.int64(1)
+    for k in range(robots.shape[0]):
+        i = robots[k]
+        x = xy[i, 0]
+        y = xy[i, 1]
+        cx = int(math.floor(x))
+        cy = int(math.floor(y))
+        bits = own_bits[i]
+        n0 = acc[0]
+        for r in range(max(0, cy - 1), min(h - 1, cy + 1) + 1):  # the touching cells: always sensed
+            for c in range(max(0, cx - 1), min(w - 1, cx + 1) + 1):
+                if not (bits[r, c >> 3] >> (c & 7)) & 1:
+                    _take(truth, belief, seen, reach_free, bits, own_count, i, r, c, new_cells, acc)
+        # a robot in a blocking cell (never the case in a simulation) sees only the 8 touching ones
+        if 0 <= cx < w and 0 <= cy < h and truth[cy, cx] == 0:
+            _disc_spans(truth, x, y, cx, cy, radius, ir, rlo, rhi, clo, chi)
+            # the cells the sweeps look at: occupied or not yet sensed, in the disc and 2 cells
+            # around (row by row, and transposed for the column sweeps)
+            bm_rows[:] = 0
+            for k in range(2 * ir + 1):
+                if rlo[k] <= rhi[k]:
+                    r = cy - ir + k
+                    _mark_interesting(truth, bits, r, max(0, rlo[k] - 2), min(w - 1, rhi[k] + 2), cx - ir - 2,
+                                      bm_rows, k + 2)
+            _transpose(bm_rows, bm_cols)
+            _sweep(truth, belief, seen, reach_free, bits, own_count, i, x, y, cx, cy, rows, up,
+                   rlo, rhi, clo, chi, ir, new_cells, acc, sh, nsh, bm_rows)
+            _sweep(truth, belief, seen, reach_free, bits, own_count, i, x, y, cx, cy, rows, down,
+                   rlo, rhi, clo, chi, ir, new_cells, acc, sh, nsh, bm_rows)
+            _sweep(truth, belief, seen, reach_free, bits, own_count, i, x, y, cx, cy, cols, up,
+                   rlo, rhi, clo, chi, ir, new_cells, acc, sh, nsh, bm_cols)
+            _sweep(truth, belief, seen, reach_free, bits, own_count, i, x, y, cx, cy, cols, down,
+                   rlo, rhi, clo, chi, ir, new_cells, acc, sh, nsh, bm_cols)
+        new_cells[n0:acc[0]].sort()  # the order of a row-by-row scan
 
 
 @njit(cache=True)
@@ -146,11 +640,7 @@ def sense(
     own_count
         ``int64 [robot]`` number of cells each robot has sensed itself; updated in place.
     blockers
-        ``int32 [robot, P, P]`` per robot, the obstacle that blocked its last line of sight to
-        each cell ``[r, c]`` (at ``[r % P, c % P]``; -1: none), from :func:`blocker_cache`.
-        Updated in place. Only a hint: a cell is hidden by it only when
-        :func:`~troopers.segment.crosses_inside` proves it, so its contents never change the
-        result.
+        Not used (the shadows are rebuilt at each scan); any array, such as :func:`blocker_cache`.
     xy
         ``float64 [robot, 2]`` positions in cell coordinates.
     robots
@@ -159,115 +649,68 @@ def sense(
         Sensor radius in cells.
     new_cells
         ``int64`` buffer for flat indices of cells that became known in ``belief``; must hold
-        every cell of the robots' discs (:func:`disc_cell_count` per robot).
+        every cell of the robots' discs (:func:`disc_cell_count` per robot). Each robot's cells
+        come in ascending order, robot after robot in the order of ``robots``.
 
     Returns
     -------
     n_new, n_seen_new, n_explored_new
         Cells newly known to this belief, newly in ``seen``, and newly explored reachable free.
     """
+    acc = np.zeros(6, dtype=np.int64)
+    _sense_impl(truth, belief, seen, reach_free, own_bits, own_count, xy, robots, radius, new_cells, acc)
+    return acc[0], acc[1], acc[2]
+
+
+def scan_counts(truth: np.ndarray, belief: np.ndarray, seen: np.ndarray, reach_free: np.ndarray,
+                own_bits: np.ndarray, own_count: np.ndarray, xy: np.ndarray, robots: np.ndarray, radius: float,
+                new_cells: np.ndarray) -> dict[str, int]:
+    """:func:`sense` (without its unused ``blockers``), returning what it counted: ``new``,
+    ``seen``, ``explored`` (as :func:`sense` returns them), ``visited`` (cells the scan looked
+    at), ``traced`` (cells tested by tracing lines of sight) and ``traced_hidden`` (of those, the
+    ones found hidden: what the shadows did not catch)."""
+    acc = np.zeros(6, dtype=np.int64)
+    _sense_impl(truth, belief, seen, reach_free, own_bits, own_count, xy, robots, float(radius), new_cells, acc)
+    return dict(zip(("new", "seen", "explored", "visited", "traced", "traced_hidden"), (int(v) for v in acc)))
+
+
+@njit(cache=True)
+def traced_cells(truth: np.ndarray, x: float, y: float, radius: float, out: np.ndarray) -> int:
+    """Full-recompute reference: the cells one scan from ``(x, y)`` senses, each cell of the disc
+    tested by tracing its lines of sight (no shadow, nothing remembered), written to ``out`` as
+    flat indices in ascending order (room for :func:`disc_cell_count`); returns how many."""
     h, w = truth.shape
-    r2 = radius * radius
-    n_new = 0
-    n_seen = 0
-    n_expl = 0
+    cx = int(math.floor(x))
+    cy = int(math.floor(y))
+    start_free = 0 <= cx < w and 0 <= cy < h and truth[cy, cx] == 0
     ir = int(math.ceil(radius)) + 1
-    pm = blockers.shape[1] - 1
-    col_blocker = np.empty(2 * ir + 1, dtype=np.int64)
-    for k in range(robots.shape[0]):
-        i = robots[k]
-        x = xy[i, 0]
-        y = xy[i, 1]
-        cx = int(math.floor(x))
-        cy = int(math.floor(y))
-        # a robot in a blocking cell (never the case in a simulation) sees only the 8 touching ones
-        start_free = 0 <= cx < w and 0 <= cy < h and truth[cy, cx] == 0
-        # obstacle cells that blocked recent lines of sight to free cells: the last one, and per
-        # column the last one of an earlier row; a line passing well inside one is blocked
-        # (crosses_inside), with no traversal needed
-        last_blocker = np.int64(-1)  # (typed: a literal would compile _wall_hidden_by twice)
-        col_blocker[:] = -1
-        for r in range(max(0, cy - ir), min(h - 1, cy + ir) + 1):
-            ddy = r + 0.5 - y
-            ddy2 = ddy * ddy
-            rest = r2 - ddy2
-            c_lo, c_hi = 1, 0
-            if rest >= 0.0:  # the disc's span of cell centres on this row
-                half = math.sqrt(rest)
-                c_lo = max(0, int(math.ceil(x - 0.5 - half)))
-                c_hi = min(w - 1, int(math.floor(x - 0.5 + half)))
-            near_row = abs(r - cy) <= 1
-            if near_row:  # the cells touching the robot's own are always in
-                c_lo = min(c_lo, max(0, cx - 1))
-                c_hi = max(c_hi, min(w - 1, cx + 1))
-            bits = own_bits[i, r]
-            c = c_lo
-            while c <= c_hi:
-                byte = bits[c >> 3]
-                if byte == 0xFF:  # the rest of these 8 cells were all sensed already
-                    c = (c | 7) + 1
-                    continue
-                if (byte >> (c & 7)) & 1:
-                    c += 1
-                    continue
-                if not near_row or abs(c - cx) > 1:
-                    if (c + 0.5 - x) ** 2 + ddy2 > r2 or not start_free:
-                        c += 1
-                        continue
-                    cached = blockers[i, r & pm, c & pm]
-                    if truth[r, c] != 0:
-                        # inside a wall when all four side neighbours are occupied (an index
-                        # clamped at the map's edge reads [r, c] itself: no free cell there)
-                        if (truth[r, max(c - 1, 0)] != 0 and truth[r, min(c + 1, w - 1)] != 0
-                                and truth[max(r - 1, 0), c] != 0 and truth[min(r + 1, h - 1), c] != 0):
-                            visible = False
-                        elif _wall_hidden_by(truth, x, y, r, c, np.int64(cached), last_blocker, col_blocker[c - cx + ir]):
-                            visible = False
-                        else:
-                            b = _wall_in_sight(truth, x, y, cx, cy, r, c)
-                            visible = b == -1
-                            if b >= 0:
-                                blockers[i, r & pm, c & pm] = b
-                    else:
-                        tx = c + 0.5
-                        ty = r + 0.5
-                        j = c - cx + ir
-                        b = col_blocker[j]
-                        if cached >= 0 and crosses_inside(x, y, tx, ty, cached % w, cached // w):
-                            visible = False  # what hid the cell at the last scan still does
-                            last_blocker = cached
-                            col_blocker[j] = cached
-                        elif last_blocker >= 0 and crosses_inside(x, y, tx, ty, last_blocker % w, last_blocker // w):
-                            visible = False
-                            col_blocker[j] = last_blocker
-                            blockers[i, r & pm, c & pm] = last_blocker
-                        elif b >= 0 and crosses_inside(x, y, tx, ty, b % w, b // w):
-                            visible = False
-                            last_blocker = b
-                            blockers[i, r & pm, c & pm] = b
-                        else:
-                            b = sight_blocker(truth, x, y, cx, cy, tx, ty, c, r, EPS_MOVE)
-                            visible = b == -1
-                            if b >= 0:
-                                last_blocker = b
-                                col_blocker[j] = b
-                                blockers[i, r & pm, c & pm] = b
-                    if not visible:
-                        c += 1
-                        continue
-                bits[c >> 3] |= np.uint8(1 << (c & 7))
-                own_count[i] += 1
-                if belief[r, c] < 0:
-                    belief[r, c] = truth[r, c]
-                    new_cells[n_new] = r * w + c
-                    n_new += 1
-                if seen[r, c] == 0:
-                    seen[r, c] = 1
-                    n_seen += 1
-                    if reach_free[r, c]:
-                        n_expl += 1
-                c += 1
-    return n_new, n_seen, n_expl
+    rlo = np.empty(2 * ir + 1, dtype=np.int64)
+    rhi = np.empty(2 * ir + 1, dtype=np.int64)
+    clo = np.empty(2 * ir + 1, dtype=np.int64)
+    chi = np.empty(2 * ir + 1, dtype=np.int64)
+    _disc_spans(truth, x, y, cx, cy, radius, ir, rlo, rhi, clo, chi)
+    n = 0
+    for k in range(2 * ir + 1):
+        r = cy - ir + k
+        if r < 0 or r >= h:
+            continue
+        lo, hi = rlo[k], rhi[k]
+        if abs(r - cy) <= 1:  # with the touching cells
+            lo = min(lo, max(0, cx - 1))
+            hi = max(hi, min(w - 1, cx + 1))
+        for c in range(lo, hi + 1):
+            if abs(r - cy) <= 1 and abs(c - cx) <= 1:
+                seen = True
+            elif not start_free or c < rlo[k] or c > rhi[k]:
+                seen = False
+            elif truth[r, c] == 0:
+                seen = sight_blocker(truth, x, y, cx, cy, c + 0.5, r + 0.5, c, r, EPS_MOVE) == -1
+            else:
+                seen = _wall_in_sight(truth, x, y, cx, cy, r, c) == -1
+            if seen:
+                out[n] = r * w + c
+                n += 1
+    return n
 
 
 def disc_cell_count(radius: float, shape: tuple[int, int] | None = None) -> int:
@@ -278,29 +721,23 @@ def disc_cell_count(radius: float, shape: tuple[int, int] | None = None) -> int:
 
 
 def blocker_side(radius: float, shape: tuple[int, int] | None = None) -> int:
-    """``P`` of :func:`blocker_cache`: the smallest power of two that holds a scan's window, or
-    the map (of ``shape``) when that is smaller, so that no two cells of one scan share a slot."""
-    side = 2 * (int(np.ceil(radius)) + 1) + 1
-    if shape is not None:
-        side = min(side, max(shape))
-    return 1 << (side - 1).bit_length()
+    """The side of :func:`blocker_cache`'s per-robot block: 1 (the scan remembers nothing between
+    steps; kept so that callers sizing memory by it stay right)."""
+    return 1
 
 
 def blocker_cache(n_robots: int, radius: float, shape: tuple[int, int] | None = None) -> np.ndarray:
-    """An empty blocker cache for :func:`sense`: ``int32 [robot, P, P]`` of -1 (:func:`blocker_side`)."""
+    """The ``blockers`` argument of :func:`sense`, which no longer uses it: ``int32 [robot, 1, 1]``
+    of -1 (:func:`blocker_side`)."""
     p = blocker_side(radius, shape)
     return np.full((n_robots, p, p), -1, dtype=np.int32)
 
 
 def visible_cells_oracle(truth: np.ndarray, x: float, y: float, radius: float) -> np.ndarray:
-    """Full-rescan reference: the boolean mask of the cells one scan from ``(x, y)`` senses.
-
-    Every cell of the disc is tested afresh (no own-sensed bits to skip, no remembered blockers).
-    """
-    h, w = truth.shape
-    belief = np.full((h, w), -1, dtype=np.int8)
-    sense(truth, belief, np.zeros((h, w), np.uint8), np.zeros((h, w), np.bool_),
-          np.zeros((1, h, (w + 7) // 8), np.uint8), np.zeros(1, np.int64), blocker_cache(1, radius),
-          np.array([[x, y]], dtype=np.float64),
-          np.array([0]), radius, np.empty(disc_cell_count(radius), np.int64))
-    return belief >= 0
+    """Full-rescan reference: the boolean mask of the cells one scan from ``(x, y)`` senses, with
+    every line of sight traced (:func:`traced_cells`)."""
+    out = np.empty(disc_cell_count(radius), np.int64)
+    n = traced_cells(truth, float(x), float(y), float(radius), out)
+    mask = np.zeros(truth.shape, dtype=bool)
+    mask.ravel()[out[:n]] = True
+    return mask
