@@ -5,7 +5,9 @@ Every strategy runs each (map, seed) pair four times: plain (the paper's rule), 
 differences against the plain run of the same pair are averaged with a 95 % Student-t interval
 and counted for a sign test (how many pairs got better, worse; two-sided binomial p).
 Metrics, all in simulated time: steps to 90 % and 99 % explored (pairs where both runs got
-there), total path length travelled, overlap rate, wall contacts (must stay 0).
+there), total path length travelled, overlap rate, wall contacts (must stay 0); and, as means
+over the runs, the robots' distance to the nearest wall (every robot, every step) and the wall
+clock per step.
 
 Maps: DungeonMaps from ``/work/shared/maps`` (seeds vary the deployment) and generated rooms and
 caves (``gen:rooms:SEED``, ``gen:cave:SEED``: seeds vary the map too).
@@ -26,7 +28,8 @@ import time
 from concurrent.futures import ProcessPoolExecutor
 from pathlib import Path
 
-from scipy import stats
+import numpy as np
+from scipy import ndimage, stats
 
 from troopers.scenario import DEFAULT_SCENARIO, build_simulation
 from troopers.stats import paired_difference
@@ -42,14 +45,14 @@ def variants(clearance: float, weight: float, margin: float) -> dict[str, tuple]
     return {"plain": (), "clearance": clear, "view": view, "both": clear + view}
 
 
-def instances(seeds: int) -> list[tuple[str, str, int]]:
+def instances(seeds: int, first: int = 0) -> list[tuple[str, str, int]]:
     out = []
     for name in DUNGEONS:
         path = MAPS_DIR / f"{name}.yaml"
         if path.exists():
-            out += [(name, str(path), s) for s in range(seeds)]
+            out += [(name, str(path), s) for s in range(first, first + seeds)]
     for kind in GENERATED:
-        out += [(kind, f"gen:{kind}:{s}", s) for s in range(seeds)]
+        out += [(kind, f"gen:{kind}:{s}", s) for s in range(first, first + seeds)]
     return out
 
 
@@ -61,13 +64,19 @@ def run_one(job: tuple) -> dict:
     r = sim.run(seed=seed)
     s = r.summary
     dt = sc.dt
+    # how far the robots kept from walls: distance [m] from each recorded position to the nearest wall
+    edt = ndimage.distance_transform_edt(sim.truth == 0) * sim.resolution
+    cells = sim.grid.to_cell_coords(r.trajectories.reshape(-1, 2))
+    rows = np.clip(np.floor(cells[:, 1]).astype(int), 0, edt.shape[0] - 1)
+    cols = np.clip(np.floor(cells[:, 0]).astype(int), 0, edt.shape[1] - 1)
 
     def steps(t: float | None) -> float | None:
         return None if t is None else round(t / dt)
 
     return {"strategy": strategy, "variant": variant, "map": label, "seed": seed, "termination": s["termination"],
             "steps_90": steps(s["t_90"]), "steps_99": steps(s["t_99"]), "path": s["path_length_total"],
-            "overlap": s["overlap_rate"], "contacts": s["wall_contacts"], "wall_s": s.get("wall_clock_s")}
+            "overlap": s["overlap_rate"], "contacts": s["wall_contacts"], "wall_s": s.get("wall_clock_s"),
+            "wall_dist": float(edt[rows, cols].mean()), "ms_step": 1e3 * s.get("wall_clock_s", 0.0) / max(s["steps"], 1)}
 
 
 def sign_test(d: list[float]) -> tuple[int, int, float]:
@@ -81,8 +90,12 @@ def sign_test(d: list[float]) -> tuple[int, int, float]:
 def table(rows: list[dict], strategies: list[str], names: list[str]) -> str:
     by = {(r["strategy"], r["variant"], r["map"], r["seed"]): r for r in rows}
     lines = ["| strategy | change | steps to 90 % | steps to 99 % | path length (m) | overlap | contacts | "
-             "reached 99 % |",
-             "|---|---|---|---|---|---|---|---|"]
+             "reached 99 % | wall distance (m) | ms/step |",
+             "|---|---|---|---|---|---|---|---|---|---|"]
+
+    def means(runs: list[dict]) -> str:
+        return (f"{np.mean([r['wall_dist'] for r in runs]):.3f} | "
+                f"{np.mean([r['ms_step'] for r in runs]):.2f}")
     for strategy in strategies:
         base = {(k[2], k[3]): r for k, r in by.items() if k[0] == strategy and k[1] == "plain"}
         mean_cells = []
@@ -91,7 +104,8 @@ def table(rows: list[dict], strategies: list[str], names: list[str]) -> str:
             mean_cells.append(f"{sum(v) / len(v):.3g}" if v else "-")
         contacts = sum(r["contacts"] for r in base.values())
         reached = sum(r["steps_99"] is not None for r in base.values())
-        lines.append(f"| {strategy} | plain (mean) | {' | '.join(mean_cells)} | {contacts} | {reached}/{len(base)} |")
+        lines.append(f"| {strategy} | plain (mean) | {' | '.join(mean_cells)} | {contacts} | {reached}/{len(base)} | "
+                     f"{means(list(base.values()))} |")
         for variant in names[1:]:
             cells = []
             for m, scale in (("steps_90", 1.0), ("steps_99", 1.0), ("path", 1.0), ("overlap", 100.0)):
@@ -113,7 +127,8 @@ def table(rows: list[dict], strategies: list[str], names: list[str]) -> str:
             runs = [r for k, r in by.items() if k[0] == strategy and k[1] == variant]
             contacts = sum(r["contacts"] for r in runs)
             reached = sum(r["steps_99"] is not None for r in runs)
-            lines.append(f"| {strategy} | {variant} | {' | '.join(cells)} | {contacts} | {reached}/{len(runs)} |")
+            lines.append(f"| {strategy} | {variant} | {' | '.join(cells)} | {contacts} | {reached}/{len(runs)} | "
+                         f"{means(runs)} |")
     return "\n".join(lines)
 
 
@@ -121,6 +136,7 @@ def main(argv: list[str] | None = None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     ap.add_argument("--strategies", nargs="+", default=["leader", "nearest"])
     ap.add_argument("--seeds", type=int, default=10)
+    ap.add_argument("--first-seed", type=int, default=0, help="seeds first .. first + seeds - 1 (tune on others)")
     ap.add_argument("--robots", type=int, default=3)
     ap.add_argument("--t-max", type=float, default=300.0)
     ap.add_argument("--clearance", type=float, default=0.5, help="inflation radius [m] of the clearance runs")
@@ -135,7 +151,7 @@ def main(argv: list[str] | None = None) -> int:
     if names[0] != "plain":
         names = ["plain"] + [n for n in names if n != "plain"]
     jobs = [(s, v, all_variants[v], label, source, seed, args.robots, args.t_max)
-            for s in args.strategies for (label, source, seed) in instances(args.seeds) for v in names]
+            for s in args.strategies for (label, source, seed) in instances(args.seeds, args.first_seed) for v in names]
     t0 = time.perf_counter()
     if args.workers > 1:
         with ProcessPoolExecutor(args.workers) as ex:
@@ -146,7 +162,7 @@ def main(argv: list[str] | None = None) -> int:
     print(f"{len(rows)} runs in {wall:.0f} s ({args.workers} worker(s), load average "
           f"{os.getloadavg()[0]:.2f}); {args.robots} robots, t_max {args.t_max:g} s, clearance "
           f"{args.clearance} m x {args.weight}, view margin {args.margin} m; maps "
-          f"{', '.join(DUNGEONS)} + gen rooms, cave; seeds 0-{args.seeds - 1}")
+          f"{', '.join(DUNGEONS)} + gen rooms, cave; seeds {args.first_seed}-{args.first_seed + args.seeds - 1}")
     print("Paired differences against plain: mean [95 % CI], pairs lower-/higher+ and the sign test's p\n")
     print(table(rows, args.strategies, names))
     if args.json:

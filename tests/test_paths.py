@@ -167,6 +167,27 @@ def test_costed_search_is_exact_and_paths_use_known_free_cells(seed, radius, wei
     assert np.array_equal(clr[cached] - 1, oracle[cached])
 
 
+@settings(max_examples=15, deadline=None)
+@given(st.integers(0, 100_000))
+def test_a_frontier_field_guides_the_costed_search_without_changing_its_cost(seed):
+    rng = np.random.default_rng(seed)
+    known = random_belief(rng, 14, 17)
+    b = belief_of(known)
+    free = np.argwhere(known == 0)
+    r0, c0 = free[rng.integers(len(free))]
+    cost = PathCost(3.0, 4.0)
+    p = Planner(known.shape)
+    p._build_field(p._record(b.known), b.frontier_bits, None)  # the A* bound of later searches
+    ref = oracle_costs(known, (r0, c0), cost)
+    fr = frontier_mask(known) & np.isfinite(ref)
+    target, wps = p.plan(b.known, b.frontier_bits, (c0 + 0.5, r0 + 0.5), cost)
+    if not fr.any():
+        assert target == -1
+        return
+    assert math.isclose(ref.ravel()[target], ref[fr].min(), rel_tol=1e-9)
+    assert polyline_free(known, (c0 + 0.5, r0 + 0.5), wps)
+
+
 @settings(max_examples=25, deadline=None)
 @given(st.integers(0, 100_000))
 def test_shortcuts_come_no_closer_to_walls_than_the_path(seed):

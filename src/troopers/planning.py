@@ -677,6 +677,104 @@ def _search_costed(
 
 
 @njit(cache=True)
+def _search_costed_dial(
+    known: np.ndarray, goal: np.ndarray, starts: np.ndarray, goals: int, dist: np.ndarray, parent: np.ndarray,
+    state: np.ndarray, base: int, max_cost: float, clr: np.ndarray, odr: np.ndarray, odc: np.ndarray,
+    od2: np.ndarray, cap: int, radius: float, weight: float, pen: np.ndarray,
+) -> tuple[int, int]:
+    """:func:`_search_costed` without a bound, on a bucket queue (Dial 1969) instead of a heap:
+    every step costs at least 1 and at most ``sqrt(2) (1 + weight)``, so buckets of unit width in
+    a ring of ``floor(sqrt(2) (1 + weight)) + 2`` hold every live entry, and a bucket's cells all
+    have their final cost when it comes up, as in :func:`_search_cells`. Returns the same
+    answer (of equally cheap goals, the lowest flat index)."""
+    h, w = known.shape
+    kf = known.reshape(-1)
+    nb = int(_SQRT2 * (1.0 + max(weight, 0.0))) + 2
+    qcap = 256
+    queue = np.empty((nb, qcap), dtype=np.int64)
+    fill = np.zeros(nb, dtype=np.int64)
+    settled = base - 1
+    live = 0
+    for s in starts:
+        if state[s] >= settled:
+            continue
+        dist[s] = 0.0
+        parent[s] = -1
+        state[s] = base
+        pen[s] = _cell_penalty(kf, h, w, s, clr, odr, odc, od2, cap, radius, weight)
+        if fill[0] == qcap:
+            queue, qcap = _grown_ring(queue, fill)
+        queue[0, fill[0]] = s
+        fill[0] += 1
+        live += 1
+    n_expanded = 0
+    cand = np.empty(8, dtype=np.int64)
+    i = 0
+    while live > 0:
+        b = i % nb
+        if fill[b] == 0:
+            i += 1
+            continue
+        if i > max_cost:
+            return -1, n_expanded
+        best = -1
+        k = 0
+        while k < fill[b]:
+            u = queue[b, k]
+            k += 1
+            if state[u] == settled:
+                continue
+            du = dist[u]
+            if du > max_cost:
+                continue
+            state[u] = settled
+            r = u // w
+            c = u - r * w
+            if goals == 1 and bit(goal, r, c) and (best < 0 or du < dist[best] or (du == dist[best] and u < best)):
+                best = u
+            if best >= 0:
+                continue  # the rest of the bucket is settled only to compare it with the best
+            n_expanded += 1
+            m, m_straight = _neighbours(kf, u, r, c, h, w, cand)
+            pu = pen[u]
+            for j in range(m):
+                v = cand[j]
+                st = state[v]
+                if st == settled:
+                    continue
+                if st < settled:
+                    pen[v] = _cell_penalty(kf, h, w, v, clr, odr, odc, od2, cap, radius, weight)
+                nd = du + (1.0 if j < m_straight else _SQRT2) * (1.0 + 0.5 * (pu + pen[v]))
+                if st == base and nd >= dist[v]:
+                    continue
+                dist[v] = nd
+                parent[v] = u
+                state[v] = base
+                q = int(nd) % nb
+                if fill[q] == qcap:
+                    queue, qcap = _grown_ring(queue, fill)
+                queue[q, fill[q]] = v
+                fill[q] += 1
+                live += 1
+        live -= fill[b]
+        fill[b] = 0
+        if best >= 0:
+            return best, n_expanded
+        i += 1
+    return -1, n_expanded
+
+
+@njit(cache=True)
+def _grown_ring(queue: np.ndarray, fill: np.ndarray) -> tuple[np.ndarray, int]:
+    """A copy of a ring of buckets with twice the capacity, and that capacity."""
+    out = np.empty((queue.shape[0], 2 * queue.shape[1]), dtype=queue.dtype)
+    for b in range(queue.shape[0]):
+        for k in range(fill[b]):
+            out[b, k] = queue[b, k]
+    return out, out.shape[1]
+
+
+@njit(cache=True)
 def _sees_all(known: np.ndarray, px: float, py: float, unknown: np.ndarray, m: int, view: float) -> bool:
     """Whether each of the ``m`` flat cells ``unknown`` lies within ``view`` cells of the point
     ``(px, py)`` with a line of sight over known-free cells (the end cell itself excepted)."""
@@ -931,9 +1029,13 @@ class Planner:
 
     def _search_cost(self, known: np.ndarray, goal: np.ndarray, starts: np.ndarray, goals: int, cost: PathCost,
                      bound: np.ndarray = _NO_BOUND, max_cost: float = math.inf) -> tuple[int, int]:
+        """A search under ``cost``: A* on a heap with a ``bound``, Dijkstra on buckets without."""
         base = self._next_base()
-        return _search_costed(known, goal, starts, np.int64(goals), bound, self._dist, self._parent, self._state,
-                              base, float(max_cost), *self._cost_args(known, cost), self._pens())
+        if bound.shape[0] > 0:
+            return _search_costed(known, goal, starts, np.int64(goals), bound, self._dist, self._parent, self._state,
+                                  base, float(max_cost), *self._cost_args(known, cost), self._pens())
+        return _search_costed_dial(known, goal, starts, np.int64(goals), self._dist, self._parent, self._state, base,
+                                   float(max_cost), *self._cost_args(known, cost), self._pens())
 
     def _goal_of(self, known: np.ndarray, target: int, start: int, cost: PathCost) -> int:
         """Where the path of the last search to ``target`` ends: its view pose, or the target."""
