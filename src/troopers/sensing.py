@@ -135,25 +135,19 @@ def _take(truth: np.ndarray, belief: np.ndarray, seen: np.ndarray, reach_free: n
 
 
 @njit(cache=True)
-def _occupied(truth: np.ndarray, axis: int, line: int, s: int) -> bool:
-    """The cell ``s`` (a column when ``axis`` is 0, else a row) of the swept ``line`` is in the map
-    and occupied."""
-    if axis == 0:
-        return 0 <= s < truth.shape[1] and truth[line, s] != 0
-    return 0 <= s < truth.shape[0] and truth[s, line] != 0
-
-
-@njit(cache=True)
 def _run_shadow(truth: np.ndarray, axis: int, line: int, side0: int, ja: int, jb: int, g: float, pm0: float,
                 pm1: float) -> tuple[float, float]:
     """The shadow of the obstacles ``ja .. jb`` (secondary offsets from ``side0``) of the swept line,
     one more on each side where that one is occupied too (it may lie in a skipped span): the
     open range of directions ``secondary / primary`` through their rectangle shrunk by
     :data:`SHADOW_MARGIN`, whose primary extent (shrunk) is ``[pm0, pm1]``, ``pm0 > 0``."""
-    if _occupied(truth, axis, line, side0 + ja - 1):
-        ja -= 1
-    if _occupied(truth, axis, line, side0 + jb + 1):
-        jb += 1
+    n_side = truth.shape[1] if axis == 0 else truth.shape[0]
+    for k in (side0 + ja - 1, side0 + jb + 1):
+        if 0 <= k < n_side and (truth[line, k] if axis == 0 else truth[k, line]) != 0:
+            if k < side0 + ja:
+                ja -= 1
+            else:
+                jb += 1
     s0 = ja - g + SHADOW_MARGIN
     s1 = jb + 1 - g - SHADOW_MARGIN
     lo = s0 / pm1 if s0 >= 0.0 else s0 / pm0
@@ -186,45 +180,53 @@ _TRANSPOSE_MASKS = np.array([0x00000000FFFFFFFF, 0x0000FFFF0000FFFF, 0x00FF00FF0
 
 
 @njit(cache=True)
-def _mark_interesting(truth: np.ndarray, bits: np.ndarray, r: int, c_a: int, c_b: int, c_base: int,
-                      out: np.ndarray, kr: int) -> None:
-    """Write the bitmap row ``out[kr]`` (bit ``c - c_base`` for the column ``c``) for the cells
-    ``[r, c_a .. c_b]`` of the map: set where the cell is occupied or not yet sensed by the robot
-    (``bits``: its rows of sensed bits); the words' other bits are cleared. A word's 64 cells
-    are read as 8 loads of 8 cells and one of their 64 sensed bits, where the map allows."""
+def _mark_interesting(truth: np.ndarray, bits: np.ndarray, cx: int, cy: int, ir: int, rlo: np.ndarray,
+                      rhi: np.ndarray, out: np.ndarray) -> None:
+    """The bitmap ``out`` of the cells the sweeps look at: those occupied or not yet sensed by the
+    robot (``bits``: its rows of sensed bits), in the disc (rows ``rlo .. rhi`` of
+    :func:`_disc_spans`) and 2 cells beside it; row ``r - cy + ir + 2``, bit ``c - cx + ir + 2``
+    for the cell ``[r, c]``. A word's 64 cells are read as 8 loads of 8 map cells and one load of
+    their 64 sensed bits, where the map allows."""
     w = truth.shape[1]
     nb = bits.shape[1]
     fast = truth.strides[1] == 1 and bits.strides[1] == 1
-    p_a = c_a - c_base
-    p_b = c_b - c_base
     all_ones = ~np.uint64(0)
-    for wi in range(p_a >> 6, (p_b >> 6) + 1):
-        c0 = c_base + 64 * wi  # the column of the word's bit 0
-        lo_bit = max(p_a - 64 * wi, 0)
-        hi_bit = min(p_b - 64 * wi, 63)
-        mask = (all_ones if hi_bit == 63 else (np.uint64(1) << np.uint64(hi_bit + 1)) - np.uint64(1)) \
-            & ~((np.uint64(1) << np.uint64(lo_bit)) - np.uint64(1))
-        if fast and c0 >= 0 and c0 + 64 <= w and (c0 >> 3) + 9 <= nb:
-            occ = np.uint64(0)
-            for g in range(8):
-                v = _load8(truth, r, c0 + 8 * g)
-                v |= v >> np.uint64(4)
-                v |= v >> np.uint64(2)
-                v |= v >> np.uint64(1)
-                occ |= (((v & _ONES) * _PACK) >> np.uint64(56)) << np.uint64(8 * g)
-            b = c0 >> 3
-            s = c0 & 7
-            sensed = _load8(bits, r, b) >> np.uint64(s)
-            if s > 0:
-                sensed |= np.uint64(bits[r, b + 8]) << np.uint64(64 - s)
-            out[kr, wi] = (occ | ~sensed) & mask
-        else:
-            v = np.uint64(0)
-            for k in range(lo_bit, hi_bit + 1):
-                c = c0 + k
-                if truth[r, c] != 0 or not (bits[r, c >> 3] >> (c & 7)) & 1:
-                    v |= np.uint64(1) << np.uint64(k)
-            out[kr, wi] = v
+    c_base = cx - ir - 2
+    out[:] = 0
+    for k in range(2 * ir + 1):
+        if rlo[k] > rhi[k]:
+            continue
+        r = cy - ir + k
+        kr = k + 2
+        p_a = max(0, rlo[k] - 2) - c_base
+        p_b = min(w - 1, rhi[k] + 2) - c_base
+        for wi in range(p_a >> 6, (p_b >> 6) + 1):
+            c0 = c_base + 64 * wi  # the column of the word's bit 0
+            lo_bit = max(p_a - 64 * wi, 0)
+            hi_bit = min(p_b - 64 * wi, 63)
+            mask = (all_ones if hi_bit == 63 else (np.uint64(1) << np.uint64(hi_bit + 1)) - np.uint64(1)) \
+                & ~((np.uint64(1) << np.uint64(lo_bit)) - np.uint64(1))
+            if fast and c0 >= 0 and c0 + 64 <= w and (c0 >> 3) + 9 <= nb:
+                occ = np.uint64(0)
+                for g in range(8):
+                    v = _load8(truth, r, c0 + 8 * g)
+                    v |= v >> np.uint64(4)
+                    v |= v >> np.uint64(2)
+                    v |= v >> np.uint64(1)
+                    occ |= (((v & _ONES) * _PACK) >> np.uint64(56)) << np.uint64(8 * g)
+                b = c0 >> 3
+                s = c0 & 7
+                sensed = _load8(bits, r, b) >> np.uint64(s)
+                if s > 0:
+                    sensed |= np.uint64(bits[r, b + 8]) << np.uint64(64 - s)
+                out[kr, wi] = (occ | ~sensed) & mask
+            else:
+                v = np.uint64(0)
+                for t in range(lo_bit, hi_bit + 1):
+                    c = c0 + t
+                    if truth[r, c] != 0 or not (bits[r, c >> 3] >> (c & 7)) & 1:
+                        v |= np.uint64(1) << np.uint64(t)
+                out[kr, wi] = v
 
 
 @njit(cache=True)
@@ -530,7 +532,7 @@ def _disc_spans(truth: np.ndarray, x: float, y: float, cx: int, cy: int, radius:
         rhi[k] = c_hi
     clo[:] = h
     chi[:] = -1
-    for step in (1, -1):  # rows leave the disc column by column going out; each column's last row
+    for step in range(1, -2, -2):  # up, then down: each column's last row in the disc (chi, then clo)
         k = ir
         while 0 <= k <= 2 * ir and rlo[k] <= rhi[k]:
             lo = rlo[k]
@@ -551,6 +553,30 @@ def _disc_spans(truth: np.ndarray, x: float, y: float, cx: int, cy: int, radius:
                 else:
                     clo[c - cx + ir] = cy - ir + k
             k = kn
+
+
+@njit(cache=True)
+def _sort_cells(cells: np.ndarray, n0: int, n1: int, w: int, cx: int, cy: int, ir: int, bm: np.ndarray) -> None:
+    """Sort ``cells[n0:n1]`` (distinct flat indices of cells in the bitmap window of
+    :func:`_mark_interesting`, ``bm`` reused as scratch): set their bits, read them back row by row."""
+    if n1 - n0 < 2:
+        return
+    bm[:] = 0
+    r_base = cy - ir - 2
+    c_base = cx - ir - 2
+    for t in range(n0, n1):
+        r = cells[t] // w
+        b = cells[t] - r * w - c_base
+        bm[r - r_base, b >> 6] |= np.uint64(1) << np.uint64(b & 63)
+    t = n0
+    for kr in range(bm.shape[0]):
+        for wi in range(bm.shape[1]):
+            v = bm[kr, wi]
+            while v != 0:
+                b = np.int64(trailing_zeros(v))
+                v &= v - np.uint64(1)
+                cells[t] = (r_base + kr) * w + c_base + 64 * wi + b
+                t += 1
 
 
 @njit(cache=True)
@@ -591,12 +617,7 @@ def _sense_impl(truth: np.ndarray, belief: np.ndarray, seen: np.ndarray, reach_f
             _disc_spans(truth, x, y, cx, cy, radius, ir, rlo, rhi, clo, chi)
             # the cells the sweeps look at: occupied or not yet sensed, in the disc and 2 cells
             # around (row by row, and transposed for the column sweeps)
-            bm_rows[:] = 0
-            for k in range(2 * ir + 1):
-                if rlo[k] <= rhi[k]:
-                    r = cy - ir + k
-                    _mark_interesting(truth, bits, r, max(0, rlo[k] - 2), min(w - 1, rhi[k] + 2), cx - ir - 2,
-                                      bm_rows, k + 2)
+            _mark_interesting(truth, bits, cx, cy, ir, rlo, rhi, bm_rows)
             _transpose(bm_rows, bm_cols)
             _sweep(truth, belief, seen, reach_free, bits, own_count, i, x, y, cx, cy, rows, up,
                    rlo, rhi, clo, chi, ir, new_cells, acc, sh, nsh, bm_rows)
@@ -606,10 +627,9 @@ def _sense_impl(truth: np.ndarray, belief: np.ndarray, seen: np.ndarray, reach_f
                    rlo, rhi, clo, chi, ir, new_cells, acc, sh, nsh, bm_cols)
             _sweep(truth, belief, seen, reach_free, bits, own_count, i, x, y, cx, cy, cols, down,
                    rlo, rhi, clo, chi, ir, new_cells, acc, sh, nsh, bm_cols)
-        new_cells[n0:acc[0]].sort()  # the order of a row-by-row scan
+            _sort_cells(new_cells, n0, acc[0], w, cx, cy, ir, bm_rows)  # the order of a row-by-row scan
 
 
-@njit(cache=True)
 def sense(
     truth: np.ndarray,
     belief: np.ndarray,
@@ -658,8 +678,8 @@ def sense(
         Cells newly known to this belief, newly in ``seen``, and newly explored reachable free.
     """
     acc = np.zeros(6, dtype=np.int64)
-    _sense_impl(truth, belief, seen, reach_free, own_bits, own_count, xy, robots, radius, new_cells, acc)
-    return acc[0], acc[1], acc[2]
+    _sense_impl(truth, belief, seen, reach_free, own_bits, own_count, xy, robots, float(radius), new_cells, acc)
+    return int(acc[0]), int(acc[1]), int(acc[2])
 
 
 def scan_counts(truth: np.ndarray, belief: np.ndarray, seen: np.ndarray, reach_free: np.ndarray,
