@@ -24,7 +24,7 @@ from typing import TYPE_CHECKING
 import numpy as np
 
 from .segment import EPS_PLAN, segment_free
-from .team import pairwise_line_of_sight
+from .team import by_team, pairwise_line_of_sight
 
 from .planning import PathCost
 
@@ -157,8 +157,7 @@ class Planning:
         sim = self._sim
         robots = np.asarray(robots, dtype=np.int64)
         out: dict[int, Route | None] = {}
-        for team in np.unique(sim.team_of[robots]):
-            mine = robots[sim.team_of[robots] == team]
+        for team, mine in by_team(sim.team_of, robots, len(sim.beliefs)):
             b = sim.beliefs[team]
             answers = self._planner.plan_many(b.known, b.frontier_bits, sim.xy, mine, b.frontier_flat(), cost)
             for i, (target, wps) in zip(mine.tolist(), answers):
