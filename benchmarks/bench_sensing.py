@@ -18,7 +18,9 @@ Each scene is simulated once to record every robot's position at every step; the
 are replayed from fresh state (empty beliefs and sensed-cell sets), all robots as one sub-team per
 step, as the simulator calls :func:`troopers.sensing.sense`. Reported per robot per step:
 
-* ``sense``: the kernel, microseconds (median of ``--repeats`` replays);
+* ``sense``: the kernel, microseconds (the least of ``--repeats`` replays: CPU time of this
+  process, ``time.process_time``, so that other jobs on a shared machine count as little as they can;
+  the kernel runs on one thread);
 * ``reference``: every cell of the disc tested by tracing its lines of sight, nothing skipped or
   remembered (:func:`troopers.sensing.traced_cells`), in the same process, and the ratio;
 * ``visited`` / ``traced`` / ``hidden``: cells the kernel looked at, traced, and traced but found
@@ -27,15 +29,14 @@ step, as the simulator calls :func:`troopers.sensing.sense`. Reported per robot 
   larger, and in one of 4000 x 4000 cells for the rooms, and the ratio of the kernel's times.
 
 With an older troopers on ``PYTHONPATH`` (no ``traced_cells`` / ``scan_counts``) only the kernel's
-times are reported, so that old and new can be compared in alternating runs. Wall-clock times on
-a shared machine (the load average is printed); compare ratios, not absolute figures.
+times are reported, so that old and new can be compared in alternating runs. The load average is
+printed; compare ratios, not absolute figures.
 """
 
 from __future__ import annotations
 
 import argparse
 import os
-import statistics
 import sys
 import time
 from pathlib import Path
@@ -86,42 +87,42 @@ def replay(truth: np.ndarray, path: np.ndarray, radius: float, counts: bool = Fa
     buf = np.empty(n * sensing.disc_cell_count(radius, (h, w)), np.int64)
     robots = np.arange(n)
     total = {}
-    t0 = time.perf_counter()
+    t0 = time.process_time()
     for xy in path:
         if counts:
             for k, v in sensing.scan_counts(truth, belief, seen, reach, own, count, xy, robots, radius, buf).items():
                 total[k] = total.get(k, 0) + v
         else:
             sensing.sense(truth, belief, seen, reach, own, count, blockers, xy, robots, radius, buf)
-    dt = time.perf_counter() - t0
+    dt = time.process_time() - t0
     return dt / (len(path) * n), total
 
 
 def reference(truth: np.ndarray, path: np.ndarray, radius: float) -> float:
     """Seconds per robot per step of full rescans (every disc cell traced)."""
     buf = np.empty(sensing.disc_cell_count(radius), np.int64)
-    t0 = time.perf_counter()
+    t0 = time.process_time()
     for xy in path:
         for x, y in xy:
             sensing.traced_cells(truth, x, y, radius, buf)
-    return (time.perf_counter() - t0) / (len(path) * path.shape[1])
+    return (time.process_time() - t0) / (len(path) * path.shape[1])
 
 
-def median_time(truth, path, radius, repeats: int) -> float:
-    return statistics.median(replay(truth, path, radius)[0] for _ in range(repeats))
+def best_time(truth, path, radius, repeats: int) -> float:
+    return min(replay(truth, path, radius)[0] for _ in range(repeats))
 
 
 def report(name: str, truth: np.ndarray, path: np.ndarray, radius: float, repeats: int, bigger) -> None:
     new = hasattr(sensing, "traced_cells")
     replay(truth, path[:2], radius)  # compile or load
-    t = median_time(truth, path, radius, repeats)
+    t = best_time(truth, path, radius, repeats)
     disc = int(np.pi * radius * radius)
     print(f"{name}: {truth.shape[0]} x {truth.shape[1]} cells, {path.shape[1]} robots, {len(path)} steps, "
           f"radius {radius:g} cells (disc ~{disc} cells)")
     print(f"  sense        {1e6 * t:9.2f} us per robot per step")
     if new:
         reference(truth, path[:1], radius)
-        ref = statistics.median(reference(truth, path, radius) for _ in range(max(1, repeats // 2)))
+        ref = min(reference(truth, path, radius) for _ in range(max(1, repeats // 2)))
         print(f"  reference    {1e6 * ref:9.2f} us per robot per step (every disc cell traced); "
               f"sense / reference = {t / ref:.4f} ({ref / t:.0f}x faster)")
         _, c = replay(truth, path, radius, counts=True)
@@ -132,8 +133,10 @@ def report(name: str, truth: np.ndarray, path: np.ndarray, radius: float, repeat
     for shape in bigger:
         big, bpath = embed(truth, path, shape)
         replay(big, bpath[:2], radius)
-        tb = median_time(big, bpath, radius, repeats)
-        t = median_time(truth, path, radius, repeats)  # again, alternating with the larger map
+        tb = t = np.inf
+        for _ in range(repeats):  # alternating with the original map
+            tb = min(tb, replay(big, bpath, radius)[0])
+            t = min(t, replay(truth, path, radius)[0])
         print(f"  embedded in {shape[0]} x {shape[1]}: {1e6 * tb:9.2f} us per robot per step, "
               f"{tb / t:.2f}x the original map's")
 
