@@ -354,7 +354,7 @@ def _sweep(truth: np.ndarray, belief: np.ndarray, seen: np.ndarray, reach_free: 
         pm1 = p0 + 1.0 - SHADOW_MARGIN
         nn = 0
         in_run = False
-        run_a = 0
+        run_a = ea  # (a variable, not the literal 0: one compiled _run_shadow)
         last = ea - 2  # the last cell visited
         # the first shadow that may cover a centre at ea or beyond: upper bound above (ea - g + 0.5) / pc
         u0 = (ea - g + 0.5) / pc
