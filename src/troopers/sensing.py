@@ -113,8 +113,6 @@ def _wall_in_sight(truth: np.ndarray, x: float, y: float, cx: int, cy: int, r: i
     return b
 
 
-
-
 @njit(cache=True)
 def _take(truth: np.ndarray, belief: np.ndarray, seen: np.ndarray, reach_free: np.ndarray, bits: np.ndarray,
           own_count: np.ndarray, i: int, r: int, c: int, new_cells: np.ndarray, acc: np.ndarray) -> None:
@@ -157,8 +155,10 @@ def _run_shadow(truth: np.ndarray, axis: int, line: int, side0: int, ja: int, jb
 
 @intrinsic
 def _load8(typingctx, arr, r, c):
-    """The 8 bytes of the 2-d ``int8`` array ``arr`` from ``[r, c]`` on, as one ``uint64``: one
-    unaligned load (the caller checks that the row holds them and that a row's items are adjacent)."""
+    """The 8 bytes of the 2-d 8-bit array ``arr`` from ``[r, c]`` on, as one ``uint64`` (one
+    unaligned load; byte ``k`` is ``arr[r, c + k]`` on a little-endian machine, as all that numba
+    targets here are). The caller checks that the row holds them and that a row's items are
+    adjacent."""
     if not (isinstance(arr, types.Array) and arr.ndim == 2 and arr.dtype.bitwidth == 8):
         return None
     sig = types.uint64(arr, types.intp, types.intp)
@@ -290,12 +290,13 @@ def _sweep(truth: np.ndarray, belief: np.ndarray, seen: np.ndarray, reach_free: 
     ``sh`` holds the merged shadows of the lines swept so far (sorted, disjoint open ranges;
     ``sh[cur]``, ``sh[cur + 1]``: lower and upper bounds), ``nsh`` the shadows cast by the current
     line, merged in once it is done (only a nearer line's obstacle is sure to be crossed before
-    the cell a line of sight ends in). ``acc[3:6]`` count the cells visited, traced, and traced
-    but hidden."""
+    the cell a line of sight ends in). ``bm`` is :func:`_mark_interesting`'s bitmap (its
+    transpose for the column sweeps): only the cells it marks are looked at. ``acc[3:6]`` count
+    the cells visited, traced, and traced but hidden."""
     h, w = truth.shape
     fin = FACE_INSET
     if axis == 0:
-        f = y - cy if sign > 0 else 1.0 - (y - cy)  # the robot's depth into the line before the first
+        f = y - cy if sign > 0 else 1.0 - (y - cy)  # 1 - f: from the robot out to line 1's near edge
         g = x - cx  # the robot's offset into its cell along the lines
         side0 = cx
     else:
