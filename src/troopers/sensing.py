@@ -583,9 +583,10 @@ def _sort_cells(cells: np.ndarray, n0: int, n1: int, w: int, cx: int, cy: int, i
 @njit(cache=True)
 def _sense_impl(truth: np.ndarray, belief: np.ndarray, seen: np.ndarray, reach_free: np.ndarray,
                 own_bits: np.ndarray, own_count: np.ndarray, xy: np.ndarray, robots: np.ndarray, radius: float,
-                new_cells: np.ndarray, acc: np.ndarray) -> None:
-    """:func:`sense`, counting into ``acc``: new cells, newly seen, newly explored, cells visited,
-    cells traced, cells traced but hidden."""
+                new_cells: np.ndarray) -> tuple[int, int, int, int, int, int]:
+    """:func:`sense`, returning what it counted: new cells, newly seen, newly explored, cells
+    visited, cells traced, cells traced but hidden."""
+    acc = np.zeros(6, dtype=np.int64)
     h, w = truth.shape
     ir = int(math.ceil(radius)) + 1
     rlo = np.empty(2 * ir + 1, dtype=np.int64)
@@ -629,6 +630,7 @@ def _sense_impl(truth: np.ndarray, belief: np.ndarray, seen: np.ndarray, reach_f
             _sweep(truth, belief, seen, reach_free, bits, own_count, i, x, y, cx, cy, cols, down,
                    rlo, rhi, clo, chi, ir, new_cells, acc, sh, nsh, bm_cols)
             _sort_cells(new_cells, n0, acc[0], w, cx, cy, ir, bm_rows)  # the order of a row-by-row scan
+    return acc[0], acc[1], acc[2], acc[3], acc[4], acc[5]
 
 
 def sense(
@@ -678,9 +680,7 @@ def sense(
     n_new, n_seen_new, n_explored_new
         Cells newly known to this belief, newly in ``seen``, and newly explored reachable free.
     """
-    acc = np.zeros(6, dtype=np.int64)
-    _sense_impl(truth, belief, seen, reach_free, own_bits, own_count, xy, robots, float(radius), new_cells, acc)
-    return int(acc[0]), int(acc[1]), int(acc[2])
+    return _sense_impl(truth, belief, seen, reach_free, own_bits, own_count, xy, robots, float(radius), new_cells)[:3]
 
 
 def scan_counts(truth: np.ndarray, belief: np.ndarray, seen: np.ndarray, reach_free: np.ndarray,
@@ -690,9 +690,8 @@ def scan_counts(truth: np.ndarray, belief: np.ndarray, seen: np.ndarray, reach_f
     ``seen``, ``explored`` (as :func:`sense` returns them), ``visited`` (cells the scan looked
     at), ``traced`` (cells tested by tracing lines of sight) and ``traced_hidden`` (of those, the
     ones found hidden: what the shadows did not catch)."""
-    acc = np.zeros(6, dtype=np.int64)
-    _sense_impl(truth, belief, seen, reach_free, own_bits, own_count, xy, robots, float(radius), new_cells, acc)
-    return dict(zip(("new", "seen", "explored", "visited", "traced", "traced_hidden"), (int(v) for v in acc)))
+    acc = _sense_impl(truth, belief, seen, reach_free, own_bits, own_count, xy, robots, float(radius), new_cells)
+    return dict(zip(("new", "seen", "explored", "visited", "traced", "traced_hidden"), acc))
 
 
 @njit(cache=True)
