@@ -248,85 +248,89 @@ def _search_cells(
 @njit(cache=True)
 def _search_guided(
     known: np.ndarray, goal: np.ndarray, start: int, bound: np.ndarray, dist: np.ndarray, parent: np.ndarray,
-    state: np.ndarray, base: int,
+    state: np.ndarray, base: int, ring: np.ndarray, budget: int,
 ) -> tuple[int, int]:
     """A* from the flat cell ``start`` to the closest goal cell (``goal`` bitmap), guided by
     ``bound``: per cell a lower bound of its path distance to the closest goal (the ``bound`` of
     a :class:`~troopers.frontier_field.FrontierField`). Returns ``(goal cell or -1, cells
-    expanded)``; ``dist``, ``parent`` and ``state`` as in :func:`_search_cells` (``state[v] ==
-    base``: reached, ``dist[v]`` its best distance so far).
+    expanded)``, or -2 once ``budget`` cells are expanded; ``dist``, ``parent`` and ``state`` as
+    in :func:`_search_cells`.
 
-    The bound is admissible but, having been rounded, not quite consistent, so a cell whose
-    distance improves is queued again even if it was expanded before (A* with re-expansion):
-    the first goal taken from the queue is then a closest one. The queue is a binary heap on
-    ``(distance + bound, cell)``, so of equally close goals the lowest cell index comes first.
+    The queue is a ring of buckets of unit width by ``distance + bound`` (as Dial's queue of
+    :func:`_search_cells` is by distance): the bound is a distance of an earlier map, rounded
+    down, so along a step ``distance + bound`` never falls by more than its rounding and rises
+    by at most twice the step (``2 sqrt 2 < 3``), and ``ring`` (``int32 [5, capacity]``) holds
+    every live bucket. A cell whose key falls below the current bucket by rounding goes into the
+    current one, and a cell whose distance improves after its expansion is expanded again, so
+    the first bucket that takes a goal, completed, holds a closest one: of equally close goals
+    the lowest cell index is returned.
 
     References
     ----------
     P. E. Hart, N. J. Nilsson, B. Raphael, "A formal basis for the heuristic determination of
     minimum cost paths", IEEE Trans. SSC 1968.
+    R. B. Dial, "Algorithm 360: shortest-path forest with topological ordering", CACM 1969.
     """
     h, w = known.shape
     kf = known.reshape(-1)
-    keys = np.empty(1024, dtype=np.float64)
-    cells = np.empty(1024, dtype=np.int64)
-    size = 0
+    nb = ring.shape[0]
+    cap = ring.shape[1]
+    fill = np.zeros(nb, dtype=np.int64)
+    expanded = base - 1
     dist[start] = 0.0
     parent[start] = -1
     state[start] = base
-    keys[0] = bound[start]
-    cells[0] = start
-    size = 1
+    i = int(bound[start])
+    ring[i % nb, 0] = start
+    fill[i % nb] = 1
+    queued = 1
     n_expanded = 0
+    best = -1
     cand = np.empty(8, dtype=np.int64)
-    while size > 0:
-        f, u = keys[0], cells[0]  # pop the smallest (key, cell)
-        size -= 1
-        kl, cl = keys[size], cells[size]
-        i = 0
-        while True:
-            j = 2 * i + 1
-            if j >= size:
-                break
-            if j + 1 < size and (keys[j + 1] < keys[j] or (keys[j + 1] == keys[j] and cells[j + 1] < cells[j])):
-                j += 1
-            if keys[j] < kl or (keys[j] == kl and cells[j] < cl):
-                keys[i], cells[i] = keys[j], cells[j]
-                i = j
-            else:
-                break
-        keys[i], cells[i] = kl, cl
-        du = dist[u]
-        if f != du + bound[u]:
-            continue  # superseded by a shorter way to u
-        r = u // w
-        c = u - r * w
-        if bit(goal, r, c):
-            return u, n_expanded
-        n_expanded += 1
-        m, m_straight = _neighbours(kf, u, r, c, h, w, cand)
-        for k in range(m):
-            v = cand[k]
-            nd = du + (1.0 if k < m_straight else _SQRT2)
-            if state[v] == base and nd >= dist[v]:
+    while queued > 0:
+        b = i % nb
+        k = 0
+        while k < fill[b]:  # (cells pushed into this bucket meanwhile are taken too)
+            u = ring[b, k]
+            k += 1
+            queued -= 1
+            if state[u] != base:
+                continue  # expanded already at its best distance
+            du = dist[u]
+            r = u // w
+            c = u - r * w
+            if bit(goal, r, c):
+                state[u] = expanded
+                if best < 0 or du < dist[best] or (du == dist[best] and u < best):
+                    best = u
                 continue
-            dist[v] = nd
-            parent[v] = u
-            state[v] = base
-            if size == keys.shape[0]:
-                keys = np.concatenate((keys, np.empty(size, dtype=np.float64)))
-                cells = np.concatenate((cells, np.empty(size, dtype=np.int64)))
-            kv = nd + bound[v]
-            i = size  # push (kv, v)
-            size += 1
-            while i > 0:
-                j = (i - 1) // 2
-                if kv < keys[j] or (kv == keys[j] and v < cells[j]):
-                    keys[i], cells[i] = keys[j], cells[j]
-                    i = j
-                else:
-                    break
-            keys[i], cells[i] = kv, v
+            if n_expanded >= budget:
+                return -2, n_expanded
+            state[u] = expanded
+            n_expanded += 1
+            m, m_straight = _neighbours(kf, u, r, c, h, w, cand)
+            for j in range(m):
+                v = cand[j]
+                nd = du + (1.0 if j < m_straight else _SQRT2)
+                st = state[v]
+                if (st == base or st == expanded) and nd >= dist[v]:
+                    continue
+                q = max(int(nd + bound[v]), i)
+                if best >= 0 and q > i:
+                    continue  # a goal is found: only this bucket can hold a closer one
+                dist[v] = nd
+                parent[v] = u
+                state[v] = base
+                qb = q % nb
+                if fill[qb] == cap:
+                    ring, cap = _grown_ring(ring, fill)
+                ring[qb, fill[qb]] = v
+                fill[qb] += 1
+                queued += 1
+        fill[b] = 0
+        if best >= 0:
+            return best, n_expanded
+        i += 1
     return -1, n_expanded
 
 
@@ -402,10 +406,41 @@ def shorten(known: np.ndarray, x0: float, y0: float, cells: np.ndarray) -> np.nd
 
 
 @njit(cache=True)
+def _shared_search(
+    known: np.ndarray, fr_bits: np.ndarray, xy: np.ndarray, robots: np.ndarray, starts: np.ndarray,
+    pending: np.ndarray, targets: np.ndarray, ways: list, dist: np.ndarray, parent: np.ndarray, state: np.ndarray,
+    base: int, queue: np.ndarray, sources: np.ndarray, mark: np.ndarray, budget: int,
+) -> tuple[int, int]:
+    """One search from all frontier cells ``sources`` (search id ``base``) for the ``pending``
+    robots of :func:`_plan_many`: it stops when every one's cell is settled, or after ``budget``
+    cells; each settled robot descends its parents to its closest frontier cell (its target and
+    way points are written, and it is no longer pending). Returns the cells settled and the
+    robots answered."""
+    w = known.shape[1]
+    n = robots.shape[0]
+    goals = np.int64(0)  # (typed: a literal would compile _search_cells once more)
+    for k in range(n):
+        if pending[k] and not bit(mark, starts[k] // w, starts[k] % w):
+            set_bit(mark, starts[k] // w, starts[k] % w)
+            goals += 1
+    _, settled = _search_cells(known, mark, sources, goals, dist, parent, state, base, queue, np.inf, budget)
+    answered = 0
+    for k in range(n):
+        clear_bit(mark, starts[k] // w, starts[k] % w)
+        if pending[k] and state[starts[k]] == base - 1:
+            cells = _trace(parent, starts[k])[::-1].copy()  # the robot's cell up to its source
+            targets[k] = cells[-1]
+            ways[k] = shorten(known, xy[robots[k], 0], xy[robots[k], 1], cells)
+            pending[k] = False
+            answered += 1
+    return settled, answered
+
+
+@njit(cache=True)
 def _plan_many(
     known: np.ndarray, fr_bits: np.ndarray, xy: np.ndarray, robots: np.ndarray, dist: np.ndarray,
     parent: np.ndarray, state: np.ndarray, base: int, queue: np.ndarray, codes: np.ndarray, bound: np.ndarray,
-    sources: np.ndarray, mark: np.ndarray, budget_each: int,
+    sources: np.ndarray, share: bool, mark: np.ndarray, budget_each: int, own_budget: int, ring: np.ndarray,
 ) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray, int, int]:
     """:meth:`Planner.plan_many` in one call. Each robot (position ``xy[robots[k]]``) is answered
 
@@ -417,7 +452,13 @@ def _plan_many(
        and each settled robot descends its parents to its closest frontier cell;
     3. else by its own search from its cell (search id ``base + ((k + 1) << 32)``): A* guided by
        the field's lower bound ``bound`` (:func:`_search_guided`) where there is a field,
-       Dijkstra otherwise.
+       Dijkstra otherwise. Guided searches draw on one allowance of ``own_budget`` cells
+       expanded in all (the cells the field's build settled: what one search over the known
+       map costs);
+    4. once that has run out (far from the frontier, late in a mission, a lapsed field's A*
+       expands most of the map for each robot), by one more shared search from all frontier
+       cells, without a budget (search id ``base + ((n + 1) << 32)``): so a call costs at most
+       about three searches of the known map, however many robots replan.
 
     The cell path is then shortened. ``mark`` (an all-zero bitmap of the map) marks the robots'
     cells during the shared search and is all zero again on return. Returns the targets
@@ -443,35 +484,37 @@ def _plan_many(
     shared = 0
     n_shared = 0
     n_pending = int(pending.sum())
-    if sources.shape[0] > 0 and n_pending >= 2:
-        goals = np.int64(0)  # (typed: a literal would compile _search_cells once more)
+    budget = n_pending * budget_each
+    far = 0.0  # own searches' cost, about: the squared lower bounds of the robots' distances
+    if bound.shape[0] > 0:
         for k in range(n):
-            if pending[k] and not bit(mark, starts[k] // w, starts[k] % w):
-                set_bit(mark, starts[k] // w, starts[k] % w)
-                goals += 1
-        _, shared = _search_cells(known, mark, sources, goals, dist, parent, state, base, queue, np.inf,
-                                  n_pending * budget_each)
-        for k in range(n):
-            clear_bit(mark, starts[k] // w, starts[k] % w)
-            if pending[k] and state[starts[k]] == base - 1:
-                cells = _trace(parent, starts[k])[::-1].copy()  # the robot's cell up to its source
-                targets[k] = cells[-1]
-                ways[k] = shorten(known, xy[robots[k], 0], xy[robots[k], 1], cells)
-                pending[k] = False
-                n_shared += 1
+            if pending[k]:
+                far += float(bound[starts[k]]) ** 2
+    if sources.shape[0] > 0 and n_pending >= 2 and (share or far > budget):
+        shared, n_shared = _shared_search(known, fr_bits, xy, robots, starts, pending, targets, ways, dist, parent,
+                                          state, base, queue, sources, mark, max(budget, np.int64(far)))
     one = np.empty(1, dtype=np.int64)
+    allowance = own_budget
     for k in range(n):
-        if pending[k]:
+        if pending[k] and allowance > 0:
             own = base + ((k + 1) << 32)
             if bound.shape[0] > 0:
-                t, settled[k] = _search_guided(known, fr_bits, starts[k], bound, dist, parent, state, own)
+                t, settled[k] = _search_guided(known, fr_bits, starts[k], bound, dist, parent, state, own, ring,
+                                               allowance)
             else:
                 one[0] = starts[k]
                 t, settled[k] = _search_cells(known, fr_bits, one, np.int64(1), dist, parent, state, own, queue, np.inf,
                                               np.int64(_UNBOUNDED))
+            allowance -= settled[k]
             if t >= 0:
                 targets[k] = t
                 ways[k] = shorten(known, xy[robots[k], 0], xy[robots[k], 1], _trace(parent, t))
+            pending[k] = t == -2
+    if sources.shape[0] > 0 and pending.any():  # the allowance ran out: one search serves the rest
+        more, answered = _shared_search(known, fr_bits, xy, robots, starts, pending, targets, ways, dist, parent,
+                                        state, base + ((n + 1) << 32), queue, sources, mark, np.int64(_UNBOUNDED))
+        shared += more
+        n_shared += answered
     offsets = np.zeros(n + 1, dtype=np.int64)
     for k in range(n):
         offsets[k + 1] = offsets[k] + ways[k].shape[0]
@@ -1003,6 +1046,7 @@ class Planner:
         self._parent = np.empty(n, dtype=np.int32)
         self._state = np.zeros(n, dtype=np.int64)  # see _dijkstra
         self._queue = np.empty((3, min(n, _QUEUE)), dtype=np.int32)  # see _dijkstra
+        self._ring = np.empty((5, min(n, _QUEUE)), dtype=np.int32)  # see _search_guided
         self._sid = 0
         self._fields: list[_FieldRecord] = []
         self.fields_built = 0
@@ -1187,19 +1231,20 @@ class Planner:
             return self._plan_costed(known, fr_bits, np.ascontiguousarray(xy, dtype=np.float64), robots, cost, rec,
                                      frontier_cells)
         codes, bound = (rec.field.codes, rec.field.bound) if rec.field is not None else (_NO_FIELD, _NO_BOUND)
-        if self._sid + len(robots) + 1 >= _MAX_SID:
+        if self._sid + len(robots) + 2 >= _MAX_SID:
             self._state[:] = 0
             self._sid = 0
         base = (self._sid + 1) << 32
-        self._sid += len(robots) + 1
+        self._sid += len(robots) + 2
         if frontier_cells is not None:
             frontier_cells = np.asarray(frontier_cells, dtype=np.int64)
         share = frontier_cells is not None and rec.shared_skip == 0
         rec.shared_skip = max(0, rec.shared_skip - 1)
-        sources = frontier_cells if share else _NO_SOURCES
+        sources = frontier_cells if frontier_cells is not None else _NO_SOURCES
         targets, offsets, wps, settled, shared, n_shared = _plan_many(
             known, fr_bits, np.ascontiguousarray(xy, dtype=np.float64), robots, self._dist, self._parent,
-            self._state, base, self._queue, codes, bound, sources, self._marks(), int(rec.search_cost))
+            self._state, base, self._queue, codes, bound, sources, share, self._marks(), int(rec.search_cost),
+            rec.field.size // 4 if rec.field is not None and frontier_cells is not None else _UNBOUNDED, self._ring)
         if shared:
             rec.shared_paid(shared, n_shared)
         own = settled[settled > 0]
