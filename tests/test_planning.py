@@ -254,3 +254,47 @@ def test_a_shared_search_that_does_not_pay_is_tried_ever_more_rarely():
     assert rec.shared_skip == 0
     rec.shared_paid(1000, 3)
     assert rec.shared_skip == 2
+
+
+@pytest.mark.parametrize("seed", [0, 1, 2])
+def test_searches_that_run_out_of_their_allowance_are_served_by_one_shared_search(seed, monkeypatch):
+    """Late in a mission (a lapsed field, robots far from the frontier) the robots' own A*
+    searches share one allowance per call; once it is spent, one shared search from all frontier
+    cells answers the rest: each still gets a closest frontier by path length."""
+    from troopers import planning
+
+    from .conftest import random_truth
+
+    rng = np.random.default_rng(seed)
+    truth = random_truth(rng, 40, 60, 0.1)
+    known = np.where(rng.random(truth.shape) < 0.6, truth, -1).astype(np.int8)
+    b = BeliefMap(known.shape)
+    b.known[:] = known
+    b.mark_changed(np.arange(known.size))
+    monkeypatch.setattr(planning, "_CHEAP", 0)
+    monkeypatch.setattr(planning, "_FIRST_FIELD", 1)
+    planner = Planner(known.shape)
+    r0, c0 = np.argwhere(b.known == 0)[0]
+    planner.plan(b.known, b.frontier_bits, (c0 + 0.5, r0 + 0.5))  # builds the field
+    assert planner.fields_built == 1
+    monkeypatch.setattr(planning, "_CHEAP", 10**9)  # no rebuild from here on
+    hidden = np.flatnonzero(b.known.reshape(-1) < 0)
+    reveal = rng.choice(hidden, size=len(hidden) // 2, replace=False)  # the field lapses in places
+    b.known.reshape(-1)[reveal] = truth.reshape(-1)[reveal]
+    b.mark_changed(reveal)
+    monkeypatch.setattr(planning, "_OWN_SHARE", 10**9)  # an allowance of (about) nothing
+    planner._record(b.known).search_cost = 1  # and a first shared search that gives up at once
+    free = np.argwhere(b.known == 0)
+    pick = free[rng.choice(len(free), size=min(15, len(free)), replace=False)]
+    xy = np.column_stack([pick[:, 1] + 0.5, pick[:, 0] + 0.5])
+    got = planner.plan_many(b.known, b.frontier_bits, xy, np.arange(len(xy)), b.frontier_flat())
+    assert not planner._marks().any()
+    reference = Planner(known.shape)
+    for (r, c), (target, wps) in zip(pick, got):
+        ref = reference.distances(b.known, (r, c))
+        reachable = b.frontier_map() & np.isfinite(ref)
+        if not reachable.any():
+            assert target == -1
+            continue
+        assert reachable.flat[target]
+        assert math.isclose(ref.flat[target], ref[reachable].min(), abs_tol=1e-9)

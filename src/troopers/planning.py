@@ -69,6 +69,7 @@ _NO_SOURCES = np.empty(0, dtype=np.int64)
 _NO_CLR = np.empty(0, dtype=np.int32)
 _NO_OFF = np.empty(0, dtype=np.int64)
 _SHARED_BACKOFF_MAX = 64  # most calls a shared search that did not pay is left out
+_OWN_SHARE = 4  # robots' own A* searches of one call expand at most a field's cells / this (then one shared search)
 
 
 @njit(cache=True)
@@ -1244,7 +1245,8 @@ class Planner:
         targets, offsets, wps, settled, shared, n_shared = _plan_many(
             known, fr_bits, np.ascontiguousarray(xy, dtype=np.float64), robots, self._dist, self._parent,
             self._state, base, self._queue, codes, bound, sources, share, self._marks(), int(rec.search_cost),
-            rec.field.size // 4 if rec.field is not None and frontier_cells is not None else _UNBOUNDED, self._ring)
+            rec.field.size // _OWN_SHARE if rec.field is not None and frontier_cells is not None else _UNBOUNDED,
+            self._ring)
         if shared:
             rec.shared_paid(shared, n_shared)
         own = settled[settled > 0]
