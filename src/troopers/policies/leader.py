@@ -21,6 +21,7 @@ from numba import njit
 
 from ..errors import ScenarioError
 from ..params import R_LEAD, FieldParams
+from ..team import by_team
 from .base import LEADER, TROOPER, Action
 from .field import field_forces
 from .planned import FrontierChaser, PathOptions
@@ -174,7 +175,9 @@ class LeaderTroopers:
         self._force[:] = 0.0
         field_forces(view, self.params, troopers, self._force)
         # a sub-team whose leaders all found no reachable frontier may be done: let the sim check
-        done_teams = {int(t) for t in np.unique(team[leaders]) if idle[leaders[team[leaders] == t]].all()}
-        idle_all = np.isin(team, list(done_teams)) & active
+        idle_all = np.zeros(view.n_robots, dtype=bool)
+        for t, mine in by_team(team, leaders, view.n_teams):
+            if idle[mine].all():
+                idle_all |= (team == t) & active
         return Action(follow=(roles == LEADER) & ~idle, force=self._force, paths=paths, idle=idle_all,
                       roles=roles, damping=self.params.damping, guarded=self.params.guarded_move)

@@ -24,6 +24,7 @@ import numpy as np
 from numba import njit
 
 from ..belief import BeliefMap
+from ..team import by_team
 from ..errors import ScenarioError
 from ..planning import PathCost
 from ..view import BeliefView
@@ -258,11 +259,8 @@ class FrontierChaser:
         tgt = self.target[robots]
         w = view.shape[1]
         still = np.zeros(len(robots), dtype=bool)
-        has = tgt >= 0
-        team = view.team
-        for t in np.unique(team[robots[has]]):
-            sel = has & (team[robots] == t)
-            still[sel] = view.belief(int(t)).is_frontier(tgt[sel] // w, tgt[sel] % w)
+        for t, at in by_team(view.team[robots], np.flatnonzero(tgt >= 0), view.n_teams):
+            still[at] = view.belief(t).is_frontier(tgt[at] // w, tgt[at] % w)
         return ~still | (view.path_remaining[robots] == 0)
 
 
