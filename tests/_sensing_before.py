@@ -1,8 +1,10 @@
 """The scan of :mod:`troopers.sensing` as it was before the shadow filter (a test oracle only).
 
-A verbatim copy of the previous kernel (row by row over the disc, cells sensed before skipped, hidden
+A verbatim copy of the previous scan (row by row over the disc, cells sensed before skipped, hidden
 cells rejected through a per-robot blocker cache), kept so that tests can check that the new kernel
-gives bit-identical results: the same beliefs, sets, counts and the same order of new cells.
+gives bit-identical results: the same beliefs, sets, counts and the same order of new cells. The
+exact tests of one cell (:func:`~troopers.sensing._wall_in_sight` and its helpers) are the
+module's own: both scans call them.
 """
 
 from __future__ import annotations
@@ -13,64 +15,7 @@ import numpy as np
 from numba import njit
 
 from troopers.segment import EPS_MOVE, crosses_inside, sight_blocker
-from troopers.sensing import FACE_INSET
-
-
-@njit(cache=True)
-def _clear(truth: np.ndarray, x: float, y: float, cx: int, cy: int, tx: float, ty: float, c: int, r: int) -> bool:
-    """``segment_hit(truth, x, y, tx, ty, True, EPS_MOVE)`` finds nothing, for an aim point
-    ``(tx, ty)`` inside the cell ``[r, c]`` seen from ``(x, y)`` in the free cell ``(cx, cy)``."""
-    return sight_blocker(truth, x, y, cx, cy, tx, ty, c, r, EPS_MOVE) == -1
-
-
-@njit(cache=True, inline="always")
-def _exposed_faces(truth: np.ndarray, x: float, y: float, r: int, c: int) -> tuple[bool, bool, bool, bool]:
-    """Which faces of the obstacle ``[r, c]`` have free space behind them and turn to ``(x, y)``."""
-    h, w = truth.shape
-    left = x < c and c > 0 and truth[r, c - 1] == 0
-    right = x > c + 1 and c < w - 1 and truth[r, c + 1] == 0
-    below = y < r and r > 0 and truth[r - 1, c] == 0
-    above = y > r + 1 and r < h - 1 and truth[r + 1, c] == 0
-    return left, right, below, above
-
-
-@njit(cache=True)
-def _line_hidden(x: float, y: float, tx: float, ty: float, w: int, b0: int, b1: int, b2: int) -> bool:
-    """One of the obstacles ``b0``, ``b1``, ``b2`` (flat indices; -1: none) lies across the line
-    from ``(x, y)`` to ``(tx, ty)`` (:func:`crosses_inside`)."""
-    return ((b0 >= 0 and crosses_inside(x, y, tx, ty, b0 % w, b0 // w))
-            or (b1 >= 0 and crosses_inside(x, y, tx, ty, b1 % w, b1 // w))
-            or (b2 >= 0 and crosses_inside(x, y, tx, ty, b2 % w, b2 // w)))
-
-
-@njit(cache=True)
-def _wall_in_sight(truth: np.ndarray, x: float, y: float, cx: int, cy: int, r: int, c: int) -> int:
-    """Line of sight from ``(x, y)`` (in the free cell ``(cx, cy)``) to the obstacle ``[r, c]``:
-    to its centre or to a point just inside the middle of an exposed face (one with free space
-    behind it) turned towards the robot. An obstacle with no exposed face is the inside of a
-    wall: never seen, not traced. Returns -1 when in sight, otherwise the cell that blocked the
-    line to the centre (a flat index; -2: none to remember). (Not inlined: the scan loop stays
-    small and fast; it tests for a wall's inside itself, and most obstacle cells are inside
-    walls.)"""
-    left, right, below, above = _exposed_faces(truth, x, y, r, c)
-    if not (left or right or below or above):
-        return -2
-    b = sight_blocker(truth, x, y, cx, cy, c + 0.5, r + 0.5, c, r, EPS_MOVE)
-    if b == -1:
-        return -1
-    # a face's line is traced only when the centre's blocker does not lie across it as well
-    w = truth.shape[1]
-    none = np.int64(-1)  # (typed, not a literal: one compiled _line_hidden serves every call)
-    if ((left and not _line_hidden(x, y, c + FACE_INSET, r + 0.5, w, b, none, none)
-         and _clear(truth, x, y, cx, cy, c + FACE_INSET, r + 0.5, c, r))
-            or (right and not _line_hidden(x, y, c + 1 - FACE_INSET, r + 0.5, w, b, none, none)
-                and _clear(truth, x, y, cx, cy, c + 1 - FACE_INSET, r + 0.5, c, r))
-            or (below and not _line_hidden(x, y, c + 0.5, r + FACE_INSET, w, b, none, none)
-                and _clear(truth, x, y, cx, cy, c + 0.5, r + FACE_INSET, c, r))
-            or (above and not _line_hidden(x, y, c + 0.5, r + 1 - FACE_INSET, w, b, none, none)
-                and _clear(truth, x, y, cx, cy, c + 0.5, r + 1 - FACE_INSET, c, r))):
-        return -1
-    return b
+from troopers.sensing import FACE_INSET, _exposed_faces, _line_hidden, _wall_in_sight
 
 
 @njit(cache=True)
