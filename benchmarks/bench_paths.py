@@ -14,7 +14,7 @@ caves (``gen:rooms:SEED``, ``gen:cave:SEED``: seeds vary the map too).
 
     python benchmarks/bench_paths.py                  # leader and nearest, 10 seeds (~4 min, 1 core)
     python benchmarks/bench_paths.py --strategies nearest utility random --seeds 10
-    python benchmarks/bench_paths.py --clearance 0.3 --weight 4
+    python benchmarks/bench_paths.py --clearance 0.3 --weight 5 --seeds 5 --first-seed 100   # tuning seeds
 """
 
 from __future__ import annotations
@@ -40,9 +40,12 @@ GENERATED = ("rooms", "cave")
 
 
 def variants(clearance: float, weight: float, margin: float) -> dict[str, tuple]:
-    clear = (("clearance", clearance), ("clearance_weight", weight))
-    view = (("view_poses", True), ("view_margin", margin))
-    return {"plain": (), "clearance": clear, "view": view, "both": clear + view}
+    """Every option spelled out, so that a strategy's defaults do not leak into a variant."""
+    off = (("clearance", 0.0), ("view_poses", False))
+    clear = (("clearance", clearance), ("clearance_weight", weight), ("view_poses", False))
+    view = (("clearance", 0.0), ("view_poses", True), ("view_margin", margin))
+    both = (("clearance", clearance), ("clearance_weight", weight), ("view_poses", True), ("view_margin", margin))
+    return {"plain": off, "clearance": clear, "view": view, "both": both}
 
 
 def instances(seeds: int, first: int = 0) -> list[tuple[str, str, int]]:
@@ -139,8 +142,8 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--first-seed", type=int, default=0, help="seeds first .. first + seeds - 1 (tune on others)")
     ap.add_argument("--robots", type=int, default=3)
     ap.add_argument("--t-max", type=float, default=300.0)
-    ap.add_argument("--clearance", type=float, default=0.5, help="inflation radius [m] of the clearance runs")
-    ap.add_argument("--weight", type=float, default=2.0, help="clearance_weight of the clearance runs")
+    ap.add_argument("--clearance", type=float, default=0.4, help="inflation radius [m] of the clearance runs")
+    ap.add_argument("--weight", type=float, default=10.0, help="clearance_weight of the clearance runs")
     ap.add_argument("--margin", type=float, default=0.25, help="view_margin [m] of the view-pose runs")
     ap.add_argument("--variants", nargs="+", default=None, help="of plain, clearance, view, both (plain first)")
     ap.add_argument("--workers", type=int, default=1, help="processes (default 1: the machine is shared)")

@@ -188,6 +188,33 @@ def test_a_frontier_field_guides_the_costed_search_without_changing_its_cost(see
     assert polyline_free(known, (c0 + 0.5, r0 + 0.5), wps)
 
 
+@settings(max_examples=20, deadline=None)
+@given(st.integers(0, 100_000))
+def test_a_field_on_the_clearance_cost_answers_exactly_after_the_map_grows(seed):
+    rng = np.random.default_rng(seed)
+    truth = rng.choice(np.array([0, 1], np.int8), size=(14, 17), p=[0.8, 0.2])
+    known = np.where(rng.random(truth.shape) < 0.6, truth, -1).astype(np.int8)
+    b = belief_of(known)
+    cost = PathCost(3.0, 4.0)
+    p = Planner(known.shape)
+    rec = p._record(b.known)
+    p._build_costed_field(rec, b.frontier_bits, None, cost)
+    more = (b.known == -1) & (rng.random(truth.shape) < 0.3)  # knowledge grows: walls and free cells appear
+    b.known[more] = truth[more]
+    b.mark_changed(np.flatnonzero(more))
+    free = np.argwhere(b.known == 0)
+    for r0, c0 in free[rng.permutation(len(free))[:5]]:
+        ref = oracle_costs(b.known, (r0, c0), cost)
+        fr = frontier_mask(b.known) & np.isfinite(ref)
+        target, wps = p.plan(b.known, b.frontier_bits, (c0 + 0.5, r0 + 0.5), cost)
+        if not fr.any():
+            assert target == -1
+            continue
+        assert fr.ravel()[target]
+        assert ref.ravel()[target] <= ref[fr].min() * (1 + 1e-6) + 1e-9
+        assert polyline_free(b.known, (c0 + 0.5, r0 + 0.5), wps)
+
+
 @settings(max_examples=25, deadline=None)
 @given(st.integers(0, 100_000))
 def test_shortcuts_come_no_closer_to_walls_than_the_path(seed):

@@ -19,7 +19,7 @@ unchanged). *Clearance*: costmap inflation, the idea of the inflation layer of t
 navigation ``costmap_2d``: a cell at distance ``d`` (cells, centre to centre) from its nearest
 known occupied cell (or the map's edge) costs ``weight * max(0, 1 - d / radius)`` extra per unit
 of length, a step ``u -> v`` of length ``l`` costs ``l (1 + (p(u) + p(v)) / 2)``, and the search
-is an exact Dijkstra (binary heap) on that cost. Unknown cells are not obstacles for the
+is exact on that cost (Dijkstra on a bucket queue; A* on a heap where a field guides it). Unknown cells are not obstacles for the
 clearance (they are never entered either); since occupied cells only appear, a cell's
 clearance is final once no unknown cell lies closer than its nearest obstacle, and it is
 computed lazily, only for the cells a search reaches, and cached once final
@@ -70,6 +70,7 @@ _NO_CLR = np.empty(0, dtype=np.int32)
 _NO_OFF = np.empty(0, dtype=np.int64)
 _SHARED_BACKOFF_MAX = 64  # most calls a shared search that did not pay is left out
 _OWN_SHARE = 4  # robots' own A* searches of one call expand at most a field's cells / this (then one shared search)
+_FIELD_TOL = 1e-6  # relative slack of a costed field's answer against its bound (float32 rounding, sum order)
 
 
 @njit(cache=True)
@@ -819,6 +820,24 @@ def _grown_ring(queue: np.ndarray, fill: np.ndarray) -> tuple[np.ndarray, int]:
 
 
 @njit(cache=True)
+def _path_cost(known: np.ndarray, cells: np.ndarray, clr: np.ndarray, odr: np.ndarray, odc: np.ndarray,
+               od2: np.ndarray, cap: int, radius: float, weight: float) -> float:
+    """The cost of the cell path ``cells`` under today's clearances (the step cost of
+    :func:`_search_costed`)."""
+    h, w = known.shape
+    kf = known.reshape(-1)
+    total = 0.0
+    pu = _cell_penalty(kf, h, w, cells[0], clr, odr, odc, od2, cap, radius, weight)
+    for k in range(1, cells.shape[0]):
+        pv = _cell_penalty(kf, h, w, cells[k], clr, odr, odc, od2, cap, radius, weight)
+        d = cells[k] - cells[k - 1]
+        straight = d == 1 or d == -1 or d == w or d == -w
+        total += (1.0 if straight else _SQRT2) * (1.0 + 0.5 * (pu + pv))
+        pu = pv
+    return total
+
+
+@njit(cache=True)
 def _sees_all(known: np.ndarray, px: float, py: float, unknown: np.ndarray, m: int, view: float) -> bool:
     """Whether each of the ``m`` flat cells ``unknown`` lies within ``view`` cells of the point
     ``(px, py)`` with a line of sight over known-free cells (the end cell itself excepted)."""
@@ -1013,6 +1032,8 @@ class _FieldRecord:
         self.shared_skip = 0  # calls of plan_many left without a shared search
         self._backoff = 0
         self.clearance: dict[float, np.ndarray] = {}  # inflation radius -> cache of _clear_d2
+        self.costed: dict[tuple[float, float], FrontierField] = {}  # (radius, weight) -> a field on that cost
+        self.costed_work: dict[tuple[float, float], int] = {}
 
     def clearance_cache(self, radius: float) -> np.ndarray:
         """The final clearances of this belief for ``radius`` (:func:`_clear_d2`); zeros at first."""
@@ -1102,23 +1123,61 @@ class Planner:
         there is one and no view poses are asked for), then its view pose and the shortening."""
         out: list[tuple[int, np.ndarray | None]] = []
         w = self.shape[1]
-        guided = cost.view <= 0.0
+        guided = cost.view <= 0.0  # view poses need the cells a search settled: no field, no guide
+        key = (cost.radius, cost.weight)
+        field = rec.costed.get(key) if guided and cost.inflated else None
+        self._last_from_field = False
         for i in robots.tolist():
             x, y = float(xy[i, 0]), float(xy[i, 1])
             start = int(math.floor(y)) * w + int(math.floor(x))
-            bound = rec.field.bound if guided and rec.field is not None else _NO_BOUND
+            if field is not None:
+                cells = descend(field.codes, fr_bits, start, w)
+                if len(cells) and _path_cost(known, cells, *self._cost_args(known, cost)) \
+                        <= float(field.bound[start]) * (1.0 + _FIELD_TOL) + _FIELD_TOL:
+                    out.append((int(cells[-1]), self._waypoints(known, x, y, cells, cost)))
+                    self._last_from_field = len(robots) == 1
+                    continue
+            bound = _NO_BOUND
+            if guided:
+                bound = field.bound if field is not None else (rec.field.bound if rec.field is not None else _NO_BOUND)
             t, n = self._search_cost(known, fr_bits, np.array([start], dtype=np.int64), 1, cost, bound)
             if guided:
                 rec.work += max(int(n) - _CHEAP, 0)
+                if cost.inflated:
+                    rec.costed_work[key] = rec.costed_work.get(key, 0) + max(int(n) - _CHEAP, 0)
             if t < 0:
                 out.append((-1, None))
                 continue
             goal = self._goal_of(known, int(t), start, cost)
             out.append((int(t), self._waypoints(known, x, y, _trace(self._parent, goal), cost)))
-        self._last_from_field = False
-        if guided and rec.work >= (_FIELD_RENT * rec.field.size if rec.field is not None else _FIRST_FIELD):
+        if guided and cost.inflated:
+            if rec.costed_work.get(key, 0) >= (_FIELD_RENT * field.size if field is not None else _FIRST_FIELD):
+                self._build_costed_field(rec, fr_bits, frontier_cells, cost)
+        elif guided and rec.work >= (_FIELD_RENT * rec.field.size if rec.field is not None else _FIRST_FIELD):
             self._build_field(rec, fr_bits, frontier_cells)
         return out
+
+    def _build_costed_field(self, rec: "_FieldRecord", fr_bits: np.ndarray, frontier_cells: np.ndarray | None,
+                            cost: PathCost) -> None:
+        """A frontier field on the clearance ``cost``: one search from every frontier cell.
+
+        Its answer for a start cell (the descent to a frontier cell that is still one) is taken
+        only while the descent costs today what it cost at the build, within :data:`_FIELD_TOL`:
+        clearances only shrink, so every cost only grows, and the field's costs stay lower bounds
+        of the cost to a closest frontier by the argument of :mod:`troopers.frontier_field`; a
+        descent that still costs its bound is then a cheapest path. Its costs guide A* after."""
+        if frontier_cells is None:
+            frontier_cells = np.flatnonzero(unpack(fr_bits, self.shape[1]))
+        key = (cost.radius, cost.weight)
+        _, size = self._search_cost(rec.known, fr_bits, np.asarray(frontier_cells, dtype=np.int64), 0, cost)
+        old = rec.costed.get(key)
+        n = rec.known.size
+        codes = old.codes if old is not None else np.empty(n, dtype=np.uint8)
+        bound = old.bound if old is not None else np.empty(n, dtype=np.float32)
+        encode_field(self._parent, self._state, np.int64((self._sid << 32) - 1), self.shape[1], codes, self._dist, bound)
+        rec.costed[key] = FrontierField(rec.known, codes, bound, max(int(size), 1))
+        rec.costed_work[key] = 0
+        self.fields_built += 1
 
     def _next_base(self) -> int:
         """The ``base`` of a new search (see :func:`_dijkstra`)."""

@@ -133,7 +133,7 @@ class LeaderTroopers:
     name = "leader"
 
     def __init__(self, r_lead: float = R_LEAD, single_leader: bool = False, always_closest: bool = False,
-                 detection: str = "sub-team", clearance: float = 0.0, clearance_weight: float = 2.0,
+                 detection: str = "sub-team", clearance: float = 0.0, clearance_weight: float = 10.0,
                  view_poses: bool = False, view_margin: float = 0.25, **field: float):
         self.params = FieldParams(**field)
         if not (isinstance(r_lead, (int, float)) and math.isfinite(r_lead) and r_lead > 0):
@@ -159,6 +159,7 @@ class LeaderTroopers:
                 f"r_lead = {self.r_lead} m exceeds comm_range = {view.comm_range} m "
                 "(the paper's condition (9): R_com >= r_lead)"
             )
+        self.paths.cost(view)  # a view margin beyond the sensor range fails here, before the first step
         self._chaser = FrontierChaser(view.n_robots, self.paths)
         self._force = np.zeros((view.n_robots, 2))
         self.roles = np.zeros(view.n_robots, dtype=np.int64)

@@ -24,6 +24,6 @@ class NearestFrontier(PlannedTeam):
 
     name = "nearest"
 
-    def __init__(self, clearance: float = 0.0, clearance_weight: float = 2.0, view_poses: bool = False,
+    def __init__(self, clearance: float = 0.4, clearance_weight: float = 10.0, view_poses: bool = False,
                  view_margin: float = 0.25):
         self.paths = PathOptions(clearance, clearance_weight, view_poses, view_margin)

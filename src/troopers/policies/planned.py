@@ -66,7 +66,7 @@ class PathOptions:
     """
 
     clearance: float = 0.0
-    clearance_weight: float = 2.0
+    clearance_weight: float = 10.0
     view_poses: bool = False
     view_margin: float = 0.25
 
@@ -279,6 +279,7 @@ class PlannedTeam:
         return FrontierChaser(view.n_robots, self.paths)
 
     def reset(self, view: "TeamView", rng: np.random.Generator) -> None:
+        self.paths.cost(view)  # a view margin beyond the sensor range fails here, before the first step
         self._chaser = self.chaser(view, rng)
 
     def act(self, view: "TeamView") -> Action:

@@ -84,7 +84,7 @@ class RandomFrontier(PlannedTeam):
 
     name = "random"
 
-    def __init__(self, target_spacing: float = 1.0, clearance: float = 0.0, clearance_weight: float = 2.0,
+    def __init__(self, target_spacing: float = 1.0, clearance: float = 0.0, clearance_weight: float = 10.0,
                  view_poses: bool = False, view_margin: float = 0.25):
         self.target_spacing = check_spacing(target_spacing)
         self.paths = PathOptions(clearance, clearance_weight, view_poses, view_margin)

@@ -131,8 +131,8 @@ class CoordinatedUtility(PlannedTeam):
 
     name = "utility"
 
-    def __init__(self, beta: float = 0.2, target_spacing: float = 1.0, clearance: float = 0.0,
-                 clearance_weight: float = 2.0, view_poses: bool = False, view_margin: float = 0.25):
+    def __init__(self, beta: float = 0.2, target_spacing: float = 1.0, clearance: float = 0.4,
+                 clearance_weight: float = 10.0, view_poses: bool = False, view_margin: float = 0.25):
         if (not isinstance(beta, (int, float)) or isinstance(beta, bool) or not math.isfinite(beta)
                 or beta <= 0):
             raise ScenarioError(f"beta = {beta!r}: must be a finite number > 0 (1/m)")
