@@ -35,6 +35,16 @@ def test_a_run_writes_trajectories_and_events_and_the_summary_counts_the_events(
     assert summary["events"] == len(events) and ["2", "lost", "1"] in [[e["t"], e["kind"], e["robot"]] for e in events]
 
 
+def test_trajectories_are_written_in_chunks_that_make_the_same_file(tmp_path):
+    from troopers.scenario import Scenario, run_scenario
+
+    r = run_scenario(Scenario(map="open", robots=3, starts=((1.0, 1.0),), t_max=3.0))
+    r.save(tmp_path)
+    whole = (tmp_path / "trajectories.csv").read_text()
+    assert whole == r.trajectories_csv() == "".join(r._trajectory_rows(rows_per_chunk=5))
+    assert whole.count("\n") == 1 + 3 * (r.summary["steps"] + 1)
+
+
 def test_a_result_saved_from_python_can_be_animated(tmp_path, capsys):
     if importlib.util.find_spec("matplotlib") is None:
         pytest.skip("needs matplotlib")

@@ -15,7 +15,7 @@ import json
 import math
 from dataclasses import dataclass, field
 from pathlib import Path
-from typing import TYPE_CHECKING, Any, Callable
+from typing import TYPE_CHECKING, Any, Callable, Iterator
 
 import numpy as np
 
@@ -228,13 +228,23 @@ class Result:
     def trajectories_csv(self) -> str:
         """One row per step and robot: ``t, robot, x, y, role, team`` (metres; role ``leader`` or
         ``trooper``; the sub-team, -1 once the robot is lost)."""
-        lines = ["t,robot,x,y,role,team"]
+        return "".join(self._trajectory_rows())
+
+    def _trajectory_rows(self, rows_per_chunk: int = 65536) -> Iterator[str]:
+        """:meth:`trajectories_csv` in chunks of about ``rows_per_chunk`` rows (a whole store
+        mission of 200 robots is millions of rows)."""
+        yield "t,robot,x,y,role,team\n"
         names = ("trooper", "leader")
-        for k, t in enumerate(self.t):
-            for i in range(self.trajectories.shape[1]):
-                x, y = self.trajectories[k, i]
-                lines.append(f"{t:.6g},{i},{x:.4f},{y:.4f},{names[int(self.roles[k, i])]},{int(self.teams[k, i])}")
-        return "\n".join(lines) + "\n"
+        n = self.trajectories.shape[1]
+        steps = max(1, rows_per_chunk // max(n, 1))
+        for k0 in range(0, len(self.t), steps):
+            lines = []
+            for k in range(k0, min(k0 + steps, len(self.t))):
+                t = self.t[k]
+                for i in range(n):
+                    x, y = self.trajectories[k, i]
+                    lines.append(f"{t:.6g},{i},{x:.4f},{y:.4f},{names[int(self.roles[k, i])]},{int(self.teams[k, i])}\n")
+            yield "".join(lines)
 
     def events_csv(self) -> str:
         """One row per event: ``t, kind, robot, detail`` (``lost``, ``stall``, or ``role`` with
@@ -251,7 +261,7 @@ class Result:
         out.mkdir(parents=True, exist_ok=True)
         atomic_write_text(out / "summary.json", self.summary_json())
         atomic_write_text(out / "coverage.csv", self.coverage_csv())
-        atomic_write_text(out / "trajectories.csv", self.trajectories_csv())
+        atomic_write_text(out / "trajectories.csv", self._trajectory_rows())
         atomic_write_text(out / "events.csv", self.events_csv())
         if self.scenario is not None:
             from .scenario import run_manifest
