@@ -13,7 +13,7 @@ Maps: DungeonMaps from ``/work/shared/maps`` (seeds vary the deployment) and gen
 caves (``gen:rooms:SEED``, ``gen:cave:SEED``: seeds vary the map too).
 
     python benchmarks/bench_paths.py                  # leader and nearest, 10 seeds (~6 min on 1 core)
-    python benchmarks/bench_paths.py --workers 2      # the same on 2 processes (~3.5 min)
+    python benchmarks/bench_paths.py --workers 2      # the same on 2 processes (not timed here)
     python benchmarks/bench_paths.py --strategies nearest utility random --seeds 10
     python benchmarks/bench_paths.py --clearance 0.3 --weight 5 --seeds 5 --first-seed 100   # tuning seeds
 """
