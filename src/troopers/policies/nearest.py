@@ -16,6 +16,11 @@ class NearestFrontier(PlannedTeam):
     """Each robot follows a shortest path to its nearest frontier cell, replanning only when its
     target stops being a frontier, it arrives, or it has no path (Yamauchi 1998).
 
+    By default "shortest" and "nearest" are by the clearance cost (``clearance`` 0.4 m, weight
+    10: paths keep off walls where there is room), which reached 90 % and 99 % of the map 16-18 %
+    sooner than plain shortest paths in a paired measurement (``docs/parameters.md``);
+    ``clearance=0`` gives Yamauchi's plain shortest paths.
+
     Parameters
     ----------
     clearance, clearance_weight, view_poses, view_margin

@@ -10,8 +10,10 @@ target. Here:
 - **targets** are frontier targets, one representative cell per piece of frontier
   (:func:`~troopers.policies.planned.frontier_targets`), not every frontier cell;
 - **cost** ``V`` is the path length [m] over the known-free cells of the robot's map (Dijkstra,
-  as the paper's value iteration on a deterministic map); ``beta`` is in 1/m and is not
-  normalised per decision, so that a decision does not depend on how far the farthest target is;
+  as the paper's value iteration on a deterministic map), by default under the clearance cost
+  (``clearance`` 0.4 m: metres of path, dearer near walls; ``clearance=0`` for the plain
+  length); ``beta`` is in 1/m and is not normalised per decision, so that a decision does not
+  depend on how far the farthest target is;
 - **discount**: ``d`` is the Euclidean distance, and the discount applies only where ``t'`` is in
   line of sight of ``t`` through known-free cells (the paper's "visible from t"; a target behind
   a wall keeps its utility). Utilities never fall below 0;
