@@ -18,6 +18,9 @@ kernels it calls, in the same process:
 ``metrics``  per-step records, stalls and the end test
 ``other``    the rest of ``Simulation.step``: Python dispatch between the phases
 
+``nearest`` and ``utility`` plan with clearance by default; the ``NAME:clearance=0`` rows are the
+same strategies on plain paths (the reference's, so only those and ``leader`` get a ``ref/inc``).
+
 Times are per step in microseconds: ``mean`` (what a mission costs: it includes the rare steps
 that plan) and ``median`` of a run without the phase clocks, and per phase the medians of a
 second run with them. ``ref/inc`` (``leader`` and ``nearest``) is the full-recompute reference
@@ -42,7 +45,8 @@ from troopers import sim as sim_module
 from troopers.scenario import DEFAULT_SCENARIO, build_simulation
 
 MAP = "gen:rooms:1:width_m=25:height_m=25:resolution=0.1"
-STRATEGIES = ("leader", "nearest", "utility", "field")
+# a strategy, or NAME:KEY=VALUE for one of its parameters (the planned strategies' plain paths)
+STRATEGIES = ("leader", "nearest", "nearest:clearance=0", "utility", "utility:clearance=0", "field")
 PHASES = ("policy", "sensing", "sharing", "motion", "metrics", "other")
 
 
@@ -69,14 +73,17 @@ def measure(strategy: str, robots: int, steps: int, ref_steps: int) -> dict[str,
     """Microseconds per step (mean and median of an unwrapped run), per phase (medians of a
     wrapped run), and the full-recompute reference's median over the first ``ref_steps`` steps
     divided by the incremental median over the same steps (``leader`` and ``nearest``)."""
-    sc = DEFAULT_SCENARIO.replace(map=MAP, starts=(), robots=robots, sensor_range=3.5, strategy=strategy,
-                                  params=(), t_max=600.0)
+    name, _, option = strategy.partition(":")
+    params = ((option.split("=")[0], float(option.split("=")[1])),) if option else ()
+    sc = DEFAULT_SCENARIO.replace(map=MAP, starts=(), robots=robots, sensor_range=3.5, strategy=name,
+                                  params=params, t_max=600.0)
     build_simulation(sc).run(seed=0)  # warm-up: every kernel compiled or loaded
     clean = time_steps(build_simulation(sc), steps, 0).ms
     out = {"steps": len(clean), "total": 1e3 * statistics.median(clean), "mean": 1e3 * statistics.fmean(clean),
            "ref/inc": math.nan}
-    if strategy in STRATEGY_NAMES:
-        base = build_simulation(sc)
+    base = build_simulation(sc)
+    paths = getattr(base.policy, "paths", None)  # the reference plans plain paths: compared only with those
+    if name in STRATEGY_NAMES and (paths is None or (paths.clearance == 0 and not paths.view_poses)):
         ref = time_steps(FullRecomputeSimulation(base.grid, base.deployment, base.policy, base.config), ref_steps, 0)
         out["ref/inc"] = ref.median / statistics.median(clean[: len(ref.ms)])
     sim = build_simulation(sc)
@@ -117,12 +124,12 @@ def main(argv: list[str] | None = None) -> int:
     args = ap.parse_args(argv)
     print(f"map {MAP} (250 x 250 cells), sensor 3.5 m; load average {os.getloadavg()[0]:.2f}; "
           "microseconds per step (phases: medians)\n")
-    print(f"{'strategy':9s} {'robots':>6s} {'steps':>6s} {'mean':>8s} {'median':>8s} " + " ".join(f"{p:>8s}" for p in PHASES)
+    print(f"{'strategy':20s} {'robots':>6s} {'steps':>6s} {'mean':>8s} {'median':>8s} " + " ".join(f"{p:>8s}" for p in PHASES)
           + f" {'ref/inc':>8s}")
     for strategy in STRATEGIES:
         for robots in (1, 2, 3):
             r = measure(strategy, robots, args.steps, args.ref_steps)
-            print(f"{strategy:9s} {robots:6d} {r['steps']:6d} {r['mean']:8.1f} {r['total']:8.1f} "
+            print(f"{strategy:20s} {robots:6d} {r['steps']:6d} {r['mean']:8.1f} {r['total']:8.1f} "
                   + " ".join(f"{r[p]:8.1f}" for p in PHASES) + f" {r['ref/inc']:8.1f}")
     print("\ntarget (issue 17): at most 100 us per step for 1-3 robots")
     return 0
