@@ -16,10 +16,10 @@ class NearestFrontier(PlannedTeam):
     """Each robot follows a shortest path to its nearest frontier cell, replanning only when its
     target stops being a frontier, it arrives, or it has no path (Yamauchi 1998).
 
-    By default "shortest" and "nearest" are by the clearance cost (``clearance`` 0.4 m, weight
-    10: paths keep off walls where there is room), which reached 90 % and 99 % of the map 16-18 %
-    sooner than plain shortest paths in a paired measurement (``docs/parameters.md``);
-    ``clearance=0`` gives Yamauchi's plain shortest paths.
+    By default paths are Yamauchi's plain shortest paths. ``clearance=0.4`` (weight 10: paths keep
+    off walls where there is room) reached 90 % and 99 % of the map 16-18 % sooner in a paired
+    measurement, at 3.7 times the cost of a small team's step and 11 times that of 50 robots'
+    (``docs/parameters.md``).
 
     Parameters
     ----------
@@ -29,6 +29,6 @@ class NearestFrontier(PlannedTeam):
 
     name = "nearest"
 
-    def __init__(self, clearance: float = 0.4, clearance_weight: float = 10.0, view_poses: bool = False,
+    def __init__(self, clearance: float = 0.0, clearance_weight: float = 10.0, view_poses: bool = False,
                  view_margin: float = 0.25):
         self.paths = PathOptions(clearance, clearance_weight, view_poses, view_margin)

@@ -10,10 +10,10 @@ target. Here:
 - **targets** are frontier targets, one representative cell per piece of frontier
   (:func:`~troopers.policies.planned.frontier_targets`), not every frontier cell;
 - **cost** ``V`` is the path length [m] over the known-free cells of the robot's map (Dijkstra,
-  as the paper's value iteration on a deterministic map), by default under the clearance cost
-  (``clearance`` 0.4 m: metres of path, dearer near walls; ``clearance=0`` for the plain
-  length); ``beta`` is in 1/m and is not normalised per decision, so that a decision does not
-  depend on how far the farthest target is;
+  as the paper's value iteration on a deterministic map), or with ``clearance`` (for example
+  0.4 m) under the clearance cost: metres of path, dearer near walls; ``beta`` is in 1/m and is
+  not normalised per decision, so that a decision does not depend on how far the farthest
+  target is;
 - **discount**: ``d`` is the Euclidean distance, and the discount applies only where ``t'`` is in
   line of sight of ``t`` through known-free cells (the paper's "visible from t"; a target behind
   a wall keeps its utility). Utilities never fall below 0;
@@ -133,7 +133,7 @@ class CoordinatedUtility(PlannedTeam):
 
     name = "utility"
 
-    def __init__(self, beta: float = 0.2, target_spacing: float = 1.0, clearance: float = 0.4,
+    def __init__(self, beta: float = 0.2, target_spacing: float = 1.0, clearance: float = 0.0,
                  clearance_weight: float = 10.0, view_poses: bool = False, view_margin: float = 0.25):
         if (not isinstance(beta, (int, float)) or isinstance(beta, bool) or not math.isfinite(beta)
                 or beta <= 0):
