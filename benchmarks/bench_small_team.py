@@ -121,12 +121,13 @@ def main(argv: list[str] | None = None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     ap.add_argument("--steps", type=int, default=300, help="timed steps per configuration")
     ap.add_argument("--ref-steps", type=int, default=40, help="timed steps of the full-recompute reference")
+    ap.add_argument("--strategies", nargs="+", default=list(STRATEGIES), help="NAME or NAME:KEY=VALUE")
     args = ap.parse_args(argv)
     print(f"map {MAP} (250 x 250 cells), sensor 3.5 m; load average {os.getloadavg()[0]:.2f}; "
           "microseconds per step (phases: medians)\n")
     print(f"{'strategy':20s} {'robots':>6s} {'steps':>6s} {'mean':>8s} {'median':>8s} " + " ".join(f"{p:>8s}" for p in PHASES)
           + f" {'ref/inc':>8s}")
-    for strategy in STRATEGIES:
+    for strategy in args.strategies:
         for robots in (1, 2, 3):
             r = measure(strategy, robots, args.steps, args.ref_steps)
             print(f"{strategy:20s} {robots:6d} {r['steps']:6d} {r['mean']:8.1f} {r['total']:8.1f} "
