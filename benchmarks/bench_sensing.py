@@ -83,7 +83,7 @@ def replay(truth: np.ndarray, path: np.ndarray, radius: float, counts: bool = Fa
     reach = truth == 0
     own = np.zeros((n, h, (w + 7) // 8), np.uint8)
     count = np.zeros(n, np.int64)
-    blockers = sensing.blocker_cache(n, radius, (h, w))
+    old = (sensing.blocker_cache(n, radius, (h, w)),) if hasattr(sensing, "blocker_cache") else ()  # an older kernel's
     buf = np.empty(n * sensing.disc_cell_count(radius, (h, w)), np.int64)
     robots = np.arange(n)
     total = {}
@@ -93,7 +93,7 @@ def replay(truth: np.ndarray, path: np.ndarray, radius: float, counts: bool = Fa
             for k, v in sensing.scan_counts(truth, belief, seen, reach, own, count, xy, robots, radius, buf).items():
                 total[k] = total.get(k, 0) + v
         else:
-            sensing.sense(truth, belief, seen, reach, own, count, blockers, xy, robots, radius, buf)
+            sensing.sense(truth, belief, seen, reach, own, count, *old, xy, robots, radius, buf)
     dt = time.process_time() - t0
     return dt / (len(path) * n), total
 

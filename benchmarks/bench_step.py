@@ -187,7 +187,7 @@ class FullRecomputeSimulation(Simulation):
     """The same loop with every incremental shortcut replaced by a full recomputation.
 
     * sensing re-tests every cell of each robot's disc (the robot's own-sensed bits are cleared
-      over its window, not over the map, and its blocker cache is emptied before each scan);
+      over its window, not over the map);
     * the frontier set is rebuilt from the whole belief with :func:`frontier_mask`
       (``BeliefMap.rebuild_frontiers``);
     * the policy is the naive counterpart of ``policy`` (:func:`full_replan_policy`: ``nearest``
@@ -208,7 +208,6 @@ class FullRecomputeSimulation(Simulation):
         block = self._own_bits[i, rows, cols]
         self.own_count[i] -= int(np.unpackbits(block).sum())
         block[...] = 0
-        self._blockers[i] = -1  # and it remembers no blocker
 
     def _sense(self) -> int:
         total_new = 0
@@ -219,7 +218,7 @@ class FullRecomputeSimulation(Simulation):
             for i in robots:
                 self._clear_own_window(int(i))
             n_new, n_seen, n_expl = sense(self.truth, belief.known, self._seen, self._reach_free,
-                                          self._own_bits, self.own_count, self._blockers, self.xy, robots,
+                                          self._own_bits, self.own_count, self.xy, robots,
                                           self.sensor_cells, self._new_cells)
             belief.rebuild_frontiers()
             self.n_seen += n_seen

@@ -6,7 +6,7 @@ import numpy as np
 from hypothesis import given, settings, strategies as st
 
 from troopers.segment import EPS_MOVE, NO_HIT, segment_hit
-from troopers.sensing import FACE_INSET, blocker_cache, disc_cell_count, sense, visible_cells_oracle
+from troopers.sensing import FACE_INSET, disc_cell_count, sense, visible_cells_oracle
 
 from .conftest import random_truth
 
@@ -21,7 +21,7 @@ def scan(truth, positions, radius, own_bits=None):
     count = np.zeros(n, np.int64)
     buf = np.empty(n * disc_cell_count(radius), np.int64)
     xy = np.asarray(positions, float)
-    sense(truth, belief, seen, reach, own, count, blocker_cache(n, radius), xy, np.arange(n), radius, buf)
+    sense(truth, belief, seen, reach, own, count, xy, np.arange(n), radius, buf)
     return belief, seen, count
 
 
@@ -106,12 +106,11 @@ def test_incremental_scans_equal_full_rescans():
     seen = np.zeros((h, w), np.uint8)
     count = np.zeros(1, np.int64)
     buf = np.empty(disc_cell_count(8.0), np.int64)
-    cache = blocker_cache(1, 8.0)
     expected = np.zeros((h, w), bool)
     for _ in range(15):
         r, c = free[rng.integers(len(free))]
         xy = np.array([[c + rng.random(), r + rng.random()]])
-        n_new, _, _ = sense(truth, belief, seen, truth == 0, own, count, cache, xy, np.array([0]), 8.0, buf)
+        n_new, _, _ = sense(truth, belief, seen, truth == 0, own, count, xy, np.array([0]), 8.0, buf)
         before = expected.copy()
         expected |= visible_cells_oracle(truth, xy[0, 0], xy[0, 1], 8.0)
         assert np.array_equal(belief >= 0, expected)
@@ -128,32 +127,13 @@ def test_a_robot_walking_in_small_steps_senses_what_full_rescans_see():
     own = np.zeros((1, h, (w + 7) // 8), np.uint8)
     belief = np.full((h, w), -1, np.int8)
     count = np.zeros(1, np.int64)
-    cache = blocker_cache(1, 10.0)
     buf = np.empty(disc_cell_count(10.0), np.int64)
     expected = np.zeros((h, w), bool)
     for x in np.arange(6.3, 54.0, 0.7):
         xy = np.array([[x, 30.4 + 0.8 * np.sin(x)]])
-        sense(truth, belief, np.zeros((h, w), np.uint8), truth == 0, own, count, cache, xy, np.array([0]), 10.0, buf)
+        sense(truth, belief, np.zeros((h, w), np.uint8), truth == 0, own, count, xy, np.array([0]), 10.0, buf)
         expected |= visible_cells_oracle(truth, xy[0, 0], xy[0, 1], 10.0)
         assert np.array_equal(belief >= 0, expected)
-
-
-def test_a_wrong_blocker_cache_changes_nothing():
-    """Whatever the ``blockers`` argument holds (the kernel does not use it), the scan is the same."""
-    rng = np.random.default_rng(5)
-    truth = random_truth(rng, 50, 50, 0.2)
-    free = np.argwhere(truth == 0)
-    h, w = truth.shape
-    for _ in range(10):
-        r, c = free[rng.integers(len(free))]
-        xy = np.array([[c + rng.random(), r + rng.random()]])
-        cache = blocker_cache(1, 9.0)
-        occupied = np.flatnonzero(truth.ravel() != 0).astype(np.int32)
-        cache[...] = rng.choice(occupied, size=cache.shape)
-        belief = np.full((h, w), -1, np.int8)
-        sense(truth, belief, np.zeros((h, w), np.uint8), truth == 0, np.zeros((1, h, (w + 7) // 8), np.uint8),
-              np.zeros(1, np.int64), cache, xy, np.array([0]), 9.0, np.empty(disc_cell_count(9.0), np.int64))
-        assert np.array_equal(belief >= 0, visible_cells_oracle(truth, xy[0, 0], xy[0, 1], 9.0))
 
 
 def traced_scan(truth, x, y, radius):
@@ -206,7 +186,6 @@ def test_scans_equal_tracing_every_line_of_sight(seed, radius, density):
     own = np.zeros((1, h, (w + 7) // 8), np.uint8)
     belief = np.full((h, w), -1, np.int8)
     count = np.zeros(1, np.int64)
-    cache = blocker_cache(1, radius)
     buf = np.empty(disc_cell_count(radius), np.int64)
     expected = np.zeros((h, w), bool)
     for _ in range(6):  # a short walk from there, in steps of at most 0.3 cells per axis
@@ -214,7 +193,7 @@ def test_scans_equal_tracing_every_line_of_sight(seed, radius, density):
         if not (0 <= nx < w and 0 <= ny < h) or truth[int(ny), int(nx)]:
             continue
         x, y = nx, ny
-        sense(truth, belief, np.zeros((h, w), np.uint8), truth == 0, own, count, cache, np.array([[x, y]]),
+        sense(truth, belief, np.zeros((h, w), np.uint8), truth == 0, own, count, np.array([[x, y]]),
               np.array([0]), radius, buf)
         expected |= traced_scan(truth, x, y, radius)
         assert np.array_equal(belief >= 0, expected)

@@ -11,7 +11,7 @@ import numpy as np
 import pytest
 from hypothesis import given, settings, strategies as st
 
-from troopers.sensing import blocker_cache, disc_cell_count, scan_counts, sense, visible_cells_oracle
+from troopers.sensing import disc_cell_count, scan_counts, sense
 
 from ._sensing_before import blocker_cache_before, sense_before
 from .conftest import SHARED_MAPS, random_truth, shared_maps_missing
@@ -40,8 +40,8 @@ class Pair:
         o, s = self.old, self.new
         got_old = sense_before(self.truth, o["belief"], o["seen"], self.reach, o["own"], o["count"], self.cache, xy,
                                robots, self.radius, o["buf"])
-        got_new = sense(self.truth, s["belief"], s["seen"], self.reach, s["own"], s["count"],
-                        blocker_cache(self.n, self.radius, self.truth.shape), xy, robots, self.radius, s["buf"])
+        got_new = sense(self.truth, s["belief"], s["seen"], self.reach, s["own"], s["count"], xy, robots, self.radius,
+                        s["buf"])
         assert tuple(got_new) == tuple(got_old)
         n_new = got_old[0]
         assert np.array_equal(s["buf"][:n_new], o["buf"][:n_new])  # the same cells in the same order
@@ -168,21 +168,6 @@ def test_dungeon_maps_scan_as_before(path):
     truth = load_map(str(path)).occupied.astype(np.int8)
     rng = np.random.default_rng(len(path.stem))
     walk(rng, truth, Pair(truth, 3, 50.0), 25, 1.0)
-
-
-def test_the_blockers_argument_is_not_used():
-    rng = np.random.default_rng(5)
-    truth = random_truth(rng, 50, 50, 0.2)
-    h, w = truth.shape
-    xy = np.array([free_point(rng, truth)])
-    out = []
-    for blockers in (blocker_cache(1, 9.0), rng.integers(-5, 2500, (1, 4, 4)).astype(np.int32)):
-        belief = np.full((h, w), -1, np.int8)
-        sense(truth, belief, np.zeros((h, w), np.uint8), truth == 0, np.zeros((1, h, (w + 7) // 8), np.uint8),
-              np.zeros(1, np.int64), blockers, xy, np.array([0]), 9.0, np.empty(disc_cell_count(9.0), np.int64))
-        out.append(belief)
-    assert np.array_equal(out[0], out[1])
-    assert np.array_equal(out[0] >= 0, visible_cells_oracle(truth, xy[0, 0], xy[0, 1], 9.0))
 
 
 def counts(truth, x, y, radius):

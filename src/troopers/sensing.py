@@ -45,8 +45,8 @@ from numba.extending import intrinsic
 
 from .segment import EPS_MOVE, INSIDE_MARGIN, crosses_inside, sight_blocker
 
-__all__ = ["sense", "scan_counts", "visible_cells_oracle", "traced_cells", "disc_cell_count", "blocker_side",
-           "blocker_cache", "FACE_INSET", "SHADOW_MARGIN"]
+__all__ = ["sense", "scan_counts", "visible_cells_oracle", "traced_cells", "disc_cell_count", "FACE_INSET",
+           "SHADOW_MARGIN"]
 
 
 FACE_INSET = 0.05  # cells: how far inside a face the sensor aims at it (no grazing-angle hits)
@@ -640,7 +640,6 @@ def sense(
     reach_free: np.ndarray,
     own_bits: np.ndarray,
     own_count: np.ndarray,
-    blockers: np.ndarray,
     xy: np.ndarray,
     robots: np.ndarray,
     radius: float,
@@ -662,8 +661,6 @@ def sense(
         ``uint8 [robot, row, col // 8]`` bit set of the cells each robot has sensed itself.
     own_count
         ``int64 [robot]`` number of cells each robot has sensed itself; updated in place.
-    blockers
-        Not used (the shadows are rebuilt at each scan); any array, such as :func:`blocker_cache`.
     xy
         ``float64 [robot, 2]`` positions in cell coordinates.
     robots
@@ -686,7 +683,7 @@ def sense(
 def scan_counts(truth: np.ndarray, belief: np.ndarray, seen: np.ndarray, reach_free: np.ndarray,
                 own_bits: np.ndarray, own_count: np.ndarray, xy: np.ndarray, robots: np.ndarray, radius: float,
                 new_cells: np.ndarray) -> dict[str, int]:
-    """:func:`sense` (without its unused ``blockers``), returning what it counted: ``new``,
+    """:func:`sense`, returning what it counted: ``new``,
     ``seen``, ``explored`` (as :func:`sense` returns them), ``visited`` (cells the scan looked
     at), ``traced`` (cells tested by tracing lines of sight) and ``traced_hidden`` (of those, the
     ones found hidden: what the shadows did not catch)."""
@@ -738,19 +735,6 @@ def disc_cell_count(radius: float, shape: tuple[int, int] | None = None) -> int:
     the map of ``shape`` holds)."""
     side = 2 * (int(np.ceil(radius)) + 1) + 1
     return side * side if shape is None else min(side * side, shape[0] * shape[1])
-
-
-def blocker_side(radius: float, shape: tuple[int, int] | None = None) -> int:
-    """The side of :func:`blocker_cache`'s per-robot block: 1 (the scan remembers nothing between
-    steps; kept so that callers sizing memory by it stay right)."""
-    return 1
-
-
-def blocker_cache(n_robots: int, radius: float, shape: tuple[int, int] | None = None) -> np.ndarray:
-    """The ``blockers`` argument of :func:`sense`, which no longer uses it: ``int32 [robot, 1, 1]``
-    of -1 (:func:`blocker_side`)."""
-    p = blocker_side(radius, shape)
-    return np.full((n_robots, p, p), -1, dtype=np.int32)
 
 
 def visible_cells_oracle(truth: np.ndarray, x: float, y: float, radius: float) -> np.ndarray:

@@ -31,7 +31,7 @@ from .params import SimConfig
 from .motion import follow_paths, integrate_forces, stalled_robots
 from .planning import Planner
 from .policies.base import Action, Policy
-from .sensing import blocker_cache, blocker_side, disc_cell_count, sense
+from .sensing import disc_cell_count, sense
 from .team import Deployment, components, deploy, pairwise_line_of_sight, reachable_free
 from .view import Route, TeamView
 
@@ -43,10 +43,9 @@ def memory_estimate(shape: tuple[int, int], robots: int, sensor_cells: float, st
     sub-team, the planner's buffers), each robot's own sensed cells (a bit per cell), the scan
     buffers and the per-step history of ``steps`` steps (positions, roles, sub-teams, time, coverage)."""
     cells = shape[0] * shape[1]
-    p = blocker_side(sensor_cells, shape)
     return {"maps and planner buffers": cells * (1 + 1 + 1 + 1 + 8 + 4 + 8) + robots * cells,
             "each robot's sensed cells": robots * shape[0] * ((shape[1] + 7) // 8),
-            "scan buffers": robots * (4 * p * p + 8 * disc_cell_count(sensor_cells, shape)),
+            "scan buffers": robots * 8 * disc_cell_count(sensor_cells, shape),
             "per-step history": (steps + 1) * (robots * (16 + 8 + 1 + 4) + 16)}
 
 
@@ -150,7 +149,6 @@ class Simulation:
         self._seen = np.zeros(self.grid.shape, dtype=np.uint8)
         self._own_bits = np.zeros((n, self.grid.shape[0], (self.grid.shape[1] + 7) // 8), dtype=np.uint8)
         self.own_count = np.zeros(n, dtype=np.int64)
-        self._blockers = blocker_cache(n, self.sensor_cells, self.grid.shape)
         self.n_seen = 0
         self.n_explored = 0
         self._new_cells = np.empty(n * disc_cell_count(self.sensor_cells, self.grid.shape), dtype=np.int64)
@@ -243,7 +241,7 @@ class Simulation:
             if len(robots) == 0:
                 continue
             n_new, n_seen, n_expl = sense(self.truth, belief.known, self._seen, self._reach_free,
-                                          self._own_bits, self.own_count, self._blockers, self.xy, robots,
+                                          self._own_bits, self.own_count, self.xy, robots,
                                           self.sensor_cells, self._new_cells)
             belief.mark_changed(self._new_cells, n_new)
             self.n_seen += n_seen
