@@ -5,9 +5,7 @@ from __future__ import annotations
 
 import csv
 import importlib.util
-import io
 import json
-from pathlib import Path
 
 import pytest
 
