@@ -615,6 +615,25 @@ def _cell_penalty(kf: np.ndarray, h: int, w: int, v: int, clr: np.ndarray, odr: 
 
 
 @njit(cache=True)
+def _heap_push(keys: np.ndarray, cells: np.ndarray, size: int, kv: float, v: int) -> tuple[np.ndarray, np.ndarray, int]:
+    """Push ``(kv, v)`` on the binary heap ``keys``/``cells`` of ``size`` entries (ordered by key,
+    then cell), growing its buffers when full; returns them and the new size."""
+    if size == keys.shape[0]:
+        keys = np.concatenate((keys, np.empty(size, dtype=np.float64)))
+        cells = np.concatenate((cells, np.empty(size, dtype=np.int64)))
+    i = size
+    while i > 0:
+        j = (i - 1) // 2
+        if kv < keys[j] or (kv == keys[j] and v < cells[j]):
+            keys[i], cells[i] = keys[j], cells[j]
+            i = j
+        else:
+            break
+    keys[i], cells[i] = kv, v
+    return keys, cells, size + 1
+
+
+@njit(cache=True)
 def _search_costed(
     known: np.ndarray, goal: np.ndarray, starts: np.ndarray, goals: int, bound: np.ndarray, dist: np.ndarray,
     parent: np.ndarray, state: np.ndarray, base: int, max_cost: float, clr: np.ndarray, odr: np.ndarray,
@@ -647,20 +666,7 @@ def _search_costed(
         parent[s] = -1
         state[s] = base
         pen[s] = _cell_penalty(kf, h, w, s, clr, odr, odc, od2, cap, radius, weight)
-        kv = bound[s] if guided else 0.0
-        if size == keys.shape[0]:
-            keys = np.concatenate((keys, np.empty(size, dtype=np.float64)))
-            cells = np.concatenate((cells, np.empty(size, dtype=np.int64)))
-        i = size
-        size += 1
-        while i > 0:
-            j = (i - 1) // 2
-            if kv < keys[j] or (kv == keys[j] and s < cells[j]):
-                keys[i], cells[i] = keys[j], cells[j]
-                i = j
-            else:
-                break
-        keys[i], cells[i] = kv, s
+        keys, cells, size = _heap_push(keys, cells, size, bound[s] if guided else 0.0, s)
     n_expanded = 0
     cand = np.empty(8, dtype=np.int64)
     while size > 0:
@@ -704,20 +710,7 @@ def _search_costed(
             dist[v] = nd
             parent[v] = u
             state[v] = base
-            if size == keys.shape[0]:
-                keys = np.concatenate((keys, np.empty(size, dtype=np.float64)))
-                cells = np.concatenate((cells, np.empty(size, dtype=np.int64)))
-            kv = nd + (bound[v] if guided else 0.0)
-            i = size  # push (kv, v)
-            size += 1
-            while i > 0:
-                j = (i - 1) // 2
-                if kv < keys[j] or (kv == keys[j] and v < cells[j]):
-                    keys[i], cells[i] = keys[j], cells[j]
-                    i = j
-                else:
-                    break
-            keys[i], cells[i] = kv, v
+            keys, cells, size = _heap_push(keys, cells, size, nd + (bound[v] if guided else 0.0), v)
     return -1, n_expanded
 
 
