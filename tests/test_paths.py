@@ -252,7 +252,7 @@ def test_clearance_cache_is_final_only_away_from_unknown_cells():
     b.known[:, 13:] = 0
     b.mark_changed(np.arange(known.size))
     p.plan(b.known, b.frontier_bits, (2.5, 2.5), cost)
-    from troopers.planning import _clear_d2, disc_offsets
+    from troopers.path_cost import _clear_d2, disc_offsets
 
     odr, odc, od2, cap = disc_offsets(4.0)
     got = _clear_d2(b.known.reshape(-1), 20, 20, 5 * 20 + 10, clr.reshape(-1), odr, odc, od2, np.int64(cap))
