@@ -48,43 +48,9 @@ def sense_before(
     radius: float,
     new_cells: np.ndarray,
 ) -> tuple[int, int, int]:
-    """Scan for the robots ``robots`` of one sub-team and write what they see.
-
-    Parameters
-    ----------
-    truth
-        Ground truth ``int8`` (0 free, 1 occupied).
-    belief
-        The sub-team's belief ``int8`` (-1 unknown, 0 free, 1 occupied); updated in place.
-    seen
-        ``uint8`` union of everything any robot ever sensed; updated in place.
-    reach_free
-        ``bool`` mask of the free cells reachable from the starts (the explored-fraction base).
-    own_bits
-        ``uint8 [robot, row, col // 8]`` bit set of the cells each robot has sensed itself.
-    own_count
-        ``int64 [robot]`` number of cells each robot has sensed itself; updated in place.
-    blockers
-        ``int32 [robot, P, P]`` per robot, the obstacle that blocked its last line of sight to
-        each cell ``[r, c]`` (at ``[r % P, c % P]``; -1: none), from :func:`blocker_cache`.
-        Updated in place. Only a hint: a cell is hidden by it only when
-        :func:`~troopers.segment.crosses_inside` proves it, so its contents never change the
-        result.
-    xy
-        ``float64 [robot, 2]`` positions in cell coordinates.
-    robots
-        Indices of the robots to scan for.
-    radius
-        Sensor radius in cells.
-    new_cells
-        ``int64`` buffer for flat indices of cells that became known in ``belief``; must hold
-        every cell of the robots' discs (:func:`disc_cell_count` per robot).
-
-    Returns
-    -------
-    n_new, n_seen_new, n_explored_new
-        Cells newly known to this belief, newly in ``seen``, and newly explored reachable free.
-    """
+    """The previous :func:`troopers.sensing.sense`, with its per-robot blocker cache ``blockers``
+    (``int32 [robot, P, P]``, :func:`blocker_cache_before`: the obstacle that last hid each cell,
+    a hint only); every other argument and the result as there."""
     h, w = truth.shape
     r2 = radius * radius
     n_new = 0
