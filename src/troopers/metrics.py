@@ -102,13 +102,13 @@ def _num(x: float | None, nd: int = 6) -> float | None:
     return None if x is None else round(float(x), nd)
 
 
-def _min_clearance(sim: "Simulation", s: Series) -> float | None:
+def _min_clearance(sim: "Simulation", s: Series, xy: np.ndarray) -> float | None:
     """The smallest distance [m] from a robot the potential field moved to a wall, where it
     arrived (up to :data:`CLEARANCE_CAP`); None when the field moved no robot."""
     driven = np.asarray(s.field_driven)
     if not driven.any():
         return None
-    points = sim.grid.to_cell_coords(np.asarray(s.xy)[driven])
+    points = sim.grid.to_cell_coords(xy[driven])
     return _num(wall_clearance(sim.truth, points, sim.resolution, CLEARANCE_CAP), 4)
 
 
@@ -161,6 +161,7 @@ class Result:
     def from_sim(cls, sim: "Simulation", wall_clock_s: float) -> "Result":
         s = sim.series
         t = s.t.copy()
+        xy = s.xy  # metres (converted once)
         ex = s.explored.copy()
         own = sim.own_count.astype(np.float64)
         summary: dict[str, Any] = {
@@ -189,12 +190,12 @@ class Result:
             "role_changes": sim.role_changes,
             "leaders_max": sim.leaders_max,
             "wall_contacts": int(sim.contacts.sum()),
-            "min_clearance": _min_clearance(sim, s),
+            "min_clearance": _min_clearance(sim, s, xy),
             "wall_clock_s": round(wall_clock_s, 4),
             "events": len(sim.events),
         }
         belief = union_known(sim.beliefs) if sim.beliefs else None
-        return cls(summary=summary, t=t, explored=ex, trajectories=s.xy, roles=s.roles.copy(),
+        return cls(summary=summary, t=t, explored=ex, trajectories=xy, roles=s.roles.copy(),
                    teams=s.teams.copy(), belief=belief, grid=sim.grid, events=list(sim.events),
                    scenario=sim.scenario)
 
