@@ -123,7 +123,7 @@ def radio_links(xy: np.ndarray, teams: np.ndarray, comm_range: float, usable: np
     [[0, 1]]
     """
     i, j = np.triu_indices(len(xy), 1)
-    near = (teams[i] >= 0) & (teams[i] == teams[j]) & (np.hypot(*(xy[i] - xy[j]).T) <= comm_range)
+    near = (teams[i] >= 0) & (teams[i] == teams[j]) & (np.hypot.reduce(xy[i] - xy[j], axis=-1) <= comm_range)
     if usable is not None:
         near &= usable[i, j]
     return np.stack([i[near], j[near]], axis=1)
@@ -152,7 +152,7 @@ def components(xy: np.ndarray, active: np.ndarray, comm_range: float, usable: np
         return labels
     from scipy.sparse.csgraph import connected_components  # (only a limited radio needs it: imported late)
 
-    d = np.hypot(*(xy[idx, None, :] - xy[None, idx, :]).transpose(2, 0, 1))
+    d = np.hypot.reduce(xy[idx, None, :] - xy[None, idx, :], axis=-1)  # (planar or 3-d positions)
     adj = d <= comm_range
     if usable is not None:
         adj &= usable[np.ix_(idx, idx)]

@@ -37,9 +37,12 @@ def _leader_within(xy: np.ndarray, team: np.ndarray, leaders: np.ndarray, i: int
     """Whether a robot ``j < before``, ``j != i``, with ``leaders[j] == 1`` of ``i``'s sub-team lies
     within ``r_lead`` of ``i``."""
     for j in range(before):
-        if j != i and leaders[j] == 1 and team[j] == team[i] \
-                and math.hypot(xy[i, 0] - xy[j, 0], xy[i, 1] - xy[j, 1]) <= r_lead:
-            return True
+        if j != i and leaders[j] == 1 and team[j] == team[i]:
+            d = 0.0
+            for k in range(xy.shape[1]):  # (any dimension; hypot(0, a) = |a|: the plane's distance exactly)
+                d = math.hypot(d, xy[i, k] - xy[j, k])
+            if d <= r_lead:
+                return True
     return False
 
 
@@ -61,8 +64,8 @@ def assign_roles(
 
     So no two leaders of one sub-team end within ``r_lead`` of each other, and every active
     robot is a leader or within ``r_lead`` of a robot that is a leader or was one as the step
-    began. Detecting a leader takes communication: ``team`` labels the sub-teams. ``xy`` and
-    ``r_lead`` share a unit. Inactive robots are troopers and are not detected.
+    began. Detecting a leader takes communication: ``team`` labels the sub-teams. ``xy`` (``(n, 2)``
+    or ``(n, 3)``) and ``r_lead`` share a unit. Inactive robots are troopers and are not detected.
 
     Examples
     --------
