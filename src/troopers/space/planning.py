@@ -1,0 +1,532 @@
+"""3-D planning for a MAV team: the exact segment-against-voxels test, the leader's search for
+its closest frontier voxel and the shortening of the path it finds.
+
+The leader of Renzaglia & Martinelli (SSRR 2010, section III-A) drives to its closest frontier
+by path length along a shortest collision-free path. In 3-D the path runs over the voxels the
+sub-team knows free inside the flight band, 26-connected with Euclidean step costs (1, sqrt 2 and
+sqrt 3 voxel sides). A diagonal step is taken only when every voxel it sweeps is known free (the
+face and edge neighbours between its two ends), so a path never cuts a corner or an edge. The
+search is Dijkstra's on a binary heap that stops at the first frontier voxel it settles: its cost
+grows with the known volume around the leader, not with the scene. Its buffers (distances,
+parents, a generation stamp per voxel) are allocated once per scene and never cleared: a voxel's
+entries count only when its stamp holds the current search's generation.
+
+The voxel path is then shortened by line of sight (string pulling) over known-free voxels with
+the same exact traversal that clips the motion (:func:`segment_hit3`, after Amanatides & Woo), so
+a planned straight segment is never refused by the motion check.
+
+Conventions: voxel arrays are indexed ``[z, y, x]`` and flat indices are ``(z * ny + y) * nx + x``;
+positions are float voxel coordinates ``(x, y, z)`` (the voxel ``[k, j, i]`` spans
+``[i, i + 1) x [j, j + 1) x [k, k + 1)``); the flight band is the inclusive layer range
+``(k_lo, k_hi)``: a voxel outside it, or outside the array, blocks.
+
+References
+----------
+A. Renzaglia and A. Martinelli, "Potential field based approach for coordinate exploration with a
+multi-robot team", IEEE SSRR 2010, section III-A.
+E. W. Dijkstra, "A note on two problems in connexion with graphs", Numerische Mathematik 1959.
+J. Amanatides and A. Woo, "A fast voxel traversal algorithm for ray tracing", Eurographics 1987.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+import numpy as np
+from numba import njit
+
+__all__ = ["segment_hit3", "segment_free3", "shorten3", "is_frontier3", "Planner3D", "Route3",
+           "any_reachable_frontier", "neighbour_graph", "NO_HIT", "EPS_MOVE", "EPS_PLAN"]
+
+NO_HIT = 2.0  # returned as the hit parameter when nothing blocks
+EPS_MOVE = 1e-9  # voxels: corner tolerance of motion
+EPS_PLAN = 1e-6  # voxels: corner tolerance of path validation (stricter than any motion along it)
+
+# The 26 steps ordered by their number of non-zero components (faces, edges, corners), so that the
+# voxels a diagonal step sweeps are decided before the step itself.
+_STEPS = np.array(sorted(((dx, dy, dz) for dz in (-1, 0, 1) for dy in (-1, 0, 1) for dx in (-1, 0, 1)
+                          if (dx, dy, dz) != (0, 0, 0)), key=lambda s: (sum(map(abs, s)), s[2], s[1], s[0])),
+                  dtype=np.int64)
+_STEP_LEN = np.sqrt(np.abs(_STEPS).sum(axis=1)).astype(np.float64)
+
+
+def _sub_steps() -> np.ndarray:
+    """For each step, the positions in :data:`_STEPS` of the steps with one non-zero component
+    fewer (the sweep's voxels one level down; -1 pads)."""
+    index = {tuple(s): k for k, s in enumerate(_STEPS.tolist())}
+    out = np.full((26, 3), -1, dtype=np.int64)
+    for k, s in enumerate(_STEPS.tolist()):
+        m = 0
+        for a in range(3):
+            if s[a] != 0 and sum(map(abs, s)) > 1:
+                t = list(s)
+                t[a] = 0
+                out[k, m] = index[tuple(t)]
+                m += 1
+    return out
+
+
+_SUBS = _sub_steps()
+
+
+# ------------------------------------------------------------------------- the segment test
+@njit(cache=True)
+def _blocks3(grid: np.ndarray, k_lo: int, k_hi: int, x: int, y: int, z: int) -> bool:
+    nz, ny, nx = grid.shape
+    if x < 0 or y < 0 or z < 0 or x >= nx or y >= ny or z >= nz or z < k_lo or z > k_hi:
+        return True
+    return grid[z, y, x] != 0
+
+
+@njit(cache=True)
+def _axis_start(p0: float, c: int, d: float) -> tuple[int, float, float]:
+    """Step sign, parameter per voxel and parameter of the first boundary crossing on one axis."""
+    if d > 0:
+        return 1, 1.0 / d, (c + 1 - p0) / d
+    if d < 0:
+        return -1, -1.0 / d, (c - p0) / d
+    return 0, np.inf, np.inf
+
+
+@njit(cache=True)
+def segment_hit3(
+    grid: np.ndarray, k_lo: int, k_hi: int,
+    x0: float, y0: float, z0: float, x1: float, y1: float, z1: float, corner_eps: float,
+) -> tuple[float, int, int, int, int]:
+    """Traverse the segment ``(x0, y0, z0) -> (x1, y1, z1)`` voxel by voxel and find the first
+    blocking voxel.
+
+    Parameters
+    ----------
+    grid
+        ``int8`` (or bool) array ``[z, y, x]``; a non-zero voxel blocks, as do voxels outside the
+        array or outside the layers ``k_lo..k_hi``. It serves the ground truth (0 free,
+        1 occupied) and a belief (-1 unknown, 0 free, 1 occupied) alike.
+    k_lo, k_hi
+        The flight band (inclusive layer range).
+    x0, y0, z0, x1, y1, z1
+        End points in voxel coordinates.
+    corner_eps
+        Distance in voxels within which two or three boundary crossings count as one edge or
+        corner crossing; then every voxel beside the edge or corner must be free too, so a point
+        cannot slip between voxels that touch only along an edge or at a corner.
+
+    Returns
+    -------
+    t, axes, cx, cy, cz
+        ``t`` is the segment parameter in ``[0, 1]`` at which the first blocking voxel is
+        entered (:data:`NO_HIT` when none); ``axes`` the crossed boundaries there as bits
+        (1: x, 2: y, 4: z; 7 when the start voxel blocks; 0 when nothing does); ``(cx, cy, cz)``
+        the last free voxel (the end voxel when nothing blocks). As in the planar test
+        (:mod:`troopers.segment`), the traversal makes exactly ``|floor(x1) - floor(x0)|`` steps
+        in x (and likewise in y and z), so it always ends in the voxel holding the end point.
+
+    Examples
+    --------
+    >>> g = np.zeros((1, 1, 4), dtype=np.int8)
+    >>> g[0, 0, 2] = 1
+    >>> t, axes, cx, cy, cz = segment_hit3(g, 0, 0, 0.5, 0.5, 0.5, 3.5, 0.5, 0.5, EPS_MOVE)
+    >>> round(t, 6), axes, (cx, cy, cz)
+    (0.5, 1, (1, 0, 0))
+    """
+    cx = int(np.floor(x0))
+    cy = int(np.floor(y0))
+    cz = int(np.floor(z0))
+    if _blocks3(grid, k_lo, k_hi, cx, cy, cz):
+        return 0.0, 7, cx, cy, cz
+    dx = x1 - x0
+    dy = y1 - y0
+    dz = z1 - z0
+    sx, tdx, tmx = _axis_start(x0, cx, dx)
+    sy, tdy, tmy = _axis_start(y0, cy, dy)
+    sz, tdz, tmz = _axis_start(z0, cz, dz)
+    length = math.sqrt(dx * dx + dy * dy + dz * dz)
+    teps = corner_eps / length if length > 0 else 0.0
+    kx = abs(int(np.floor(x1)) - cx)
+    ky = abs(int(np.floor(y1)) - cy)
+    kz = abs(int(np.floor(z1)) - cz)
+    while kx > 0 or ky > 0 or kz > 0:
+        t = np.inf
+        if kx > 0:
+            t = tmx
+        if ky > 0 and tmy < t:
+            t = tmy
+        if kz > 0 and tmz < t:
+            t = tmz
+        mx = kx > 0 and tmx - t <= teps
+        my = ky > 0 and tmy - t <= teps
+        mz = kz > 0 and tmz - t <= teps
+        axes = (1 if mx else 0) | (2 if my else 0) | (4 if mz else 0)
+        m = int(mx) + int(my) + int(mz)
+        if m >= 2:  # an edge or corner crossing: the voxels beside it must be free too
+            for a in range(2):
+                for b in range(2):
+                    for c in range(2):
+                        if (a == 1 and not mx) or (b == 1 and not my) or (c == 1 and not mz):
+                            continue
+                        if a + b + c == 0 or a + b + c == m:
+                            continue
+                        if _blocks3(grid, k_lo, k_hi, cx + a * sx, cy + b * sy, cz + c * sz):
+                            return min(t, 1.0), axes, cx, cy, cz
+        nx = cx + sx if mx else cx
+        ny = cy + sy if my else cy
+        nz = cz + sz if mz else cz
+        if mx:
+            tmx += tdx
+            kx -= 1
+        if my:
+            tmy += tdy
+            ky -= 1
+        if mz:
+            tmz += tdz
+            kz -= 1
+        if _blocks3(grid, k_lo, k_hi, nx, ny, nz):
+            return min(t, 1.0), axes, cx, cy, cz
+        cx, cy, cz = nx, ny, nz
+    return NO_HIT, 0, cx, cy, cz
+
+
+@njit(cache=True)
+def segment_free3(grid: np.ndarray, k_lo: int, k_hi: int, x0: float, y0: float, z0: float,
+                  x1: float, y1: float, z1: float, corner_eps: float) -> bool:
+    """True when no voxel the segment passes through blocks (end voxel included)."""
+    return segment_hit3(grid, k_lo, k_hi, x0, y0, z0, x1, y1, z1, corner_eps)[0] == NO_HIT
+
+
+# ------------------------------------------------------------------------------ the search
+@njit(cache=True)
+def is_frontier3(known: np.ndarray, k_lo: int, k_hi: int, x: int, y: int, z: int) -> bool:
+    """Whether the voxel ``[z, y, x]`` is a frontier voxel: known free, inside the flight band,
+    with an unknown 6-neighbour (inside the array)."""
+    nz, ny, nx = known.shape
+    if x < 0 or y < 0 or z < 0 or x >= nx or y >= ny or z >= nz or z < k_lo or z > k_hi:
+        return False
+    if known[z, y, x] != 0:
+        return False
+    return ((x > 0 and known[z, y, x - 1] == -1) or (x + 1 < nx and known[z, y, x + 1] == -1)
+            or (y > 0 and known[z, y - 1, x] == -1) or (y + 1 < ny and known[z, y + 1, x] == -1)
+            or (z > 0 and known[z - 1, y, x] == -1) or (z + 1 < nz and known[z + 1, y, x] == -1))
+
+
+@njit(cache=True)
+def _heap_push(hk: np.ndarray, hv: np.ndarray, size: int, key: float, v: int) -> int:
+    i = size
+    while i > 0:
+        p = (i - 1) >> 1
+        if hk[p] <= key:
+            break
+        hk[i] = hk[p]
+        hv[i] = hv[p]
+        i = p
+    hk[i] = key
+    hv[i] = v
+    return size + 1
+
+
+@njit(cache=True)
+def _heap_pop(hk: np.ndarray, hv: np.ndarray, size: int) -> tuple[float, int, int]:
+    key = hk[0]
+    v = hv[0]
+    size -= 1
+    if size > 0:
+        lk = hk[size]
+        lv = hv[size]
+        i = 0
+        while True:
+            c = 2 * i + 1
+            if c >= size:
+                break
+            if c + 1 < size and hk[c + 1] < hk[c]:
+                c += 1
+            if hk[c] >= lk:
+                break
+            hk[i] = hk[c]
+            hv[i] = hv[c]
+            i = c
+        hk[i] = lk
+        hv[i] = lv
+    return key, v, size
+
+
+@njit(cache=True)
+def _in_sorted(a: np.ndarray, v: int) -> bool:
+    k = np.searchsorted(a, v)
+    return k < a.shape[0] and a[k] == v
+
+
+@njit(cache=True)
+def _search(known: np.ndarray, k_lo: int, k_hi: int, starts: np.ndarray, stop_at_frontier: bool,
+            skip: np.ndarray, resolution: float, dist: np.ndarray, parent: np.ndarray, stamp: np.ndarray,
+            gen: int, hk: np.ndarray, hv: np.ndarray, steps: np.ndarray, step_len: np.ndarray,
+            subs: np.ndarray) -> tuple[int, int, np.ndarray, np.ndarray]:
+    """Dijkstra over known-free band voxels from ``starts`` (flat indices, distance 0); with
+    ``stop_at_frontier`` it stops at the first frontier voxel it settles that is not in ``skip``
+    (sorted flat indices). ``stamp[v] == 2 gen`` marks a reached voxel (``dist``, ``parent``
+    valid), ``2 gen + 1`` a settled one. Returns the frontier found (-1: none), the number of
+    voxels settled and the heap arrays (grown when they had to be)."""
+    nz, ny, nx = known.shape
+    plane = nx * ny
+    reached = 2 * gen
+    settled = reached + 1
+    size = 0
+    for s in range(starts.shape[0]):
+        v = starts[s]
+        if stamp[v] != reached:
+            stamp[v] = reached
+            dist[v] = 0.0
+            parent[v] = -1
+            size = _heap_push(hk, hv, size, 0.0, v)
+    ok = np.zeros(26, dtype=np.bool_)
+    n_settled = 0
+    while size > 0:
+        d, u, size = _heap_pop(hk, hv, size)
+        if stamp[u] != reached or d > dist[u]:
+            continue  # settled already, or a stale entry
+        stamp[u] = settled
+        n_settled += 1
+        z = u // plane
+        y = (u - z * plane) // nx
+        x = u - z * plane - y * nx
+        if stop_at_frontier and is_frontier3(known, k_lo, k_hi, x, y, z) \
+                and (skip.shape[0] == 0 or not _in_sorted(skip, u)):
+            return u, n_settled, hk, hv
+        if size + 26 > hk.shape[0]:  # room for every neighbour's push
+            grown_k = np.empty(2 * hk.shape[0] + 26)
+            grown_v = np.empty(2 * hk.shape[0] + 26, dtype=np.int64)
+            grown_k[:size] = hk[:size]
+            grown_v[:size] = hv[:size]
+            hk = grown_k
+            hv = grown_v
+        for k in range(26):
+            ax = x + steps[k, 0]
+            ay = y + steps[k, 1]
+            az = z + steps[k, 2]
+            free = (0 <= ax < nx and 0 <= ay < ny and k_lo <= az <= k_hi and 0 <= az < nz
+                    and known[az, ay, ax] == 0)
+            for m in range(3):
+                if subs[k, m] >= 0 and not ok[subs[k, m]]:
+                    free = False
+            ok[k] = free
+            if not free:
+                continue
+            w = u + steps[k, 0] + steps[k, 1] * nx + steps[k, 2] * plane
+            if stamp[w] == settled:
+                continue
+            nd = d + step_len[k] * resolution
+            if stamp[w] != reached or nd < dist[w]:
+                stamp[w] = reached
+                dist[w] = nd
+                parent[w] = u
+                size = _heap_push(hk, hv, size, nd, w)
+    return -1, n_settled, hk, hv
+
+
+@njit(cache=True)
+def _trace(parent: np.ndarray, target: int) -> np.ndarray:
+    n = 0
+    v = target
+    while v >= 0:
+        n += 1
+        v = parent[v]
+    out = np.empty(n, dtype=np.int64)
+    v = target
+    for k in range(n - 1, -1, -1):
+        out[k] = v
+        v = parent[v]
+    return out
+
+
+@njit(cache=True)
+def shorten3(known: np.ndarray, k_lo: int, k_hi: int, start: np.ndarray, cells: np.ndarray) -> np.ndarray:
+    """Shorten a voxel path by line of sight (string pulling).
+
+    ``start`` is the robot's position (voxel coordinates) and ``cells`` the path's voxels (flat
+    indices, ``cells[0]`` the robot's own). From each way point the path goes straight to the
+    farthest later voxel centre in line of sight over known-free band voxels
+    (:func:`segment_free3` with :data:`EPS_PLAN`), testing the path's voxels in order and
+    stopping at the first one out of sight. Returns the way points ``(k, 3)`` after ``start``,
+    the last one the centre of ``cells[-1]``. A step between neighbouring voxels of the path is
+    kept even where the test refuses it (it sweeps only known-free voxels by construction).
+    """
+    nz, ny, nx = known.shape
+    plane = nx * ny
+    m = cells.shape[0]
+    pts = np.empty((m, 3))
+    for k in range(m):
+        v = cells[k]
+        z = v // plane
+        y = (v - z * plane) // nx
+        pts[k, 0] = v - z * plane - y * nx + 0.5
+        pts[k, 1] = y + 0.5
+        pts[k, 2] = z + 0.5
+    out = np.empty((m, 3))
+    n_out = 0
+    ax, ay, az = start[0], start[1], start[2]
+    i = 0  # the path voxel of the anchor (the start stands in voxel cells[0])
+    while i < m - 1:
+        j = i + 1
+        while j + 1 < m and segment_free3(known, k_lo, k_hi, ax, ay, az, pts[j + 1, 0], pts[j + 1, 1],
+                                          pts[j + 1, 2], EPS_PLAN):
+            j += 1
+        out[n_out] = pts[j]
+        n_out += 1
+        ax, ay, az = pts[j, 0], pts[j, 1], pts[j, 2]
+        i = j
+    if n_out == 0 and m >= 1:  # the target is the robot's own voxel: go to its centre
+        out[0] = pts[m - 1]
+        n_out = 1
+    return out[:n_out].copy()
+
+
+@dataclass(frozen=True)
+class Route3:
+    """A planned route: the frontier voxel ``target`` (flat index), its path length ``cost`` [m]
+    over the voxel graph, the voxel path ``cells`` (flat indices, the start's voxel first) and the
+    shortened ``waypoints`` ``(k, 3)`` in voxel coordinates (after the start)."""
+
+    target: int
+    cost: float
+    cells: np.ndarray
+    waypoints: np.ndarray
+
+
+_NO_SKIP = np.empty(0, dtype=np.int64)
+
+
+class Planner3D:
+    """The leader's search for the closest frontier voxel, on buffers reused between calls.
+
+    One planner serves every robot of a scene in turn. Its buffers (a distance, a parent and a
+    generation stamp per voxel: 16 bytes a voxel) are allocated once; a search touches only the
+    voxels it reaches, and a call never clears or allocates anything of the scene's size (the
+    heap grows, rarely, by doubling).
+
+    Parameters
+    ----------
+    shape
+        The scene's ``(nz, ny, nx)``.
+    resolution
+        Voxel side [m] (path costs are in metres).
+
+    Examples
+    --------
+    >>> known = np.zeros((3, 1, 6), dtype=np.int8)
+    >>> known[:, :, 5] = -1                       # unknown beyond x = 5
+    >>> p = Planner3D(known.shape, 0.5)
+    >>> r = p.closest_frontier(known, (0, 2), np.array([0.5, 0.5, 0.5]))
+    >>> r.target, r.cost, r.waypoints.tolist()
+    (4, 2.0, [[4.5, 0.5, 0.5]])
+    """
+
+    def __init__(self, shape: tuple[int, int, int], resolution: float = 1.0):
+        self.shape = tuple(int(s) for s in shape)
+        self.resolution = float(resolution)
+        n = self.shape[0] * self.shape[1] * self.shape[2]
+        self.dist = np.empty(n)
+        self.parent = np.empty(n, dtype=np.int32 if n < 2**31 else np.int64)
+        self.stamp = np.zeros(n, dtype=np.int32)
+        self.gen = 0
+        self._hk = np.empty(4096)
+        self._hv = np.empty(4096, dtype=np.int64)
+        self.settled_last = 0  # voxels the last search settled (its cost)
+
+    def _next_gen(self) -> int:
+        self.gen += 1
+        if 2 * self.gen + 1 >= 2**31 - 1:  # a billion searches: start the stamps afresh (once)
+            self.stamp[:] = 0
+            self.gen = 1
+        return self.gen
+
+    def _starts(self, positions: np.ndarray) -> np.ndarray:
+        nz, ny, nx = self.shape
+        p = np.floor(np.asarray(positions, dtype=np.float64).reshape(-1, 3)).astype(np.int64)
+        p[:, 0] = np.clip(p[:, 0], 0, nx - 1)
+        p[:, 1] = np.clip(p[:, 1], 0, ny - 1)
+        p[:, 2] = np.clip(p[:, 2], 0, nz - 1)
+        return (p[:, 2] * ny + p[:, 1]) * nx + p[:, 0]
+
+    def search(self, known: np.ndarray, band: tuple[int, int], positions: np.ndarray, stop_at_frontier: bool = True,
+               skip: np.ndarray | None = None) -> int:
+        """Run one search from the voxels of ``positions`` (``(k, 3)`` voxel coordinates); returns
+        the frontier voxel found (-1: none, or ``stop_at_frontier`` False). The distances and
+        parents of the voxels it reached stay readable until the next search."""
+        gen = self._next_gen()
+        skip_arr = _NO_SKIP if skip is None or len(skip) == 0 else np.sort(np.asarray(skip, dtype=np.int64))
+        found, settled, self._hk, self._hv = _search(
+            known, int(band[0]), int(band[1]), self._starts(positions), stop_at_frontier, skip_arr,
+            self.resolution, self.dist, self.parent, self.stamp, gen, self._hk, self._hv, _STEPS, _STEP_LEN, _SUBS)
+        self.settled_last = int(settled)
+        return int(found)
+
+    def closest_frontier(self, known: np.ndarray, band: tuple[int, int], position: np.ndarray,
+                         skip: np.ndarray | None = None, shorten: bool = True) -> Route3 | None:
+        """The closest frontier voxel by path length from ``position`` (voxel coordinates) over
+        the known-free band voxels of ``known``, and the route to it; None when no frontier is
+        reachable. Frontier voxels in ``skip`` (flat indices) are passed over.
+
+        References
+        ----------
+        A. Renzaglia and A. Martinelli, SSRR 2010, section III-A (the leader's motion).
+        """
+        position = np.asarray(position, dtype=np.float64).reshape(3)
+        found = self.search(known, band, position, True, skip)
+        if found < 0:
+            return None
+        cells = _trace(self.parent, found)
+        if shorten:
+            wp = shorten3(known, int(band[0]), int(band[1]), position, cells)
+        else:
+            nz, ny, nx = self.shape
+            z, rem = np.divmod(cells[1:], nx * ny)
+            y, x = np.divmod(rem, nx)
+            wp = np.stack([x + 0.5, y + 0.5, z + 0.5], axis=1) if len(cells) > 1 else \
+                np.array([[found % nx + 0.5, (found // nx) % ny + 0.5, found // (nx * ny) + 0.5]])
+        return Route3(int(found), float(self.dist[found]), cells, wp)
+
+    def any_reachable_frontier(self, known: np.ndarray, band: tuple[int, int], positions: np.ndarray) -> bool:
+        """Whether a frontier voxel is reachable from any of ``positions`` (the termination test)."""
+        return self.search(known, band, positions, True) >= 0
+
+    def distances(self, known: np.ndarray, band: tuple[int, int], positions: np.ndarray) -> np.ndarray:
+        """Path lengths [m] from ``positions`` to every voxel (``inf``: unreachable), shaped like
+        ``known``: a full search, for tests and figures (it costs the whole reachable volume)."""
+        self.search(known, band, positions, False)
+        out = np.where(self.stamp == 2 * self.gen + 1, self.dist, np.inf)
+        return out.reshape(self.shape)
+
+
+def any_reachable_frontier(planner: Planner3D, known: np.ndarray, band: tuple[int, int], positions: np.ndarray) -> bool:
+    """Whether a frontier voxel of ``known`` is reachable from any of ``positions`` through
+    known-free band voxels (:meth:`Planner3D.any_reachable_frontier`)."""
+    return planner.any_reachable_frontier(known, band, positions)
+
+
+def neighbour_graph(known: np.ndarray, band: tuple[int, int], resolution: float = 1.0):  # -> scipy.sparse.csr_matrix
+    """The 26-connected graph of the known-free band voxels that :class:`Planner3D` searches, as a
+    ``scipy.sparse`` matrix over flat voxel indices with Euclidean step lengths [m] (diagonal
+    steps only where every swept voxel is free): the plain reference the planner's distances are
+    tested against. Costs the whole scene; for tests only."""
+    from scipy.sparse import coo_matrix
+
+    nz, ny, nx = known.shape
+    k_lo, k_hi = int(band[0]), int(band[1])
+    free = np.zeros((nz + 2, ny + 2, nx + 2), dtype=bool)
+    free[1:-1, 1:-1, 1:-1] = known == 0
+    free[: k_lo + 1] = False
+    free[k_hi + 2:] = False
+    ok: dict[tuple[int, int, int], np.ndarray] = {}
+    rows, cols, vals = [], [], []
+    zz, yy, xx = np.nonzero(free[1:-1, 1:-1, 1:-1])
+    src = (zz * ny + yy) * nx + xx
+    for k, (dx, dy, dz) in enumerate(_STEPS.tolist()):
+        mask = free[1 + zz + dz, 1 + yy + dy, 1 + xx + dx]
+        for m in range(3):
+            if _SUBS[k, m] >= 0:
+                mask = mask & ok[tuple(_STEPS[_SUBS[k, m]].tolist())]
+        ok[(dx, dy, dz)] = mask
+        rows.append(src[mask])
+        cols.append(src[mask] + dx + dy * nx + dz * nx * ny)
+        vals.append(np.full(int(mask.sum()), _STEP_LEN[k] * resolution))
+    n = nz * ny * nx
+    return coo_matrix((np.concatenate(vals), (np.concatenate(rows), np.concatenate(cols))), shape=(n, n)).tocsr()
