@@ -45,8 +45,8 @@ from numba.extending import intrinsic
 
 from .segment import EPS_MOVE, INSIDE_MARGIN, crosses_inside, sight_blocker
 
-__all__ = ["sense", "scan_counts", "visible_cells_oracle", "traced_cells", "disc_cell_count", "FACE_INSET",
-           "SHADOW_MARGIN"]
+__all__ = ["sense", "scan_counts", "visible_cells_oracle", "traced_cells", "disc_cell_count", "in_cone",
+           "FACE_INSET", "SHADOW_MARGIN"]
 
 
 FACE_INSET = 0.05  # cells: how far inside a face the sensor aims at it (no grazing-angle hits)
@@ -54,6 +54,13 @@ FACE_INSET = 0.05  # cells: how far inside a face the sensor aims at it (no graz
 # for the rounding of the shadow's bounds (below 1e-12 cells on any map), so that a direction
 # inside a shadow passes at least INSIDE_MARGIN inside the obstacle
 SHADOW_MARGIN = INSIDE_MARGIN + 1e-6
+
+
+@njit(cache=True, inline="always")
+def in_cone(dx: float, dy: float, hx: float, hy: float, half: float) -> bool:
+    """Whether the direction ``(dx, dy)`` lies within ``half`` (radians) of the heading ``(hx, hy)``
+    (a unit vector): the cone sensor's angular test, on the angle ``atan2(|cross|, dot)``."""
+    return math.atan2(abs(hx * dy - hy * dx), hx * dx + hy * dy) <= half
 
 
 @njit(cache=True)
@@ -84,33 +91,58 @@ def _line_hidden(x: float, y: float, tx: float, ty: float, w: int, b0: int, b1: 
 
 
 @njit(cache=True)
-def _wall_in_sight(truth: np.ndarray, x: float, y: float, cx: int, cy: int, r: int, c: int) -> int:
+def _wall_in_sight(truth: np.ndarray, x: float, y: float, cx: int, cy: int, r: int, c: int, hx: float = 1.0,
+                   hy: float = 0.0, half: float = math.pi) -> int:
     """Line of sight from ``(x, y)`` (in the free cell ``(cx, cy)``) to the obstacle ``[r, c]``:
     to its centre or to a point just inside the middle of an exposed face (one with free space
-    behind it) turned towards the robot. An obstacle with no exposed face is the inside of a
-    wall: never seen, not traced. Returns -1 when in sight, otherwise the cell that blocked the
-    line to the centre (a flat index; -2: none to remember). (Not inlined: the scan loop stays
-    small and fast; it tests for a wall's inside itself, and most obstacle cells are inside
-    walls.)"""
+    behind it) turned towards the robot; for a cone sensor (``half < pi``), only to those of these
+    points in the cone. An obstacle with no exposed face is the inside of a wall: never seen, not
+    traced. Returns -1 when in sight, otherwise the cell that blocked the line to the centre (a
+    flat index; -2: none to remember). (Not inlined: the scan loop stays small and fast; it tests
+    for a wall's inside itself, and most obstacle cells are inside walls.)"""
     left, right, below, above = _exposed_faces(truth, x, y, r, c)
     if not (left or right or below or above):
         return -2
+    cone = half < math.pi
     b = sight_blocker(truth, x, y, cx, cy, c + 0.5, r + 0.5, c, r, EPS_MOVE)
-    if b == -1:
+    if b == -1 and (not cone or in_cone(c + 0.5 - x, r + 0.5 - y, hx, hy, half)):
         return -1
     # a face's line is traced only when the centre's blocker does not lie across it as well
     w = truth.shape[1]
     none = np.int64(-1)  # (typed, not a literal: one compiled _line_hidden serves every call)
-    if ((left and not _line_hidden(x, y, c + FACE_INSET, r + 0.5, w, b, none, none)
-         and _clear(truth, x, y, cx, cy, c + FACE_INSET, r + 0.5, c, r))
-            or (right and not _line_hidden(x, y, c + 1 - FACE_INSET, r + 0.5, w, b, none, none)
-                and _clear(truth, x, y, cx, cy, c + 1 - FACE_INSET, r + 0.5, c, r))
-            or (below and not _line_hidden(x, y, c + 0.5, r + FACE_INSET, w, b, none, none)
-                and _clear(truth, x, y, cx, cy, c + 0.5, r + FACE_INSET, c, r))
-            or (above and not _line_hidden(x, y, c + 0.5, r + 1 - FACE_INSET, w, b, none, none)
-                and _clear(truth, x, y, cx, cy, c + 0.5, r + 1 - FACE_INSET, c, r))):
+    fin = FACE_INSET
+    if ((left and (not cone or in_cone(c + fin - x, r + 0.5 - y, hx, hy, half))
+         and not _line_hidden(x, y, c + fin, r + 0.5, w, b, none, none)
+         and _clear(truth, x, y, cx, cy, c + fin, r + 0.5, c, r))
+            or (right and (not cone or in_cone(c + 1 - fin - x, r + 0.5 - y, hx, hy, half))
+                and not _line_hidden(x, y, c + 1 - fin, r + 0.5, w, b, none, none)
+                and _clear(truth, x, y, cx, cy, c + 1 - fin, r + 0.5, c, r))
+            or (below and (not cone or in_cone(c + 0.5 - x, r + fin - y, hx, hy, half))
+                and not _line_hidden(x, y, c + 0.5, r + fin, w, b, none, none)
+                and _clear(truth, x, y, cx, cy, c + 0.5, r + fin, c, r))
+            or (above and (not cone or in_cone(c + 0.5 - x, r + 1 - fin - y, hx, hy, half))
+                and not _line_hidden(x, y, c + 0.5, r + 1 - fin, w, b, none, none)
+                and _clear(truth, x, y, cx, cy, c + 0.5, r + 1 - fin, c, r))):
         return -1
-    return b
+    return b if b != -1 else -2
+
+
+@njit(cache=True)
+def _wall_in_cone_oracle(truth: np.ndarray, x: float, y: float, cx: int, cy: int, r: int, c: int, hx: float,
+                         hy: float, half: float) -> bool:
+    """The cone sensor's rule for the obstacle ``[r, c]``, plainly: one of its aim points (the
+    centre, the exposed faces' points) lies in the cone and in line of sight."""
+    left, right, below, above = _exposed_faces(truth, x, y, r, c)
+    if not (left or right or below or above):
+        return False
+    fin = FACE_INSET
+    px = (c + 0.5, c + fin, c + 1 - fin, c + 0.5, c + 0.5)
+    py = (r + 0.5, r + 0.5, r + 0.5, r + fin, r + 1 - fin)
+    use = (True, left, right, below, above)
+    for k in range(5):
+        if use[k] and in_cone(px[k] - x, py[k] - y, hx, hy, half) and _clear(truth, x, y, cx, cy, px[k], py[k], c, r):
+            return True
+    return False
 
 
 @njit(cache=True)
@@ -130,6 +162,65 @@ def _take(truth: np.ndarray, belief: np.ndarray, seen: np.ndarray, reach_free: n
         acc[1] += 1
         if reach_free[r, c]:
             acc[2] += 1
+
+
+_SLOPE_CAP = 1e12  # |direction slope| of a quarter's pseudo-shadow ends (cells of a quarter stay far below)
+_CONE_MARGIN = 1e-9  # radians: the pseudo-shadows end this far inside the directions out of the cone
+
+
+@njit(cache=True)
+def _cone_shadows(axis: int, sign: int, heading: float, half: float, out: np.ndarray) -> int:
+    """The directions of one quarter's sweep (:func:`_sweep`) that lie out of the cone of ``half``
+    (radians) about ``heading``, as open ranges of the slope ``secondary / primary`` shrunk by
+    :data:`_CONE_MARGIN`, sorted, into ``out[0, :]`` (lower bounds) and ``out[1, :]``; returns
+    how many (at most 2). A cell whose aim points all lie strictly inside one is out of the cone,
+    so the sweep treats these ranges as shadows and skips it."""
+    if axis == 0:  # the quarter's primary axis: its angle, and whether the slope turns clockwise
+        alpha = 0.5 * math.pi * sign
+        sigma = -sign
+    else:
+        alpha = 0.0 if sign > 0 else math.pi
+        sigma = sign
+    delta = heading - alpha
+    delta = math.atan2(math.sin(delta), math.cos(delta))
+    lim = 0.5 * math.pi
+    ins = np.empty((3, 2))  # the cone's directions in u = sigma * atan(slope), within (-lim, lim)
+    n_in = 0
+    for k in range(-1, 2):
+        a = max(delta - half + 2.0 * math.pi * k, -lim)
+        b = min(delta + half + 2.0 * math.pi * k, lim)
+        if a <= b:
+            ins[n_in, 0] = a
+            ins[n_in, 1] = b
+            n_in += 1
+    gaps = np.empty((3, 2))
+    n_gap = 0
+    lo = -lim
+    for k in range(n_in):  # (ins is sorted by k: the intervals are disjoint, half < pi)
+        if ins[k, 0] > lo:
+            gaps[n_gap, 0] = lo
+            gaps[n_gap, 1] = ins[k, 0]
+            n_gap += 1
+        lo = max(lo, ins[k, 1])
+    if lo < lim:
+        gaps[n_gap, 0] = lo
+        gaps[n_gap, 1] = lim
+        n_gap += 1
+    n = 0
+    for q in range(n_gap):
+        k = q if sigma > 0 else n_gap - 1 - q  # sorted by slope
+        a = gaps[k, 0] * sigma
+        b = gaps[k, 1] * sigma
+        if a > b:
+            a, b = b, a
+        a += _CONE_MARGIN
+        b -= _CONE_MARGIN
+        if a >= b:
+            continue
+        out[0, n] = max(math.tan(a), -_SLOPE_CAP) if a > -lim + _CONE_MARGIN else -_SLOPE_CAP
+        out[1, n] = min(math.tan(b), _SLOPE_CAP) if b < lim - _CONE_MARGIN else _SLOPE_CAP
+        n += 1
+    return n
 
 
 @njit(cache=True)
@@ -184,7 +275,7 @@ def _mark_interesting(truth: np.ndarray, bits: np.ndarray, cx: int, cy: int, ir:
                       rhi: np.ndarray, out: np.ndarray) -> None:
     """The bitmap ``out`` of the cells the sweeps look at: those occupied or not yet sensed by the
     robot (``bits``: its rows of sensed bits), in the disc (rows ``rlo .. rhi`` of
-    :func:`_disc_spans`) and 2 cells beside it; row ``r - cy + ir + 2``, bit ``c - cx + ir + 2``
+    :func:`_disc_spans`) or touching the robot's cell, and 2 cells beside them; row ``r - cy + ir + 2``, bit ``c - cx + ir + 2``
     for the cell ``[r, c]``. A word's 64 cells are read as 8 loads of 8 map cells and one load of
     their 64 sensed bits, where the map allows."""
     w = truth.shape[1]
@@ -194,12 +285,19 @@ def _mark_interesting(truth: np.ndarray, bits: np.ndarray, cx: int, cy: int, ir:
     c_base = cx - ir - 2
     out[:] = 0
     for k in range(2 * ir + 1):
-        if rlo[k] > rhi[k]:
+        lo_c = rlo[k]
+        hi_c = rhi[k]
+        if abs(k - ir) <= 1:  # the cells touching the robot's: in the scan even out of the disc
+            lo_c = min(lo_c, cx - 1)
+            hi_c = max(hi_c, cx + 1)
+        elif lo_c > hi_c:
             continue
         r = cy - ir + k
+        if r < 0 or r >= truth.shape[0]:
+            continue
         kr = k + 2
-        p_a = max(0, rlo[k] - 2) - c_base
-        p_b = min(w - 1, rhi[k] + 2) - c_base
+        p_a = max(0, lo_c - 2) - c_base
+        p_b = min(w - 1, hi_c + 2) - c_base
         for wi in range(p_a >> 6, (p_b >> 6) + 1):
             c0 = c_base + 64 * wi  # the column of the word's bit 0
             lo_bit = max(p_a - 64 * wi, 0)
@@ -278,7 +376,8 @@ def _next_bit(bm: np.ndarray, row: int, b0: int, b1: int) -> int:
 def _sweep(truth: np.ndarray, belief: np.ndarray, seen: np.ndarray, reach_free: np.ndarray, bits: np.ndarray,
            own_count: np.ndarray, i: int, x: float, y: float, cx: int, cy: int, axis: int, sign: int,
            rlo: np.ndarray, rhi: np.ndarray, clo: np.ndarray, chi: np.ndarray, ir: int, new_cells: np.ndarray,
-           acc: np.ndarray, sh: np.ndarray, nsh: np.ndarray, bm: np.ndarray) -> None:
+           acc: np.ndarray, sh: np.ndarray, nsh: np.ndarray, bm: np.ndarray, hx: float, hy: float, half: float,
+           csh: np.ndarray, n_csh: int) -> None:
     """Sweep one quarter of robot ``i``'s disc outward from its cell ``(cx, cy)``: the rows above
     (``axis`` 0, ``sign`` 1) or below (0, -1) it, or the columns right (1, 1) or left (1, -1) of it.
 
@@ -292,7 +391,11 @@ def _sweep(truth: np.ndarray, belief: np.ndarray, seen: np.ndarray, reach_free: 
     line, merged in once it is done (only a nearer line's obstacle is sure to be crossed before
     the cell a line of sight ends in). ``bm`` is :func:`_mark_interesting`'s bitmap (its
     transpose for the column sweeps): only the cells it marks are looked at. ``acc[3:6]`` count
-    the cells visited, traced, and traced but hidden."""
+    the cells visited, traced, and traced but hidden. A cone sensor (``half < pi``: half its field
+    of view, about the heading ``(hx, hy)``) takes only the free cells whose centre is in the cone
+    (:func:`in_cone`) and the obstacles with an aim point in it; its ``n_csh`` directions out of
+    the cone, ``csh`` (:func:`_cone_shadows`), start the sweep as shadows (each direction in them
+    is hidden or out of the cone: a cell whose aim points all lie inside is not sensed)."""
     h, w = truth.shape
     fin = FACE_INSET
     if axis == 0:
@@ -304,8 +407,12 @@ def _sweep(truth: np.ndarray, belief: np.ndarray, seen: np.ndarray, reach_free: 
         g = y - cy
         side0 = cy
     off = ir + 2  # bm's window starts off rows and columns before the robot's cell
+    cone = half < math.pi
     cur = 0
-    ns = 0
+    ns = n_csh
+    for q in range(n_csh):
+        sh[0, q] = csh[0, q]
+        sh[1, q] = csh[1, q]
     ca = cb = fa = fb = 0
     n_vis = 0
     n_tr = 0
@@ -445,6 +552,8 @@ def _sweep(truth: np.ndarray, belief: np.ndarray, seen: np.ndarray, reach_free: 
                     j += 1
                     if mode == 1 or j <= ja or j > jb + 1 or (bits[r, c >> 3] >> (c & 7)) & 1:
                         continue  # in a shadow, another quarter's, or sensed before
+                    if cone and not in_cone(c + 0.5 - x, r + 0.5 - y, hx, hy, half):
+                        continue
                     n_tr += 1
                     if _clear(truth, x, y, cx, cy, c + 0.5, r + 0.5, c, r):
                         _take(truth, belief, seen, reach_free, bits, own_count, i, r, c, new_cells, acc)
@@ -462,7 +571,7 @@ def _sweep(truth: np.ndarray, belief: np.ndarray, seen: np.ndarray, reach_free: 
                         and truth[max(r - 1, 0), c] != 0 and truth[min(r + 1, h - 1), c] != 0):
                     continue  # inside a wall (an index clamped at the map's edge reads [r, c] itself)
                 n_tr += 1
-                if _wall_in_sight(truth, x, y, cx, cy, r, c) == -1:
+                if _wall_in_sight(truth, x, y, cx, cy, r, c, hx, hy, half) == -1:
                     _take(truth, belief, seen, reach_free, bits, own_count, i, r, c, new_cells, acc)
                 else:
                     n_hid += 1
@@ -583,7 +692,7 @@ def _sort_cells(cells: np.ndarray, n0: int, n1: int, w: int, cx: int, cy: int, i
 @njit(cache=True)
 def _sense_impl(truth: np.ndarray, belief: np.ndarray, seen: np.ndarray, reach_free: np.ndarray,
                 own_bits: np.ndarray, own_count: np.ndarray, xy: np.ndarray, robots: np.ndarray, radius: float,
-                new_cells: np.ndarray) -> tuple[int, int, int, int, int, int]:
+                new_cells: np.ndarray, heading: np.ndarray, half: float) -> tuple[int, int, int, int, int, int]:
     """:func:`sense`, returning what it counted: new cells, newly seen, newly explored, cells
     visited, cells traced, cells traced but hidden."""
     acc = np.zeros(6, dtype=np.int64)
@@ -602,6 +711,11 @@ def _sense_impl(truth: np.ndarray, belief: np.ndarray, seen: np.ndarray, reach_f
     down = np.int64(-1)
     rows = np.int64(0)
     cols = np.int64(1)
+    cone = half < math.pi
+    csh = np.empty((4, 2, 3))  # per quarter: the directions out of the cone (rows up, down, columns up, down)
+    n_csh = np.zeros(4, dtype=np.int64)
+    hx = 1.0
+    hy = 0.0
     for k in range(robots.shape[0]):
         i = robots[k]
         x = xy[i, 0]
@@ -610,8 +724,15 @@ def _sense_impl(truth: np.ndarray, belief: np.ndarray, seen: np.ndarray, reach_f
         cy = int(math.floor(y))
         bits = own_bits[i]
         n0 = acc[0]
-        for r in range(max(0, cy - 1), min(h - 1, cy + 1) + 1):  # the touching cells: always sensed
-            for c in range(max(0, cx - 1), min(w - 1, cx + 1) + 1):
+        if cone:
+            hx = math.cos(heading[i])
+            hy = math.sin(heading[i])
+            for q in range(4):
+                n_csh[q] = _cone_shadows(q >> 1, 1 - 2 * (q & 1), heading[i], half, csh[q])
+        for r in range(max(0, cy - 1), min(h - 1, cy + 1) + 1):  # the touching cells: always sensed (a cone's
+            for c in range(max(0, cx - 1), min(w - 1, cx + 1) + 1):  # in the cone, and the robot's own)
+                if cone and (r != cy or c != cx) and not in_cone(c + 0.5 - x, r + 0.5 - y, hx, hy, half):
+                    continue
                 if not (bits[r, c >> 3] >> (c & 7)) & 1:
                     _take(truth, belief, seen, reach_free, bits, own_count, i, r, c, new_cells, acc)
         # a robot in a blocking cell (never the case in a simulation) sees only the 8 touching ones
@@ -622,13 +743,13 @@ def _sense_impl(truth: np.ndarray, belief: np.ndarray, seen: np.ndarray, reach_f
             _mark_interesting(truth, bits, cx, cy, ir, rlo, rhi, bm_rows)
             _transpose(bm_rows, bm_cols)
             _sweep(truth, belief, seen, reach_free, bits, own_count, i, x, y, cx, cy, rows, up,
-                   rlo, rhi, clo, chi, ir, new_cells, acc, sh, nsh, bm_rows)
+                   rlo, rhi, clo, chi, ir, new_cells, acc, sh, nsh, bm_rows, hx, hy, half, csh[0], n_csh[0])
             _sweep(truth, belief, seen, reach_free, bits, own_count, i, x, y, cx, cy, rows, down,
-                   rlo, rhi, clo, chi, ir, new_cells, acc, sh, nsh, bm_rows)
+                   rlo, rhi, clo, chi, ir, new_cells, acc, sh, nsh, bm_rows, hx, hy, half, csh[1], n_csh[1])
             _sweep(truth, belief, seen, reach_free, bits, own_count, i, x, y, cx, cy, cols, up,
-                   rlo, rhi, clo, chi, ir, new_cells, acc, sh, nsh, bm_cols)
+                   rlo, rhi, clo, chi, ir, new_cells, acc, sh, nsh, bm_cols, hx, hy, half, csh[2], n_csh[2])
             _sweep(truth, belief, seen, reach_free, bits, own_count, i, x, y, cx, cy, cols, down,
-                   rlo, rhi, clo, chi, ir, new_cells, acc, sh, nsh, bm_cols)
+                   rlo, rhi, clo, chi, ir, new_cells, acc, sh, nsh, bm_cols, hx, hy, half, csh[3], n_csh[3])
             _sort_cells(new_cells, n0, acc[0], w, cx, cy, ir, bm_rows)  # the order of a row-by-row scan
     return acc[0], acc[1], acc[2], acc[3], acc[4], acc[5]
 
@@ -644,6 +765,8 @@ def sense(
     robots: np.ndarray,
     radius: float,
     new_cells: np.ndarray,
+    heading: np.ndarray | None = None,
+    half_fov: float = math.pi,
 ) -> tuple[int, int, int]:
     """Scan for the robots ``robots`` of one sub-team and write what they see.
 
@@ -671,31 +794,58 @@ def sense(
         ``int64`` buffer for flat indices of cells that became known in ``belief``; must hold
         every cell of the robots' discs (:func:`disc_cell_count` per robot). Each robot's cells
         come in ascending order, robot after robot in the order of ``robots``.
+    heading, half_fov
+        A cone sensor: each robot's heading [rad] (``float64 [robot]``) and half the field of view
+        [rad]. A cell is sensed when the omnidirectional sensor senses it and its centre lies
+        within ``half_fov`` of the heading (the robot's own cell always). ``half_fov >= pi`` (the
+        default): omnidirectional, headings unused.
 
     Returns
     -------
     n_new, n_seen_new, n_explored_new
         Cells newly known to this belief, newly in ``seen``, and newly explored reachable free.
     """
-    return _sense_impl(truth, belief, seen, reach_free, own_bits, own_count, xy, robots, float(radius), new_cells)[:3]
+    return _sense_impl(truth, belief, seen, reach_free, own_bits, own_count, xy, robots, float(radius), new_cells,
+                       _headings(heading, half_fov), float(half_fov))[:3]
+
+
+_NO_HEADINGS = np.zeros(0)
+
+
+def _headings(heading: np.ndarray | None, half_fov: float) -> np.ndarray:
+    if heading is None:
+        if half_fov < math.pi:
+            raise ValueError("a cone sensor (half_fov < pi) needs the robots' headings")
+        return _NO_HEADINGS
+    return np.ascontiguousarray(heading, dtype=np.float64)
 
 
 def scan_counts(truth: np.ndarray, belief: np.ndarray, seen: np.ndarray, reach_free: np.ndarray,
                 own_bits: np.ndarray, own_count: np.ndarray, xy: np.ndarray, robots: np.ndarray, radius: float,
-                new_cells: np.ndarray) -> dict[str, int]:
+                new_cells: np.ndarray, heading: np.ndarray | None = None, half_fov: float = math.pi) -> dict[str, int]:
     """:func:`sense`, returning what it counted: ``new``,
     ``seen``, ``explored`` (as :func:`sense` returns them), ``visited`` (cells the scan looked
     at), ``traced`` (cells tested by tracing lines of sight) and ``traced_hidden`` (of those, the
     ones found hidden: what the shadows did not catch)."""
-    acc = _sense_impl(truth, belief, seen, reach_free, own_bits, own_count, xy, robots, float(radius), new_cells)
+    acc = _sense_impl(truth, belief, seen, reach_free, own_bits, own_count, xy, robots, float(radius), new_cells,
+                      _headings(heading, half_fov), float(half_fov))
     return dict(zip(("new", "seen", "explored", "visited", "traced", "traced_hidden"), acc))
 
 
 @njit(cache=True)
-def traced_cells(truth: np.ndarray, x: float, y: float, radius: float, out: np.ndarray) -> int:
+def traced_cells(truth: np.ndarray, x: float, y: float, radius: float, out: np.ndarray, heading: float = 0.0,
+                 half: float = math.pi) -> int:
     """Full-recompute reference: the cells one scan from ``(x, y)`` senses, each cell of the disc
     tested by tracing its lines of sight (no shadow, nothing remembered), written to ``out`` as
-    flat indices in ascending order (room for :func:`disc_cell_count`); returns how many."""
+    flat indices in ascending order (room for :func:`disc_cell_count`); returns how many.
+
+    A cone sensor (``half < pi`` about ``heading``, radians) senses its own cell, the touching
+    cells whose centre is in the cone, and, in the disc or touching, the free cells whose centre is
+    in the cone and in sight and the obstacles with an aim point in the cone and in sight
+    (:func:`_wall_in_cone_oracle`)."""
+    cone = half < math.pi
+    hx = math.cos(heading)
+    hy = math.sin(heading)
     h, w = truth.shape
     cx = int(math.floor(x))
     cy = int(math.floor(y))
@@ -716,12 +866,16 @@ def traced_cells(truth: np.ndarray, x: float, y: float, radius: float, out: np.n
             lo = min(lo, max(0, cx - 1))
             hi = max(hi, min(w - 1, cx + 1))
         for c in range(lo, hi + 1):
-            if abs(r - cy) <= 1 and abs(c - cx) <= 1:
+            touching = abs(r - cy) <= 1 and abs(c - cx) <= 1
+            if touching and (not cone or (r == cy and c == cx) or in_cone(c + 0.5 - x, r + 0.5 - y, hx, hy, half)):
                 seen = True
-            elif not start_free or c < rlo[k] or c > rhi[k]:
+            elif not start_free or ((c < rlo[k] or c > rhi[k]) and not touching):
                 seen = False
             elif truth[r, c] == 0:
-                seen = sight_blocker(truth, x, y, cx, cy, c + 0.5, r + 0.5, c, r, EPS_MOVE) == -1
+                seen = ((not cone or in_cone(c + 0.5 - x, r + 0.5 - y, hx, hy, half))
+                        and sight_blocker(truth, x, y, cx, cy, c + 0.5, r + 0.5, c, r, EPS_MOVE) == -1)
+            elif cone:
+                seen = _wall_in_cone_oracle(truth, x, y, cx, cy, r, c, hx, hy, half)
             else:
                 seen = _wall_in_sight(truth, x, y, cx, cy, r, c) == -1
             if seen:
@@ -737,11 +891,13 @@ def disc_cell_count(radius: float, shape: tuple[int, int] | None = None) -> int:
     return side * side if shape is None else min(side * side, shape[0] * shape[1])
 
 
-def visible_cells_oracle(truth: np.ndarray, x: float, y: float, radius: float) -> np.ndarray:
+def visible_cells_oracle(truth: np.ndarray, x: float, y: float, radius: float, heading: float = 0.0,
+                         half_fov: float = math.pi) -> np.ndarray:
     """Full-rescan reference: the boolean mask of the cells one scan from ``(x, y)`` senses, with
-    every line of sight traced (:func:`traced_cells`)."""
+    every line of sight traced (:func:`traced_cells`; a cone sensor: ``half_fov < pi`` about
+    ``heading``, radians)."""
     out = np.empty(disc_cell_count(radius), np.int64)
-    n = traced_cells(truth, float(x), float(y), float(radius), out)
+    n = traced_cells(truth, float(x), float(y), float(radius), out, float(heading), float(half_fov))
     mask = np.zeros(truth.shape, dtype=bool)
     mask.ravel()[out[:n]] = True
     return mask
