@@ -183,3 +183,173 @@ def test_segment_hit_parameter_lies_on_the_blocking_boundary(start):
     assert t < 1 and axes & 1 and cx == 5
     x = start[0] + t * (end[0] - start[0])
     assert math.isclose(x, 6.0)
+
+
+# ------------------------------------------------------------------------------- the field
+from troopers.fields import trooper_forces  # noqa: E402
+from troopers.belief import BeliefMap  # noqa: E402
+from troopers.params import FieldParams  # noqa: E402
+from troopers.space.field import FrontierIndex, closest_obstacle_point3, trooper_forces3  # noqa: E402
+from troopers.space.motion import (follow_paths3, integrate_forces3, move_clipped3, turn_heading)  # noqa: E402
+
+
+def _forces(known, band, pos, troopers, res, p: FieldParams, frontier=None):
+    from troopers.space.belief import frontier_oracle
+
+    idx = FrontierIndex(known.shape)
+    idx.rebuild(np.flatnonzero(frontier_oracle(known, band)) if frontier is None else frontier)
+    out = np.zeros((len(pos), 3))
+    trooper_forces3(known, band[0], band[1], idx.items, idx.n, idx.starts, idx.bshape, np.asarray(pos, float),
+                    np.ones(len(pos), bool), np.asarray(troopers, np.int64), res, p.k_att, p.k_rep_rob, p.rho0_rob,
+                    p.k_rep_obs, p.rho0_obs, p.f_max, p.f_att_max, out)
+    return out
+
+
+def test_force_points_away_from_a_close_robot_and_a_wall_and_towards_a_frontier():
+    p = FieldParams()
+    known = np.zeros((20, 20, 20), dtype=np.int8)
+    f = _forces(known, (0, 19), [[10.0, 10.0, 10.0], [10.5, 10.0, 10.3]], [0], 0.1, p, np.empty(0, np.int64))
+    assert f[0, 0] < 0 and f[0, 2] < 0 and abs(f[0, 1]) < 1e-12
+    known[:, :, 12] = 1  # a wall 0.2 m away in +x
+    f = _forces(known, (0, 19), [[10.0, 10.0, 10.0]], [0], 0.1, p, np.empty(0, np.int64))
+    assert f[0, 0] < 0 and abs(f[0, 1]) < 1e-12 and abs(f[0, 2]) < 1e-12
+    known[:] = 0
+    lone = np.array([(3 * 20 + 10) * 20 + 10], dtype=np.int64)  # voxel (10, 10, 3), below
+    f = _forces(known, (0, 19), [[10.5, 10.5, 10.5]], [0], 0.1, p, lone)
+    assert f[0, 2] < 0 and abs(f[0, 0]) < 1e-12 and abs(f[0, 1]) < 1e-12
+
+
+def test_floor_and_ceiling_repel():
+    p = FieldParams()
+    known = np.zeros((10, 10, 10), dtype=np.int8)
+    f = _forces(known, (2, 7), [[5.0, 5.0, 2.1]], [0], 0.1, p, np.empty(0, np.int64))
+    assert f[0, 2] > 0
+    f = _forces(known, (2, 7), [[5.0, 5.0, 7.9]], [0], 0.1, p, np.empty(0, np.int64))
+    assert f[0, 2] < 0
+
+
+def test_no_nan_at_zero_distance():
+    p = FieldParams()
+    known = np.zeros((6, 6, 6), dtype=np.int8)
+    known[3, 3, 4] = 1
+    fr = np.array([(3 * 6 + 3) * 6 + 3], dtype=np.int64)
+    f = _forces(known, (0, 5), [[3.5, 3.5, 3.5], [3.5, 3.5, 3.5], [4.0, 3.5, 3.5]], [0, 1, 2], 0.1, p, fr)
+    assert np.isfinite(f).all()
+    assert np.abs(f).max() <= 3 * p.f_max + p.f_att_max  # two robots and a wall, each capped
+
+
+def test_one_layer_of_the_plane_gives_the_planar_force():
+    rng = np.random.default_rng(5)
+    h, w, nz, res = 24, 30, 21, 0.05
+    plane = np.where(rng.random((h, w)) < 0.15, 1, 0).astype(np.int8)
+    plane[rng.random((h, w)) < 0.3] = -1
+    b = BeliefMap((h, w))
+    b.known[:] = plane
+    b.mark_changed(np.arange(h * w))
+    known = np.repeat(plane[None], nz, axis=0)
+    free = np.argwhere(plane == 0)
+    pick = free[rng.choice(len(free), 4, replace=False)]
+    xy = np.stack([pick[:, 1] + rng.random(4), pick[:, 0] + rng.random(4)], axis=1)
+    p = FieldParams()
+    out2 = np.zeros((4, 2))
+    trooper_forces(b.known, *b.frontier_set, xy, np.ones(4, bool), np.arange(4), res, p.k_att, p.k_rep_rob,
+                   p.rho0_rob, p.k_rep_obs, p.rho0_obs, p.f_max, p.f_att_max, np.ones((0, 0), bool), False, out2)
+    pos = np.column_stack([xy, np.full(4, nz / 2)])  # the middle layer: floor and ceiling 0.5 m away
+    out3 = _forces(known, (0, nz - 1), pos, np.arange(4), res, p)
+    np.testing.assert_allclose(out3[:, :2], out2, rtol=1e-9, atol=1e-9)
+    np.testing.assert_allclose(out3[:, 2], 0.0, atol=1e-9)
+
+
+def test_frontier_index_matches_a_scan_of_the_list():
+    rng = np.random.default_rng(11)
+    shape = (17, 40, 33)
+    for n in (5, 300, 3000):
+        cells = rng.choice(np.prod(shape), n, replace=False).astype(np.int64)
+        idx = FrontierIndex(shape)
+        idx.rebuild(cells)
+        z, rem = np.divmod(cells, shape[1] * shape[2])
+        y, x = np.divmod(rem, shape[2])
+        centres = np.stack([x, y, z], axis=1) + 0.5
+        for q in rng.random((20, 3)) * np.array(shape[::-1]):
+            d2 = ((centres - q) ** 2).sum(axis=1)
+            best = cells[d2 == d2.min()].min()
+            assert idx.nearest(q) == best
+
+
+def test_closest_obstacle_point_is_on_the_voxel_cube():
+    known = np.zeros((5, 5, 5), dtype=np.int8)
+    known[2, 2, 3] = 1
+    d2, x, y, z = closest_obstacle_point3(known, 0, 4, 2.5, 2.5, 2.5, 2, 1.0)
+    assert math.isclose(d2, 0.25) and (x, y, z) == (3.0, 2.5, 2.5)
+
+
+# ------------------------------------------------------------------------------ motion
+def test_move_stops_before_the_first_occupied_voxel_and_counts_contacts():
+    truth = np.zeros((4, 4, 8), dtype=np.int8)
+    truth[:, :, 5] = 1
+    pos = np.array([[3.5, 1.5, 1.5]])
+    vel = np.array([[1.0, 0.0, 0.0]])
+    force = np.array([[50.0, 0.0, 0.0]])
+    contacts = np.zeros(1, np.int64)
+    travelled = np.zeros(1)
+    known = truth.copy()
+    for _ in range(30):
+        integrate_forces3(truth, known, 0, 3, pos, vel, force, np.array([0]), 2.0, False, 1.0, 0.1, 0.1,
+                          contacts, travelled)
+        assert truth[int(pos[0, 2]), int(pos[0, 1]), int(pos[0, 0])] == 0
+    assert pos[0, 0] < 5.0 and contacts[0] > 0 and vel[0, 0] == 0.0
+
+
+def test_guarded_move_stops_short_of_unknown():
+    truth = np.zeros((4, 4, 8), dtype=np.int8)
+    known = np.zeros_like(truth)
+    known[:, :, 5] = -1
+    pos = np.array([[3.5, 1.5, 1.5]])
+    vel = np.zeros((1, 3))
+    force = np.array([[50.0, 0.0, 0.0]])
+    contacts = np.zeros(1, np.int64)
+    for _ in range(30):
+        integrate_forces3(truth, known, 0, 3, pos, vel, force, np.array([0]), 2.0, True, 1.0, 0.1, 0.1,
+                          contacts, np.zeros(1))
+    assert 4.5 < pos[0, 0] < 5.0 and contacts[0] == 0
+
+
+def test_band_clips_the_motion():
+    truth = np.zeros((10, 3, 3), dtype=np.int8)
+    x, y, z, axes = move_clipped3(truth, 2, 6, 1.5, 1.5, 6.5, 1.5, 1.5, 9.0)
+    assert axes == 4 and 6.0 < z < 7.0
+    x, y, z, axes = move_clipped3(truth, 2, 6, 1.5, 1.5, 2.5, 1.5, 1.5, 0.5)
+    assert axes == 4 and 2.0 <= z < 3.0
+
+
+def test_path_follower_flies_at_v_max_and_drops_reached_way_points():
+    truth = np.zeros((4, 4, 30), dtype=np.int8)
+    pos = np.array([[0.5, 0.5, 0.5]])
+    vel = np.zeros((1, 3))
+    wp = np.array([[10.5, 0.5, 0.5], [10.5, 3.5, 3.5]])
+    nxt, end = np.array([0]), np.array([2])
+    travelled = np.zeros(1)
+    for _ in range(5):
+        follow_paths3(truth, 0, 3, pos, vel, wp, nxt, end, np.array([0]), 1.0, 0.1, 0.1, np.zeros(1, np.int64),
+                      travelled)
+    np.testing.assert_allclose(pos[0], [5.5, 0.5, 0.5])
+    assert math.isclose(np.linalg.norm(vel[0]), 1.0) and math.isclose(travelled[0], 0.5)
+    for _ in range(20):
+        follow_paths3(truth, 0, 3, pos, vel, wp, nxt, end, np.array([0]), 1.0, 0.1, 0.1, np.zeros(1, np.int64),
+                      travelled)
+    assert nxt[0] == 2 and np.allclose(pos[0], wp[1]) and not vel.any()
+
+
+def test_heading_turns_with_a_rate_limit():
+    yaw, pitch = np.zeros(1), np.zeros(1)
+    vel = np.array([[0.0, 1.0, 0.5]])
+    nan = np.full(1, np.nan)
+    rate = math.radians(90.0)
+    turn_heading(yaw, pitch, vel, nan, nan, np.array([0]), rate, rate, 0.5, False, math.radians(45))
+    assert math.isclose(yaw[0], math.radians(45)) and pitch[0] == 0.0
+    turn_heading(yaw, pitch, vel, nan, nan, np.array([0]), rate, rate, 0.5, False, math.radians(45))
+    assert math.isclose(yaw[0], math.radians(90))
+    turn_heading(yaw, pitch, np.zeros((1, 3)), np.array([math.pi]), nan, np.array([0]), rate, rate, 0.5, False, 1.0)
+    assert math.isclose(yaw[0], math.radians(135))
+    turn_heading(yaw, pitch, vel, nan, nan, np.array([0]), rate, rate, 1.0, True, math.radians(45))
+    assert math.isclose(pitch[0], math.atan2(0.5, 1.0))
