@@ -1,0 +1,629 @@
+"""The MAV team's episode loop in 3-D: ``reset(seed)`` -> ``step()`` ... -> :class:`SpaceResult`.
+
+The loop of the plane (:mod:`troopers.sim`) over a voxel scene: each step runs decide -> move ->
+turn -> sense -> share -> measure. MAVs carry a cone sensor (horizontal and vertical fields of
+view about their yaw and pitch, radius ``sensor_range``), since the paper's future work asks for
+"a cone of visibility for each robot, instead of an omnidirectional vision" (Renzaglia &
+Martinelli, SSRR 2010, section V). Sub-teams form by ``comm_range`` (:func:`troopers.team.components`
+on 3-D positions) and merge their beliefs (:class:`~troopers.space.belief.VoxelBelief`). The
+termination reasons are those of the plane:
+
+``complete``
+    no reachable frontier voxel is left in any sub-team's belief;
+``stalled``
+    every MAV is stalled and no new voxel has become known for ``stall_time``;
+``timeout``
+    ``t >= t_max``;
+``failed``
+    every MAV is lost.
+
+The explored fraction is that of the flyable volume reachable from the starts (6-connected, the
+connectivity of the planner's graph, which takes a diagonal step only through free faces).
+"""
+
+from __future__ import annotations
+
+import math
+import time
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any, Callable
+
+import numpy as np
+
+from ..errors import ScenarioError, StartPositionError, cut
+from ..metrics import CLEARANCE_CAP, Result, first_time_at
+from ..params import SimConfig
+from ..team import components
+from .belief import VoxelBelief
+from .field import FrontierIndex, closest_obstacle_point3
+from .motion import (PITCH_MAX_DEG, YAW_RATE_DEG, follow_paths3, integrate_forces3, stalled_robots3,
+                     turn_heading)
+from .planning import EPS_MOVE, Planner3D, segment_free3
+from .strategies import Action3, SpaceStrategy, make_strategy
+from .world import VoxelWorld, deploy3d, reachable_flyable
+
+__all__ = ["SpaceSimulation", "SpaceResult", "SpaceSeries", "check_fov"]
+
+
+def check_fov(sensor: tuple[float, float]) -> tuple[float, float]:
+    """The cone's fields of view ``(horizontal, vertical)`` in degrees, checked: the horizontal
+    one in ``(0, 360]``, the vertical one in ``(0, 180]``.
+
+    Raises
+    ------
+    ScenarioError
+        Naming the value and the allowed range.
+    """
+    try:
+        h, v = sensor
+    except (TypeError, ValueError):
+        raise ScenarioError(f"sensor = {cut(sensor)}: must be (horizontal, vertical) fields of view in degrees") from None
+    for key, value, top in (("horizontal", h, 360.0), ("vertical", v, 180.0)):
+        if isinstance(value, bool) or not isinstance(value, (int, float, np.integer, np.floating)) \
+                or not math.isfinite(value) or not 0.0 < value <= top:
+            raise ScenarioError(f"sensor {key} field of view = {cut(value)}: must be a number of degrees "
+                                f"in (0, {top:g}]")
+    return float(h), float(v)
+
+
+class SpaceSeries:
+    """Per-step records (time, explored fraction, positions in voxel coordinates, yaw, pitch,
+    roles, sub-teams, field-driven MAVs), kept in arrays that double when full."""
+
+    _NAMES = ("_t", "_explored", "_pos", "_yaw", "_pitch", "_roles", "_teams", "_driven")
+
+    def __init__(self, robots: int, capacity: int = 1024) -> None:
+        self._n = 0
+        self._t = np.empty(capacity)
+        self._explored = np.empty(capacity)
+        self._pos = np.empty((capacity, robots, 3))
+        self._yaw = np.empty((capacity, robots))
+        self._pitch = np.empty((capacity, robots))
+        self._roles = np.empty((capacity, robots), dtype=np.int64)
+        self._teams = np.empty((capacity, robots), dtype=np.int32)
+        self._driven = np.empty((capacity, robots), dtype=bool)
+
+    def record(self, sim: "SpaceSimulation") -> None:
+        if self._n == len(self._t):
+            for name in self._NAMES:
+                old = getattr(self, name)
+                grown = np.empty((2 * len(old), *old.shape[1:]), dtype=old.dtype)
+                grown[: len(old)] = old
+                setattr(self, name, grown)
+        k = self._n
+        self._t[k] = sim.t
+        self._explored[k] = sim.explored_fraction
+        self._pos[k] = sim.pos
+        self._yaw[k] = sim.yaw
+        self._pitch[k] = sim.pitch
+        self._roles[k] = sim.roles
+        self._teams[k] = sim.labels
+        self._driven[k] = sim.field_driven
+        self._n += 1
+
+    def __getattr__(self, name: str) -> np.ndarray:
+        if "_" + name in self._NAMES:
+            return self.__dict__["_" + name][: self.__dict__["_n"]]
+        raise AttributeError(name)
+
+
+@dataclass
+class SpaceResult(Result):
+    """The result of a 3-D run: :class:`~troopers.metrics.Result` with 3-D trajectories.
+
+    ``trajectories`` is ``(steps + 1, robots, 3)`` in metres; ``yaw`` and ``pitch`` are
+    ``(steps + 1, robots)`` in radians; ``belief`` is the union of the sub-teams' final voxel
+    maps; ``grid`` holds the :class:`~troopers.space.world.VoxelWorld`. The summary carries the
+    planar keys (``termination``, ``t_50``, ``t_90``, ``t_99``, ``explored_fraction``,
+    ``path_length_total``, ``overlap_rate``, ...) plus ``sensor_fov_deg`` and the volumes.
+    """
+
+    yaw: np.ndarray | None = None
+    pitch: np.ndarray | None = None
+
+    def _trajectory_rows(self, rows_per_chunk: int = 65536):  # type: ignore[override]
+        """``t, robot, x, y, z, yaw_deg, pitch_deg, role, team`` (metres, degrees)."""
+        yield "t,robot,x,y,z,yaw_deg,pitch_deg,role,team\n"
+        names = ("trooper", "leader")
+        n = self.trajectories.shape[1]
+        yaw = np.degrees(self.yaw)
+        pitch = np.degrees(self.pitch)
+        steps = max(1, rows_per_chunk // max(n, 1))
+        for k0 in range(0, len(self.t), steps):
+            lines = []
+            for k in range(k0, min(k0 + steps, len(self.t))):
+                t = self.t[k]
+                for i in range(n):
+                    x, y, z = self.trajectories[k, i]
+                    lines.append(f"{t:.6g},{i},{x:.4f},{y:.4f},{z:.4f},{yaw[k, i]:.2f},{pitch[k, i]:.2f},"
+                                 f"{names[int(self.roles[k, i])]},{int(self.teams[k, i])}\n")
+            yield "".join(lines)
+
+    def plot(self, axes: Any = None) -> list[Any]:
+        """The explored fraction over time (needs matplotlib)."""
+        from ..viz import plot_coverage
+
+        return plot_coverage(self, ax=axes)
+
+    def save(self, out_dir: str | Path) -> Path:
+        """Write ``summary.json``, ``coverage.csv``, ``trajectories.csv`` (with ``z``, yaw and
+        pitch) and ``events.csv`` into ``out_dir``, each atomically."""
+        return super().save(out_dir)
+
+
+class SpaceSimulation:
+    """A MAV team exploring a voxel scene with a strategy.
+
+    Parameters
+    ----------
+    world
+        The ground truth.
+    n_robots
+        Team size (>= 1).
+    strategy
+        A strategy name of :data:`~troopers.space.strategies.STRATEGIES` (``"leader"``,
+        ``"field"``, ``"nearest"``), or a strategy object.
+    config
+        Simulator settings (:class:`~troopers.params.SimConfig`; ``sensor_range`` is the cone's
+        radius [m]; ``walls_block_links`` tests the line of sight between MAVs in 3-D).
+    sensor
+        The cone's horizontal and vertical fields of view in degrees (``(0, 360]``, ``(0, 180]``).
+    starts
+        ``(n_robots, 3)`` start positions in metres, or None: the team deploys around ``start``
+        (:func:`~troopers.space.world.deploy3d`, drawn with the seed).
+    start, spread
+        The deployment's centre in metres (None: :func:`~troopers.space.world.default_start`)
+        and radius [m].
+    yaw_rate_deg, track_pitch
+        The heading's turn-rate limit [deg/s] (also the pitch's) and whether the pitch follows
+        the climb angle (default level; see :mod:`troopers.space.motion`).
+    strategy_params
+        Parameters of a strategy given by name.
+
+    Examples
+    --------
+    >>> occ = np.zeros((6, 12, 12), bool)
+    >>> occ[0] = True
+    >>> w = VoxelWorld(occ, 0.5, "box", floor=0.5)
+    >>> sim = SpaceSimulation(w, 2, "nearest", SimConfig(sensor_range=3.0, t_max=60.0), sensor=(120, 90))
+    >>> r = sim.run(seed=1)
+    >>> r.summary["termination"], r.summary["explored_fraction"] > 0.99
+    ('complete', True)
+    """
+
+    def __init__(self, world: VoxelWorld, n_robots: int, strategy: str | SpaceStrategy = "leader",
+                 config: SimConfig | None = None, sensor: tuple[float, float] = (90.0, 60.0),
+                 starts: np.ndarray | None = None, *, start: tuple[float, float, float] | None = None,
+                 spread: float = 2.0, yaw_rate_deg: float = YAW_RATE_DEG, track_pitch: bool = False,
+                 strategy_params: dict[str, Any] | None = None):
+        if not isinstance(world, VoxelWorld):
+            raise ScenarioError(f"world = {cut(world)}: must be a VoxelWorld (troopers.space.load_scene)")
+        if isinstance(n_robots, bool) or not isinstance(n_robots, (int, np.integer)) or n_robots < 1:
+            raise StartPositionError(f"number of MAVs = {cut(n_robots)}: must be an integer >= 1")
+        self.world = world
+        self.n_robots = int(n_robots)
+        self.config = config or SimConfig()
+        self.h_fov, self.v_fov = check_fov(sensor)
+        if isinstance(yaw_rate_deg, bool) or not isinstance(yaw_rate_deg, (int, float)) \
+                or not math.isfinite(yaw_rate_deg) or yaw_rate_deg <= 0:
+            raise ScenarioError(f"yaw_rate_deg = {cut(yaw_rate_deg)}: must be a number > 0 (degrees per second)")
+        if not isinstance(track_pitch, bool):
+            raise ScenarioError(f"track_pitch = {cut(track_pitch)}: must be true or false")
+        self.yaw_rate = math.radians(yaw_rate_deg)
+        self.track_pitch = track_pitch
+        if isinstance(strategy, str):
+            strategy = make_strategy(strategy, **(strategy_params or {}))
+        elif strategy_params:
+            raise ScenarioError("strategy_params go with a strategy name, not a strategy object")
+        self.strategy = strategy
+        for robot, _ in self.config.losses:
+            if robot >= self.n_robots:
+                raise ScenarioError(f"lose {robot}@...: there are only {self.n_robots} MAVs (0-{self.n_robots - 1})")
+        self.starts = None if starts is None else self._check_starts(starts)
+        self.start = start
+        self.spread = spread
+        self.resolution = world.resolution
+        self.band = world.band
+        self.truth = world.truth
+        nz, ny, nx = world.shape
+        self.radius = min(self.config.sensor_range / world.resolution, math.sqrt(nx * nx + ny * ny + nz * nz) + 2.0)
+        self.planner = Planner3D(world.shape, world.resolution)
+        self._stall_steps = max(1, min(int(round(self.config.stall_time / self.config.dt)), self.max_steps + 1))
+        self.seed: int | None = None
+
+    def _check_starts(self, starts: Any) -> np.ndarray:
+        try:
+            p = np.asarray(starts, dtype=np.float64)
+        except (TypeError, ValueError):
+            raise StartPositionError(f"starts = {cut(starts)}: must be ({self.n_robots}, 3) positions in metres") from None
+        if p.shape != (self.n_robots, 3):
+            raise StartPositionError(f"starts has shape {p.shape}: give one (x, y, z) in metres per MAV, "
+                                     f"({self.n_robots}, 3)")
+        w = self.world
+        for i, q in enumerate(p):
+            where = f"start of MAV {i} ({q[0]:g}, {q[1]:g}, {q[2]:g}) m"
+            if not np.isfinite(q).all():
+                raise StartPositionError(f"{where}: must be finite")
+            a, b, c = (int(v) for v in np.floor(q / w.resolution))
+            if not w.inside(a, b, c):
+                raise StartPositionError(f"{where} is outside the scene {w.name!r}")
+            if w.occupied[c, b, a]:
+                raise StartPositionError(f"{where} is inside a building of scene {w.name!r}")
+            if not w.flyable[c, b, a]:
+                raise StartPositionError(f"{where} is outside the flight band of scene {w.name!r}")
+        return p
+
+    @property
+    def max_steps(self) -> int:
+        """Steps until ``t_max``."""
+        return int(math.ceil(self.config.t_max / self.config.dt - 1e-9))
+
+    # -------------------------------------------------------------- state a strategy may read
+    @property
+    def pos_m(self) -> np.ndarray:
+        """MAV positions in metres ``(n, 3)``."""
+        return self.pos * self.resolution
+
+    @property
+    def path_remaining(self) -> np.ndarray:
+        """Way points left per MAV."""
+        return self._wp_end - self._wp_next
+
+    @property
+    def explored_fraction(self) -> float:
+        """Known share of the reachable flyable volume."""
+        return self.n_explored / self._n_reach if self._n_reach else 1.0
+
+    def belief_of(self, robot: int) -> VoxelBelief:
+        """The belief of ``robot``'s sub-team."""
+        return self.beliefs[self.team_of[robot]]
+
+    @staticmethod
+    def is_frontier(belief: VoxelBelief, v: int) -> bool:
+        """Whether the flat voxel ``v`` is a frontier voxel of ``belief``."""
+        return bool((belief.frontier_bits[v >> 3] >> (v & 7)) & 1)
+
+    def frontier_index(self, team: int) -> FrontierIndex:
+        """The bucket index of sub-team ``team``'s frontier, rebuilt when its belief changed."""
+        if self._fi_dirty[team]:
+            self._fi[team].rebuild(self.beliefs[team].frontier_flat())
+            self._fi_dirty[team] = False
+        return self._fi[team]
+
+    # ----------------------------------------------------------------------------- the loop
+    def reset(self, seed: int = 0) -> None:
+        """Deploy the team (with ``seed``), make the first scan and reset every counter."""
+        from .sensing import own_bits3d, scan_capacity
+
+        self.seed = int(seed)
+        deploy_ss, policy_ss, link_ss = np.random.SeedSequence(self.seed).spawn(3)
+        self._link_rng = np.random.default_rng(link_ss)
+        n = self.n_robots
+        w = self.world
+        starts = self.starts if self.starts is not None else \
+            deploy3d(w, n, np.random.default_rng(deploy_ss), near=self.start, spread=self.spread)
+        self.pos = w.to_voxel_coords(starts).copy()
+        self.vel = np.zeros((n, 3))
+        nz, ny, nx = w.shape
+        centre = np.array([nx / 2.0, ny / 2.0])
+        self.yaw = np.arctan2(centre[1] - self.pos[:, 1], centre[0] - self.pos[:, 0])  # facing the scene's middle
+        self.pitch = np.zeros(n)
+        self.active = np.ones(n, dtype=bool)
+        self.team_of = np.zeros(n, dtype=np.int64)
+        self.beliefs = [VoxelBelief.for_world(w)]
+        self._fi = [FrontierIndex(w.shape)]
+        self._fi_dirty = [True]
+        self._regrouped()
+        self._reach = reachable_flyable(w, np.floor(self.pos).astype(np.int64))
+        self._n_reach = int(self._reach.sum())
+        self._seen = np.zeros(w.shape, dtype=np.uint8)
+        self._own_bits = own_bits3d(n, w.shape)
+        self.own_count = np.zeros(n, dtype=np.int64)
+        self.n_seen = 0
+        self.n_explored = 0
+        self._new_cells = np.empty(n * scan_capacity(self.radius, w.shape), dtype=np.int64)
+        self._h_half = math.radians(self.h_fov) / 2.0
+        self._v_half = math.radians(self.v_fov) / 2.0
+        self.travelled = np.zeros(n)
+        self.contacts = np.zeros(n, dtype=np.int64)
+        self._wp = np.empty((0, 3))
+        self._wp_next = np.zeros(n, dtype=np.int64)
+        self._wp_end = np.zeros(n, dtype=np.int64)
+        self.roles = np.zeros(n, dtype=np.int64)
+        self.field_driven = np.zeros(n, dtype=bool)
+        self.stalled = np.zeros(n, dtype=bool)
+        self._stalled_next = np.zeros(n, dtype=bool)
+        self._hist = np.empty((self._stall_steps, n, 3))
+        self._hist[0] = self.pos
+        self.t = 0.0
+        self.steps = 0
+        self.termination: str | None = None
+        self.events: list[dict] = []
+        self._stall_started = np.zeros(n)
+        self._stall_total = 0.0
+        self.stalls = 0
+        self.role_changes = 0
+        self.leaders_max = 0
+        self._last_new_t = 0.0
+        self._nan = np.full(n, math.nan)
+        self._sense()
+        self._share()
+        self.series = SpaceSeries(n)
+        self.series.record(self)
+        self.strategy.reset(self, np.random.default_rng(policy_ss))
+        self._wall_start = time.perf_counter()
+
+    def step(self) -> bool:
+        """Advance one time step; returns True when the episode has ended."""
+        if self.termination is not None:
+            return True
+        cfg = self.config
+        k_lo, k_hi = self.band
+        if cfg.losses:
+            self._apply_losses()
+        action = self.strategy.act(self)
+        self._apply_roles(action)
+        self._set_paths(action.paths)
+        follow = np.flatnonzero(action.follow & self.active)
+        if len(follow):
+            follow_paths3(self.truth, k_lo, k_hi, self.pos, self.vel, self._wp, self._wp_next, self._wp_end, follow,
+                          cfg.v_max, cfg.dt, self.resolution, self.contacts, self.travelled)
+        others = self.active & ~action.follow
+        if action.hover is not None:
+            self.vel[others & action.hover] = 0.0
+            others &= ~action.hover
+        if action.force is not None:
+            self.field_driven = others
+            driven = np.flatnonzero(others)
+            for team, belief in enumerate(self.beliefs):
+                robots = driven if len(self.beliefs) == 1 else driven[self.team_of[driven] == team]
+                if len(robots):
+                    integrate_forces3(self.truth, belief.known, k_lo, k_hi, self.pos, self.vel,
+                                      np.asarray(action.force, dtype=np.float64), robots, float(action.damping),
+                                      bool(action.guarded), cfg.v_max, cfg.dt, self.resolution, self.contacts,
+                                      self.travelled)
+        else:
+            self.field_driven = np.zeros(self.n_robots, dtype=bool)
+            self.vel[others] = 0.0
+        face = self._nan if action.face_yaw is None else np.asarray(action.face_yaw, dtype=np.float64)
+        turn_heading(self.yaw, self.pitch, self.vel, face, self._nan, np.flatnonzero(self.active), self.yaw_rate,
+                     self.yaw_rate, cfg.dt, self.track_pitch, math.radians(PITCH_MAX_DEG))
+        self.steps += 1
+        self.t = self.steps * cfg.dt
+        if self._sense() > 0:
+            self._last_new_t = self.t
+        self._share()
+        self._update_stalls()
+        self.series.record(self)
+        self._check_end(action)
+        return self.termination is not None
+
+    def run(self, seed: int = 0, on_step: Callable[["SpaceSimulation"], None] | None = None) -> SpaceResult:
+        """Reset with ``seed`` and step until the episode ends; returns the result."""
+        self.reset(seed)
+        while not self.step():
+            if on_step is not None:
+                on_step(self)
+        return self.result()
+
+    # ---------------------------------------------------------------------------- the pieces
+    def _sense(self) -> int:
+        from .sensing import sense3d
+
+        total = 0
+        for team, belief in enumerate(self.beliefs):
+            robots = self._members[team]
+            if len(robots) == 0:
+                continue
+            n_new, n_seen, n_expl = sense3d(self.truth, belief.known, self._seen, self._reach, self._own_bits,
+                                            self.own_count, self.pos, self.yaw, self.pitch, robots, self.radius,
+                                            self._h_half, self._v_half, self._new_cells)
+            if n_new:
+                belief.mark_changed(self._new_cells, n_new)
+                self._fi_dirty[team] = True
+            self.n_seen += n_seen
+            self.n_explored += n_expl
+            total += n_new
+        return total
+
+    def _regrouped(self) -> None:
+        self._members = [np.flatnonzero(self.active & (self.team_of == t)) for t in range(len(self.beliefs))]
+        self.labels = np.where(self.active, self.team_of, -1)
+
+    def _share(self) -> None:
+        """Regroup into sub-teams; merged sub-teams unite their beliefs, split ones copy them."""
+        cfg = self.config
+        if (math.isinf(cfg.comm_range) and cfg.link_loss == 0.0 and not cfg.walls_block_links
+                and len(self.beliefs) == 1 and self.active.any()):
+            return
+        labels = components(self.pos_m, self.active, cfg.comm_range, self._usable_links())
+        live = labels >= 0
+        if np.array_equal(labels[live], self.team_of[live]) and len(self.beliefs) == int(labels.max(initial=-1)) + 1:
+            return
+        users: dict[int, int] = {}
+        for lb in np.unique(labels[live]):
+            for o in np.unique(self.team_of[labels == lb]):
+                users[int(o)] = users.get(int(o), 0) + 1
+        beliefs: list[VoxelBelief] = []
+        for lb in np.unique(labels[live]):
+            olds = [int(o) for o in np.unique(self.team_of[labels == lb])]
+            base = self.beliefs[olds[0]]
+            belief = base if users[olds[0]] == 1 else base.copy()
+            users[olds[0]] -= 1
+            for o in olds[1:]:
+                belief.merge(self.beliefs[o])
+            beliefs.append(belief)
+        self.beliefs = beliefs
+        self._fi = [FrontierIndex(self.world.shape) for _ in beliefs]
+        self._fi_dirty = [True] * len(beliefs)
+        self.team_of = np.where(live, labels, 0)
+        self._regrouped()
+
+    def _usable_links(self) -> np.ndarray | None:
+        cfg = self.config
+        if cfg.link_loss == 0.0 and not cfg.walls_block_links:
+            return None
+        n = self.n_robots
+        usable = np.ones((n, n), dtype=bool)
+        if cfg.walls_block_links:
+            top = self.world.shape[0] - 1
+            for i in range(n):
+                for j in range(i + 1, n):
+                    ok = segment_free3(self.truth, 0, top, *self.pos[i], *self.pos[j], EPS_MOVE)
+                    usable[i, j] = usable[j, i] = ok
+        if cfg.link_loss > 0.0:
+            lost = np.triu(self._link_rng.random((n, n)) < cfg.link_loss, 1)
+            usable &= ~(lost | lost.T)
+        return usable
+
+    def _set_paths(self, paths: dict[int, np.ndarray]) -> None:
+        if not paths:
+            return
+        keep = [i for i in range(self.n_robots) if i not in paths]
+        chunks = [self._wp[self._wp_next[i]: self._wp_end[i]] for i in keep]
+        owners = keep + list(paths)
+        chunks += [np.asarray(paths[i], dtype=np.float64).reshape(-1, 3) for i in paths]
+        lengths = np.array([len(c) for c in chunks], dtype=np.int64)
+        starts = np.concatenate([[0], np.cumsum(lengths)[:-1]])
+        self._wp = np.concatenate(chunks) if chunks else np.empty((0, 3))
+        self._wp_next[owners] = starts
+        self._wp_end[owners] = starts + lengths
+
+    def _apply_losses(self) -> None:
+        for robot, t in self.config.losses:
+            if self.active[robot] and self.t >= t - 1e-9:
+                self.active[robot] = False
+                self.vel[robot] = 0.0
+                self.stalled[robot] = False
+                self.events.append({"t": round(self.t, 9), "kind": "lost", "robot": int(robot)})
+                self._regrouped()
+
+    def _apply_roles(self, action: Action3) -> None:
+        if action.roles is None:
+            return
+        roles = np.where(self.active, action.roles, 0)
+        if self.steps == 0:
+            self.roles = roles
+            self.leaders_max = int(roles.sum())
+            return
+        changed = roles != self.roles
+        if changed.any():
+            for i in np.flatnonzero(changed & self.active):
+                self.role_changes += 1
+                self.events.append({"t": round(self.t, 9), "kind": "role", "robot": int(i),
+                                    "role": "leader" if roles[i] else "trooper"})
+            self.leaders_max = max(self.leaders_max, int(roles.sum()))
+        self.roles = roles
+
+    def _update_stalls(self) -> None:
+        k = self.steps % self._stall_steps
+        if self.steps >= self._stall_steps:
+            has_frontier = np.array([b.n_frontier > 0 for b in self.beliefs])
+            now = self._stalled_next
+            if stalled_robots3(self.pos, self._hist[k], self.active, self.team_of, has_frontier, self.resolution,
+                               self.config.stall_distance, self.stalled, now):
+                for i in np.flatnonzero(now & ~self.stalled):
+                    self.stalls += 1
+                    self._stall_started[i] = self.t
+                    self.events.append({"t": round(self.t, 9), "kind": "stall", "robot": int(i)})
+                for i in np.flatnonzero(~now & self.stalled):
+                    self._stall_total += self.t - self._stall_started[i]
+            self._stalled_next, self.stalled = self.stalled, now
+        self._hist[k] = self.pos
+
+    def stall_time_total(self) -> float:
+        """Summed duration of all stalls so far [s], counting open ones up to now."""
+        return self._stall_total + float(np.sum(self.t - self._stall_started[self.stalled]))
+
+    def _no_reachable_frontier(self) -> bool:
+        for team, belief in enumerate(self.beliefs):
+            robots = self._members[team]
+            if len(robots) and belief.n_frontier and \
+                    self.planner.any_reachable_frontier(belief.known, self.band, self.pos[robots]):
+                return False
+        return True
+
+    def _check_end(self, action: Action3) -> None:
+        cfg = self.config
+        if not self.active.any():
+            self.termination = "failed"
+        elif all(b.n_frontier == 0 for b in self.beliefs):
+            self.termination = "complete"
+        elif action.idle is not None and action.idle[self.active].all() and self._no_reachable_frontier():
+            self.termination = "complete"
+        elif self.t - self._last_new_t >= cfg.stall_time and self.stalled[self.active].all():
+            self.termination = "complete" if self._no_reachable_frontier() else "stalled"
+        elif self.t >= cfg.t_max - 1e-9:
+            self.termination = "timeout"
+
+    # ---------------------------------------------------------------------------- the result
+    def _min_clearance(self, s: SpaceSeries) -> float | None:
+        """Smallest distance [m] from a field-driven MAV, where it arrived, to an occupied voxel or
+        the band's limits (up to :data:`~troopers.metrics.CLEARANCE_CAP`); None when the field
+        moved no MAV."""
+        driven = np.asarray(s.driven)
+        if not driven.any():
+            return None
+        pts = s.pos[driven]
+        win = int(math.ceil(CLEARANCE_CAP / self.resolution)) + 1
+        k_lo, k_hi = self.band
+        best = CLEARANCE_CAP ** 2
+        for p in pts:
+            best = min(best, closest_obstacle_point3(self.truth, k_lo, k_hi, p[0], p[1], p[2], win,
+                                                     self.resolution)[0])
+        return round(math.sqrt(best), 4)
+
+    def result(self) -> SpaceResult:
+        """The result of the episode so far."""
+        wall = time.perf_counter() - self._wall_start
+        s = self.series
+        t = s.t.copy()
+        ex = s.explored.copy()
+        own = self.own_count.astype(np.float64)
+        cfg = self.config
+        voxel_m3 = self.resolution ** 3
+
+        def num(x: float | None, nd: int = 6) -> float | None:
+            return None if x is None else round(float(x), nd)
+
+        summary: dict[str, Any] = {
+            "strategy": self.strategy.name,
+            "map": self.world.name,
+            "dimension": 3,
+            "seed": self.seed,
+            "robots": self.n_robots,
+            "sensor_range": cfg.sensor_range,
+            "sensor_fov_deg": [self.h_fov, self.v_fov],
+            "comm_range": None if math.isinf(cfg.comm_range) else cfg.comm_range,
+            "dt": cfg.dt,
+            "t_max": cfg.t_max,
+            "termination": self.termination or "running",
+            "sim_time": num(self.t),
+            "steps": self.steps,
+            "explored_fraction": num(ex[-1]),
+            "explored_volume_m3": num(self.n_explored * voxel_m3, 3),
+            "reachable_volume_m3": num(self._n_reach * voxel_m3, 3),
+            "t_50": num(first_time_at(t, ex, 0.5)),
+            "t_90": num(first_time_at(t, ex, 0.9)),
+            "t_99": num(first_time_at(t, ex, 0.99)),
+            "t_complete": num(self.t) if self.termination == "complete" else None,
+            "path_length": [num(v, 4) for v in self.travelled],
+            "path_length_total": num(self.travelled.sum(), 4),
+            "overlap_rate": num(own.sum() / self.n_seen - 1.0 if self.n_seen else 0.0),
+            "coverage_spread": num(own.std() / own.mean() if own.mean() > 0 else 0.0),
+            "stalls": self.stalls,
+            "stall_time_total": num(self.stall_time_total()),
+            "role_changes": self.role_changes,
+            "leaders_max": self.leaders_max,
+            "wall_contacts": int(self.contacts.sum()),
+            "min_clearance": self._min_clearance(s),
+            "wall_clock_s": round(wall, 4),
+            "events": len(self.events),
+        }
+        belief = self.beliefs[0].known.copy()
+        for b in self.beliefs[1:]:
+            np.maximum(belief, b.known, out=belief, where=belief < 0)
+        return SpaceResult(summary=summary, t=t, explored=ex, trajectories=s.pos * self.resolution,
+                           roles=s.roles.copy(), teams=s.teams.copy(), belief=belief, grid=self.world,
+                           events=list(self.events), yaw=s.yaw.copy(), pitch=s.pitch.copy())
