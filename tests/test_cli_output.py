@@ -22,7 +22,7 @@ def test_a_run_writes_trajectories_and_events_and_the_summary_counts_the_events(
     summary = json.loads((out / "summary.json").read_text())
     with open(out / "trajectories.csv") as f:
         rows = list(csv.DictReader(f))
-    assert list(rows[0]) == ["t", "robot", "x", "y", "role", "team"]
+    assert list(rows[0]) == ["t", "robot", "x", "y", "role", "team", "heading_deg"]
     assert len(rows) == 3 * (summary["steps"] + 1)
     assert {r["role"] for r in rows} <= {"leader", "trooper"}
     lost = [r for r in rows if r["robot"] == "1" and float(r["t"]) > 2.0 + 1e-9]  # the steps after its loss

@@ -23,6 +23,7 @@ from ._files import atomic_write_text
 from .belief import union_known
 from .fields import wall_clearance
 from .grid import Grid
+from .params import sensor_spec
 
 if TYPE_CHECKING:
     from .sim import Simulation
@@ -35,9 +36,9 @@ CLEARANCE_CAP = 0.5
 
 
 class Series:
-    """Per-step records: time, explored fraction, positions (metres), roles, sub-teams (-1 for a
-    lost robot) and which robots the potential field moved in the step that led there; kept in
-    arrays that double when full, so a step costs ``29 n + 16`` bytes (``n`` robots) however
+    """Per-step records: time, explored fraction, positions (metres), headings (radians), roles,
+    sub-teams (-1 for a lost robot) and which robots the potential field moved in the step that
+    led there; kept in arrays that double when full, so a step costs ``37 n + 16`` bytes (``n`` robots) however
     long the mission. Positions are kept in cell coordinates and given in metres by
     ``to_world`` (a grid's :meth:`~troopers.grid.Grid.to_world`) when read."""
 
@@ -47,13 +48,14 @@ class Series:
         self._t = np.empty(capacity)
         self._explored = np.empty(capacity)
         self._xy = np.empty((capacity, robots, 2))
+        self._heading = np.empty((capacity, robots))
         self._roles = np.empty((capacity, robots), dtype=np.int64)
         self._driven = np.empty((capacity, robots), dtype=bool)
         self._teams = np.empty((capacity, robots), dtype=np.int32)
 
     def record(self, sim: "Simulation") -> None:
         if self._n == len(self._t):
-            for name in ("_t", "_explored", "_xy", "_roles", "_driven", "_teams"):
+            for name in ("_t", "_explored", "_xy", "_heading", "_roles", "_driven", "_teams"):
                 old = getattr(self, name)
                 grown = np.empty((2 * len(old), *old.shape[1:]), dtype=old.dtype)
                 grown[: len(old)] = old
@@ -62,6 +64,7 @@ class Series:
         self._t[k] = sim.t
         self._explored[k] = sim.n_explored / sim._n_reach_free
         self._xy[k] = sim.xy
+        self._heading[k] = sim.heading
         self._roles[k] = sim.roles
         self._driven[k] = sim.field_driven
         self._teams[k] = sim.labels
@@ -78,6 +81,10 @@ class Series:
     @property
     def xy(self) -> np.ndarray:
         return self._to_world(self._xy[: self._n])
+
+    @property
+    def headings(self) -> np.ndarray:
+        return self._heading[: self._n]
 
     @property
     def roles(self) -> np.ndarray:
@@ -133,6 +140,8 @@ class Result:
         The union of the sub-teams' final maps (``int8`` -1 / 0 / 1).
     grid
         The ground truth.
+    headings
+        ``(steps + 1, robots)`` heading per step [rad, from +x towards +y], or None.
     """
 
     summary: dict[str, Any]
@@ -145,6 +154,7 @@ class Result:
     grid: Grid
     events: list[dict] = field(default_factory=list)
     scenario: Any = None  # the Scenario that was run, if any (its manifest.json reproduces the run)
+    headings: np.ndarray | None = None
 
     def __getattr__(self, name: str) -> Any:
         summary = self.__dict__.get("summary", {})
@@ -170,6 +180,8 @@ class Result:
             "seed": sim.seed,
             "robots": sim.n_robots,
             "sensor_range": sim.config.sensor_range,
+            "sensor": sensor_spec(sim.config.sensor_fov),
+            "kinematics": sim.config.kinematics,
             "comm_range": None if math.isinf(sim.config.comm_range) else sim.config.comm_range,
             "dt": sim.config.dt,
             "t_max": sim.config.t_max,
@@ -197,7 +209,7 @@ class Result:
         belief = union_known(sim.beliefs) if sim.beliefs else None
         return cls(summary=summary, t=t, explored=ex, trajectories=xy, roles=s.roles.copy(),
                    teams=s.teams.copy(), belief=belief, grid=sim.grid, events=list(sim.events),
-                   scenario=sim.scenario)
+                   scenario=sim.scenario, headings=s.headings.copy())
 
     def to_frame(self) -> Any:
         """The coverage series as a ``pandas.DataFrame`` (``t``, ``explored_fraction``).
@@ -227,15 +239,17 @@ class Result:
         return "\n".join(lines) + "\n"
 
     def trajectories_csv(self) -> str:
-        """One row per step and robot: ``t, robot, x, y, role, team`` (metres; role ``leader`` or
-        ``trooper``; the sub-team, -1 once the robot is lost)."""
+        """One row per step and robot: ``t, robot, x, y, role, team, heading_deg`` (metres; role
+        ``leader`` or ``trooper``; the sub-team, -1 once the robot is lost; the heading in degrees
+        from +x towards +y, empty when not recorded)."""
         return "".join(self._trajectory_rows())
 
     def _trajectory_rows(self, rows_per_chunk: int = 65536) -> Iterator[str]:
         """:meth:`trajectories_csv` in chunks of about ``rows_per_chunk`` rows (a whole store
         mission of 200 robots is millions of rows)."""
-        yield "t,robot,x,y,role,team\n"
+        yield "t,robot,x,y,role,team,heading_deg\n"
         names = ("trooper", "leader")
+        degrees = None if self.headings is None else np.degrees(self.headings)
         n = self.trajectories.shape[1]
         steps = max(1, rows_per_chunk // max(n, 1))
         for k0 in range(0, len(self.t), steps):
@@ -244,7 +258,9 @@ class Result:
                 t = self.t[k]
                 for i in range(n):
                     x, y = self.trajectories[k, i]
-                    lines.append(f"{t:.6g},{i},{x:.4f},{y:.4f},{names[int(self.roles[k, i])]},{int(self.teams[k, i])}\n")
+                    heading = "" if degrees is None else f"{degrees[k, i]:.2f}"
+                    lines.append(f"{t:.6g},{i},{x:.4f},{y:.4f},{names[int(self.roles[k, i])]},{int(self.teams[k, i])},"
+                                 f"{heading}\n")
             yield "".join(lines)
 
     def events_csv(self) -> str:

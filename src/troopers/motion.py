@@ -12,6 +12,15 @@ zeroed. The paper's singular repulsion keeps a trooper off walls in continuous t
 finite step a stiff repulsion can bounce a trooper across a narrow gap, and the guard is what
 keeps it from touching the other side. Positions are in cell coordinates, velocities in m/s,
 forces in m/s^2.
+
+Every robot has a heading (radians, from +x towards +y), which aims a cone sensor and turns at
+most ``turn_rate`` (rad/s). The paper's robots are holonomic: they move in any direction and the
+heading only turns towards the motion asked for (:func:`turn_headings`). A *unicycle* (a
+differential-drive robot) moves only along its heading: a force-driven one turns towards its
+force and accelerates along its heading by the force's component on it, ``dv/dt = F . h - nu v``
+with ``0 <= v <= v_max`` (it does not reverse); a path follower turns in place until it faces
+its next way point, then drives to it (the time spent turning is time not spent driving), so it
+stays on its planned, collision-free polyline.
 """
 
 from __future__ import annotations
@@ -23,7 +32,8 @@ from numba import njit
 
 from .segment import EPS_MOVE, NO_HIT, segment_hit
 
-__all__ = ["integrate_forces", "follow_paths", "move_clipped", "stalled_robots", "GUARD_M"]
+__all__ = ["integrate_forces", "follow_paths", "move_clipped", "stalled_robots", "turn_headings", "GUARD_M",
+           "LOOK_SPEED"]
 
 _EPS = 1e-6  # how far inside its last free cell a clipped robot stops (cells)
 GUARD_M = 0.02  # m: how far short of a cell not known free a guarded move stops
@@ -45,6 +55,71 @@ def move_clipped(truth: np.ndarray, x0: float, y0: float, x1: float, y1: float) 
     return x, y, axis if axis >= 0 else 2
 
 
+@njit(cache=True, inline="always")
+def _turned(heading: float, target: float, max_turn: float) -> float:
+    """``heading`` turned towards ``target`` by at most ``max_turn`` (radians), in ``(-pi, pi]``."""
+    err = math.atan2(math.sin(target - heading), math.cos(target - heading))
+    if abs(err) <= max_turn:
+        return math.atan2(math.sin(target), math.cos(target))
+    turned = heading + (max_turn if err > 0 else -max_turn)
+    return math.atan2(math.sin(turned), math.cos(turned))
+
+
+LOOK_SPEED = 0.05  # m/s: a force-driven holonomic robot slower than this looks around (turn_headings)
+
+
+@njit(cache=True)
+def turn_headings(known: np.ndarray, xy: np.ndarray, vel: np.ndarray, heading: np.ndarray, follow: np.ndarray,
+                  force: np.ndarray, wp_next: np.ndarray, wp_end: np.ndarray, robots: np.ndarray, unicycle: bool,
+                  max_turn: float) -> None:
+    """After a step's motion, turn the headings of ``robots`` (of one sub-team, whose map is
+    ``known``) by at most ``max_turn`` (radians).
+
+    A holonomic path follower (``follow``) turns towards its velocity, a force-driven one
+    (``force``: ``(n, 2)``, or ``(0, 2)`` when no robot is force-driven) towards its force; a
+    robot that stands still, a path follower whose way points are done, and a force-driven robot
+    slower than :data:`LOOK_SPEED` *look around* instead: they turn towards the closest cell
+    unknown in ``known`` among the 8 touching their own, if any (the frontier they reached: a robot
+    turns to see it). A unicycle's motion turned it already (:func:`integrate_forces`,
+    :func:`follow_paths`); it only looks around when it stands still."""
+    h, w = known.shape
+    forced = force.shape[0] > 0
+    for k in range(robots.shape[0]):
+        i = robots[k]
+        ax = 0.0
+        ay = 0.0
+        look = True
+        if follow[i]:
+            done = wp_next[i] >= wp_end[i]
+            if unicycle and not (done and vel[i, 0] == 0.0 and vel[i, 1] == 0.0):
+                continue
+            ax = vel[i, 0]
+            ay = vel[i, 1]
+            look = done
+        elif forced:
+            if unicycle:
+                continue
+            ax = force[i, 0]
+            ay = force[i, 1]
+            look = math.hypot(vel[i, 0], vel[i, 1]) < LOOK_SPEED
+        if look:
+            x = xy[i, 0]
+            y = xy[i, 1]
+            cx = int(math.floor(x))
+            cy = int(math.floor(y))
+            best = math.inf
+            for r in range(max(0, cy - 1), min(h - 1, cy + 1) + 1):
+                for c in range(max(0, cx - 1), min(w - 1, cx + 1) + 1):
+                    if known[r, c] < 0:
+                        d = (c + 0.5 - x) ** 2 + (r + 0.5 - y) ** 2
+                        if d < best:
+                            best = d
+                            ax = c + 0.5 - x
+                            ay = r + 0.5 - y
+        if ax != 0.0 or ay != 0.0:
+            heading[i] = _turned(heading[i], math.atan2(ay, ax), max_turn)
+
+
 @njit(cache=True)
 def integrate_forces(
     truth: np.ndarray,
@@ -60,24 +135,40 @@ def integrate_forces(
     resolution: float,
     contacts: np.ndarray,
     travelled: np.ndarray,
+    heading: np.ndarray,
+    unicycle: bool,
+    max_turn: float,
 ) -> None:
     """One semi-implicit Euler step of ``dv/dt = F - nu v``, ``|v| <= v_max``, for ``robots``.
 
     ``known`` is the robots' belief map (the guard's; ``guarded`` False turns the guard off);
-    updates ``xy`` (cells), ``vel`` (m/s), ``contacts`` and ``travelled`` (metres) in place.
+    updates ``xy`` (cells), ``vel`` (m/s), ``contacts`` and ``travelled`` (metres) in place. A
+    ``unicycle`` first turns its ``heading`` towards the force by at most ``max_turn`` (radians),
+    then moves along it (the module docstring); a holonomic robot's heading is left as it is.
     """
     guard = GUARD_M / resolution
     for k in range(robots.shape[0]):
         i = robots[k]
-        vx = vel[i, 0] + dt * (force[i, 0] - nu * vel[i, 0])
-        vy = vel[i, 1] + dt * (force[i, 1] - nu * vel[i, 1])
-        if not (math.isfinite(vx) and math.isfinite(vy)):
-            vx = 0.0
-            vy = 0.0
-        speed = math.hypot(vx, vy)
-        if speed > v_max:
-            vx *= v_max / speed
-            vy *= v_max / speed
+        if unicycle:
+            if force[i, 0] != 0.0 or force[i, 1] != 0.0:
+                heading[i] = _turned(heading[i], math.atan2(force[i, 1], force[i, 0]), max_turn)
+            hx = math.cos(heading[i])
+            hy = math.sin(heading[i])
+            v = vel[i, 0] * hx + vel[i, 1] * hy
+            v += dt * (force[i, 0] * hx + force[i, 1] * hy - nu * v)
+            v = min(max(v, 0.0), v_max) if math.isfinite(v) else 0.0
+            vx = v * hx
+            vy = v * hy
+        else:
+            vx = vel[i, 0] + dt * (force[i, 0] - nu * vel[i, 0])
+            vy = vel[i, 1] + dt * (force[i, 1] - nu * vel[i, 1])
+            if not (math.isfinite(vx) and math.isfinite(vy)):
+                vx = 0.0
+                vy = 0.0
+            speed = math.hypot(vx, vy)
+            if speed > v_max:
+                vx *= v_max / speed
+                vy *= v_max / speed
         x0 = xy[i, 0]
         y0 = xy[i, 1]
         x1 = x0 + vx * dt / resolution
@@ -120,12 +211,17 @@ def follow_paths(
     resolution: float,
     contacts: np.ndarray,
     travelled: np.ndarray,
+    heading: np.ndarray,
+    unicycle: bool,
+    turn_rate: float,
 ) -> None:
     """Move ``robots`` along their way points ``wp[wp_next[i]:wp_end[i]]`` by ``v_max * dt``.
 
     Every way point reached is dropped (``wp_next`` advances), so a robot never aims behind
     itself. A blocked move (impossible on a path planned over known-free cells, but checked) stops
-    the robot, drops its remaining way points and counts a contact.
+    the robot, drops its remaining way points and counts a contact. A ``unicycle`` turns its
+    ``heading`` in place (at ``turn_rate``, rad/s) to face each way point before it drives there,
+    from the same time budget.
     """
     for k in range(robots.shape[0]):
         i = robots[k]
@@ -138,6 +234,15 @@ def follow_paths(
             tx = wp[wp_next[i], 0]
             ty = wp[wp_next[i], 1]
             d = math.hypot(tx - x, ty - y)
+            if unicycle and d > 0:
+                target = math.atan2(ty - y, tx - x)
+                err = abs(math.atan2(math.sin(target - heading[i]), math.cos(target - heading[i])))
+                turn_budget = budget * resolution / v_max * turn_rate  # radians left in this step
+                heading[i] = _turned(heading[i], target, turn_budget)
+                if err > turn_budget:
+                    budget = 0.0
+                    break
+                budget -= err / turn_rate * v_max / resolution
             if d <= budget:
                 nx, ny = tx, ty
             else:

@@ -11,9 +11,38 @@ from dataclasses import dataclass, fields
 
 from .errors import ScenarioError
 
-__all__ = ["SimConfig", "FieldParams", "R_LEAD"]
+__all__ = ["SimConfig", "FieldParams", "R_LEAD", "KINEMATICS", "parse_sensor", "sensor_spec"]
 
 R_LEAD = 6.0  # m: the leader detection radius r_lead of section III-C (the paper gives no value)
+KINEMATICS = ("holonomic", "unicycle")
+
+
+def parse_sensor(text: str) -> float:
+    """The field of view [degrees] of a sensor spec: ``omni`` (360) or ``cone:DEGREES``.
+
+    >>> parse_sensor("omni"), parse_sensor("cone:90")
+    (360.0, 90.0)
+    """
+    usage = "expected omni or cone:DEGREES with 0 < DEGREES <= 360, e.g. cone:90"
+    if not isinstance(text, str):
+        raise ScenarioError(f"sensor = {text!r}: {usage}")
+    kind, _, angle = text.strip().partition(":")
+    if kind == "omni" and not angle:
+        return 360.0
+    if kind == "cone":
+        try:
+            fov = float(angle)
+        except ValueError:
+            raise ScenarioError(f"sensor = {text!r}: the angle {angle!r} is not a number; {usage}") from None
+        if 0.0 < fov <= 360.0:
+            return fov
+        raise ScenarioError(f"sensor = {text!r}: the angle must be in (0, 360] degrees; {usage}")
+    raise ScenarioError(f"sensor = {text!r}: unknown sensor; {usage}")
+
+
+def sensor_spec(fov: float) -> str:
+    """The spec :func:`parse_sensor` reads back: ``omni`` or ``cone:DEGREES``."""
+    return "omni" if fov >= 360.0 else f"cone:{fov:g}"
 
 
 @dataclass(frozen=True)
@@ -41,6 +70,16 @@ class SimConfig:
         Probability in ``[0, 1)`` that a link fails for one step (drawn with the seed).
     walls_block_links
         When True, two robots can talk only with a clear line of sight between them.
+    sensor_fov
+        The sensor's field of view [degrees] in ``(0, 360]``: 360 (the paper's) is
+        omnidirectional; less is a cone about the robot's heading (:mod:`troopers.sensing`).
+    kinematics
+        ``"holonomic"`` (the paper's point robots: they move in any direction, the heading only
+        aims the sensor) or ``"unicycle"`` (a differential-drive robot: it moves only along its
+        heading, at most ``v_max``, and turns at most ``turn_rate``; see :mod:`troopers.motion`).
+    turn_rate
+        The most a robot turns [degrees/s], > 0 (``inf``: at once). A holonomic robot's heading
+        turns at this rate too.
     """
 
     sensor_range: float = 2.0
@@ -53,8 +92,18 @@ class SimConfig:
     losses: tuple[tuple[int, float], ...] = ()
     link_loss: float = 0.0
     walls_block_links: bool = False
+    sensor_fov: float = 360.0
+    kinematics: str = "holonomic"
+    turn_rate: float = 90.0
 
     def __post_init__(self) -> None:
+        if self.kinematics not in KINEMATICS:
+            raise ScenarioError(f"kinematics = {self.kinematics!r}: must be one of {', '.join(KINEMATICS)}")
+        if not (isinstance(self.sensor_fov, (int, float)) and not isinstance(self.sensor_fov, bool)
+                and 0.0 < self.sensor_fov <= 360.0):
+            raise ScenarioError(f"sensor_fov = {self.sensor_fov!r}: must be a number in (0, 360] (degrees; 360: omnidirectional)")
+        if not (isinstance(self.turn_rate, (int, float)) and not isinstance(self.turn_rate, bool) and self.turn_rate > 0):
+            raise ScenarioError(f"turn_rate = {self.turn_rate!r}: must be a number > 0 (degrees/s; inf: turns at once)")
         if not (isinstance(self.link_loss, (int, float)) and 0.0 <= self.link_loss < 1.0):
             raise ScenarioError(f"link_loss = {self.link_loss!r}: must be a probability in [0, 1)")
         if not isinstance(self.walls_block_links, bool):
@@ -65,7 +114,7 @@ class SimConfig:
             if not (isinstance(t, (int, float)) and math.isfinite(t) and t >= 0):
                 raise ScenarioError(f"lose {robot!r}@{t!r}: the time must be a number >= 0 (seconds)")
         for f in fields(self):
-            if f.name in ("losses", "link_loss", "walls_block_links"):
+            if f.name in ("losses", "link_loss", "walls_block_links", "sensor_fov", "kinematics", "turn_rate"):
                 continue
             value = getattr(self, f.name)
             unit = {"dt": "seconds", "t_max": "seconds", "stall_time": "seconds", "v_max": "m/s"}.get(f.name, "metres")

@@ -28,7 +28,7 @@ from .errors import ScenarioError
 from .grid import Grid
 from .metrics import Result, Series
 from .params import SimConfig
-from .motion import follow_paths, integrate_forces, stalled_robots
+from .motion import follow_paths, integrate_forces, stalled_robots, turn_headings
 from .planning import Planner
 from .policies.base import Action, Policy
 from .sensing import disc_cell_count, sense
@@ -36,6 +36,8 @@ from .team import Deployment, components, deploy, pairwise_line_of_sight, reacha
 from .view import Route, TeamView
 
 __all__ = ["SimConfig", "Simulation", "memory_estimate", "check_memory"]
+
+_NO_FORCE = np.zeros((0, 2))  # no robot is force-driven this step
 
 
 def memory_estimate(shape: tuple[int, int], robots: int, sensor_cells: float, steps: int) -> dict[str, int]:
@@ -100,6 +102,9 @@ class Simulation:
         self.sensor_cells = min(self.config.sensor_range / grid.resolution, math.hypot(*grid.shape) + 2.0)
         self.truth = grid.occupied.astype(np.int8)
         self.planner = Planner(grid.shape)
+        self.half_fov = math.radians(self.config.sensor_fov) / 2  # pi: omnidirectional
+        self.unicycle = self.config.kinematics == "unicycle"
+        self.turn_rate = math.radians(self.config.turn_rate)  # rad/s
         for robot, _ in self.config.losses:
             if robot >= self.n_robots:
                 raise ScenarioError(f"lose {robot}@...: there are only {self.n_robots} robots (0-{self.n_robots - 1})")
@@ -139,6 +144,7 @@ class Simulation:
         starts = deploy(self.grid, self.deployment, np.random.default_rng(deploy_ss))
         self.xy = self.grid.to_cell_coords(starts)
         self.vel = np.zeros((n, 2))
+        self.heading = np.zeros(n)  # radians from +x: the team starts facing +x
         self.active = np.ones(n, dtype=bool)
         self.team_of = np.zeros(n, dtype=np.int64)
         self.beliefs = [BeliefMap(self.grid.shape)]
@@ -196,7 +202,8 @@ class Simulation:
         follow = np.flatnonzero(action.follow & self.active)
         if len(follow):
             follow_paths(self.truth, self.xy, self.vel, self._wp, self._wp_next, self._wp_end, follow,
-                         cfg.v_max, cfg.dt, self.resolution, self.contacts, self.travelled)
+                         cfg.v_max, cfg.dt, self.resolution, self.contacts, self.travelled, self.heading,
+                         self.unicycle, self.turn_rate)
         others = self.active & ~action.follow
         if action.force is not None:
             self.field_driven = others
@@ -207,10 +214,16 @@ class Simulation:
                 if len(robots):
                     integrate_forces(self.truth, belief.known, self.xy, self.vel, force, robots,
                                      float(action.damping), bool(action.guarded), cfg.v_max, cfg.dt,
-                                     self.resolution, self.contacts, self.travelled)
+                                     self.resolution, self.contacts, self.travelled, self.heading,
+                                     self.unicycle, self.turn_rate * cfg.dt)
         else:
+            force = _NO_FORCE
             self.field_driven = self._none_driven
             self.vel[others] = 0.0
+        for team, belief in enumerate(self.beliefs):
+            if len(self._members[team]):
+                turn_headings(belief.known, self.xy, self.vel, self.heading, action.follow, force, self._wp_next,
+                              self._wp_end, self._members[team], self.unicycle, self.turn_rate * cfg.dt)
         self.t = (self.steps + 1) * cfg.dt
         self.steps += 1
         if self._sense() > 0:
@@ -242,7 +255,7 @@ class Simulation:
                 continue
             n_new, n_seen, n_expl = sense(self.truth, belief.known, self._seen, self._reach_free,
                                           self._own_bits, self.own_count, self.xy, robots,
-                                          self.sensor_cells, self._new_cells)
+                                          self.sensor_cells, self._new_cells, self.heading, self.half_fov)
             belief.mark_changed(self._new_cells, n_new)
             self.n_seen += n_seen
             self.n_explored += n_expl
