@@ -177,9 +177,9 @@ def turn_heading(
     robots: np.ndarray, yaw_rate: float, pitch_rate: float, dt: float, track_pitch: bool, pitch_max: float,
 ) -> None:
     """Turn the heading of ``robots`` (radians, in place) by at most ``yaw_rate * dt`` and
-    ``pitch_rate * dt`` towards its goal: the direction to face where ``face_yaw`` (``face_pitch``)
-    is finite, else the direction of flight ``vel`` (the pitch goal is level unless
-    ``track_pitch``, then the climb angle within ``+-pitch_max``); a MAV slower than 1 mm/s with
+    ``pitch_rate * dt`` towards its goal: the direction to face where ``face_yaw`` (``face_pitch``,
+    within ``+-pi/2``) is finite, else the direction of flight ``vel`` (the pitch goal is level
+    unless ``track_pitch``, then the climb angle within ``+-pitch_max``); a MAV slower than 1 mm/s with
     nothing to face keeps its heading."""
     for k in range(robots.shape[0]):
         i = robots[k]
@@ -197,7 +197,9 @@ def turn_heading(
                 goal_pitch = math.atan2(vel[i, 2], hs)
         else:
             goal_pitch = 0.0
-        if track_pitch or math.isfinite(face_pitch[i]):
+        if math.isfinite(face_pitch[i]):  # hovering: the sensor may look straight up or down
+            goal_pitch = min(max(goal_pitch, -0.5 * math.pi), 0.5 * math.pi)
+        elif track_pitch:
             goal_pitch = min(max(goal_pitch, -pitch_max), pitch_max)
         d = _wrap(goal_yaw - yaw[i])
         step = yaw_rate * dt

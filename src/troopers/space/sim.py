@@ -177,7 +177,8 @@ class SpaceSimulation:
         and radius [m].
     yaw_rate_deg, track_pitch
         The heading's turn-rate limit [deg/s] (also the pitch's) and whether the pitch follows
-        the climb angle (default level; see :mod:`troopers.space.motion`).
+        the climb angle (default: it does, within 45 degrees; False: a level sensor; see
+        :mod:`troopers.space.motion`).
     strategy_params
         Parameters of a strategy given by name.
 
@@ -195,7 +196,7 @@ class SpaceSimulation:
     def __init__(self, world: VoxelWorld, n_robots: int, strategy: str | SpaceStrategy = "leader",
                  config: SimConfig | None = None, sensor: tuple[float, float] = (90.0, 60.0),
                  starts: np.ndarray | None = None, *, start: tuple[float, float, float] | None = None,
-                 spread: float = 2.0, yaw_rate_deg: float = YAW_RATE_DEG, track_pitch: bool = False,
+                 spread: float = 2.0, yaw_rate_deg: float = YAW_RATE_DEG, track_pitch: bool = True,
                  strategy_params: dict[str, Any] | None = None):
         if not isinstance(world, VoxelWorld):
             raise ScenarioError(f"world = {cut(world)}: must be a VoxelWorld (troopers.space.load_scene)")
@@ -387,7 +388,8 @@ class SpaceSimulation:
             self.field_driven = np.zeros(self.n_robots, dtype=bool)
             self.vel[others] = 0.0
         face = self._nan if action.face_yaw is None else np.asarray(action.face_yaw, dtype=np.float64)
-        turn_heading(self.yaw, self.pitch, self.vel, face, self._nan, np.flatnonzero(self.active), self.yaw_rate,
+        face_pitch = self._nan if action.face_pitch is None else np.asarray(action.face_pitch, dtype=np.float64)
+        turn_heading(self.yaw, self.pitch, self.vel, face, face_pitch, np.flatnonzero(self.active), self.yaw_rate,
                      self.yaw_rate, cfg.dt, self.track_pitch, math.radians(PITCH_MAX_DEG))
         self.steps += 1
         self.t = self.steps * cfg.dt

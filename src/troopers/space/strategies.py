@@ -16,8 +16,8 @@ sub-teams, the planner; it changes none of them) and returns an :class:`Action3`
 
 A planned MAV keeps its target until the target stops being a frontier or its path ends. When it
 arrives and the target is still a frontier (the cone looked elsewhere), it turns on the spot to
-face the unknown beyond the target (the mean direction of the target's unknown face neighbours)
-and then replans; a target still a frontier after that is passed over by that MAV's later
+face each unknown face neighbour of the target in turn (yaw and pitch; a hovering MAV may tilt
+its sensor straight up or down) until the target is resolved, and otherwise replans; a target still a frontier after that is passed over by that MAV's later
 searches, so no MAV waits on a frontier forever.
 
 References
@@ -74,8 +74,9 @@ class Action3:
         ``nu`` [1/s] of the force-driven MAVs.
     guarded
         Whether the force-driven MAVs stop short of voxels not known free.
-    face_yaw
-        ``float (n,)`` [rad]: a direction to turn to (NaN: the direction of flight), or None.
+    face_yaw, face_pitch
+        ``float (n,)`` [rad]: a heading to turn to (NaN: the direction of flight, and a level
+        pitch), or None. A MAV hovering may tilt its sensor up to straight up or down.
     hover
         ``bool (n,)``: MAVs that hold their position this step (turning on the spot, or idle
         leaders), whatever ``force`` says; None: none.
@@ -89,6 +90,7 @@ class Action3:
     damping: float = 0.0
     guarded: bool = True
     face_yaw: np.ndarray | None = None
+    face_pitch: np.ndarray | None = None
     hover: np.ndarray | None = None
 
 
@@ -104,21 +106,18 @@ class SpaceStrategy(Protocol):
         """Decide the team's motion for the next step."""
 
 
-def _unknown_direction(known: np.ndarray, v: int) -> tuple[float, float] | None:
-    """Yaw and pitch [rad] from the centre of voxel ``v`` towards the mean of its unknown face
-    neighbours (None when it has none, or they lie straight above and below each other)."""
+def _unknown_directions(known: np.ndarray, v: int) -> list[tuple[float, float]]:
+    """Yaw and pitch [rad] from the centre of voxel ``v`` towards each of its unknown face
+    neighbours (the yaw NaN for one straight above or below)."""
     nz, ny, nx = known.shape
     z, rem = divmod(int(v), nx * ny)
     y, x = divmod(rem, nx)
-    d = np.zeros(3)
+    out = []
     for dx, dy, dz in ((1, 0, 0), (-1, 0, 0), (0, 1, 0), (0, -1, 0), (0, 0, 1), (0, 0, -1)):
         i, j, k = x + dx, y + dy, z + dz
         if 0 <= i < nx and 0 <= j < ny and 0 <= k < nz and known[k, j, i] < 0:
-            d += (dx, dy, dz)
-    if not d.any():
-        return None
-    h = math.hypot(d[0], d[1])
-    return (math.atan2(d[1], d[0]) if h > 0 else math.nan), math.atan2(d[2], h)
+            out.append((math.atan2(dy, dx) if dz == 0 else math.nan, 0.5 * math.pi * dz))
+    return out
 
 
 class _Chaser:
@@ -126,17 +125,20 @@ class _Chaser:
 
     def __init__(self, n: int):
         self.target = np.full(n, -1, dtype=np.int64)
-        self.facing = np.full(n, math.nan)  # the yaw a MAV turns to at its reached target
+        self.facing = np.full((n, 2), math.nan)  # the yaw and pitch a MAV turns to at its reached target
+        self.faced = np.zeros(n, dtype=np.int64)  # unknown neighbours of the reached target faced so far
         self.skip: list[set[int]] = [set() for _ in range(n)]
 
     def forget(self, robots: np.ndarray) -> None:
         self.target[robots] = -1
         self.facing[robots] = math.nan
+        self.faced[robots] = 0
 
-    def update(self, sim: "SpaceSimulation", robots: np.ndarray, face_yaw: np.ndarray
+    def update(self, sim: "SpaceSimulation", robots: np.ndarray, face_yaw: np.ndarray, face_pitch: np.ndarray
                ) -> tuple[dict[int, np.ndarray], np.ndarray, np.ndarray]:
         """New routes for ``robots`` where needed; returns the routes, the idle mask (no reachable
-        frontier) and the mask of MAVs turning on the spot."""
+        frontier) and the mask of MAVs turning on the spot (their headings to face written into
+        ``face_yaw``, ``face_pitch``)."""
         n = sim.n_robots
         idle = np.zeros(n, dtype=bool)
         turning = np.zeros(n, dtype=bool)
@@ -148,17 +150,25 @@ class _Chaser:
             still = t >= 0 and sim.is_frontier(belief, t)
             if still and remaining[i] > 0:
                 continue  # on its way
-            if still:  # arrived, the target still a frontier: face the unknown beyond it, then pass it over
-                if math.isnan(self.facing[i]):
-                    where = _unknown_direction(belief.known, t)
-                    self.facing[i] = where[0] if where is not None and math.isfinite(where[0]) else sim.yaw[i]
-                d = abs((sim.yaw[i] - self.facing[i] + math.pi) % (2 * math.pi) - math.pi)
-                if d > _FACED:
-                    face_yaw[i] = self.facing[i]
+            if still:  # arrived, the target still a frontier: face its unknown neighbours in turn
+                if math.isnan(self.facing[i, 1]):
+                    where = _unknown_directions(belief.known, t)
+                    if where and self.faced[i] < 6:
+                        yaw, pitch = where[self.faced[i] % len(where)]
+                        self.facing[i] = (sim.yaw[i] if math.isnan(yaw) else yaw), pitch
+                if not math.isnan(self.facing[i, 1]):
+                    dy = abs((sim.yaw[i] - self.facing[i, 0] + math.pi) % (2 * math.pi) - math.pi)
+                    if max(dy, abs(sim.pitch[i] - self.facing[i, 1])) > _FACED:
+                        face_yaw[i], face_pitch[i] = self.facing[i]
+                        turning[i] = True
+                        continue
+                    self.facing[i] = math.nan  # turned: sensed this way; the next unknown neighbour, if any
+                    self.faced[i] += 1
                     turning[i] = True
                     continue
-                self.skip[i].add(t)
+                self.skip[i].add(t)  # faced every unknown neighbour: pass the target over
             self.facing[i] = math.nan
+            self.faced[i] = 0
             skip = np.fromiter(self.skip[i], dtype=np.int64, count=len(self.skip[i])) if self.skip[i] else None
             route = sim.planner.closest_frontier(belief.known, sim.band, sim.pos[i], skip)
             if route is None:
@@ -236,14 +246,14 @@ class LeaderMAVs:
         self._chaser.forget(np.flatnonzero(roles != self.roles))
         self.roles = roles
         leaders = np.flatnonzero((roles == LEADER) & sim.active)
-        face = np.full(n, math.nan)
-        paths, idle, turning = self._chaser.update(sim, leaders, face)
+        face, face_pitch = np.full(n, math.nan), np.full(n, math.nan)
+        paths, idle, turning = self._chaser.update(sim, leaders, face, face_pitch)
         troopers = np.flatnonzero((roles == TROOPER) & sim.active)
         self._force[:] = 0.0
         _field(sim, self.params, troopers, self._force)
         return Action3(follow=(roles == LEADER) & sim.active & ~idle & ~turning, force=self._force, paths=paths,
                        idle=_team_idle(sim, leaders, idle), roles=roles.copy(), damping=self.params.damping,
-                       guarded=self.params.guarded_move, face_yaw=face, hover=turning | idle)
+                       guarded=self.params.guarded_move, face_yaw=face, face_pitch=face_pitch, hover=turning | idle)
 
 
 class FieldMAVs:
@@ -281,10 +291,10 @@ class NearestMAVs:
 
     def act(self, sim: "SpaceSimulation") -> Action3:
         robots = np.flatnonzero(sim.active)
-        face = np.full(sim.n_robots, math.nan)
-        paths, idle, turning = self._chaser.update(sim, robots, face)
+        face, face_pitch = np.full(sim.n_robots, math.nan), np.full(sim.n_robots, math.nan)
+        paths, idle, turning = self._chaser.update(sim, robots, face, face_pitch)
         return Action3(follow=sim.active & ~idle & ~turning, paths=paths, idle=_team_idle(sim, robots, idle),
-                       face_yaw=face, hover=turning | idle)
+                       face_yaw=face, face_pitch=face_pitch, hover=turning | idle)
 
 
 #: Strategy name -> class.
