@@ -235,6 +235,9 @@ def run(
     robots: Annotated[Optional[int], typer.Option(help="Team size.", show_default=_DEFAULT["robots"])] = None,
     start: Annotated[Optional[list[str]], typer.Option(help="X,Y in metres; once: the team deploys around it; repeated: one per robot. With --map: the map's most open point.", show_default=_DEFAULT["start"])] = None,
     sensor_range: Annotated[Optional[float], typer.Option(help="Sensor radius (m).", show_default=_DEFAULT["sensor_range"])] = None,
+    sensor: Annotated[Optional[str], typer.Option(help="omni (all around, the paper's) or cone:DEGREES (a field of view about the heading).", show_default="omni")] = None,
+    kinematics: Annotated[Optional[str], typer.Option(help="holonomic (moves any way, the paper's) or unicycle (moves along its heading; turns at --turn-rate).", rich_help_panel="Team", show_default=_DEFAULT["kinematics"])] = None,
+    turn_rate: Annotated[Optional[float], typer.Option(help="Most a robot turns (degrees/s).", rich_help_panel="Team", show_default=_DEFAULT["turn_rate"])] = None,
     dt: Annotated[Optional[float], typer.Option(help="Time step (s).", show_default=_DEFAULT["dt"])] = None,
     t_max: Annotated[Optional[float], typer.Option(help="Simulated time limit (s).", show_default=_DEFAULT["t_max"])] = None,
     seed: Annotated[Optional[int], typer.Option(help="Random seed (deployment and strategy).", show_default=_DEFAULT["seed"])] = None,
@@ -288,7 +291,8 @@ def run(
                       starts=starts, sensor_range=sensor_range, dt=dt, t_max=t_max, seed=seed,
                       params=tuple(sorted(params.items())), comm_range=comm_range, v_max=v_max,
                       stall_time=stall_time, stall_distance=stall_distance, losses=losses,
-                      link_loss=link_loss, walls_block_links=walls_block_links)
+                      link_loss=link_loss, walls_block_links=walls_block_links, sensor=sensor,
+                      kinematics=kinematics, turn_rate=turn_rate)
     frames = _frame_recorder(animate, html)
     extras: list[Any] = ([_Animation(frames)] if animate else []) + ([_ReplayPage(frames)] if html else [])
     for path, kind in ((record, "mcap"), (rerun, "rerun")):

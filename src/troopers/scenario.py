@@ -17,6 +17,9 @@ A scenario names the map, the team, the strategy and the simulator settings::
     # starts = [[1.0, 1.0], [1.5, 1.0], [1.0, 1.5]]   # one point per robot
     spread = 1.0            # m
     sensor_range = 2.0      # m
+    # sensor = "cone:90"    # omni (the paper's, the default) or cone:DEGREES about the heading
+    # kinematics = "unicycle"   # holonomic (the paper's, the default) or unicycle
+    # turn_rate = 90.0      # degrees/s
 
     [strategy]
     name = "leader"         # leader, field, nearest, utility, random, or a registered one
@@ -28,7 +31,8 @@ A scenario names the map, the team, the strategy and the simulator settings::
 
 Top-level ``stall_time`` [s] and ``stall_distance`` [m], and ``team.v_max`` [m/s] and
 ``team.comm_range`` [m], ``team.link_loss`` (probability per link and step) and
-``team.walls_block_links`` (true: no radio through walls) set the simulator (:class:`~troopers.sim.SimConfig`).
+``team.walls_block_links`` (true: no radio through walls), ``team.sensor``, ``team.kinematics`` and
+``team.turn_rate`` set the simulator (:class:`~troopers.sim.SimConfig`).
 Every key is checked; an unknown key is an error, never ignored. Errors name the file, the key
 path, the value and what is allowed.
 """
@@ -50,6 +54,7 @@ from .errors import MapFormatError, ScenarioError, TroopersError, cut, cut_text
 from .grid import Grid
 from .maps import load_map
 from .metrics import Result
+from .params import parse_sensor
 from .policies import load_plugin, make_policy, strategy_names
 from .sim import SimConfig, Simulation
 from .team import Deployment
@@ -84,6 +89,9 @@ class Scenario:
     losses: tuple[tuple[int, float], ...] = ()
     link_loss: float = SimConfig.link_loss
     walls_block_links: bool = SimConfig.walls_block_links
+    sensor: str = "omni"
+    kinematics: str = SimConfig.kinematics
+    turn_rate: float = SimConfig.turn_rate
     plugins: tuple[str, ...] = ()
     source: str | None = field(default=None, compare=False)
 
@@ -133,14 +141,15 @@ class Scenario:
             self.sim_config()
         except ScenarioError as exc:
             key = str(exc).split(" ", 1)[0]
-            prefix = "team." if key in ("sensor_range", "v_max", "comm_range", "link_loss", "walls_block_links") else ""
+            prefix = "team." if key in _TEAM else ""
             raise ScenarioError(f"{where}{prefix}{exc}") from None
 
     def sim_config(self) -> SimConfig:
         return SimConfig(sensor_range=self.sensor_range, dt=self.dt, t_max=self.t_max, v_max=self.v_max,
                          stall_time=self.stall_time, stall_distance=self.stall_distance,
                          comm_range=self.comm_range, losses=self.losses, link_loss=self.link_loss,
-                         walls_block_links=self.walls_block_links)
+                         walls_block_links=self.walls_block_links, sensor_fov=parse_sensor(self.sensor),
+                         kinematics=self.kinematics, turn_rate=self.turn_rate)
 
     def replace(self, **changes: Any) -> "Scenario":
         """A copy with ``changes`` applied (and validated); None values are ignored."""
@@ -153,7 +162,7 @@ _TOP = {"seed", "dt", "t_max", "stall_time", "stall_distance", "map", "team", "s
 _FAULTS = {"lose"}
 _MAP = {"source", "resolution"}
 _TEAM = {"robots", "start", "starts", "spread", "sensor_range", "v_max", "comm_range", "link_loss",
-         "walls_block_links"}
+         "walls_block_links", "sensor", "kinematics", "turn_rate"}
 
 
 def _table(data: dict, key: str, allowed: set[str], where: str) -> dict:
@@ -253,7 +262,8 @@ def parse_scenario(data: dict, where: str, base_dir: Path | None = None) -> Scen
         if not isinstance(starts, list) or not all(isinstance(p, list) for p in starts):
             raise ScenarioError(f"{where}: team.starts = {cut(starts)}: must be a list of points [[x, y], ...] (metres)")
         kw["starts"] = tuple(tuple(p) for p in starts)
-    for k in ("robots", "spread", "sensor_range", "v_max", "comm_range", "link_loss", "walls_block_links"):
+    for k in ("robots", "spread", "sensor_range", "v_max", "comm_range", "link_loss", "walls_block_links", "sensor",
+              "kinematics", "turn_rate"):
         if k in team:
             kw[k] = team[k]
     if "lose" in faults:
