@@ -436,8 +436,9 @@ class SpaceSimulation:
     def _share(self) -> None:
         """Regroup into sub-teams; merged sub-teams unite their beliefs, split ones copy them."""
         cfg = self.config
-        if (math.isinf(cfg.comm_range) and cfg.link_loss == 0.0 and not cfg.walls_block_links
-                and len(self.beliefs) == 1 and self.active.any()):
+        if not self.active.any():
+            return  # the team is lost: its beliefs stay as they were
+        if math.isinf(cfg.comm_range) and cfg.link_loss == 0.0 and not cfg.walls_block_links and len(self.beliefs) == 1:
             return
         labels = components(self.pos_m, self.active, cfg.comm_range, self._usable_links())
         live = labels >= 0
