@@ -18,6 +18,7 @@ from __future__ import annotations
 
 import argparse
 import math
+import os
 import time
 
 import numpy as np
@@ -133,7 +134,8 @@ def main() -> None:
         print(f"{label:>13} {tc:7.2f} {med:10.3f} {mean:8.3f} {sen:9.3f} {ref:8.1f} {ref_s:10.2f} "
               f"{ref / mean:8.0f} {known:7d} {fr:9d}")
     print(f"median step, 800 / 400: {rows[1][2] / rows[0][2]:.2f}; 400 tiled 2x2 / 400: {rows[2][2] / rows[0][2]:.2f} "
-          "(the mean is noisier: a few steps that see much new space cost several ms)")
+          "(the means are noisier: the steps that trace most cost up to about 2 ms, and other jobs interfere)")
+    print(f"load average at the end: {', '.join(f'{v:.2f}' for v in os.getloadavg())}")
 
 
 if __name__ == "__main__":

@@ -265,6 +265,22 @@ def test_bad_half_angles_are_refused():
         Team(truth, 1, 2.0, 0.5, float("nan")).scan(np.array([[0.5, 0.5, 0.5]]), np.zeros(1), np.zeros(1))
 
 
+def test_arrays_the_kernel_would_overrun_are_refused():
+    truth = np.zeros((3, 4, 5), np.int8)
+    args = dict(truth=truth, belief=np.full(truth.shape, -1, np.int8), seen=np.zeros(truth.shape, np.uint8),
+                reach=truth == 0, own_bits=own_bits3d(2, truth.shape), own_count=np.zeros(2, np.int64),
+                pos=np.full((2, 3), 1.5), yaw=np.zeros(2), pitch=np.zeros(2), robots=np.arange(2), radius=2.0,
+                h_half=1.0, v_half=1.0, new_cells=np.empty(2 * scan_capacity(2.0, truth.shape), np.int64))
+    assert sense3d(**args)[0] > 0
+    for key, value, match in [("new_cells", np.empty(5, np.int64), "new_cells holds 5"),
+                              ("robots", np.array([0, 2]), "robot indices"),
+                              ("own_bits", np.zeros((2, 3), np.uint8), "own_bits must be"),
+                              ("seen", np.zeros((3, 4, 4), np.uint8), "seen has shape"),
+                              ("pos", np.full((2, 2), 1.5), "pos must be")]:
+        with pytest.raises(ValueError, match=match):
+            sense3d(**{**args, key: value})
+
+
 def test_sub_teams_share_seen_and_keep_their_beliefs():
     w = city(4, nx=40, ny=40, nz=12, street_m=(4, 6), block_m=(6, 9), height_m=(2, 5), tall=0.0)
     truth = w.truth

@@ -314,6 +314,30 @@ def _check_angles(h_half: float, v_half: float) -> tuple[float, float]:
     return h, v
 
 
+def _check_arrays(truth: np.ndarray, belief: np.ndarray, seen: np.ndarray, reach: np.ndarray, own_bits: np.ndarray,
+                  own_count: np.ndarray, pos: np.ndarray, yaw: np.ndarray, pitch: np.ndarray, robots: np.ndarray,
+                  radius: float, new_cells: np.ndarray) -> None:
+    """Refuse arrays the compiled scan would index out of bounds (it does not check)."""
+    shape = truth.shape
+    for name, a in (("belief", belief), ("seen", seen), ("reach", reach)):
+        if a.shape != shape:
+            raise ValueError(f"{name} has shape {a.shape}, truth {shape}: they must match")
+    if len(robots) == 0:
+        return
+    n = int(np.prod(shape))
+    hi = int(robots.max())
+    if int(robots.min()) < 0 or hi >= min(len(pos), len(yaw), len(pitch), len(own_bits), len(own_count)):
+        raise ValueError(f"robot indices {robots.min()}..{hi} out of range of pos, yaw, pitch, own_bits or own_count")
+    if own_bits.ndim != 2 or own_bits.shape[1] < n // 8 + 1:
+        raise ValueError(f"own_bits must be uint8 [robot, {n // 8 + 1}] (own_bits3d), got shape {own_bits.shape}")
+    if pos.ndim != 2 or pos.shape[1] != 3:
+        raise ValueError(f"pos must be [robot, 3], got shape {pos.shape}")
+    need = len(robots) * scan_capacity(radius, shape)
+    if len(new_cells) < need:
+        raise ValueError(f"new_cells holds {len(new_cells)} entries; {len(robots)} scans of radius {radius:g} "
+                         f"need {need} (scan_capacity per robot)")
+
+
 def sense3d(truth: np.ndarray, belief: np.ndarray, seen: np.ndarray, reach: np.ndarray, own_bits: np.ndarray,
             own_count: np.ndarray, pos: np.ndarray, yaw: np.ndarray, pitch: np.ndarray, robots: np.ndarray,
             radius: float, h_half: float, v_half: float, new_cells: np.ndarray) -> tuple[int, int, int]:
@@ -357,8 +381,15 @@ def sense3d(truth: np.ndarray, belief: np.ndarray, seen: np.ndarray, reach: np.n
     n_new, n_seen_new, n_explored_new
         Voxels newly known to ``belief`` (the first ``n_new`` of ``new_cells``), newly in
         ``seen``, and of those the ones in ``reach``.
+
+    Raises
+    ------
+    ValueError
+        For negative or non-finite half-angles, and for arrays of mismatched shapes or too
+        small for the scan (the compiled kernel does not check its indices).
     """
     h, v = _check_angles(h_half, v_half)
+    _check_arrays(truth, belief, seen, reach, own_bits, own_count, pos, yaw, pitch, robots, radius, new_cells)
     acc = _sense3_impl(truth, belief, seen, reach, own_bits, own_count, pos, yaw, pitch, robots, float(radius), h, v,
                        new_cells)
     return int(acc[0]), int(acc[1]), int(acc[2])
@@ -372,6 +403,7 @@ def scan_counts3d(truth: np.ndarray, belief: np.ndarray, seen: np.ndarray, reach
     (in the cone and not sensed before) and ``traced`` (free voxels whose line of sight was
     traced)."""
     h, v = _check_angles(h_half, v_half)
+    _check_arrays(truth, belief, seen, reach, own_bits, own_count, pos, yaw, pitch, robots, radius, new_cells)
     acc = _sense3_impl(truth, belief, seen, reach, own_bits, own_count, pos, yaw, pitch, robots, float(radius), h, v,
                        new_cells)
     return dict(zip(("new", "seen", "explored", "visited", "tested", "traced"), (int(a) for a in acc)))
