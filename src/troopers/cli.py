@@ -675,11 +675,14 @@ def reproduce_cmd(
     t_max: Annotated[Optional[float], typer.Option(help="Replace the scenarios' time limit (s), for a quick check; the report says so.", show_default="the scenarios'")] = None,
     also: Annotated[Optional[str], typer.Option(help="Comma-separated strategies to add beside leader, field, nearest and utility.", show_default="none")] = None,
     plugin: Annotated[Optional[list[str]], typer.Option(help="A .py file or module that registers strategies; repeatable.", show_default="none")] = None,
+    sensor: Annotated[Optional[str], typer.Option(help="Re-measure the claims with another sensor: cone:DEGREES.", show_default="omni, the paper's")] = None,
+    kinematics: Annotated[Optional[str], typer.Option(help="Re-measure the claims with unicycle robots.", show_default="holonomic, the paper's")] = None,
     quiet: Annotated[bool, typer.Option("--quiet", "-q", help="Print nothing but errors.", show_default="off")] = False,
 ) -> None:
     """Run the paper's four scenes with leader, field, nearest and utility; write figures 2-7 and report.md."""
     from .policies import load_plugin, strategy_names
     from .reproduce import SCENES, STRATEGIES, reproduce, write_report
+    from .scenario import DEFAULT_SCENARIO
 
     _need_matplotlib("troopers reproduce")
     if seeds < 1:
@@ -693,6 +696,7 @@ def reproduce_cmd(
     plugins = tuple(_plugin_path(p) for p in plugin or ())
     for p in plugins:
         load_plugin(p)
+    DEFAULT_SCENARIO.replace(sensor=sensor, kinematics=kinematics)  # a bad sensor or kinematics fails now
     extra = [s.strip() for s in (also or "").split(",") if s.strip()]
     for name in extra:
         if name not in strategy_names():
@@ -702,7 +706,8 @@ def reproduce_cmd(
     with _compile_notice(quiet), _progress_bar(not quiet and _err.is_terminal) as bar, _workers_may_die():
         total = len(SCENES) * len(dict.fromkeys([*STRATEGIES, *extra])) * seeds
         task = bar.add_task("reproduce", total=total, info="") if bar else None
-        scenes = reproduce(seeds, t_max=t_max, workers=workers, also=extra, plugins=plugins,
+        scenes = reproduce(seeds, t_max=t_max, workers=workers, also=extra, plugins=plugins, sensor=sensor,
+                           kinematics=kinematics,
                            progress=(lambda d, n: bar.update(task, completed=d, info=f"{d}/{n} runs")) if bar else None)
     try:
         out_dir.parent.mkdir(parents=True, exist_ok=True)

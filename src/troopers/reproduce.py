@@ -104,12 +104,14 @@ def _map_runs(sc: Scenario, strategies: Sequence[str], same_time: bool) -> dict[
 def reproduce(seeds: int = 10, scenarios_dir: Path | None = None, t_max: float | None = None,
               executor: Executor | None = None, workers: int | None = None,
               progress: Callable[[int, int], None] | None = None, also: Sequence[str] = (),
-              plugins: Sequence[str] = ()) -> list[Scene]:
+              plugins: Sequence[str] = (), sensor: str | None = None, kinematics: str | None = None) -> list[Scene]:
     """Run every scene with every strategy of :data:`STRATEGIES`, and the registered strategies
     ``also`` (their default parameters; ``plugins`` register them), on seeds ``0 .. seeds-1``.
 
     ``t_max`` replaces the scenario files' time limit (a quicker, weaker check; the report says
-    so). ``progress(done, total)`` counts finished runs.
+    so). ``sensor`` (``cone:DEGREES``) and ``kinematics`` (``unicycle``) replace the paper's
+    omnidirectional sensor and holonomic robots: the claims re-measured for robots with a heading.
+    ``progress(done, total)`` counts finished runs.
     """
     strategies = list(STRATEGIES) + [s for s in dict.fromkeys(also) if s not in STRATEGIES]
     folder = scenarios_dir or SCENARIOS_DIR
@@ -125,7 +127,7 @@ def reproduce(seeds: int = 10, scenarios_dir: Path | None = None, t_max: float |
 
     def run_all(pool: Executor) -> None:
         for k, (name, file_sc) in enumerate(files.items()):
-            sc = file_sc.replace(t_max=t_max)
+            sc = file_sc.replace(t_max=t_max, sensor=sensor, kinematics=kinematics)
             tick = None if progress is None else (lambda d, _n, k=k: progress(k * len(strategies) * seeds + d, total))
             result = compare(sc, strategies, range(seeds), executor=pool, progress=tick)
             figs = SCENES[name][1]
@@ -236,6 +238,14 @@ def _limit_line(scenes: list[Scene]) -> str:
     return f"Time limit: {', '.join(f'{t:g}' for t in used)} s (the scenario files use {files} s)."
 
 
+def _robot_line(scenes: list[Scene]) -> str:
+    sc = scenes[0].scenario
+    if sc.sensor == "omni" and sc.kinematics == "holonomic":
+        return "The paper's robots: holonomic, with an omnidirectional sensor."
+    return (f"**Not the paper's robots**: sensor `{sc.sensor}`, `{sc.kinematics}` kinematics, turning at most "
+            f"{sc.turn_rate:g} degrees/s (the paper's are holonomic, with an omnidirectional sensor).")
+
+
 def write_report(scenes: list[Scene], out_dir: Path, seeds: int, wall_s: float) -> list[Path]:
     """Write ``fig2.png`` ... ``fig7.png``, one comparison CSV per scene and ``report.md``."""
     import matplotlib
@@ -257,7 +267,8 @@ def write_report(scenes: list[Scene], out_dir: Path, seeds: int, wall_s: float) 
              f"comparison) and the baselines `nearest` (Yamauchi 1998) and `utility` (Burgard et al. 2005) on the "
              f"paper's four scenes, {n} each (0 to {seeds - 1}; the same deployments for every strategy). Map "
              f"figures show seed 0; coverage figures the mean and range over the seeds. Times are simulated "
-             f"seconds. {_limit_line(scenes)} troopers {__version__}, {wall_s:.0f} s of wall-clock time.", "",
+             f"seconds. {_limit_line(scenes)} {_robot_line(scenes)} troopers {__version__}, {wall_s:.0f} s of "
+             "wall-clock time.", "",
              "Each claim is split into parts judged on paired runs (the same seed for every strategy): a rate by "
              "its Wilson 95 % interval against one half, a difference by the 95 % interval of the mean per-seed "
              "difference against 0; a part holds, fails or is undecided. A claim **agrees** when every part holds, "
