@@ -123,8 +123,9 @@ def city(seed: int, nx: int = 400, ny: int = 400, nz: int = 60, resolution: floa
         * ``lots = 3``: at most this many buildings along each side of a block (1 to 8);
         * ``courtyard = 0.3``: probability that a block has an open inner courtyard (when it is
           deep enough to keep a ring of building 6 m deep around it);
-        * ``arcade = 0.25``: probability that a building has an arcade, an open passage through
-          its bottom from one side to the other, ``arcade_m = (3, 5)`` high and as wide;
+        * ``arcade = 0.25``: probability that a block has an arcade, an open passage through the
+          bottoms of its buildings from street to street, ``arcade_m = (3, 5)`` high and as
+          wide (a building too low to keep two layers above it is cut through);
         * ``skywalk = 0.15``: probability that two buildings facing each other across a street
           are joined by a skywalk (2 to 4 m wide, 1 m thick) under the lower one's roof;
         * ``floor_m = 1``, ``ceiling_m = None``: the flight band (``None``: 20 m, or the top of
@@ -204,16 +205,18 @@ def city(seed: int, nx: int = 400, ny: int = 400, nz: int = 60, resolution: floa
                     top[ly0:ly1, lx0:lx1] = h
                     bottom[ly0:ly1, lx0:lx1] = 1
                     lots_here.append((lx0, lx1, ly0, ly1, h))
-                    if rng.random() < arcade:
-                        ah = vox(rng.uniform(*arcade_m))
-                        aw = min(vox(rng.uniform(*arcade_m)), max(1, min(lx1 - lx0, ly1 - ly0) - 2))
-                        if ah + 2 <= h:  # the building keeps at least two layers above the arcade
-                            if rng.random() < 0.5:  # a passage along x
-                                c = int(rng.integers(ly0, ly1 - aw + 1))
-                                bottom[c : c + aw, lx0:lx1] = 1 + ah
-                            else:
-                                c = int(rng.integers(lx0, lx1 - aw + 1))
-                                bottom[ly0:ly1, c : c + aw] = 1 + ah
+            if rng.random() < arcade:  # a passage through the bottoms of the block, street to street
+                ah = vox(rng.uniform(*arcade_m))
+                aw = min(vox(rng.uniform(*arcade_m)), max(1, min(x1 - x0, y1 - y0) - 2))
+                if rng.random() < 0.5:  # along x
+                    c = int(rng.integers(y0 + 1, y1 - aw))
+                    strip = (slice(c, c + aw), slice(x0, x1))
+                else:
+                    c = int(rng.integers(x0 + 1, x1 - aw))
+                    strip = (slice(y0, y1), slice(c, c + aw))
+                low = top[strip] < 1 + ah + 2  # a building that would keep less than two layers: cut through
+                bottom[strip] = np.where(low, 0, 1 + ah)
+                top[strip] = np.where(low, 0, top[strip])
             ring = vox(_MIN_COURT_RING_M)
             if rng.random() < courtyard and x1 - x0 > 2 * ring + least and y1 - y0 > 2 * ring + least:
                 top[y0 + ring : y1 - ring, x0 + ring : x1 - ring] = 0
