@@ -398,9 +398,9 @@ class Planner3D:
     """The leader's search for the closest frontier voxel, on buffers reused between calls.
 
     One planner serves every robot of a scene in turn. Its buffers (a distance, a parent and a
-    generation stamp per voxel: 16 bytes a voxel) are allocated once; a search touches only the
-    voxels it reaches, and a call never clears or allocates anything of the scene's size (the
-    heap grows, rarely, by doubling).
+    generation stamp per voxel: 16 bytes a voxel) are allocated and written once, when it is
+    made; a search touches only the voxels it reaches, and a call never clears or allocates
+    anything of the scene's size (the heap grows, rarely, by doubling).
 
     Parameters
     ----------
@@ -423,9 +423,14 @@ class Planner3D:
         self.shape = tuple(int(s) for s in shape)
         self.resolution = float(resolution)
         n = self.shape[0] * self.shape[1] * self.shape[2]
-        self.dist = np.empty(n)
-        self.parent = np.empty(n, dtype=np.int32 if n < 2**31 else np.int64)
+        # every page written once now (np.zeros alone maps pages lazily): no search pays the
+        # operating system's first-touch faults, whose count would grow with the scene's width
+        self.dist = np.zeros(n)
+        self.dist.fill(0.0)
+        self.parent = np.zeros(n, dtype=np.int32 if n < 2**31 else np.int64)
+        self.parent.fill(0)
         self.stamp = np.zeros(n, dtype=np.int32)
+        self.stamp.fill(0)
         self.gen = 0
         self._hk = np.empty(4096)
         self._hv = np.empty(4096, dtype=np.int64)

@@ -320,6 +320,12 @@ class SpaceSimulation:
         self._n_reach = int(self._reach.sum())
         self._seen = np.zeros(w.shape, dtype=np.uint8)
         self._own_bits = own_bits3d(n, w.shape)
+        # Map every page of the scene-sized buffers now: np.zeros leaves them to be mapped at
+        # their first write, and a step would pay for the pages it writes first, a number that
+        # grows with the scene's width (a cone's rows lie nx bytes apart). The frontier bits
+        # are all clear at reset: writing zeros changes nothing but the mapping.
+        for buf in (self._seen, self._own_bits, self.beliefs[0].frontier_bits):
+            buf.fill(0)
         self.own_count = np.zeros(n, dtype=np.int64)
         self.n_seen = 0
         self.n_explored = 0
