@@ -7,7 +7,7 @@ import zipfile
 
 import numpy as np
 import pytest
-from hypothesis import given, settings, strategies as st
+from hypothesis import assume, given, settings, strategies as st
 
 from troopers.errors import MapFormatError, ScenarioError, StartPositionError
 from troopers.space import (VoxelBelief, VoxelWorld, city, default_start, deploy3d, frontier_oracle,
@@ -137,6 +137,7 @@ def test_city_is_fast_enough_for_large_scenes():
     (dict(resolution=0), "resolution"),
     (dict(ceiling_m=100.0), "ceiling_m"),
     (dict(floor_m=-1.0), "floor_m"),
+    (dict(nz=4, resolution=0.25), r"floor_m = 1.0 m leaves no layer to fly in .* \(nz \* resolution = 1 m\)"),
 ])
 def test_city_rejects_bad_parameters(kw, match):
     args = dict(nx=40, ny=40, nz=20)
@@ -347,3 +348,28 @@ def test_belief_copy_and_xyz():
     b.rebuild()
     _check(b)
     assert VoxelBelief.for_world(box(floor=1.0)).band == (2, 7)
+
+
+def _pair(lo, hi):
+    return st.tuples(st.floats(lo, hi), st.floats(lo, hi)).map(sorted).map(tuple)
+
+
+@settings(max_examples=60, deadline=None)
+@given(st.integers(0, 2**32), st.integers(16, 70), st.integers(16, 70), st.integers(4, 30),
+       st.sampled_from([0.25, 0.5, 1.0, 2.0]),
+       st.fixed_dictionaries({}, optional={
+           "street_m": _pair(0.3, 20), "block_m": _pair(0.3, 60), "height_m": _pair(0.3, 40),
+           "tall": st.floats(0, 1), "tall_m": _pair(0.3, 80), "lots": st.integers(1, 8),
+           "courtyard": st.floats(0, 1), "arcade": st.floats(0, 1), "arcade_m": _pair(0.3, 10),
+           "skywalk": st.floats(0, 1)}))
+def test_any_valid_city_parameters_give_a_valid_scene(seed, nx, ny, nz, resolution, params):
+    assume(nz * resolution >= 3.0)  # room above the default floor (1 m)
+    w = city(seed, nx=nx, ny=ny, nz=nz, resolution=resolution, **params)
+    assert w.shape == (nz, ny, nx) and w.occupied[0].all()
+    assert np.array_equal(w.occupied, city(seed, nx=nx, ny=ny, nz=nz, resolution=resolution, **params).occupied)
+    assert 0 <= w.band[0] <= w.band[1] < nz
+    k = min(w.band[0] + 1, w.band[1])
+    if w.flyable[k].any():
+        p = deploy3d(w, 1, np.random.default_rng(0))
+        v = np.floor(w.to_voxel_coords(p)).astype(int)[0]
+        assert w.flyable[v[2], v[1], v[0]]

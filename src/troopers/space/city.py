@@ -172,7 +172,10 @@ def city(seed: int, nx: int = 400, ny: int = 400, nz: int = 60, resolution: floa
     courtyard = _number("courtyard", p["courtyard"], 0.0, 1.0)
     arcade = _number("arcade", p["arcade"], 0.0, 1.0)
     skywalk = _number("skywalk", p["skywalk"], 0.0, 1.0)
-    floor_m = _number("floor_m", p["floor_m"], 0.0, top_m)
+    floor_m = _number("floor_m", p["floor_m"], 0.0, 1e4)
+    if floor_m >= top_m - res:
+        raise ScenarioError(f"city parameter floor_m = {cut(p['floor_m'])} m leaves no layer to fly in below the "
+                            f"scene's top (nz * resolution = {top_m:g} m); lower floor_m or raise nz")
     if p["ceiling_m"] is None:
         ceiling_m = min(_CEILING_M, top_m)
         if ceiling_m <= floor_m:
@@ -205,9 +208,9 @@ def city(seed: int, nx: int = 400, ny: int = 400, nz: int = 60, resolution: floa
                     top[ly0:ly1, lx0:lx1] = h
                     bottom[ly0:ly1, lx0:lx1] = 1
                     lots_here.append((lx0, lx1, ly0, ly1, h))
-            if rng.random() < arcade:  # a passage through the bottoms of the block, street to street
+            if rng.random() < arcade and min(x1 - x0, y1 - y0) >= 3:  # a passage through the block's bottoms
                 ah = vox(rng.uniform(*arcade_m))
-                aw = min(vox(rng.uniform(*arcade_m)), max(1, min(x1 - x0, y1 - y0) - 2))
+                aw = min(vox(rng.uniform(*arcade_m)), min(x1 - x0, y1 - y0) - 2)
                 if rng.random() < 0.5:  # along x
                     c = int(rng.integers(y0 + 1, y1 - aw))
                     strip = (slice(c, c + aw), slice(x0, x1))
@@ -229,7 +232,7 @@ def city(seed: int, nx: int = 400, ny: int = 400, nz: int = 60, resolution: floa
             other = buildings.get((bj + dj, bi + di))
             if other is None or rng.random() >= skywalk:
                 continue
-            width = vox(rng.uniform(*_SKYWALK_WIDTH_M))
+            width = min(vox(rng.uniform(*_SKYWALK_WIDTH_M)), ys[bj][1] - ys[bj][0] if di else xs[bi][1] - xs[bi][0])
             if di:  # across the street between x-blocks: along x, at some y
                 s0, s1 = xs[bi][1], xs[bi + 1][0]
                 y = int(rng.integers(ys[bj][0], ys[bj][1] - width + 1))
