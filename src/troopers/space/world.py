@@ -229,9 +229,14 @@ def reachable_flyable(world: VoxelWorld, starts_voxel_idx: np.ndarray) -> np.nda
         if not fly[k, j, i]:
             raise StartPositionError(f"start voxel (x={i}, y={j}, z={k}) of scene {world.name!r} is not flyable "
                                      f"({'inside a building' if world.occupied[k, j, i] else 'outside the flight band'})")
-    labels, _ = ndimage.label(fly)  # 6-connectivity: the default structure
-    keep = np.unique(labels[idx[:, 2], idx[:, 1], idx[:, 0]])
-    return np.isin(labels, keep[keep > 0])
+    k_lo, k_hi = world.band  # (nothing outside the band is flyable: label the band's layers only)
+    labels, _ = ndimage.label(fly[k_lo : k_hi + 1])  # 6-connectivity: the default structure
+    keep = np.unique(labels[idx[:, 2] - k_lo, idx[:, 1], idx[:, 0]])
+    out = np.zeros(world.shape, dtype=np.bool_)
+    band = out[k_lo : k_hi + 1]
+    for label in keep:
+        band |= labels == label
+    return out
 
 
 def default_start(world: VoxelWorld, clearance: float = 2.0) -> tuple[float, float, float]:
