@@ -63,14 +63,22 @@ def _help_defaults() -> dict[str, str]:
 _DEFAULT = _help_defaults()
 
 
-def _parse_point(text: str) -> tuple[float, float]:
+def _parse_point(text: str) -> tuple[float, ...]:
     try:
-        x, y = (float(v) for v in text.split(","))
+        point = tuple(float(v) for v in text.split(","))
     except ValueError:
-        raise _UsageError(f"--start {text!r}: expected X,Y in metres, e.g. --start 1.0,2.5") from None
-    if not (math.isfinite(x) and math.isfinite(y)):
+        point = ()
+    if len(point) not in (2, 3):
+        raise _UsageError(f"--start {text!r}: expected X,Y in metres (X,Y,Z in a 3-D scene), e.g. --start 1.0,2.5")
+    if not all(math.isfinite(v) for v in point):
         raise _UsageError(f"--start {text!r}: coordinates must be finite numbers")
-    return x, y
+    return point
+
+
+def _is_scene(spec: str) -> bool:
+    from .space.voxel_file import is_scene_spec
+
+    return is_scene_spec(spec)
 
 
 def _parse_loss(text: str) -> tuple[int, float]:
@@ -121,8 +129,7 @@ def _run_with_progress(sim, sc: Scenario, show: bool, on_step=None) -> Result:
             if on_step is not None:
                 on_step(s)
             if s.steps % 20 == 0:
-                bar.update(task, completed=s.t,
-                           info=f"t = {s.t:.0f} s, {100 * s.n_explored / s._n_reach_free:.1f} % explored")
+                bar.update(task, completed=s.t, info=f"t = {s.t:.0f} s, {100 * s.explored_fraction:.1f} % explored")
 
         result = sim.run(seed=sc.seed, on_step=tick)
         bar.update(task, completed=sc.t_max, info=f"{result.termination} at t = {result.sim_time:g} s")  # full, also when early
@@ -235,7 +242,7 @@ def run(
     robots: Annotated[Optional[int], typer.Option(help="Team size.", show_default=_DEFAULT["robots"])] = None,
     start: Annotated[Optional[list[str]], typer.Option(help="X,Y in metres; once: the team deploys around it; repeated: one per robot. With --map: the map's most open point.", show_default=_DEFAULT["start"])] = None,
     sensor_range: Annotated[Optional[float], typer.Option(help="Sensor radius (m).", show_default=_DEFAULT["sensor_range"])] = None,
-    sensor: Annotated[Optional[str], typer.Option(help="omni (all around, the paper's) or cone:DEGREES (a field of view about the heading).", show_default="omni")] = None,
+    sensor: Annotated[Optional[str], typer.Option(help="omni (all around, the paper's) or cone:DEGREES (a field of view about the heading); in a 3-D scene cone:HxV (vertical default 60).", show_default="omni")] = None,
     kinematics: Annotated[Optional[str], typer.Option(help="holonomic (moves any way, the paper's) or unicycle (moves along its heading; turns at --turn-rate).", rich_help_panel="Team", show_default=_DEFAULT["kinematics"])] = None,
     turn_rate: Annotated[Optional[float], typer.Option(help="Most a robot turns (degrees/s).", rich_help_panel="Team", show_default=_DEFAULT["turn_rate"])] = None,
     dt: Annotated[Optional[float], typer.Option(help="Time step (s).", show_default=_DEFAULT["dt"])] = None,
@@ -287,12 +294,21 @@ def run(
     losses = tuple(_parse_loss(v) for v in lose) if lose else None
     if plugin:
         base = base.replace(plugins=base.plugins + tuple(_plugin_path(p) for p in plugin))
+    if map is not None and sensor_range is None and scenario is None and _is_scene(map):
+        from .space.scenarios import SENSOR_RANGE_3D
+
+        sensor_range = SENSOR_RANGE_3D  # the plane's 2 m would take a MAV an age to map a city
     sc = base.replace(map=map, map_resolution=resolution, strategy=strategy, robots=robots,
                       starts=starts, sensor_range=sensor_range, dt=dt, t_max=t_max, seed=seed,
                       params=tuple(sorted(params.items())), comm_range=comm_range, v_max=v_max,
                       stall_time=stall_time, stall_distance=stall_distance, losses=losses,
                       link_loss=link_loss, walls_block_links=walls_block_links, sensor=sensor,
                       kinematics=kinematics, turn_rate=turn_rate)
+    if sc.is_3d:
+        for flag, given in (("--html", html), ("--record", record), ("--rerun", rerun)):
+            if given:
+                raise _UsageError(f"{flag}: not for 3-D scenes yet (they write map.png, map3d.png, coverage.png "
+                                  "and, with --animate, animation.gif)")
     frames = _frame_recorder(animate, html)
     extras: list[Any] = ([_Animation(frames)] if animate else []) + ([_ReplayPage(frames)] if html else [])
     for path, kind in ((record, "mcap"), (rerun, "rerun")):
@@ -415,6 +431,10 @@ def _run_and_write(sim: Any, sc: Scenario, out_dir: Path, extras: list[Any], fig
                     if not quiet:
                         _err.print("note: matplotlib is not installed, no figures written (pip install 'troopers[viz]')", soft_wrap=True,
                                    markup=False, highlight=False)
+                elif result.summary.get("dimension") == 3:
+                    from .viz.space import save_space_figures
+
+                    save_space_figures(result, tmp)
                 else:
                     from .viz import save_figures
 

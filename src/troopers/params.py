@@ -8,36 +8,51 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass, fields
+from typing import Any
 
 from .errors import ScenarioError
 
-__all__ = ["SimConfig", "FieldParams", "R_LEAD", "KINEMATICS", "parse_sensor", "sensor_spec"]
+__all__ = ["SimConfig", "FieldParams", "R_LEAD", "KINEMATICS", "V_FOV_DEFAULT", "parse_sensor", "sensor_spec"]
 
 R_LEAD = 6.0  # m: the leader detection radius r_lead of section III-C (the paper gives no value)
 KINEMATICS = ("holonomic", "unicycle")
 
 
-def parse_sensor(text: str) -> float:
-    """The field of view [degrees] of a sensor spec: ``omni`` (360) or ``cone:DEGREES``.
+V_FOV_DEFAULT = 60.0  # degrees: a MAV cone's vertical field of view when a spec gives only the horizontal one
 
-    >>> parse_sensor("omni"), parse_sensor("cone:90")
-    (360.0, 90.0)
+
+def parse_sensor(text: str, vertical: bool = False) -> Any:
+    """The field of view [degrees] of a sensor spec: ``omni`` (360) or ``cone:DEGREES``; with
+    ``vertical`` (a MAV's sensor in 3-D), ``(horizontal, vertical)`` from ``omni`` (360, 180),
+    ``cone:H`` (H, :data:`V_FOV_DEFAULT`) or ``cone:HxV``.
+
+    >>> parse_sensor("omni"), parse_sensor("cone:90"), parse_sensor("cone:90x45", vertical=True)
+    (360.0, 90.0, (90.0, 45.0))
     """
-    usage = "expected omni or cone:DEGREES with 0 < DEGREES <= 360, e.g. cone:90"
+    usage = ("expected omni, cone:H or cone:HxV (degrees: 0 < H <= 360, 0 < V <= 180), e.g. cone:90x60" if vertical
+             else "expected omni or cone:DEGREES with 0 < DEGREES <= 360, e.g. cone:90")
     if not isinstance(text, str):
         raise ScenarioError(f"sensor = {text!r}: {usage}")
     kind, _, angle = text.strip().partition(":")
     if kind == "omni" and not angle:
-        return 360.0
-    if kind == "cone":
+        return (360.0, 180.0) if vertical else 360.0
+    if kind != "cone":
+        raise ScenarioError(f"sensor = {text!r}: unknown sensor; {usage}")
+    h_text, x, v_text = angle.partition("x")
+    if x and not vertical:
+        raise ScenarioError(f"sensor = {text!r}: a vertical field of view is for 3-D scenes only; {usage}")
+    angles = []
+    for part, top in ((h_text, 360.0), *(((v_text, 180.0),) if x else ())):
         try:
-            fov = float(angle)
+            fov = float(part)
         except ValueError:
-            raise ScenarioError(f"sensor = {text!r}: the angle {angle!r} is not a number; {usage}") from None
-        if 0.0 < fov <= 360.0:
-            return fov
-        raise ScenarioError(f"sensor = {text!r}: the angle must be in (0, 360] degrees; {usage}")
-    raise ScenarioError(f"sensor = {text!r}: unknown sensor; {usage}")
+            raise ScenarioError(f"sensor = {text!r}: the angle {part!r} is not a number; {usage}") from None
+        if not 0.0 < fov <= top:
+            raise ScenarioError(f"sensor = {text!r}: the angle must be in (0, {top:g}] degrees; {usage}")
+        angles.append(fov)
+    if not vertical:
+        return angles[0]
+    return angles[0], angles[1] if x else V_FOV_DEFAULT
 
 
 def sensor_spec(fov: float) -> str:

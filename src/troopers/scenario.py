@@ -45,7 +45,7 @@ import math
 import tomllib
 from dataclasses import dataclass, field
 from pathlib import Path
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
 import numpy as np
 from scipy import ndimage
@@ -57,7 +57,11 @@ from .metrics import Result
 from .params import parse_sensor
 from .policies import load_plugin, make_policy, strategy_names
 from .sim import SimConfig, Simulation
+from .space.scenarios import build_space_simulation, check_space_scenario, is_space_scenario
 from .team import Deployment
+
+if TYPE_CHECKING:
+    from .space.sim import SpaceSimulation
 
 __all__ = ["Scenario", "DEFAULT_SCENARIO", "SCENARIOS_DIR", "builtin_scenarios", "load_scenario", "parse_scenario",
            "read_toml", "build_simulation", "run_scenario", "auto_start", "scenario_to_dict", "scenario_from_dict", "read_manifest",
@@ -130,7 +134,9 @@ class Scenario:
                 f"{where}team.starts has {len(self.starts)} points for {self.robots} robots: "
                 "give one point (the team deploys around it) or one per robot"
             )
-        for p in self.starts:
+        if self.is_3d:
+            check_space_scenario(self, where)
+        for p in () if self.is_3d else self.starts:
             if len(p) != 2 or not all(isinstance(v, (int, float)) and math.isfinite(v) for v in p):
                 raise ScenarioError(f"{where}team.start = {cut(list(p))}: must be two numbers [x, y] (metres)")
         if self.map_resolution is not None and not self.map_resolution > 0:
@@ -144,11 +150,17 @@ class Scenario:
             prefix = "team." if key in _TEAM else ""
             raise ScenarioError(f"{where}{prefix}{exc}") from None
 
+    @property
+    def is_3d(self) -> bool:
+        """Whether the map names a voxel scene: a MAV run (:mod:`troopers.space.scenarios`)."""
+        return is_space_scenario(self)
+
     def sim_config(self) -> SimConfig:
+        fov = parse_sensor(self.sensor, vertical=True)[0] if self.is_3d else parse_sensor(self.sensor)
         return SimConfig(sensor_range=self.sensor_range, dt=self.dt, t_max=self.t_max, v_max=self.v_max,
                          stall_time=self.stall_time, stall_distance=self.stall_distance,
                          comm_range=self.comm_range, losses=self.losses, link_loss=self.link_loss,
-                         walls_block_links=self.walls_block_links, sensor_fov=parse_sensor(self.sensor),
+                         walls_block_links=self.walls_block_links, sensor_fov=fov,
                          kinematics=self.kinematics, turn_rate=self.turn_rate)
 
     def replace(self, **changes: Any) -> "Scenario":
@@ -283,7 +295,8 @@ def parse_scenario(data: dict, where: str, base_dir: Path | None = None) -> Scen
         scenario = Scenario(source=where, **kw)
     except TypeError as exc:
         raise ScenarioError(f"{where}: {exc}") from None
-    make_policy(scenario.strategy, **dict(scenario.params))  # reject unknown strategy parameters now
+    if not scenario.is_3d:  # (a 3-D scenario's strategy was checked as it was built)
+        make_policy(scenario.strategy, **dict(scenario.params))  # reject unknown strategy parameters now
     return scenario
 
 
@@ -299,13 +312,16 @@ def auto_start(grid: Grid) -> tuple[float, float]:
     return grid.cell_center(int(r), int(c))
 
 
-def build_simulation(scenario: Scenario) -> Simulation:
-    """Load the map, build the policy and the simulator for ``scenario`` (validates everything)."""
+def build_simulation(scenario: Scenario) -> "Simulation | SpaceSimulation":
+    """Load the map, build the policy and the simulator for ``scenario`` (validates everything);
+    a voxel scene's: the MAV simulation (:func:`troopers.space.scenarios.build_space_simulation`)."""
     if not isinstance(scenario, Scenario):
         raise ScenarioError(f"expected a troopers.Scenario, got {type(scenario).__name__} {cut(scenario)}; "
                             "read a scenario file with load_scenario(path)")
     for plugin in scenario.plugins:  # in a worker process, a scenario arrives without its plugins loaded
         load_plugin(plugin)
+    if scenario.is_3d:
+        return build_space_simulation(scenario)
     try:
         grid = load_map(scenario.map, resolution=scenario.map_resolution)
     except MapFormatError as exc:

@@ -130,6 +130,11 @@ class Simulation:
         return self._wp_end - self._wp_next
 
     @property
+    def explored_fraction(self) -> float:
+        """The explored fraction of the free cells reachable from the starts, now."""
+        return self.n_explored / self._n_reach_free
+
+    @property
     def xy_world(self) -> np.ndarray:
         """Robot positions in world metres."""
         return self.grid.to_world(self.xy)

@@ -1,0 +1,88 @@
+"""A :class:`~troopers.scenario.Scenario` whose map is a voxel scene: a MAV run in 3-D.
+
+The scenario file and the command line are those of the plane; a map that names a 3-D scene
+(``gen:city:SEED[:key=value...]`` or a voxel file, :func:`~troopers.space.voxel_file.is_scene_spec`)
+makes the run a :class:`~troopers.space.sim.SpaceSimulation`. What changes:
+
+- ``team.sensor``: ``omni`` (all around: 360 x 180 degrees), ``cone:H`` (H degrees across, the
+  vertical field :data:`~troopers.params.V_FOV_DEFAULT`) or ``cone:HxV``;
+- ``team.start`` / ``team.starts``: points ``[x, y, z]`` in metres, or ``[x, y]`` at the default
+  altitude (one voxel above the flight band's floor); none: the scene's default start
+  (:func:`~troopers.space.world.default_start`);
+- ``team.kinematics`` must be ``holonomic`` (MAVs are points), ``team.turn_rate`` limits the yaw and
+  the pitch, and ``strategy.name`` is one of the 3-D strategies (``leader``, ``field``,
+  ``nearest``), with their parameters.
+"""
+
+from __future__ import annotations
+
+import math
+from typing import TYPE_CHECKING
+
+import numpy as np
+
+from ..errors import MapFormatError, ScenarioError, cut
+from ..params import parse_sensor
+from .strategies import STRATEGIES, make_strategy
+from .voxel_file import is_scene_spec, load_scene
+
+if TYPE_CHECKING:
+    from ..scenario import Scenario
+    from .sim import SpaceSimulation
+
+__all__ = ["is_space_scenario", "check_space_scenario", "build_space_simulation", "SENSOR_RANGE_3D"]
+
+SENSOR_RANGE_3D = 10.0  # m: the command line's sensor range for a 3-D scene when none is given
+
+
+def is_space_scenario(scenario: "Scenario") -> bool:
+    """Whether ``scenario`` runs in 3-D (its map names a voxel scene)."""
+    return isinstance(scenario.map, str) and is_scene_spec(scenario.map)
+
+
+def check_space_scenario(scenario: "Scenario", where: str = "") -> None:
+    """Check what a 3-D run needs of ``scenario`` without loading the scene; errors name the key."""
+    if scenario.kinematics != "holonomic":
+        raise ScenarioError(f"{where}team.kinematics = {cut(scenario.kinematics)}: MAVs in 3-D are holonomic "
+                            "points; leave it out (or holonomic)")
+    if not math.isfinite(scenario.turn_rate):
+        raise ScenarioError(f"{where}team.turn_rate = {scenario.turn_rate!r}: must be finite in 3-D (degrees/s)")
+    try:
+        parse_sensor(scenario.sensor, vertical=True)
+    except ScenarioError as exc:
+        raise ScenarioError(f"{where}team.{exc}") from None
+    if scenario.strategy not in STRATEGIES:
+        raise ScenarioError(f"{where}strategy.name = {cut(scenario.strategy)}: not a 3-D strategy; choose one of "
+                            f"{', '.join(STRATEGIES)}")
+    try:
+        make_strategy(scenario.strategy, **dict(scenario.params))
+    except ScenarioError as exc:
+        raise ScenarioError(f"{where}{exc}") from None
+    for p in scenario.starts:
+        if len(p) not in (2, 3) or not all(isinstance(v, (int, float)) and math.isfinite(v) for v in p):
+            raise ScenarioError(f"{where}team.start = {cut(list(p))}: must be [x, y, z] or [x, y] (metres)")
+
+
+def build_space_simulation(scenario: "Scenario") -> "SpaceSimulation":
+    """Load the scene and build the MAV simulation of ``scenario``."""
+    from .sim import SpaceSimulation
+    from .world import default_start
+
+    where = f"{scenario.source}: " if scenario.source else ""
+    check_space_scenario(scenario, where)
+    try:
+        world = load_scene(scenario.map)
+    except MapFormatError as exc:
+        if not where:
+            raise
+        raise MapFormatError(f"{where}map.source: {exc}") from None
+    altitude = default_start(world)[2]
+    points = np.array([(*p, altitude)[:3] for p in scenario.starts], dtype=np.float64).reshape(-1, 3)
+    single = len(points) == 1 and scenario.robots > 1
+    sim = SpaceSimulation(world, scenario.robots, scenario.strategy, scenario.sim_config(),
+                          sensor=parse_sensor(scenario.sensor, vertical=True),
+                          starts=None if single or len(points) == 0 else points,
+                          start=tuple(points[0]) if single else None, spread=scenario.spread,
+                          yaw_rate_deg=scenario.turn_rate, strategy_params=dict(scenario.params))
+    sim.scenario = scenario
+    return sim
