@@ -1,0 +1,60 @@
+"""3-D runs from the command line and from scenario files, and their clear errors."""
+
+from __future__ import annotations
+
+import json
+
+import numpy as np
+import pytest
+
+from troopers.cli import main
+from troopers.errors import ScenarioError
+from troopers.scenario import Scenario, build_simulation, load_scenario
+from troopers.space import city, save_voxels
+from troopers.space.sim import SpaceSimulation
+
+SMALL = "gen:city:2:nx=40:ny=40:nz=12"
+
+
+def test_a_city_runs_from_the_command_line_and_writes_its_files(tmp_path):
+    out = tmp_path / "run"
+    assert main(["run", "--map", SMALL, "--robots", "3", "--sensor", "cone:90", "--t-max", "8", "--out", str(out),
+                 "--no-figures", "--quiet"]) == 0
+    summary = json.loads((out / "summary.json").read_text())
+    assert summary["dimension"] == 3 and summary["robots"] == 3 and summary["sensor_fov_deg"] == [90.0, 60.0]
+    assert summary["sensor_range"] == 10.0  # the 3-D default when none is given
+    header = (out / "trajectories.csv").read_text().splitlines()[0]
+    assert header == "t,robot,x,y,z,yaw_deg,pitch_deg,role,team"
+    assert (out / "coverage.csv").exists()
+
+
+def test_a_scenario_file_names_a_voxel_file_relative_to_itself(tmp_path):
+    save_voxels(city(5, nx=40, ny=40, nz=12), tmp_path / "town.npz")
+    (tmp_path / "s.toml").write_text('t_max = 5.0\n[map]\nsource = "town.npz"\n[team]\nrobots = 2\nstart = [2.0, 2.0]\n'
+                                     'sensor_range = 6.0\nsensor = "cone:120x45"\n[strategy]\nname = "nearest"\n')
+    sc = load_scenario(tmp_path / "s.toml")
+    assert sc.is_3d
+    sim = build_simulation(sc)
+    assert isinstance(sim, SpaceSimulation) and (sim.h_fov, sim.v_fov) == (120.0, 45.0)
+    r = sim.run(seed=sc.seed)
+    start = r.trajectories[0]
+    assert np.all(np.hypot(start[:, 0] - 2.0, start[:, 1] - 2.0) <= sim.spread + 1e-9)  # around [x, y] ...
+    assert np.allclose(start[:, 2], start[0, 2], atol=sim.spread)  # ... at the default altitude
+
+
+@pytest.mark.parametrize("change, says", [
+    (dict(kinematics="unicycle"), "holonomic"), (dict(strategy="utility"), "not a 3-D strategy"),
+    (dict(sensor="cone:90x0"), "team.sensor"), (dict(starts=((1.0, 2.0, 3.0, 4.0),)), "team.start"),
+    (dict(params=(("r_lead", -1.0),)), "r_lead")])
+def test_what_a_3d_scenario_cannot_take_is_named(change, says):
+    with pytest.raises(ScenarioError, match=says):
+        Scenario(map=SMALL, **change)
+
+
+@pytest.mark.parametrize("args, says", [(["--map", "gen:city:1:nx=3"], "nx"), (["--map", SMALL, "--html"], "--html"),
+                                        (["--map", SMALL, "--start", "1,1,500"], "outside the scene"),
+                                        (["--map", "paper-fig3", "--start", "1,1,1"], "two numbers")])
+def test_bad_3d_input_exits_2_with_nothing_written(tmp_path, capsys, args, says):
+    assert main(["run", *args, "--t-max", "1", "--out", str(tmp_path / "r"), "--quiet"]) == 2
+    assert says in capsys.readouterr().err
+    assert not (tmp_path / "r").exists()
