@@ -6,9 +6,9 @@ visibility for each robot"). A MAV at ``p`` (voxel coordinates) with yaw ``psi``
 
 * *range*: the centre ``c`` of ``v`` lies within ``radius`` voxels of ``p``;
 * *cone*: with ``d = c - p``, the horizontal angle between ``(d_x, d_y)`` and the heading
-  ``(cos psi, sin psi)``, ``atan2(|cross|, dot)`` as the planar cone sensor computes it
-  (:func:`troopers.sensing.in_cone`), is at most ``h_half``, and the elevation
-  ``atan2(d_z, |(d_x, d_y)|)`` differs from ``theta`` by at most ``v_half``. So the field of
+  ``(cos psi, sin psi)`` (the planar cone sensor's angle, :func:`troopers.sensing.in_cone`) is at
+  most ``h_half``, and the elevation ``atan2(d_z, |(d_x, d_y)|)`` differs from ``theta`` by at
+  most ``v_half`` (both compared through sines and cosines of the bounds, :func:`in_view`). So the field of
   view is a *pan-tilt frustum* of angular half-widths ``h_half`` (in azimuth, about the vertical)
   and ``v_half`` (in elevation); ``h_half >= pi`` is omnidirectional horizontally, and
   ``v_half >= pi / 2 + |theta|`` covers every elevation. A centre straight above or below ``p``
@@ -38,6 +38,12 @@ sphere row by row, by the horizontal sector's extreme points and by the vertical
 elevation band), skips at once every voxel that robot has sensed before (its own bits) and
 tests the rest exactly as :func:`visible_voxels_oracle` does. A step's cost thus follows the
 sensed volume (the box, and the voxels of the cone not yet sensed), never the scene's size.
+
+References
+----------
+A. Renzaglia and A. Martinelli, "Potential field based approach for coordinate exploration with a
+multi-robot team", IEEE SSRR 2010, section V.
+J. Amanatides and A. Woo, "A fast voxel traversal algorithm for ray tracing", Eurographics 1987.
 """
 
 from __future__ import annotations
@@ -48,7 +54,7 @@ import numpy as np
 from numba import njit
 
 __all__ = ["sense3d", "scan_counts3d", "scan_capacity", "own_bits3d", "visible_voxels_oracle", "traced_voxels3d",
-           "sight3", "in_view", "cone_box", "FACE_INSET", "EPS_MOVE"]
+           "sight3", "in_view", "cone_params", "cone_box", "FACE_INSET", "EPS_MOVE"]
 
 FACE_INSET = 0.05  # voxels: how far inside a face the sensor aims at it (no grazing hits)
 EPS_MOVE = 1e-9  # voxels: edge and corner tolerance of the traversal (as motion uses)
@@ -148,18 +154,54 @@ def sight3(truth: np.ndarray, x0: float, y0: float, z0: float, x1: float, y1: fl
 
 
 @njit(cache=True)
-def in_view(dx: float, dy: float, dz: float, r2: float, hx: float, hy: float, pitch: float, h_half: float,
-            v_half: float) -> bool:
+def cone_params(yaw: float, pitch: float, h_half: float, v_half: float) -> tuple[float, float, float, float, float,
+                                                                                  float, float, float, float]:
+    """The constants of one pose's cone test (:func:`in_view`): the heading ``(hx, hy)``, the
+    cosine and sine of ``h_half`` (``cos = 2`` marks an omnidirectional sector), and the
+    cosine and sine of the elevation band's bounds ``pitch -+ v_half`` (``cos = 2``: no bound
+    on that side; ``cos = 3``: no elevation passes)."""
+    hx = math.cos(yaw)
+    hy = math.sin(yaw)
+    if h_half >= math.pi:
+        ch, sh = 2.0, 0.0
+    else:
+        ch, sh = math.cos(h_half), math.sin(h_half)
+    e_lo = pitch - v_half
+    e_hi = pitch + v_half
+    if e_lo > 0.5 * math.pi or e_hi < -0.5 * math.pi:
+        return hx, hy, ch, sh, 3.0, 0.0, 3.0, 0.0, 0.0
+    cl, sl = (2.0, 0.0) if e_lo <= -0.5 * math.pi else (math.cos(e_lo), math.sin(e_lo))
+    cu, su = (2.0, 0.0) if e_hi >= 0.5 * math.pi else (math.cos(e_hi), math.sin(e_hi))
+    return hx, hy, ch, sh, cl, sl, cu, su, h_half
+
+
+@njit(cache=True, inline="always")
+def in_view(dx: float, dy: float, dz: float, r2: float, cp: tuple[float, float, float, float, float, float, float,
+                                                                    float, float]) -> bool:
     """Whether the offset ``(dx, dy, dz)`` (voxels) is in range (``r2``: the squared radius) and in
-    the cone of heading ``(hx, hy) = (cos yaw, sin yaw)``, ``pitch`` and half-widths ``h_half``,
-    ``v_half`` (the module's model)."""
+    the cone of the constants ``cp`` (:func:`cone_params`; the module's model). The angles are
+    compared through their sines and cosines, which is exact up to rounding: the horizontal
+    angle ``a`` between ``(dx, dy)`` and the heading is at most ``h_half`` when
+    ``sin(h_half - a) >= 0`` (and, for ``h_half`` below 90 degrees, the offset points forward),
+    the elevation ``e`` is within ``[e_lo, e_hi]`` when ``sin(e - e_lo) >= 0`` and
+    ``sin(e_hi - e) >= 0``, each written with the offsets instead of the angles."""
     if dx * dx + dy * dy + dz * dz > r2:
         return False
-    hd = math.sqrt(dx * dx + dy * dy)
-    if h_half < math.pi and hd > 0.0:
-        if math.atan2(abs(hx * dy - hy * dx), hx * dx + hy * dy) > h_half:
+    hx, hy, ch, sh, cl, sl, cu, su, h_half = cp
+    if cl == 3.0:
+        return False
+    dot = hx * dx + hy * dy
+    if ch != 2.0 and (dx != 0.0 or dy != 0.0):
+        if sh * dot - ch * abs(hx * dy - hy * dx) < 0.0:
             return False
-    return abs(math.atan2(dz, hd) - pitch) <= v_half
+        if h_half < 0.5 * math.pi and dot <= 0.0:
+            return False
+    hd = math.sqrt(dx * dx + dy * dy)
+    if cl != 2.0 and dz * cl - hd * sl < 0.0:
+        return False
+    if cu != 2.0 and hd * su - dz * cu < 0.0:
+        return False
+    return True
 
 
 @njit(cache=True)
@@ -274,8 +316,7 @@ def _sense3_impl(truth: np.ndarray, belief: np.ndarray, seen: np.ndarray, reach:
         if truth[cz, cy, cx] != 0:
             continue
         th = pitch[r]
-        hx = math.cos(yaw[r])
-        hy = math.sin(yaw[r])
+        cp = cone_params(yaw[r], th, h_half, v_half)
         i0, i1, j0, j1, k0, k1 = cone_box(x, y, z, radius, yaw[r], th, h_half, v_half, nz, ny, nx)
         for k in range(k0, k1 + 1):
             dz = k + 0.5 - z
@@ -294,7 +335,7 @@ def _sense3_impl(truth: np.ndarray, belief: np.ndarray, seen: np.ndarray, reach:
                     if (bits[f >> 3] >> (f & 7)) & 1:
                         continue
                     dx = i + 0.5 - x
-                    if not in_view(dx, dy, dz, r2, hx, hy, th, h_half, v_half):
+                    if not in_view(dx, dy, dz, r2, cp):
                         continue
                     acc[4] += 1
                     if truth[k, j, i] == 0:
@@ -435,8 +476,7 @@ def traced_voxels3d(truth: np.ndarray, x: float, y: float, z: float, yaw: float,
     own = (cz * ny + cy) * nx + cx
     free = truth[cz, cy, cx] == 0
     i0, i1, j0, j1, k0, k1 = cone_box(x, y, z, radius, yaw, pitch, h_half, v_half, nz, ny, nx)
-    hx = math.cos(yaw)
-    hy = math.sin(yaw)
+    cp = cone_params(yaw, pitch, h_half, v_half)
     r2 = radius * radius
     n = 0
     placed = False
@@ -449,7 +489,7 @@ def traced_voxels3d(truth: np.ndarray, x: float, y: float, z: float, yaw: float,
                     placed = True
                 elif not free or not (i0 <= i <= i1 and j0 <= j <= j1 and k0 <= k <= k1):
                     ok = False
-                elif not in_view(i + 0.5 - x, j + 0.5 - y, k + 0.5 - z, r2, hx, hy, pitch, h_half, v_half):
+                elif not in_view(i + 0.5 - x, j + 0.5 - y, k + 0.5 - z, r2, cp):
                     ok = False
                 elif truth[k, j, i] == 0:
                     ok = sight3(truth, x, y, z, i + 0.5, j + 0.5, k + 0.5)
@@ -477,12 +517,11 @@ def _oracle_mask(truth: np.ndarray, x: float, y: float, z: float, yaw: float, pi
     out[cz, cy, cx] = True
     if truth[cz, cy, cx] != 0:
         return
-    hx = math.cos(yaw)
-    hy = math.sin(yaw)
+    cp = cone_params(yaw, pitch, h_half, v_half)
     for k in range(nz):
         for j in range(ny):
             for i in range(nx):
-                if not in_view(i + 0.5 - x, j + 0.5 - y, k + 0.5 - z, radius * radius, hx, hy, pitch, h_half, v_half):
+                if not in_view(i + 0.5 - x, j + 0.5 - y, k + 0.5 - z, radius * radius, cp):
                     continue
                 if truth[k, j, i] == 0:
                     if sight3(truth, x, y, z, i + 0.5, j + 0.5, k + 0.5):
