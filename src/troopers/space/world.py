@@ -15,6 +15,7 @@ scene counts as occupied, as in the planar code.
 from __future__ import annotations
 
 import math
+import numbers
 from dataclasses import dataclass, field
 from functools import cached_property
 
@@ -38,7 +39,9 @@ class VoxelWorld:
     Parameters
     ----------
     occupied
-        ``bool [z, y, x]``, True where a voxel is solid; at least 2 voxels along each axis.
+        ``bool [z, y, x]``, True where a voxel is solid; at least 2 voxels along each axis (kept
+        C-contiguous; do not modify it afterwards: :attr:`flyable` and :attr:`truth` are
+        computed once).
     resolution
         Voxel edge in metres (finite, > 0).
     name
@@ -296,7 +299,7 @@ def deploy3d(world: VoxelWorld, n: int, rng: np.random.Generator,
     """
     if isinstance(n, bool) or not isinstance(n, (int, np.integer)) or n < 1:
         raise StartPositionError(f"number of MAVs = {cut(n)}: must be an integer >= 1")
-    if not (isinstance(spread, (int, float)) and math.isfinite(spread) and spread > 0):
+    if isinstance(spread, bool) or not (isinstance(spread, numbers.Real) and math.isfinite(spread) and spread > 0):
         raise StartPositionError(f"start spread = {cut(spread)}: must be > 0 (metres)")
     if near is None:
         near = default_start(world)
