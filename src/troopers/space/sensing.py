@@ -360,20 +360,22 @@ def _check_arrays(truth: np.ndarray, belief: np.ndarray, seen: np.ndarray, reach
                   radius: float, new_cells: np.ndarray) -> None:
     """Refuse arrays the compiled scan would index out of bounds (it does not check)."""
     shape = truth.shape
-    for name, a in (("belief", belief), ("seen", seen), ("reach", reach)):
-        if a.shape != shape:
-            raise ValueError(f"{name} has shape {a.shape}, truth {shape}: they must match")
-    if len(robots) == 0:
+    if belief.shape != shape or seen.shape != shape or reach.shape != shape:
+        for name, a in (("belief", belief), ("seen", seen), ("reach", reach)):
+            if a.shape != shape:
+                raise ValueError(f"{name} has shape {a.shape}, truth {shape}: they must match")
+    m = len(robots)
+    if m == 0:
         return
-    n = int(np.prod(shape))
-    hi = int(robots.max())
-    if int(robots.min()) < 0 or hi >= min(len(pos), len(yaw), len(pitch), len(own_bits), len(own_count)):
-        raise ValueError(f"robot indices {robots.min()}..{hi} out of range of pos, yaw, pitch, own_bits or own_count")
+    n = truth.size
+    lo, hi = (int(robots[0]), int(robots[0])) if m == 1 else (int(robots.min()), int(robots.max()))
+    if lo < 0 or hi >= min(len(pos), len(yaw), len(pitch), len(own_bits), len(own_count)):
+        raise ValueError(f"robot indices {lo}..{hi} out of range of pos, yaw, pitch, own_bits or own_count")
     if own_bits.ndim != 2 or own_bits.shape[1] < n // 8 + 1:
         raise ValueError(f"own_bits must be uint8 [robot, {n // 8 + 1}] (own_bits3d), got shape {own_bits.shape}")
     if pos.ndim != 2 or pos.shape[1] != 3:
         raise ValueError(f"pos must be [robot, 3], got shape {pos.shape}")
-    need = len(robots) * scan_capacity(radius, shape)
+    need = m * scan_capacity(radius, shape)
     if len(new_cells) < need:
         raise ValueError(f"new_cells holds {len(new_cells)} entries; {len(robots)} scans of radius {radius:g} "
                          f"need {need} (scan_capacity per robot)")
@@ -453,7 +455,8 @@ def scan_counts3d(truth: np.ndarray, belief: np.ndarray, seen: np.ndarray, reach
 def scan_capacity(radius: float, shape: tuple[int, int, int]) -> int:
     """Room one robot's scan needs in ``new_cells`` (its cone box, at most the scene)."""
     side = 2 * int(math.ceil(radius)) + 3
-    return int(min(side**3, int(np.prod(shape))))
+    nz, ny, nx = shape
+    return min(side**3, int(nz) * int(ny) * int(nx))
 
 
 def own_bits3d(n_robots: int, shape: tuple[int, int, int]) -> np.ndarray:
