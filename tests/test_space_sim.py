@@ -171,3 +171,9 @@ def test_bad_input(small_city):
         sim.reset(0)
     with pytest.raises(ScenarioError, match="only 2 MAVs"):
         SpaceSimulation(small_city, 2, "leader", _cfg(losses=((5, 1.0),)))
+
+
+def test_a_run_too_large_for_the_memory_limit_is_refused(small_city, monkeypatch):
+    monkeypatch.setenv("TROOPERS_MAX_RUN_BYTES", str(10**5))
+    with pytest.raises(ScenarioError, match="planner buffers|scene and belief"):
+        SpaceSimulation(small_city, 2, "leader", _cfg())

@@ -37,7 +37,8 @@ import numpy as np
 from numba import njit
 
 __all__ = ["segment_hit3", "segment_free3", "shorten3", "is_frontier3", "Planner3D", "Route3",
-           "any_reachable_frontier", "neighbour_graph", "NO_HIT", "EPS_MOVE", "EPS_PLAN"]
+           "any_reachable_frontier", "neighbour_graph", "NO_HIT", "EPS_MOVE", "EPS_PLAN",
+           "PLANNER_BYTES_PER_VOXEL"]
 
 NO_HIT = 2.0  # returned as the hit parameter when nothing blocks
 EPS_MOVE = 1e-9  # voxels: corner tolerance of motion
@@ -68,6 +69,7 @@ def _sub_steps() -> np.ndarray:
 
 
 _SUBS = _sub_steps()
+_NO_PARENT = 255  # the parent code of a search's start voxels
 
 
 # ------------------------------------------------------------------------- the segment test
@@ -275,7 +277,7 @@ def _search(known: np.ndarray, k_lo: int, k_hi: int, starts: np.ndarray, stop_at
         if stamp[v] != reached:
             stamp[v] = reached
             dist[v] = 0.0
-            parent[v] = -1
+            parent[v] = _NO_PARENT
             size = _heap_push(hk, hv, size, 0.0, v)
     ok = np.zeros(26, dtype=np.bool_)
     n_settled = 0
@@ -317,23 +319,30 @@ def _search(known: np.ndarray, k_lo: int, k_hi: int, starts: np.ndarray, stop_at
             if stamp[w] != reached or nd < dist[w]:
                 stamp[w] = reached
                 dist[w] = nd
-                parent[w] = u
+                parent[w] = k  # the step that reached it (1 byte a voxel, not a voxel index)
                 size = _heap_push(hk, hv, size, nd, w)
     return -1, n_settled, hk, hv
 
 
 @njit(cache=True)
-def _trace(parent: np.ndarray, target: int) -> np.ndarray:
-    n = 0
+def _trace(parent: np.ndarray, target: int, shape: tuple[int, int, int], steps: np.ndarray) -> np.ndarray:
+    """The voxels from the search's start to ``target`` (flat indices), following the steps
+    recorded in ``parent``."""
+    nz, ny, nx = shape
+    plane = nx * ny
+    n = 1
     v = target
-    while v >= 0:
+    while parent[v] != _NO_PARENT:
+        k = parent[v]
+        v -= steps[k, 0] + steps[k, 1] * nx + steps[k, 2] * plane
         n += 1
-        v = parent[v]
     out = np.empty(n, dtype=np.int64)
     v = target
-    for k in range(n - 1, -1, -1):
-        out[k] = v
-        v = parent[v]
+    for m in range(n - 1, -1, -1):
+        out[m] = v
+        if m > 0:
+            k = parent[v]
+            v -= steps[k, 0] + steps[k, 1] * nx + steps[k, 2] * plane
     return out
 
 
@@ -393,12 +402,15 @@ class Route3:
 
 _NO_SKIP = np.empty(0, dtype=np.int64)
 
+#: Bytes a :class:`Planner3D` holds per voxel of the scene.
+PLANNER_BYTES_PER_VOXEL = 8 + 1 + 4
+
 
 class Planner3D:
     """The leader's search for the closest frontier voxel, on buffers reused between calls.
 
-    One planner serves every robot of a scene in turn. Its buffers (a distance, a parent and a
-    generation stamp per voxel: 16 bytes a voxel) are allocated and written once, when it is
+    One planner serves every robot of a scene in turn. Its buffers (a distance, the step that
+    reached the voxel and a generation stamp per voxel: :data:`PLANNER_BYTES_PER_VOXEL` bytes) are allocated and written once, when it is
     made; a search touches only the voxels it reaches, and a call never clears or allocates
     anything of the scene's size (the heap grows, rarely, by doubling).
 
@@ -427,7 +439,7 @@ class Planner3D:
         # operating system's first-touch faults, whose count would grow with the scene's width
         self.dist = np.zeros(n)
         self.dist.fill(0.0)
-        self.parent = np.zeros(n, dtype=np.int32 if n < 2**31 else np.int64)
+        self.parent = np.zeros(n, dtype=np.uint8)  # the step (index into the 26) that reached a voxel
         self.parent.fill(0)
         self.stamp = np.zeros(n, dtype=np.int32)
         self.stamp.fill(0)
@@ -478,7 +490,7 @@ class Planner3D:
         found = self.search(known, band, position, True, skip)
         if found < 0:
             return None
-        cells = _trace(self.parent, found)
+        cells = _trace(self.parent, found, self.shape, _STEPS)
         if shorten:
             wp = shorten3(known, int(band[0]), int(band[1]), position, cells)
         else:

@@ -39,11 +39,25 @@ from .belief import VoxelBelief
 from .field import FrontierIndex, closest_obstacle_point3
 from .motion import (PITCH_MAX_DEG, YAW_RATE_DEG, follow_paths3, integrate_forces3, stalled_robots3,
                      turn_heading)
-from .planning import EPS_MOVE, Planner3D, segment_free3
+from .planning import EPS_MOVE, PLANNER_BYTES_PER_VOXEL, Planner3D, segment_free3
 from .strategies import Action3, SpaceStrategy, make_strategy
 from .world import VoxelWorld, deploy3d, reachable_flyable
 
-__all__ = ["SpaceSimulation", "SpaceResult", "SpaceSeries", "check_fov"]
+__all__ = ["SpaceSimulation", "SpaceResult", "SpaceSeries", "check_fov", "space_memory_estimate"]
+
+
+def space_memory_estimate(shape: tuple[int, int, int], robots: int, scan: int, steps: int) -> dict[str, int]:
+    """Bytes a 3-D run holds at most, by what holds them: the scene and a sub-team's belief (the
+    occupancy, its ``int8`` copy, the flyable and reachable masks, the union of what was seen,
+    the belief and its frontier bits), the planner's buffers, each MAV's own sensed voxels (a bit
+    a voxel), the scan buffer (``scan`` voxels a MAV) and the per-step history of ``steps`` steps.
+    Beliefs of further sub-teams (a byte a voxel each) come on top when the radio splits the team."""
+    voxels = int(np.prod(shape))
+    return {"scene and belief": voxels * 6 + voxels // 8,
+            "planner buffers": voxels * PLANNER_BYTES_PER_VOXEL,
+            "each MAV's sensed voxels": robots * (voxels // 8 + 1),
+            "scan buffer": robots * scan * 8,
+            "per-step history": (steps + 1) * (robots * (24 + 8 + 8 + 8 + 4 + 1) + 16)}
 
 
 def check_fov(sensor: tuple[float, float]) -> tuple[float, float]:
@@ -229,6 +243,11 @@ class SpaceSimulation:
         self.truth = world.truth
         nz, ny, nx = world.shape
         self.radius = min(self.config.sensor_range / world.resolution, math.sqrt(nx * nx + ny * ny + nz * nz) + 2.0)
+        from ..sim import check_memory
+        from .sensing import scan_capacity
+
+        check_memory(space_memory_estimate(world.shape, self.n_robots, scan_capacity(self.radius, world.shape),
+                                           self.max_steps))
         self.planner = Planner3D(world.shape, world.resolution)
         self._stall_steps = max(1, min(int(round(self.config.stall_time / self.config.dt)), self.max_steps + 1))
         self.seed: int | None = None
