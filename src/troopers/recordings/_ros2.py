@@ -169,11 +169,16 @@ class Cdr:
         return b"".join(self.parts)
 
 
-def _poses_block(xy: np.ndarray) -> np.ndarray:
-    """``(n, 7)`` float64 rows x, y, z, qx, qy, qz, qw (identity orientation)."""
+def _poses_block(xy: np.ndarray, heading: np.ndarray | None = None) -> np.ndarray:
+    """``(n, 7)`` float64 rows x, y, z, qx, qy, qz, qw: the orientation a turn by ``heading``
+    (radians) about z, or none."""
     out = np.zeros((len(xy), 7))
     out[:, :2] = xy
-    out[:, 6] = 1.0
+    if heading is None:
+        out[:, 6] = 1.0
+    else:
+        out[:, 5] = np.sin(0.5 * heading)
+        out[:, 6] = np.cos(0.5 * heading)
     return out
 
 
@@ -205,12 +210,12 @@ class encode:  # noqa: N801 - a namespace of encoders
         return b.bytes()
 
     @staticmethod
-    def pose_array(stamp_ns: int, frame: str, xy: np.ndarray) -> bytes:
+    def pose_array(stamp_ns: int, frame: str, xy: np.ndarray, heading: np.ndarray | None = None) -> bytes:
         b = Cdr()
         b.header(stamp_ns, frame)
         b.u32(len(xy))
         if len(xy):
-            b.array(_poses_block(xy), 8, count=False)
+            b.array(_poses_block(xy, heading), 8, count=False)
         return b.bytes()
 
     @staticmethod

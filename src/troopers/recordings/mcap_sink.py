@@ -26,7 +26,7 @@ TOPICS: dict[str, tuple[str, str]] = {
     "/map": ("nav_msgs/msg/OccupancyGrid", "ground truth, once at t = 0"),
     "/belief/team_{k}": ("nav_msgs/msg/OccupancyGrid", "sub-team k's map, in full"),
     "/belief/team_{k}_updates": ("map_msgs/msg/OccupancyGridUpdate", "changed box of sub-team k's map"),
-    "/robots/poses": ("geometry_msgs/msg/PoseArray", "every robot's position"),
+    "/robots/poses": ("geometry_msgs/msg/PoseArray", "every robot's position and heading"),
     "/robots/markers": ("visualization_msgs/msg/MarkerArray", "robots coloured by role"),
     "/robots/roles": ("std_msgs/msg/String", "JSON: role, sub-team and activity per robot, on change"),
     "/robot_{i}/trajectory": ("nav_msgs/msg/Path", "robot i's trajectory so far"),
@@ -117,8 +117,8 @@ class McapSink:
         self._send(f"/belief/team_{team}", "nav_msgs/msg/OccupancyGrid", t,
                    encode.occupancy_grid(t, FRAME, np.empty((0, 0), np.int8), m.resolution, m.origin))
 
-    def poses(self, t: int, xy: np.ndarray, roles: np.ndarray, teams: np.ndarray) -> None:
-        self._send("/robots/poses", "geometry_msgs/msg/PoseArray", t, encode.pose_array(t, FRAME, xy))
+    def poses(self, t: int, xy: np.ndarray, roles: np.ndarray, teams: np.ndarray, heading: np.ndarray) -> None:
+        self._send("/robots/poses", "geometry_msgs/msg/PoseArray", t, encode.pose_array(t, FRAME, xy, heading))
         colors = np.array([_LOST if tm < 0 else _LEADER if r else _TROOPER for r, tm in zip(roles, teams)])
         marker = dict(stamp_ns=t, frame=FRAME, ns="robots", id=0, type=_SPHERE_LIST, scale=(0.3, 0.3, 0.3),
                       points=xy, colors=colors)

@@ -113,7 +113,7 @@ class Sink(Protocol):
         ``(r0, r1, c0, c1)`` that changed since the previous sample (a periodic full grid)."""
     def grid_update(self, t: int, team: int, r0: int, c0: int, block: np.ndarray, known: np.ndarray) -> None: ...
     def grid_clear(self, t: int, team: int) -> None: ...
-    def poses(self, t: int, xy: np.ndarray, roles: np.ndarray, teams: np.ndarray) -> None: ...
+    def poses(self, t: int, xy: np.ndarray, roles: np.ndarray, teams: np.ndarray, heading: np.ndarray) -> None: ...
     def roles(self, t: int, info: dict) -> None: ...
     def coverage(self, t: int, value: float) -> None: ...
     def frontier(self, t: int, points: np.ndarray) -> None: ...
@@ -254,6 +254,7 @@ class RunRecorder:
     def _rows_from(self, series, final: bool = False) -> None:
         t_all, xy_all = series.t, series.xy
         roles_all, teams_all, explored = series.roles, series.teams, series.explored
+        headings = series.headings
         n = len(t_all)
         every = self.rates.pose_every
         spacing = self.rates.path_spacing
@@ -274,7 +275,7 @@ class RunRecorder:
                     s.roles(t, info)
             if k % every == 0 or final and k == n - 1:
                 for s in self.sinks:
-                    s.poses(t, xy, roles_all[k], teams)
+                    s.poses(t, xy, roles_all[k], teams, headings[k])
                     s.coverage(t, float(explored[k]))
         self._rows = n
 

@@ -122,7 +122,7 @@ class RerunSink:
         for entity in sorted(self._team_tiles.pop(team, ())):
             self._log(entity, self._rr.Clear(recursive=False), t=t)
 
-    def poses(self, t: int, xy: np.ndarray, roles: np.ndarray, teams: np.ndarray) -> None:
+    def poses(self, t: int, xy: np.ndarray, roles: np.ndarray, teams: np.ndarray, heading: np.ndarray) -> None:
         rr = self._rr
         colors = [_LOST if tm < 0 else _LEADER if r else _TROOPER for r, tm in zip(roles.tolist(), teams.tolist())]
         pos = np.column_stack([xy, np.zeros(len(xy))])
