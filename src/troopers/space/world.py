@@ -67,6 +67,8 @@ class VoxelWorld:
     ((8, 6, 10), (5.0, 3.0, 4.0), (2, 5))
     >>> int(w.flyable.sum()) == 4 * 6 * 10
     True
+    >>> w
+    VoxelWorld(name='box', shape=(8, 6, 10), resolution=0.5, band=[1, 3] m)
     """
 
     occupied: np.ndarray
@@ -110,6 +112,11 @@ class VoxelWorld:
         if k_hi < k_lo:
             raise ScenarioError(f"scene {self.name!r}: the flight band [{floor:g}, {ceiling:g}] m holds no whole "
                                 f"layer of {res:g} m voxels; widen it to at least one layer")
+
+    def __repr__(self) -> str:
+        ceiling = self.top if self.ceiling is None else self.ceiling
+        return (f"VoxelWorld(name={self.name!r}, shape={self.shape}, resolution={self.resolution:g}, "
+                f"band=[{self.floor:g}, {ceiling:g}] m)")
 
     @property
     def shape(self) -> tuple[int, int, int]:
