@@ -373,3 +373,36 @@ def test_any_valid_city_parameters_give_a_valid_scene(seed, nx, ny, nz, resoluti
         p = deploy3d(w, 1, np.random.default_rng(0))
         v = np.floor(w.to_voxel_coords(p)).astype(int)[0]
         assert w.flyable[v[2], v[1], v[0]]
+
+
+@settings(max_examples=25, deadline=None)
+@given(st.integers(0, 10_000), st.integers(2, 7), st.integers(2, 7), st.integers(2, 7),
+       st.sampled_from([0.1, 0.25, 1.0, 3.0]), st.booleans())
+def test_voxel_files_round_trip(tmp_path_factory, seed, nz, ny, nx, resolution, banded):
+    rng = np.random.default_rng(seed)
+    occ = rng.random((nz, ny, nx)) < 0.4
+    top = nz * resolution
+    kw = dict(floor=resolution * int(rng.integers(0, nz)), ceiling=top) if banded else {}
+    w = VoxelWorld(occ, resolution, f"scene {seed}", **kw)
+    path = save_voxels(w, tmp_path_factory.mktemp("vox") / "w.npz")
+    v = load_voxels(path)
+    assert np.array_equal(v.occupied, occ) and (v.resolution, v.floor, v.ceiling, v.name, v.band) == (
+        w.resolution, w.floor, w.ceiling, w.name, w.band)
+
+
+@settings(max_examples=60, deadline=None)
+@given(st.lists(st.tuples(st.integers(0, 10_000), st.integers(0, 255)), min_size=1, max_size=6),
+       st.integers(0, 400))
+def test_damaged_voxel_files_give_a_map_format_error(tmp_path_factory, edits, cut_bytes):
+    """A file with bytes changed or cut off loads as a scene or raises MapFormatError, nothing else."""
+    folder = tmp_path_factory.mktemp("bad")
+    good = save_voxels(city(1, nx=16, ny=16, nz=6), folder / "good.npz").read_bytes()
+    data = bytearray(good[: max(0, len(good) - cut_bytes)])
+    for pos, value in edits:
+        if data:
+            data[pos % len(data)] = value
+    (folder / "bad.npz").write_bytes(bytes(data))
+    try:
+        load_voxels(folder / "bad.npz")
+    except MapFormatError as exc:
+        assert "bad.npz" in str(exc)

@@ -96,6 +96,16 @@ def load_voxels(path: str | os.PathLike[str]) -> VoxelWorld:
     path = Path(path)
     where = _where(path)
     try:
+        return _read(path, where)
+    except (MapFormatError, MemoryError):
+        raise
+    except Exception as exc:  # a damaged archive: zlib, zipfile, struct or numpy errors of any kind
+        raise MapFormatError(f"{where}: not a readable voxel file ({type(exc).__name__}: "
+                             f"{cut_text(str(exc), 160)})") from None
+
+
+def _read(path: Path, where: str) -> VoxelWorld:
+    try:
         if not path.is_file():
             raise MapFormatError(f"{where}: voxel file not found" if not path.exists() else f"{where}: not a file")
         zf = zipfile.ZipFile(path)
