@@ -276,7 +276,9 @@ def test_arrays_the_kernel_would_overrun_are_refused():
                               ("robots", np.array([0, 2]), "robot indices"),
                               ("own_bits", np.zeros((2, 3), np.uint8), "own_bits must be"),
                               ("seen", np.zeros((3, 4, 4), np.uint8), "seen has shape"),
-                              ("pos", np.full((2, 2), 1.5), "pos must be")]:
+                              ("pos", np.full((2, 2), 1.5), "pos must be"),
+                              ("pos", np.array([[1.5, 1.5, np.nan], [1.5, 1.5, 1.5]]), "must be finite"),
+                              ("yaw", np.array([0.0, np.inf]), "must be finite")]:
         with pytest.raises(ValueError, match=match):
             sense3d(**{**args, key: value})
 
