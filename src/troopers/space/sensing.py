@@ -375,7 +375,7 @@ def _check_arrays(truth: np.ndarray, belief: np.ndarray, seen: np.ndarray, reach
         raise ValueError(f"own_bits must be uint8 [robot, {n // 8 + 1}] (own_bits3d), got shape {own_bits.shape}")
     if pos.ndim != 2 or pos.shape[1] != 3:
         raise ValueError(f"pos must be [robot, 3], got shape {pos.shape}")
-    if not (np.isfinite(pos).all() and np.isfinite(yaw).all() and np.isfinite(pitch).all()):
+    if not math.isfinite(float(pos.sum()) + float(yaw.sum()) + float(pitch.sum())):  # (NaN and inf propagate)
         raise ValueError("pos, yaw and pitch must be finite (a NaN position has no voxel)")
     need = m * scan_capacity(radius, shape)
     if len(new_cells) < need:
