@@ -9,6 +9,10 @@ each robot counts as well as its position. The planar model of the rest of
 line of sight (:mod:`.sensing`), and each sub-team keeps a belief with an incremental frontier
 (:mod:`.belief`).
 
+The package exports the generator function :func:`city`, which hides the module of the same
+name as an attribute: ``troopers.space.city`` is the function; ``from troopers.space.city import
+CITY_DEFAULTS`` still reads the module.
+
 References
 ----------
 A. Renzaglia and A. Martinelli, "Potential field based approach for coordinate exploration with a
