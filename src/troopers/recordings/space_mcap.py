@@ -1,0 +1,218 @@
+"""MCAP recordings of 3-D runs (:mod:`troopers.space`): ROS 2 messages for Foxglove.
+
+A :class:`SpaceMcapRecorder` is an ``on_step`` callback of
+:meth:`~troopers.space.sim.SpaceSimulation.run`; :meth:`~SpaceMcapRecorder.finish` writes the
+final state and closes the file. It writes, in the ``map`` frame (world metres from the scene's
+corner, z up) and stamped with the simulated time in nanoseconds (t = 0 at the start):
+
+========================  ===============================  ============================================
+topic                     type                             what
+========================  ===============================  ============================================
+``/scene/surface``        ``sensor_msgs/msg/PointCloud2``  the ground truth's surface voxels (occupied,
+                                                           with a free face neighbour), once at t = 0
+``/mav_{i}/pose``         ``geometry_msgs/msg/PoseStamped``  MAV i's position and attitude (yaw, pitch)
+``/belief/occupied``      ``sensor_msgs/msg/PointCloud2``  the occupied voxels the team knows, every
+                                                           ``cloud_period`` s and at the end
+``/mavs/roles``           ``std_msgs/msg/String``          JSON: role and sub-team per MAV, on change
+``/coverage``             ``std_msgs/msg/Float64``         explored fraction of the reachable volume
+========================  ===============================  ============================================
+
+A point of a cloud is the centre of its voxel, with float32 fields ``x, y, z, team`` (``team``:
+the sub-team that knows it, -1 in the ground truth; a voxel several sub-teams know appears once
+per sub-team). The attitude is a turn by the yaw about z, then by the pitch about the turned y
+axis, nose up for a positive pitch (a ROS body frame: x forward, y left, z up), so the
+quaternion turns ``(1, 0, 0)`` into the cone's axis. Needs the ``mcap`` extra.
+"""
+
+from __future__ import annotations
+
+import json
+from pathlib import Path
+from typing import TYPE_CHECKING, Any
+
+import numpy as np
+
+from ._ros2 import Cdr, encode
+from .mcap_sink import FRAME, McapSink
+from .recorder import ns
+
+if TYPE_CHECKING:
+    from ..space.sim import SpaceResult, SpaceSimulation
+    from ..space.world import VoxelWorld
+
+__all__ = ["SpaceMcapRecorder", "SPACE_TOPICS", "attitude_quaternion", "surface_voxels", "voxel_cloud"]
+
+#: topic -> (ROS 2 message type, what it carries); ``{i}`` is a MAV.
+SPACE_TOPICS: dict[str, tuple[str, str]] = {
+    "/scene/surface": ("sensor_msgs/msg/PointCloud2", "ground truth surface voxels, once at t = 0"),
+    "/mav_{i}/pose": ("geometry_msgs/msg/PoseStamped", "MAV i's position and attitude (yaw, pitch)"),
+    "/belief/occupied": ("sensor_msgs/msg/PointCloud2", "occupied voxels the team knows (x, y, z, team)"),
+    "/mavs/roles": ("std_msgs/msg/String", "JSON: role and sub-team per MAV, on change"),
+    "/coverage": ("std_msgs/msg/Float64", "explored fraction of the reachable flyable volume"),
+}
+
+
+def attitude_quaternion(yaw: np.ndarray, pitch: np.ndarray) -> np.ndarray:
+    """``(n, 4)`` quaternions ``(x, y, z, w)``: a turn by ``yaw`` about z, then a climb by
+    ``pitch`` (radians, nose up positive; ROS's pitch is nose down, so it turns by ``-pitch``
+    about the body's y axis).
+
+    >>> q = attitude_quaternion(np.array([np.pi / 2]), np.array([0.0]))
+    >>> (np.round(q, 4) + 0.0).tolist()
+    [[0.0, 0.0, 0.7071, 0.7071]]
+    """
+    yaw = np.asarray(yaw, dtype=np.float64)
+    pitch = np.asarray(pitch, dtype=np.float64)
+    sz, cz = np.sin(0.5 * yaw), np.cos(0.5 * yaw)
+    sy, cy = np.sin(-0.5 * pitch), np.cos(-0.5 * pitch)
+    return np.column_stack([-sz * sy, cz * sy, sz * cy, cz * cy])
+
+
+def surface_voxels(occupied: np.ndarray) -> np.ndarray:
+    """``bool [z, y, x]``: occupied voxels with a free face neighbour inside the scene (what a
+    viewer needs to show the buildings; their insides are left out).
+
+    >>> occ = np.zeros((3, 3, 3), bool); occ[:] = True; occ[2, 1, 1] = False
+    >>> int(surface_voxels(occ).sum())
+    5
+    """
+    occ = np.asarray(occupied, dtype=bool)
+    free = ~occ
+    near = np.zeros_like(occ)
+    for axis in range(3):
+        lo = [slice(None)] * 3
+        hi = [slice(None)] * 3
+        lo[axis], hi[axis] = slice(0, -1), slice(1, None)
+        near[tuple(lo)] |= free[tuple(hi)]
+        near[tuple(hi)] |= free[tuple(lo)]
+    return occ & near
+
+
+def voxel_cloud(mask: np.ndarray, resolution: float, team: float) -> np.ndarray:
+    """``(k, 4)`` float32 rows ``x, y, z, team``: the centres (metres) of the voxels in ``mask``."""
+    z, y, x = np.nonzero(mask)
+    out = np.empty((len(x), 4), dtype=np.float32)
+    out[:, 0], out[:, 1], out[:, 2] = ((x + 0.5) * resolution, (y + 0.5) * resolution, (z + 0.5) * resolution)
+    out[:, 3] = team
+    return out
+
+
+def _pose_stamped(stamp_ns: int, x: float, y: float, z: float, q: np.ndarray) -> bytes:
+    b = Cdr()
+    b.header(stamp_ns, FRAME)
+    b.f64s(x, y, z, *(float(v) for v in q))
+    return b.bytes()
+
+
+class SpaceMcapRecorder:
+    """Records a 3-D run to an MCAP file (``ros2`` profile), as an ``on_step`` callback.
+
+    Parameters
+    ----------
+    path
+        The ``.mcap`` file (replaced if it exists).
+    pose_every
+        Steps between two samples of the poses, roles and coverage (1: every step).
+    cloud_period
+        Simulated seconds between two clouds of the known occupied voxels (and one at the end).
+    surface
+        Write the ground truth's surface voxels once at t = 0.
+    compression
+        ``"zstd"`` (default), ``"lz4"`` or ``"none"``.
+
+    Examples
+    --------
+    >>> import tempfile, pathlib
+    >>> from troopers.params import SimConfig
+    >>> from troopers.space import VoxelWorld
+    >>> from troopers.space.sim import SpaceSimulation
+    >>> occ = np.zeros((6, 12, 12), bool); occ[0] = True; occ[:4, 4:8, 4:8] = True
+    >>> sim = SpaceSimulation(VoxelWorld(occ, 0.5, floor=0.5), 2, "nearest", SimConfig(sensor_range=3.0, t_max=5.0))
+    >>> rec = SpaceMcapRecorder(pathlib.Path(tempfile.mkdtemp()) / "run.mcap", cloud_period=1.0)
+    >>> path = rec.finish(sim.run(seed=1, on_step=rec))
+    >>> rec.counts["/mav_0/pose"] == sim.steps + 1 and rec.counts["/belief/occupied"] >= 5
+    True
+    """
+
+    def __init__(self, path: str | Path, pose_every: int = 1, cloud_period: float = 2.0, surface: bool = True,
+                 compression: str = "zstd") -> None:
+        if isinstance(pose_every, bool) or not isinstance(pose_every, int) or pose_every < 1:
+            raise ValueError(f"pose_every = {pose_every!r}: must be an integer >= 1 (steps)")
+        if not cloud_period > 0:
+            raise ValueError(f"cloud_period = {cloud_period!r}: must be > 0 (simulated seconds)")
+        self.path = Path(path)
+        self.pose_every = pose_every
+        self.cloud_period = float(cloud_period)
+        self.surface = surface
+        self._sink = McapSink(self.path, compression=compression)
+        self._started = False
+        self._next_cloud = 0.0
+        self._last_roles: str | None = None
+        self._last_step = -1
+
+    @property
+    def counts(self) -> dict[str, int]:
+        """Messages written per topic."""
+        return self._sink.counts
+
+    def _start(self, world: "VoxelWorld", summary: dict[str, Any]) -> None:
+        self._started = True
+        self._sink._w.add_metadata("troopers", {"scene": world.name, "shape_zyx": json.dumps(list(world.shape)),
+                                                "resolution": f"{world.resolution:g}", "frame": FRAME,
+                                                "time": "simulated seconds since the start, as ns",
+                                                "run": json.dumps(summary, default=str, sort_keys=True)})
+        if self.surface:
+            cloud = voxel_cloud(surface_voxels(world.occupied), world.resolution, -1.0)
+            self._sink._send("/scene/surface", "sensor_msgs/msg/PointCloud2", 0, encode.point_cloud(0, FRAME, cloud))
+
+    def _state(self, world: "VoxelWorld", step: int, t: float, pos_m: np.ndarray, yaw: np.ndarray,
+               pitch: np.ndarray, roles: np.ndarray, teams: np.ndarray, explored: float,
+               beliefs: list[tuple[int, np.ndarray]] | None, poses: bool = False, cloud: bool = False) -> None:
+        stamp = ns(t)
+        if poses or step % self.pose_every == 0:
+            q = attitude_quaternion(yaw, pitch)
+            for i, (p, qi) in enumerate(zip(np.asarray(pos_m, dtype=np.float64), q)):
+                self._sink._send(f"/mav_{i}/pose", "geometry_msgs/msg/PoseStamped", stamp,
+                                 _pose_stamped(stamp, float(p[0]), float(p[1]), float(p[2]), qi))
+            self._sink._send("/coverage", "std_msgs/msg/Float64", stamp, encode.float64(explored))
+            info = json.dumps({"roles": ["leader" if r == 1 else "trooper" for r in np.asarray(roles).tolist()],
+                               "teams": np.asarray(teams).astype(int).tolist()})
+            if info != self._last_roles:
+                self._sink._send("/mavs/roles", "std_msgs/msg/String", stamp, encode.string(info))
+                self._last_roles = info
+        if beliefs is not None and (cloud or t >= self._next_cloud - 1e-9):
+            cloud = np.concatenate([voxel_cloud(known == 1, world.resolution, float(team)) for team, known in beliefs])
+            self._sink._send("/belief/occupied", "sensor_msgs/msg/PointCloud2", stamp,
+                             encode.point_cloud(stamp, FRAME, cloud))
+            while self._next_cloud <= t + 1e-9:
+                self._next_cloud += self.cloud_period
+        self._last_step = step
+
+    def __call__(self, sim: "SpaceSimulation") -> None:
+        if not self._started:
+            self._start(sim.world, {"strategy": sim.strategy.name, "robots": sim.n_robots,
+                                    "sensor_range": sim.config.sensor_range, "sensor_fov_deg": [sim.h_fov, sim.v_fov],
+                                    "seed": sim.seed})
+            # the state at t = 0 is not seen by an on_step callback: the start positions from the series
+            s = sim.series
+            self._state(sim.world, 0, float(s.t[0]), s.pos[0] * sim.resolution, s.yaw[0], s.pitch[0], s.roles[0],
+                        s.teams[0], float(s.explored[0]), None, poses=True)
+        due = sim.t >= self._next_cloud - 1e-9
+        beliefs = [(team, b.known) for team, b in enumerate(sim.beliefs) if len(sim._members[team])] if due else None
+        self._state(sim.world, sim.steps, sim.t, sim.pos_m, sim.yaw, sim.pitch, sim.roles, sim.labels,
+                    sim.explored_fraction, beliefs)
+
+    def finish(self, result: "SpaceResult") -> Path:
+        """Write the final state of ``result`` (poses, the whole team's known occupied voxels as
+        team 0, the summary as metadata) and close the file; returns its path."""
+        world = result.grid
+        if not self._started:
+            self._start(world, dict(result.summary))
+        k = len(result.t) - 1
+        teams = result.teams[k] if result.teams is not None else np.zeros(result.trajectories.shape[1], int)
+        beliefs = None if result.belief is None else [(0, result.belief)]
+        self._state(world, result.steps, float(result.t[k]), result.trajectories[k], result.yaw[k], result.pitch[k],
+                    result.roles[k], teams, float(result.explored[k]), beliefs,
+                    poses=self._last_step != result.steps, cloud=True)
+        self._sink.close(dict(result.summary))
+        return self.path

@@ -1,0 +1,136 @@
+"""MCAP recordings of 3-D runs, read back with ``mcap`` and ``mcap_ros2``'s own readers: the poses
+and attitudes are the run's, the clouds hold exactly the known occupied voxels and only grow."""
+
+from __future__ import annotations
+
+from collections import defaultdict
+
+import numpy as np
+import pytest
+
+mcap_reader = pytest.importorskip("mcap.reader")
+mcap_decoder = pytest.importorskip("mcap_ros2.decoder")
+
+from troopers.params import SimConfig  # noqa: E402
+from troopers.recordings.space_mcap import (SPACE_TOPICS, SpaceMcapRecorder, attitude_quaternion,  # noqa: E402
+                                            surface_voxels)
+from troopers.recordings.recorder import ns  # noqa: E402
+from troopers.space import VoxelWorld  # noqa: E402
+from troopers.space.sim import SpaceSimulation  # noqa: E402
+
+
+def scene() -> VoxelWorld:
+    occ = np.zeros((8, 16, 16), bool)
+    occ[0] = True
+    occ[:6, 5:10, 6:9] = True  # a tower the MAVs fly around
+    return VoxelWorld(occ, 0.5, "tower", floor=0.5)
+
+
+@pytest.fixture(scope="module")
+def recorded(tmp_path_factory):
+    path = tmp_path_factory.mktemp("space_mcap") / "run.mcap"
+    sim = SpaceSimulation(scene(), 3, "leader", SimConfig(sensor_range=3.0, t_max=8.0))
+    rec = SpaceMcapRecorder(path, cloud_period=1.0)
+    result = sim.run(seed=0, on_step=rec)
+    rec.finish(result)
+    msgs = defaultdict(list)
+    with open(path, "rb") as f:
+        reader = mcap_reader.make_reader(f, decoder_factories=[mcap_decoder.DecoderFactory()])
+        header, summary = reader.get_header(), reader.get_summary()
+        for schema, channel, message, decoded in reader.iter_decoded_messages():
+            msgs[channel.topic].append((message.log_time, schema.name, decoded))
+        metadata = {m.name: m.metadata for m in reader.iter_metadata()}
+    return dict(result=result, msgs=msgs, header=header, summary=summary, metadata=metadata, rec=rec)
+
+
+def cloud_points(msg) -> np.ndarray:
+    assert [f.name for f in msg.fields] == ["x", "y", "z", "team"]
+    return np.frombuffer(bytes(msg.data), dtype=np.float32).reshape(-1, 4)
+
+
+def voxel_set(points: np.ndarray, resolution: float) -> set[tuple[int, int, int]]:
+    ijk = np.floor(points[:, :3] / resolution).astype(int)
+    return set(map(tuple, ijk[:, ::-1].tolist()))  # (z, y, x)
+
+
+def test_a_ros2_file_with_the_documented_topics(recorded):
+    msgs = recorded["msgs"]
+    assert recorded["header"].profile == "ros2"
+    expected = {"/scene/surface", "/belief/occupied", "/mavs/roles", "/coverage"} | {f"/mav_{i}/pose" for i in range(3)}
+    assert set(msgs) == expected
+    types = {t.replace("{i}", "0"): kind for t, (kind, _) in SPACE_TOPICS.items()}
+    for topic, rows in msgs.items():
+        key = "/mav_0/pose" if topic.startswith("/mav_") else topic
+        assert {name for _, name, _ in rows} == {types[key]}
+    assert "run" in recorded["metadata"]["troopers"] and "summary" in recorded["metadata"]
+
+
+def test_poses_and_attitudes_are_the_runs(recorded):
+    result, msgs = recorded["result"], recorded["msgs"]
+    for i in range(3):
+        rows = msgs[f"/mav_{i}/pose"]
+        assert [lt for lt, _, _ in rows] == [ns(t) for t in result.t]
+        xyz = np.array([[m.pose.position.x, m.pose.position.y, m.pose.position.z] for _, _, m in rows])
+        assert np.allclose(xyz, result.trajectories[:, i])
+        q = np.array([[m.pose.orientation.x, m.pose.orientation.y, m.pose.orientation.z, m.pose.orientation.w]
+                      for _, _, m in rows])
+        assert np.allclose(np.linalg.norm(q, axis=1), 1.0)
+        yaw, pitch = result.yaw[:, i], result.pitch[:, i]
+        axis = np.column_stack([np.cos(pitch) * np.cos(yaw), np.cos(pitch) * np.sin(yaw), np.sin(pitch)])
+        assert np.allclose(rotate_x(q), axis, atol=1e-9)
+        assert all(m.header.frame_id == "map" and m.header.stamp.sec * 10**9 + m.header.stamp.nanosec == lt
+                   for lt, _, m in rows)
+    cov = [m.data for _, _, m in msgs["/coverage"]]
+    assert np.allclose(cov, result.explored)
+
+
+def rotate_x(q: np.ndarray) -> np.ndarray:
+    """The unit vector x turned by each quaternion ``(x, y, z, w)``."""
+    x, y, z, w = q.T
+    return np.column_stack([1 - 2 * (y * y + z * z), 2 * (x * y + w * z), 2 * (x * z - w * y)])
+
+
+def test_attitude_quaternion_nose_up_for_a_positive_pitch():
+    q = attitude_quaternion(np.array([0.3, -2.0]), np.array([0.4, -0.7]))
+    assert np.allclose(rotate_x(q), [[np.cos(0.4) * np.cos(0.3), np.cos(0.4) * np.sin(0.3), np.sin(0.4)],
+                                     [np.cos(-0.7) * np.cos(-2.0), np.cos(-0.7) * np.sin(-2.0), np.sin(-0.7)]])
+
+
+def test_clouds_hold_the_known_occupied_voxels_and_grow(recorded):
+    result, msgs = recorded["result"], recorded["msgs"]
+    res = result.grid.resolution
+    clouds = msgs["/belief/occupied"]
+    assert len(clouds) >= int(result.t[-1] // 1.0)  # one a second and one at the end
+    sets = [voxel_set(cloud_points(m), res) for _, _, m in clouds]
+    for a, b in zip(sets, sets[1:]):
+        assert a <= b  # knowledge only grows
+    final = set(map(tuple, np.argwhere(result.belief == 1).tolist()))
+    assert sets[-1] == final and clouds[-1][0] == ns(result.t[-1])
+    assert all(result.grid.occupied[v] for v in final)
+
+
+def test_the_scene_surface_once_at_the_start(recorded):
+    result, msgs = recorded["result"], recorded["msgs"]
+    (lt, _, msg), = msgs["/scene/surface"]
+    assert lt == 0
+    pts = cloud_points(msg)
+    assert (pts[:, 3] == -1).all()
+    surface = surface_voxels(result.grid.occupied)
+    assert voxel_set(pts, result.grid.resolution) == set(map(tuple, np.argwhere(surface).tolist()))
+    assert surface.sum() < result.grid.occupied.sum()  # the tower's inside is left out
+
+
+def test_roles_on_change_only(recorded):
+    import json
+
+    rows = recorded["msgs"]["/mavs/roles"]
+    infos = [json.loads(m.data) for _, _, m in rows]
+    assert all(a != b for a, b in zip(infos, infos[1:]))
+    assert infos[-1]["roles"] == ["leader" if r == 1 else "trooper" for r in recorded["result"].roles[-1]]
+
+
+def test_bad_settings(tmp_path):
+    with pytest.raises(ValueError, match="pose_every"):
+        SpaceMcapRecorder(tmp_path / "a.mcap", pose_every=0)
+    with pytest.raises(ValueError, match="cloud_period"):
+        SpaceMcapRecorder(tmp_path / "b.mcap", cloud_period=0.0)
