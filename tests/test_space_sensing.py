@@ -17,8 +17,9 @@ class Team:
     """A sub-team's scans on ``truth``, with the state the simulator keeps, checked against the
     union of the oracle's masks after every scan."""
 
-    def __init__(self, truth, n, radius, h_half, v_half, reach=None):
+    def __init__(self, truth, n, radius, h_half, v_half, reach=None, touching=False):
         self.truth, self.n, self.radius, self.h, self.v = truth, n, radius, h_half, v_half
+        self.touching = touching
         self.belief = np.full(truth.shape, -1, np.int8)
         self.seen = np.zeros(truth.shape, np.uint8)
         self.reach = truth == 0 if reach is None else reach
@@ -37,9 +38,10 @@ class Team:
         before_known = self.belief.copy()
         before_seen = self.seen.copy()
         got = scan_counts3d(self.truth, self.belief, self.seen, self.reach, self.own, self.count, pos, yaw, pitch,
-                            robots, self.radius, self.h, self.v, self.buf)
+                            robots, self.radius, self.h, self.v, self.buf, touching=self.touching)
         for r in robots:
-            self.expected[r] |= visible_voxels_oracle(self.truth, pos[r], yaw[r], pitch[r], self.radius, self.h, self.v)
+            self.expected[r] |= visible_voxels_oracle(self.truth, pos[r], yaw[r], pitch[r], self.radius, self.h, self.v,
+                                                      touching=self.touching)
             assert np.array_equal(self.own_mask(r), self.expected[r]), (pos[r], yaw[r], pitch[r])
             assert self.count[r] == self.expected[r].sum()
         union = self.expected.any(axis=0)
@@ -71,14 +73,14 @@ def _random_pose(rng, free):
 @settings(max_examples=80, deadline=None)
 @given(st.integers(0, 1_000_000), st.integers(2, 10), st.integers(2, 10), st.integers(2, 10),
        st.floats(0.0, 0.35), st.floats(0.5, 9.0), st.sampled_from([0.0, 0.3, 0.8, 1.6, 3.0, math.pi, 4.0]),
-       st.sampled_from([0.0, 0.2, 0.6, 1.2, math.pi / 2, 3.0]))
-def test_scans_sense_exactly_the_union_of_the_oracle(seed, nz, ny, nx, density, radius, h_half, v_half):
+       st.sampled_from([0.0, 0.2, 0.6, 1.2, math.pi / 2, 3.0]), st.booleans())
+def test_scans_sense_exactly_the_union_of_the_oracle(seed, nz, ny, nx, density, radius, h_half, v_half, touching):
     """Along random walks of poses of three MAVs, every robot's own set is the union of the
     oracle's masks of its poses, and the sub-team's belief the union of those."""
     rng = np.random.default_rng(seed)
     truth = _random_scene(rng, nz, ny, nx, density)
     free = np.argwhere(truth == 0)
-    team = Team(truth, 3, radius, h_half, v_half)
+    team = Team(truth, 3, radius, h_half, v_half, touching=touching)
     for _ in range(5):
         pos = np.array([_random_pose(rng, free) for _ in range(3)])
         yaw = rng.uniform(-7, 7, 3)
@@ -204,6 +206,21 @@ def test_an_occupied_voxel_is_seen_by_its_exposed_face():
     assert not sight3(truth, 1.5, 2.5, 0.5, 10.5, 6.5, 0.5)  # although the far centres are hidden
     assert sight3(truth, 1.5, 2.5, 0.5, 10.5, 6 + FACE_INSET, 0.5)
     assert not got[0, 7, :].any()
+
+
+def test_touching_voxels_are_sensed_on_request():
+    truth = np.zeros((4, 4, 4), np.int8)
+    truth[2, 2, 2] = 1  # a voxel diagonal to the MAV
+    got = scan_once(truth, (1.5, 1.5, 1.5), yaw=math.pi, radius=0.5, h_half=0.1, v_half=0.1)
+    assert got.sum() == 1
+    team = Team(truth, 1, 0.5, 0.1, 0.1, touching=True)
+    team.scan(np.array([[1.5, 1.5, 1.5]]), np.array([math.pi]), np.array([0.0]))
+    assert (team.belief[:3, :3, :3] >= 0).all() and (team.belief >= 0).sum() == 27 and team.belief[2, 2, 2] == 1
+    team = Team(truth, 1, 5.0, math.pi, math.pi / 2, touching=True)  # inside a wall: the touching ones only
+    team.scan(np.array([[2.5, 2.5, 2.5]]), np.zeros(1), np.zeros(1))
+    assert (team.belief >= 0).sum() == 27
+    out = np.empty(scan_capacity(0.5, truth.shape), np.int64)
+    assert traced_voxels3d(truth, 0.5, 0.5, 0.5, 0.0, 0.0, 0.5, 0.1, 0.1, out, True) == 8  # a corner of the scene
 
 
 def test_the_own_voxel_is_always_sensed():

@@ -23,7 +23,9 @@ visibility for each robot"). A MAV at ``p`` (voxel coordinates) with yaw ``psi``
   the traversal visits first).
 
 The MAV's own voxel is always sensed; a MAV in an occupied voxel (never the case in a
-simulation) senses only that one. Voxels outside the scene block.
+simulation) senses only that one. With ``touching`` (off by default) the 26 voxels around the
+own one are always sensed as well, as the planar sensor senses the 8 cells touching the robot's.
+Voxels outside the scene block.
 
 The traversal (Amanatides & Woo) makes exactly ``|floor(x1) - floor(x0)|`` steps in x (likewise
 y and z), so it ends in the voxel holding the end point, and takes the same decisions as
@@ -293,7 +295,7 @@ def _take(truth: np.ndarray, belief: np.ndarray, seen: np.ndarray, reach: np.nda
 @njit(cache=True)
 def _sense3_impl(truth: np.ndarray, belief: np.ndarray, seen: np.ndarray, reach: np.ndarray, own_bits: np.ndarray,
                  own_count: np.ndarray, pos: np.ndarray, yaw: np.ndarray, pitch: np.ndarray, robots: np.ndarray,
-                 radius: float, h_half: float, v_half: float, new_cells: np.ndarray) -> np.ndarray:
+                 radius: float, h_half: float, v_half: float, new_cells: np.ndarray, touching: bool) -> np.ndarray:
     """:func:`sense3d`, returning its counts: new, newly seen, newly explored, voxels of the boxes
     looked at, voxels tested (in the cone and not sensed before), segments traced."""
     nz, ny, nx = truth.shape
@@ -313,6 +315,13 @@ def _sense3_impl(truth: np.ndarray, belief: np.ndarray, seen: np.ndarray, reach:
         f0 = (cz * ny + cy) * nx + cx
         if not (bits[f0 >> 3] >> (f0 & 7)) & 1:
             _take(truth, belief, seen, reach, bits, own_count, r, f0, new_cells, acc)
+        if touching:  # the 26 voxels around the own one, whatever the cone
+            for k in range(max(0, cz - 1), min(nz, cz + 2)):
+                for j in range(max(0, cy - 1), min(ny, cy + 2)):
+                    for i in range(max(0, cx - 1), min(nx, cx + 2)):
+                        f = (k * ny + j) * nx + i
+                        if not (bits[f >> 3] >> (f & 7)) & 1:
+                            _take(truth, belief, seen, reach, bits, own_count, r, f, new_cells, acc)
         if truth[cz, cy, cx] != 0:
             continue
         th = pitch[r]
@@ -385,7 +394,8 @@ def _check_arrays(truth: np.ndarray, belief: np.ndarray, seen: np.ndarray, reach
 
 def sense3d(truth: np.ndarray, belief: np.ndarray, seen: np.ndarray, reach: np.ndarray, own_bits: np.ndarray,
             own_count: np.ndarray, pos: np.ndarray, yaw: np.ndarray, pitch: np.ndarray, robots: np.ndarray,
-            radius: float, h_half: float, v_half: float, new_cells: np.ndarray) -> tuple[int, int, int]:
+            radius: float, h_half: float, v_half: float, new_cells: np.ndarray,
+            touching: bool = False) -> tuple[int, int, int]:
     """Scan for the MAVs ``robots`` of one sub-team and write what they see.
 
     Parameters
@@ -419,7 +429,12 @@ def sense3d(truth: np.ndarray, belief: np.ndarray, seen: np.ndarray, reach: np.n
     new_cells
         ``int64`` buffer for the flat indices ``(z * ny + y) * nx + x`` of voxels that became
         known in ``belief``: room for :func:`scan_capacity` per robot scanned. Per robot its
-        own voxel comes first, then the rest in ascending order.
+        own voxel comes first (then, with ``touching``, the voxels around it), then the rest in
+        ascending order.
+    touching
+        Also sense the 26 voxels around each MAV's own, whatever the cone (as the planar sensor
+        senses the 8 cells touching the robot's, so that a frontier a MAV reaches is resolved);
+        off by default: the cone alone.
 
     Returns
     -------
@@ -436,13 +451,14 @@ def sense3d(truth: np.ndarray, belief: np.ndarray, seen: np.ndarray, reach: np.n
     h, v = _check_angles(h_half, v_half)
     _check_arrays(truth, belief, seen, reach, own_bits, own_count, pos, yaw, pitch, robots, radius, new_cells)
     acc = _sense3_impl(truth, belief, seen, reach, own_bits, own_count, pos, yaw, pitch, robots, float(radius), h, v,
-                       new_cells)
+                       new_cells, bool(touching))
     return int(acc[0]), int(acc[1]), int(acc[2])
 
 
 def scan_counts3d(truth: np.ndarray, belief: np.ndarray, seen: np.ndarray, reach: np.ndarray, own_bits: np.ndarray,
                   own_count: np.ndarray, pos: np.ndarray, yaw: np.ndarray, pitch: np.ndarray, robots: np.ndarray,
-                  radius: float, h_half: float, v_half: float, new_cells: np.ndarray) -> dict[str, int]:
+                  radius: float, h_half: float, v_half: float, new_cells: np.ndarray,
+                  touching: bool = False) -> dict[str, int]:
     """:func:`sense3d`, returning what it counted: ``new``, ``seen``, ``explored`` (as
     :func:`sense3d` returns them), ``visited`` (voxels of the cone boxes looked at), ``tested``
     (in the cone and not sensed before) and ``traced`` (free voxels whose line of sight was
@@ -450,7 +466,7 @@ def scan_counts3d(truth: np.ndarray, belief: np.ndarray, seen: np.ndarray, reach
     h, v = _check_angles(h_half, v_half)
     _check_arrays(truth, belief, seen, reach, own_bits, own_count, pos, yaw, pitch, robots, radius, new_cells)
     acc = _sense3_impl(truth, belief, seen, reach, own_bits, own_count, pos, yaw, pitch, robots, float(radius), h, v,
-                       new_cells)
+                       new_cells, bool(touching))
     return dict(zip(("new", "seen", "explored", "visited", "tested", "traced"), (int(a) for a in acc)))
 
 
@@ -468,10 +484,11 @@ def own_bits3d(n_robots: int, shape: tuple[int, int, int]) -> np.ndarray:
 
 @njit(cache=True)
 def traced_voxels3d(truth: np.ndarray, x: float, y: float, z: float, yaw: float, pitch: float, radius: float,
-                    h_half: float, v_half: float, out: np.ndarray) -> int:
+                    h_half: float, v_half: float, out: np.ndarray, touching: bool = False) -> int:
     """Full-rescan reference for one pose: every voxel of the cone box tested and traced, nothing
     remembered; writes the flat indices of the voxels sensed to ``out`` (room for
-    :func:`scan_capacity`) in ascending order and returns how many."""
+    :func:`scan_capacity`) in ascending order and returns how many (``touching``: as in
+    :func:`sense3d`)."""
     nz, ny, nx = truth.shape
     cx = int(math.floor(x))
     cy = int(math.floor(y))
@@ -485,13 +502,16 @@ def traced_voxels3d(truth: np.ndarray, x: float, y: float, z: float, yaw: float,
     r2 = radius * radius
     n = 0
     placed = False
-    for k in range(min(k0, cz), max(k1, cz) + 1):
-        for j in range(min(j0, cy), max(j1, cy) + 1):
-            for i in range(min(i0, cx), max(i1, cx) + 1):
+    t = 1 if touching else 0
+    for k in range(max(0, min(k0, cz - t)), min(nz - 1, max(k1, cz + t)) + 1):
+        for j in range(max(0, min(j0, cy - t)), min(ny - 1, max(j1, cy + t)) + 1):
+            for i in range(max(0, min(i0, cx - t)), min(nx - 1, max(i1, cx + t)) + 1):
                 f = (k * ny + j) * nx + i
                 if f == own:
                     ok = True
                     placed = True
+                elif touching and abs(i - cx) <= 1 and abs(j - cy) <= 1 and abs(k - cz) <= 1:
+                    ok = True
                 elif not free or not (i0 <= i <= i1 and j0 <= j <= j1 and k0 <= k <= k1):
                     ok = False
                 elif not in_view(i + 0.5 - x, j + 0.5 - y, k + 0.5 - z, r2, cp):
@@ -511,7 +531,7 @@ def traced_voxels3d(truth: np.ndarray, x: float, y: float, z: float, yaw: float,
 
 @njit(cache=True)
 def _oracle_mask(truth: np.ndarray, x: float, y: float, z: float, yaw: float, pitch: float, radius: float,
-                 h_half: float, v_half: float, out: np.ndarray) -> None:
+                 h_half: float, v_half: float, out: np.ndarray, touching: bool) -> None:
     nz, ny, nx = truth.shape
     cx = int(math.floor(x))
     cy = int(math.floor(y))
@@ -520,6 +540,8 @@ def _oracle_mask(truth: np.ndarray, x: float, y: float, z: float, yaw: float, pi
     if not inside:
         return
     out[cz, cy, cx] = True
+    if touching:
+        out[max(0, cz - 1) : cz + 2, max(0, cy - 1) : cy + 2, max(0, cx - 1) : cx + 2] = True
     if truth[cz, cy, cx] != 0:
         return
     cp = cone_params(yaw, pitch, h_half, v_half)
@@ -536,11 +558,12 @@ def _oracle_mask(truth: np.ndarray, x: float, y: float, z: float, yaw: float, pi
 
 
 def visible_voxels_oracle(truth: np.ndarray, p: np.ndarray, yaw: float, pitch: float, radius: float, h_half: float,
-                          v_half: float) -> np.ndarray:
+                          v_half: float, touching: bool = False) -> np.ndarray:
     """Brute-force reference: ``bool [z, y, x]`` of the voxels one scan from ``p`` (voxel
     coordinates ``(x, y, z)``) senses, every voxel of the scene tested by the module's model
     (range, cone, a traced line of sight to the centre and, for an occupied voxel, to each exposed
-    face turned towards ``p``), with no box, no memory and no shortcut.
+    face turned towards ``p``), with no box, no memory and no shortcut (``touching``: as in
+    :func:`sense3d`).
 
     Examples
     --------
@@ -552,5 +575,5 @@ def visible_voxels_oracle(truth: np.ndarray, p: np.ndarray, yaw: float, pitch: f
     h, v = _check_angles(h_half, v_half)
     out = np.zeros(truth.shape, dtype=np.bool_)
     q = np.asarray(p, dtype=np.float64).reshape(3)
-    _oracle_mask(truth, q[0], q[1], q[2], float(yaw), float(pitch), float(radius), h, v, out)
+    _oracle_mask(truth, q[0], q[1], q[2], float(yaw), float(pitch), float(radius), h, v, out, bool(touching))
     return out
