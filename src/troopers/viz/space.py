@@ -126,8 +126,10 @@ def column_known_fraction(world: "VoxelWorld", known: np.ndarray | list[np.ndarr
     for b in beliefs[1:]:
         seen |= np.asarray(b)[k_lo: k_hi + 1] >= 0
     fly = world.flyable[k_lo: k_hi + 1]
-    total = fly.sum(axis=0)
-    got = (seen & fly).sum(axis=0)
+    seen &= fly
+    count = np.uint16 if k_hi - k_lo < 65535 else np.int64  # summing bytes: a third of the time of bools
+    total = fly.view(np.uint8).sum(axis=0, dtype=count)
+    got = seen.view(np.uint8).sum(axis=0, dtype=count)
     with np.errstate(invalid="ignore", divide="ignore"):
         return np.where(total > 0, got / np.maximum(total, 1), np.nan)
 
