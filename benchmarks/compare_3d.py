@@ -18,7 +18,7 @@ half-width of t_50, t_90 and t_99, where a run that never reached the level coun
 (so those means are lower bounds whenever a level was missed; the number of runs that reached it
 is given beside them), the explored fraction at the end, the total path length, the overlap rate
 and the wall contacts; then the per-seed differences leader - field and leader - nearest on t_90
-(censored the same way). Runs go to a process pool; the table is printed and written, with every
+(censored the same way) and on the explored fraction at the end. Runs go to a process pool; the table is printed and written, with every
 run's summary, into ``--out``.
 """
 
@@ -89,18 +89,20 @@ def table(runs: list[dict], t_max: float) -> str:
             *levels, cell([r["explored_fraction"] for r in rs], 1, 100.0),
             cell([r["path_length_total"] for r in rs], 0), cell([r["overlap_rate"] for r in rs], 2),
             cell([r["wall_contacts"] for r in rs], 1), cell([r["wall_clock_s"] for r in rs], 0)]) + " |")
-    lines += ["", "| paired on t_90 (censored at the limit) | mean difference (s) | 95 % CI (s) | d_z | seeds |",
-              "|---|---|---|---|---|"]
-    for other in ("field", "nearest"):
-        a, b = by["leader"], by[other]
-        seeds = sorted({r["seed"] for r in a} & {r["seed"] for r in b})
-        if not seeds:
-            continue
-        ta = censored([r for r in a if r["seed"] in seeds], "t_90", t_max)
-        tb = censored([r for r in b if r["seed"] in seeds], "t_90", t_max)
-        d = paired_difference(ta, tb)
-        lines.append(f"| leader - {other} | {d.mean:+.1f} | [{d.low:+.1f}, {d.high:+.1f}] | "
-                     f"{'-' if d.effect is None else f'{d.effect:.2f}'} | {d.n} |")
+    lines += ["", "| paired difference | mean | 95 % CI | d_z | seeds |", "|---|---|---|---|---|"]
+    for what, unit, scale, pick in (
+            ("t_90 (censored at the limit)", " s", 1.0, lambda rs: censored(rs, "t_90", t_max)),
+            ("explored at the end (percentage points)", "", 100.0, lambda rs: [r["explored_fraction"] for r in rs])):
+        for other in ("field", "nearest"):
+            a, b = by["leader"], by[other]
+            seeds = sorted({r["seed"] for r in a} & {r["seed"] for r in b})
+            if not seeds:
+                continue
+            d = paired_difference(pick([r for r in a if r["seed"] in seeds]),
+                                  pick([r for r in b if r["seed"] in seeds]))
+            lines.append(f"| leader - {other}, {what} | {scale * d.mean:+.1f}{unit} | "
+                         f"[{scale * d.low:+.1f}, {scale * d.high:+.1f}] | "
+                         f"{'-' if d.effect is None else f'{d.effect:.2f}'} | {d.n} |")
     lines += ["", f"Means ± the half-width of the 95 % Student-t interval over the seeds. A level a run never "
               f"reached counts as the time limit ({t_max:g} s), so a mean with fewer runs than seeds beside it "
               "is a lower bound; the completion interval is Wilson's. Wall clock: one worker, while the others "
@@ -118,7 +120,12 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--workers", type=int, default=2)
     ap.add_argument("--strategies", nargs="+", default=list(STRATEGIES), choices=STRATEGIES)
     ap.add_argument("--out", type=Path, default=Path("runs/compare_3d"))
+    ap.add_argument("--table-from", type=Path, metavar="RUNS_JSON",
+                    help="print the tables of a runs.json written before (with its --t-max) instead of running")
     args = ap.parse_args(argv)
+    if args.table_from is not None:
+        print(table(json.loads(args.table_from.read_text(encoding="utf-8")), args.t_max))
+        return 0
     if args.seeds < 2 or args.size < 16 or args.workers < 1:
         ap.error("--seeds must be >= 2, --size >= 16 and --workers >= 1")
     res = 0.5
