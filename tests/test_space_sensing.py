@@ -13,11 +13,21 @@ from troopers.space.sensing import (FACE_INSET, cone_box, own_bits3d, scan_capac
                                     traced_voxels3d, visible_voxels_oracle)
 
 
+def readonly(a):
+    """A read-only copy of ``a`` (or ``a`` itself when it is read-only already)."""
+    if not a.flags.writeable:
+        return a
+    a = a.copy()
+    a.flags.writeable = False
+    return a
+
+
 class Team:
     """A sub-team's scans on ``truth``, with the state the simulator keeps, checked against the
     union of the oracle's masks after every scan."""
 
     def __init__(self, truth, n, radius, h_half, v_half, reach=None, touching=False):
+        truth = readonly(truth)  # as VoxelWorld.truth is: the kernels compile once for both
         self.truth, self.n, self.radius, self.h, self.v = truth, n, radius, h_half, v_half
         self.touching = touching
         self.belief = np.full(truth.shape, -1, np.int8)
@@ -110,7 +120,7 @@ def test_a_walk_over_a_small_city():
     assert team.seen.sum() > 500 and (team.reach & (team.seen == 1)).sum() > 0
     # the full-rescan reference of one pose senses what the oracle does
     out = np.empty(scan_capacity(9.0, w.shape), np.int64)
-    n = traced_voxels3d(w.truth, *pos[0], yaw[0], 0.2, 9.0, math.radians(50), math.radians(35), out)
+    n = traced_voxels3d(w.truth, *pos[0], yaw[0], 0.2, 9.0, math.radians(50), math.radians(35), out, False)
     mask = np.zeros(w.truth.size, bool)
     mask[out[:n]] = True
     oracle = visible_voxels_oracle(w.truth, pos[0], yaw[0], 0.2, 9.0, math.radians(50), math.radians(35))
@@ -220,7 +230,7 @@ def test_touching_voxels_are_sensed_on_request():
     team.scan(np.array([[2.5, 2.5, 2.5]]), np.zeros(1), np.zeros(1))
     assert (team.belief >= 0).sum() == 27
     out = np.empty(scan_capacity(0.5, truth.shape), np.int64)
-    assert traced_voxels3d(truth, 0.5, 0.5, 0.5, 0.0, 0.0, 0.5, 0.1, 0.1, out, True) == 8  # a corner of the scene
+    assert traced_voxels3d(readonly(truth), 0.5, 0.5, 0.5, 0.0, 0.0, 0.5, 0.1, 0.1, out, True) == 8  # a corner of the scene
 
 
 def test_the_own_voxel_is_always_sensed():
@@ -266,7 +276,7 @@ def test_the_box_holds_the_cone_and_the_capacity_the_scan():
         radius, h, v = rng.uniform(0, 12), rng.uniform(0, 3.5), rng.uniform(0, 1.7)
         i0, i1, j0, j1, k0, k1 = cone_box(*p, radius, yaw, pitch, h, v, 30, 30, 30)
         empty = np.zeros((30, 30, 30), np.int8)
-        m = visible_voxels_oracle(empty, p, yaw, pitch, radius, h, v)
+        m = visible_voxels_oracle(readonly(empty), p, yaw, pitch, radius, h, v)
         m[int(p[2]), int(p[1]), int(p[0])] = False
         kk, jj, ii = np.nonzero(m)
         assert ((ii >= i0) & (ii <= i1) & (jj >= j0) & (jj <= j1) & (kk >= k0) & (kk <= k1)).all()
@@ -283,7 +293,7 @@ def test_bad_half_angles_are_refused():
 
 
 def test_arrays_the_kernel_would_overrun_are_refused():
-    truth = np.zeros((3, 4, 5), np.int8)
+    truth = readonly(np.zeros((3, 4, 5), np.int8))
     args = dict(truth=truth, belief=np.full(truth.shape, -1, np.int8), seen=np.zeros(truth.shape, np.uint8),
                 reach=truth == 0, own_bits=own_bits3d(2, truth.shape), own_count=np.zeros(2, np.int64),
                 pos=np.full((2, 3), 1.5), yaw=np.zeros(2), pitch=np.zeros(2), robots=np.arange(2), radius=2.0,
