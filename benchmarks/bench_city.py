@@ -5,6 +5,7 @@ Run::
     python benchmarks/bench_city.py                      # 400x400x60 and 800x800x60, 300 steps each
     python benchmarks/bench_city.py --steps 100 --ref-steps 30
     python benchmarks/bench_city.py --sizes 400 --no-reference
+    python benchmarks/bench_city.py --tiled                 # also the 400 city tiled 2 x 2
 
 What is measured
 ----------------
@@ -26,6 +27,10 @@ planner starts on fresh buffers of the scene's size, filled before use. Its beli
 trajectories, are those of the real loop (checked at the end of each pair of runs), so the two
 columns time the same work.
 
+With ``--tiled`` a third scene is the base city tiled 2 x 2 (800 x 800 x 60): the team starts
+in the same corner of the same streets, so until it reaches the first tile's far side (100 m
+away, beyond 300 steps) it does exactly the base city's work, and only the arrays' size differs.
+
 ``ms/step`` is the mean over the timed steps; ``4x / 1x`` divides the large city's figure by the
 base city's (the target: at most 1.5 for the real loop, whose cost follows what the MAVs sense,
 not the scene).
@@ -34,12 +39,13 @@ not the scene).
 from __future__ import annotations
 
 import argparse
+import os
 import time
 
 import numpy as np
 
 from troopers.params import SimConfig
-from troopers.space import city
+from troopers.space import VoxelWorld, city
 from troopers.space.planning import Planner3D
 from troopers.space.sensing import scan_capacity, traced_voxels3d
 from troopers.space.sim import SpaceSimulation
@@ -55,7 +61,7 @@ class _FreshPlanner:
     def _new(self) -> Planner3D:
         p = Planner3D(self.shape, self.resolution)
         p.dist.fill(np.inf)
-        p.parent.fill(-1)
+        p.parent.fill(255)  # (no parent)
         return p
 
     def closest_frontier(self, *args, **kwargs):
@@ -120,17 +126,25 @@ def main(argv: list[str] | None = None) -> None:
     ap.add_argument("--sensor-range", type=float, default=10.0)
     ap.add_argument("--strategy", default="leader")
     ap.add_argument("--no-reference", action="store_true")
+    ap.add_argument("--tiled", action="store_true", help="also the first size's city tiled 2 x 2")
     a = ap.parse_args(argv)
     cfg = SimConfig(sensor_range=a.sensor_range, dt=0.1, t_max=10_000.0, stall_time=10.0)
     warm = city(a.seed, nx=64, ny=64, nz=20)
     for cls in (SpaceSimulation, FullRecomputeSimulation):
         _timed(cls(warm, 3, a.strategy, cfg, sensor=(90, 60)), 0, 20)
     rows = []
-    for size in (int(s) for s in a.sizes.split(",")):
-        world = city(a.seed, nx=size, ny=size, nz=60)
+    sizes = [int(s) for s in a.sizes.split(",")]
+    scenes = [(f"{size}x{size}x60", lambda size=size: city(a.seed, nx=size, ny=size, nz=60)) for size in sizes]
+    if a.tiled:
+        def tiled() -> VoxelWorld:
+            w = city(a.seed, nx=sizes[0], ny=sizes[0], nz=60)
+            return VoxelWorld(np.tile(w.occupied, (1, 2, 2)), w.resolution, w.name + "-2x2", w.floor, w.ceiling)
+        scenes.append((f"{sizes[0]} tiled 2x2", tiled))
+    for label, make in scenes:
+        world = make()
         sim = SpaceSimulation(world, a.robots, a.strategy, cfg, sensor=(90, 60))
         real = _timed(sim, 0, a.steps)
-        row = {"city": f"{size}x{size}x60", "voxels": world.occupied.size, "steps": len(real),
+        row = {"city": label, "voxels": world.occupied.size, "steps": len(real),
                "real": real.mean(), "real_p90": np.percentile(real, 90), "explored_m3": sim.n_explored * 0.125,
                "ref": None}
         if not a.no_reference:
@@ -143,17 +157,18 @@ def main(argv: list[str] | None = None) -> None:
         rows.append(row)
         del sim
     print(f"{a.robots} MAVs, {a.strategy}, sensor {a.sensor_range:g} m cone 90x60 deg, dt 0.1 s")
-    print(f"{'city':>12} {'voxels':>11} {'steps':>5} {'real ms/step':>12} {'p90':>7} {'ref ms/step':>11} "
+    print(f"{'city':>14} {'voxels':>11} {'steps':>5} {'real ms/step':>12} {'p90':>7} {'ref ms/step':>11} "
           f"{'ref/real':>8} {'explored m3':>11} {'same run':>8}")
     for r in rows:
         ref = f"{r['ref']:11.1f}" if r["ref"] is not None else f"{'-':>11}"
         ratio = f"{r['ref'] / r['real_same']:8.1f}" if r["ref"] is not None else f"{'-':>8}"
-        print(f"{r['city']:>12} {r['voxels']:>11} {r['steps']:>5} {r['real']:12.2f} {r['real_p90']:7.2f} {ref} {ratio} "
+        print(f"{r['city']:>14} {r['voxels']:>11} {r['steps']:>5} {r['real']:12.2f} {r['real_p90']:7.2f} {ref} {ratio} "
               f"{r['explored_m3']:11.0f} {str(r.get('same_run', '-')):>8}")
-    if len(rows) >= 2:
-        base, big = rows[0], rows[-1]
+    for big in rows[1:]:
+        base = rows[0]
         print(f"{big['city']} / {base['city']}: real {big['real'] / base['real']:.2f}x"
               + (f", reference {big['ref'] / base['ref']:.2f}x" if base["ref"] and big["ref"] else ""))
+    print(f"load average {os.getloadavg()[0]:.2f} on {os.cpu_count()} cores")
 
 
 if __name__ == "__main__":
