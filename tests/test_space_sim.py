@@ -177,3 +177,20 @@ def test_a_run_too_large_for_the_memory_limit_is_refused(small_city, monkeypatch
     monkeypatch.setenv("TROOPERS_MAX_RUN_BYTES", str(10**5))
     with pytest.raises(ScenarioError, match="planner buffers|scene and belief"):
         SpaceSimulation(small_city, 2, "leader", _cfg())
+
+
+def test_links_blocked_by_buildings_and_lost_at_random(small_city):
+    cfg = _cfg(t_max=20.0, comm_range=30.0, walls_block_links=True, link_loss=0.3)
+    sim = SpaceSimulation(small_city, 4, "leader", cfg, strategy_params={"r_lead": 15.0})
+    sim.reset(3)
+    watch = _Watch(sim)
+    splits = 0
+    while not sim.step():
+        watch(sim)
+        splits = max(splits, len(sim.beliefs))
+        assert len(sim.beliefs) == int(sim.labels.max()) + 1  # one belief per sub-team
+        for t, b in enumerate(sim.beliefs):  # every sub-team knows at least what its members stand in
+            for i in np.flatnonzero(sim.team_of == t):
+                x, y, z = np.floor(sim.pos[i]).astype(int)
+                assert b.known[z, y, x] == 0
+    assert splits >= 2  # a 30 % link loss splits four MAVs now and then

@@ -162,7 +162,8 @@ class SpaceResult(Result):
 
     def save(self, out_dir: str | Path) -> Path:
         """Write ``summary.json``, ``coverage.csv``, ``trajectories.csv`` (with ``z``, yaw and
-        pitch) and ``events.csv`` into ``out_dir``, each atomically."""
+        pitch), ``events.csv`` and, for a run of a scenario, ``manifest.json`` into ``out_dir``,
+        each atomically."""
         return super().save(out_dir)
 
 
@@ -251,6 +252,7 @@ class SpaceSimulation:
         self.planner = Planner3D(world.shape, world.resolution)
         self._stall_steps = max(1, min(int(round(self.config.stall_time / self.config.dt)), self.max_steps + 1))
         self.seed: int | None = None
+        self.scenario: Any = None  # the Scenario it was built from, if any (the result's manifest.json)
 
     def _check_starts(self, starts: Any) -> np.ndarray:
         try:
@@ -654,4 +656,4 @@ class SpaceSimulation:
             np.maximum(belief, b.known, out=belief, where=belief < 0)
         return SpaceResult(summary=summary, t=t, explored=ex, trajectories=s.pos * self.resolution,
                            roles=s.roles.copy(), teams=s.teams.copy(), belief=belief, grid=self.world,
-                           events=list(self.events), yaw=s.yaw.copy(), pitch=s.pitch.copy())
+                           events=list(self.events), scenario=self.scenario, yaw=s.yaw.copy(), pitch=s.pitch.copy())
