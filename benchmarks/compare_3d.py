@@ -89,11 +89,13 @@ def table(runs: list[dict], t_max: float) -> str:
             *levels, cell([r["explored_fraction"] for r in rs], 1, 100.0),
             cell([r["path_length_total"] for r in rs], 0), cell([r["overlap_rate"] for r in rs], 2),
             cell([r["wall_contacts"] for r in rs], 1), cell([r["wall_clock_s"] for r in rs], 0)]) + " |")
-    lines += ["", "| paired difference | mean | 95 % CI | d_z | seeds |", "|---|---|---|---|---|"]
+    pairs = [o for o in ("field", "nearest") if by["leader"] and by[o]]
+    if pairs:
+        lines += ["", "| paired difference | mean | 95 % CI | d_z | seeds |", "|---|---|---|---|---|"]
     for what, unit, scale, pick in (
             ("t_90 (censored at the limit)", " s", 1.0, lambda rs: censored(rs, "t_90", t_max)),
             ("explored at the end (percentage points)", "", 100.0, lambda rs: [r["explored_fraction"] for r in rs])):
-        for other in ("field", "nearest"):
+        for other in pairs:
             a, b = by["leader"], by[other]
             seeds = sorted({r["seed"] for r in a} & {r["seed"] for r in b})
             if not seeds:
