@@ -2,8 +2,8 @@
 
 Run::
 
-    python benchmarks/compare_3d.py                       # 10 seeds, 80 m x 80 m x 20 m cities
-    python benchmarks/compare_3d.py --seeds 4 --size 120  # quicker: 60 m x 60 m x 20 m
+    python benchmarks/compare_3d.py                       # 10 seeds, 64 m x 64 m x 20 m cities
+    python benchmarks/compare_3d.py --seeds 4 --size 96   # quicker: 48 m x 48 m x 20 m
     python benchmarks/compare_3d.py --out runs/compare_3d --workers 2
 
 Seed ``s`` (0 .. ``--seeds`` - 1) draws both the scene, ``city(s, nx=size, ny=size, nz=40)``
@@ -11,7 +11,8 @@ Seed ``s`` (0 .. ``--seeds`` - 1) draws both the scene, ``city(s, nx=size, ny=si
 same starts for the three strategies, so their differences are paired per seed. Each team has
 ``--robots`` MAVs (10) with the default cone (90 degrees wide, 60 degrees high, about the yaw and
 the pitch), a ``--range`` of 10 m, 1 m/s and unlimited communication; a run ends when it is
-complete, stalled, or at ``--t-max`` (600 s) of simulated time.
+complete, stalled, or at ``--t-max`` of simulated time (1800 s: six times what the leader needs
+on these scenes, so that ``nearest`` mostly finishes too).
 
 Per strategy: the completion rate (with its Wilson 95 % interval), the mean and 95 % Student-t
 half-width of t_50, t_90 and t_99, where a run that never reached the level counts as ``--t-max``
@@ -115,10 +116,10 @@ def table(runs: list[dict], t_max: float) -> str:
 def main(argv: list[str] | None = None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.split("\n")[0])
     ap.add_argument("--seeds", type=int, default=10, help="seeds 0 .. SEEDS-1 (scene and deployment)")
-    ap.add_argument("--size", type=int, default=160, help="the city's voxels along x and y (0.5 m each)")
+    ap.add_argument("--size", type=int, default=128, help="the city's voxels along x and y (0.5 m each)")
     ap.add_argument("--robots", type=int, default=10)
     ap.add_argument("--range", type=float, default=10.0, dest="sensor_range", help="the cone's radius [m]")
-    ap.add_argument("--t-max", type=float, default=600.0, help="simulated time limit [s]")
+    ap.add_argument("--t-max", type=float, default=1800.0, help="simulated time limit [s]")
     ap.add_argument("--workers", type=int, default=2)
     ap.add_argument("--strategies", nargs="+", default=list(STRATEGIES), choices=STRATEGIES)
     ap.add_argument("--out", type=Path, default=Path("runs/compare_3d"))
