@@ -278,10 +278,13 @@ def stalled_robots(
 ) -> bool:
     """Write into ``now`` which robots are stalled (DESIGN section 2): active, with a frontier left
     in their sub-team's map, and closer than ``stall_distance`` [m] to where they were at ``past``
-    (positions in cells). Returns whether that differs from ``before``."""
+    (positions ``(n, d)`` in cells, or voxels). Returns whether that differs from ``before``."""
     changed = False
     for i in range(xy.shape[0]):
-        moved = math.hypot(xy[i, 0] - past[i, 0], xy[i, 1] - past[i, 1]) * resolution
+        moved = 0.0
+        for k in range(xy.shape[1]):  # (hypot(0, a) = |a|: the plane's distance exactly)
+            moved = math.hypot(moved, xy[i, k] - past[i, k])
+        moved *= resolution
         now[i] = active[i] and team_has_frontier[team[i]] and moved < stall_distance
         changed |= now[i] != before[i]
     return changed

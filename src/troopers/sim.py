@@ -26,13 +26,14 @@ from ._limits import env_limit
 from .belief import BeliefMap
 from .errors import ScenarioError
 from .grid import Grid
+from .loop import TeamLoop
 from .metrics import Result, Series
 from .params import SimConfig
-from .motion import follow_paths, integrate_forces, stalled_robots, turn_headings
+from .motion import follow_paths, integrate_forces, turn_headings
 from .planning import Planner
-from .policies.base import Action, Policy
+from .policies.base import Policy
 from .sensing import disc_cell_count, sense
-from .team import Deployment, components, deploy, pairwise_line_of_sight, reachable_free
+from .team import Deployment, deploy, pairwise_line_of_sight, reachable_free
 from .view import Route, TeamView
 
 __all__ = ["SimConfig", "Simulation", "memory_estimate", "check_memory"]
@@ -67,7 +68,7 @@ def check_memory(estimate: dict[str, int]) -> None:
                             "the team or t_max / dt (or set TROOPERS_MAX_RUN_BYTES)")
 
 
-class Simulation:
+class Simulation(TeamLoop):
     """A team exploring a ground-truth map with a policy.
 
     Parameters
@@ -202,7 +203,7 @@ class Simulation:
         if cfg.losses:
             self._apply_losses()
         action = self.policy.act(self.view)
-        self._apply_roles(action)
+        self._apply_roles(action.roles)
         self._set_paths(action.paths)
         follow = np.flatnonzero(action.follow & self.active)
         if len(follow):
@@ -236,7 +237,7 @@ class Simulation:
         self._share()
         self._update_stalls()
         self.series.record(self)
-        self._check_end(action)
+        self._check_end(action.idle)
         return self.termination is not None
 
     def run(self, seed: int = 0, on_step: Callable[["Simulation"], None] | None = None) -> Result:
@@ -267,121 +268,22 @@ class Simulation:
             total_new += n_new
         return total_new
 
-    def _regrouped(self) -> None:
-        """After a change of sub-teams or of the active robots: each sub-team's active robots."""
-        self._members = [np.flatnonzero(self.active & (self.team_of == team)) for team in range(len(self.beliefs))]
-        self.labels = np.where(self.active, self.team_of, -1)
+    # ------------------------------------------------------------- what the plane gives the loop
+    def _cells(self) -> np.ndarray:
+        return self.xy
 
-    def _share(self) -> None:
-        """Regroup into sub-teams; merged sub-teams unite their maps, split ones copy them."""
-        cfg = self.config
-        if (math.isinf(cfg.comm_range) and cfg.link_loss == 0.0 and not cfg.walls_block_links
-                and len(self.beliefs) == 1 and self.active.any()):
-            return  # an unlimited radio keeps one team one (what the regrouping below would find)
-        labels = components(self.xy_world, self.active, self.config.comm_range, self._usable_links())
-        live = labels >= 0
-        if np.array_equal(labels[live], self.team_of[live]) and self._teams_consistent(labels):
-            return
-        old_users: dict[int, int] = {}
-        for lb in np.unique(labels[live]):
-            for o in np.unique(self.team_of[labels == lb]):
-                old_users[int(o)] = old_users.get(int(o), 0) + 1
-        new_beliefs: list[BeliefMap] = []
-        for lb in np.unique(labels[live]):
-            olds = [int(o) for o in np.unique(self.team_of[labels == lb])]
-            base = self.beliefs[olds[0]]
-            belief = base if old_users[olds[0]] == 1 else base.copy()
-            old_users[olds[0]] -= 1
-            for o in olds[1:]:
-                belief.merge(self.beliefs[o])
-            new_beliefs.append(belief)
-        self.beliefs = new_beliefs
-        self.team_of = np.where(live, labels, 0)
-        self._regrouped()
+    def _metres(self) -> np.ndarray:
+        return self.xy_world
 
-    def _usable_links(self) -> np.ndarray | None:
-        cfg = self.config
-        if cfg.link_loss == 0.0 and not cfg.walls_block_links:
-            return None
-        n = self.n_robots
-        usable = pairwise_line_of_sight(self.truth, self.xy) if cfg.walls_block_links else np.ones((n, n), bool)
-        if cfg.link_loss > 0.0:
-            lost = np.triu(self._link_rng.random((n, n)) < cfg.link_loss, 1)
-            usable &= ~(lost | lost.T)
-        return usable
+    def _sight_pairs(self) -> np.ndarray:
+        return pairwise_line_of_sight(self.truth, self.xy)
 
-    def _teams_consistent(self, labels: np.ndarray) -> bool:
-        return len(self.beliefs) == int(labels.max(initial=-1)) + 1
-
-    def _set_paths(self, paths: dict[int, "Route | np.ndarray"]) -> None:
-        if not paths:
-            return
-        keep = [i for i in range(self.n_robots) if i not in paths]
-        chunks = [self._wp[self._wp_next[i] : self._wp_end[i]] for i in keep]
-        owners = keep + list(paths)
-        chunks += [self._path_cells(paths[i]) for i in paths]
-        lengths = np.array([len(c) for c in chunks], dtype=np.int64)
-        starts = np.concatenate([[0], np.cumsum(lengths)[:-1]])
-        self._wp = np.concatenate(chunks) if chunks else np.empty((0, 2))
-        self._wp_next[owners] = starts
-        self._wp_end[owners] = starts + lengths
-
-    def _path_cells(self, path: "Route | np.ndarray") -> np.ndarray:
+    def _path_points(self, path: "Route | np.ndarray") -> np.ndarray:
         """Way points in cell coordinates: a route's own, or an array of world metres converted."""
         if isinstance(path, Route) and path._cells is not None:
             return np.asarray(path._cells, dtype=np.float64).reshape(-1, 2)
         metres = path.waypoints if isinstance(path, Route) else path
         return self.grid.to_cell_coords(np.asarray(metres, dtype=np.float64).reshape(-1, 2))
-
-    def _apply_losses(self) -> None:
-        for robot, t in self.config.losses:
-            if self.active[robot] and self.t >= t - 1e-9:
-                self.active[robot] = False
-                self.vel[robot] = 0.0
-                self.stalled[robot] = False
-                self.events.append({"t": round(self.t, 9), "kind": "lost", "robot": int(robot)})
-                self._regrouped()
-
-    def _apply_roles(self, action: Action) -> None:
-        if action.roles is None:
-            return
-        roles = np.where(self.active, action.roles, 0)
-        if self.steps == 0:  # the initial assignment is not a change
-            self.roles = roles
-            self.leaders_max = int(roles.sum())
-            return
-        changed = roles != self.roles
-        if changed.any():
-            for i in np.flatnonzero(changed & self.active):  # a lost robot changes no role
-                self.role_changes += 1
-                self.events.append({"t": round(self.t, 9), "kind": "role", "robot": int(i),
-                                    "role": "leader" if roles[i] else "trooper"})
-            self.leaders_max = max(self.leaders_max, int(roles.sum()))
-        self.roles = roles
-
-    def _update_stalls(self) -> None:
-        k = self.steps % self._stall_steps
-        if self.steps >= self._stall_steps:
-            if len(self.beliefs) == 1:
-                has_frontier = self._one_team_has_frontier
-                has_frontier[0] = self.beliefs[0].n_frontier > 0
-            else:
-                has_frontier = np.array([b.n_frontier > 0 for b in self.beliefs])
-            now = self._stalled_next
-            if stalled_robots(self.xy, self._hist[k], self.active, self.team_of, has_frontier, self.resolution,
-                              self.config.stall_distance, self.stalled, now):
-                for i in np.flatnonzero(now & ~self.stalled):
-                    self.stalls += 1
-                    self._stall_started[i] = self.t
-                    self.events.append({"t": round(self.t, 9), "kind": "stall", "robot": int(i)})
-                for i in np.flatnonzero(~now & self.stalled):
-                    self._stall_total += self.t - self._stall_started[i]
-            self._stalled_next, self.stalled = self.stalled, now
-        self._hist[k] = self.xy
-
-    def stall_time_total(self) -> float:
-        """Summed duration of all stalls so far [s], counting open ones up to now."""
-        return self._stall_total + float(np.sum(self.t - self._stall_started[self.stalled]))
 
     def _no_reachable_frontier(self) -> bool:
         for team, belief in enumerate(self.beliefs):
@@ -392,16 +294,3 @@ class Simulation:
             if self.planner.any_reachable_frontier(belief.known, belief.frontier_bits, cells):
                 return False
         return True
-
-    def _check_end(self, action: Action) -> None:
-        cfg = self.config
-        if not self.active.any():
-            self.termination = "failed"
-        elif all(b.n_frontier == 0 for b in self.beliefs):
-            self.termination = "complete"
-        elif action.idle is not None and action.idle[self.active].all() and self._no_reachable_frontier():
-            self.termination = "complete"
-        elif self.t - self._last_new_t >= cfg.stall_time and self.stalled[self.active].all():
-            self.termination = "complete" if self._no_reachable_frontier() else "stalled"
-        elif self.t >= cfg.t_max - 1e-9:
-            self.termination = "timeout"

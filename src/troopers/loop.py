@@ -1,0 +1,182 @@
+"""The team's bookkeeping that the planar and the 3-D loops share (DESIGN section 5).
+
+:class:`TeamLoop` holds what does not depend on the world's dimension: sub-teams formed by the
+radio and the merging and copying of their maps, faults, the record of roles, stalls, the
+way points of the robots on planned paths, and the termination rule (DESIGN section 2). The
+planar :class:`~troopers.sim.Simulation` and the MAVs' :class:`~troopers.space.sim.SpaceSimulation`
+inherit it and add their world: how positions are read (:meth:`TeamLoop._cells`, in cells or
+voxels; :meth:`TeamLoop._metres`), which pairs of robots see each other (:meth:`TeamLoop._sight_pairs`),
+how a path becomes way points (:meth:`TeamLoop._path_points`) and whether a reachable frontier is
+left (:meth:`TeamLoop._no_reachable_frontier`).
+"""
+
+from __future__ import annotations
+
+import math
+from typing import Any
+
+import numpy as np
+
+from .motion import stalled_robots
+from .team import components
+
+__all__ = ["TeamLoop"]
+
+
+class TeamLoop:
+    """Sub-teams, faults, roles, stalls, way points and termination of a run (a mixin: the
+    simulation sets the state in its ``reset``)."""
+
+    # -------------------------------------------------------------- what each world provides
+    def _cells(self) -> np.ndarray:
+        """Positions ``(n, d)`` in cells (voxels)."""
+        raise NotImplementedError
+
+    def _metres(self) -> np.ndarray:
+        """Positions ``(n, d)`` in metres."""
+        raise NotImplementedError
+
+    def _sight_pairs(self) -> np.ndarray:
+        """``bool (n, n)``: which robots have a clear line of sight to each other."""
+        raise NotImplementedError
+
+    def _path_points(self, path: Any) -> np.ndarray:
+        """A strategy's path as way points ``(k, d)`` in cells (voxels)."""
+        raise NotImplementedError
+
+    def _no_reachable_frontier(self) -> bool:
+        """Whether no sub-team's robots can reach a frontier of its map."""
+        raise NotImplementedError
+
+    def _maps_regrouped(self) -> None:
+        """After the sub-teams' maps changed (merged, copied): a hook for what is kept per map."""
+
+    # ---------------------------------------------------------------------- sub-teams and maps
+    def _regrouped(self) -> None:
+        """After a change of sub-teams or of the active robots: each sub-team's active robots."""
+        self._members = [np.flatnonzero(self.active & (self.team_of == team)) for team in range(len(self.beliefs))]
+        self.labels = np.where(self.active, self.team_of, -1)
+
+    def _share(self) -> None:
+        """Regroup into sub-teams; merged sub-teams unite their maps, split ones copy them. A team
+        whose every robot is lost keeps its maps as they were."""
+        cfg = self.config
+        if not self.active.any():
+            return
+        if math.isinf(cfg.comm_range) and cfg.link_loss == 0.0 and not cfg.walls_block_links and len(self.beliefs) == 1:
+            return  # an unlimited radio keeps one team one (what the regrouping below would find)
+        labels = components(self._metres(), self.active, cfg.comm_range, self._usable_links())
+        live = labels >= 0
+        if np.array_equal(labels[live], self.team_of[live]) and len(self.beliefs) == int(labels.max(initial=-1)) + 1:
+            return
+        users: dict[int, int] = {}
+        for lb in np.unique(labels[live]):
+            for o in np.unique(self.team_of[labels == lb]):
+                users[int(o)] = users.get(int(o), 0) + 1
+        beliefs = []
+        for lb in np.unique(labels[live]):
+            olds = [int(o) for o in np.unique(self.team_of[labels == lb])]
+            base = self.beliefs[olds[0]]
+            belief = base if users[olds[0]] == 1 else base.copy()
+            users[olds[0]] -= 1
+            for o in olds[1:]:
+                belief.merge(self.beliefs[o])
+            beliefs.append(belief)
+        self.beliefs = beliefs
+        self.team_of = np.where(live, labels, 0)
+        self._maps_regrouped()
+        self._regrouped()
+
+    def _usable_links(self) -> np.ndarray | None:
+        """The links that work this step (walls, random loss), or None: every one."""
+        cfg = self.config
+        if cfg.link_loss == 0.0 and not cfg.walls_block_links:
+            return None
+        n = self.n_robots
+        usable = self._sight_pairs() if cfg.walls_block_links else np.ones((n, n), bool)
+        if cfg.link_loss > 0.0:
+            lost = np.triu(self._link_rng.random((n, n)) < cfg.link_loss, 1)
+            usable &= ~(lost | lost.T)
+        return usable
+
+    # ------------------------------------------------------------------- paths, faults, roles
+    def _set_paths(self, paths: dict[int, Any]) -> None:
+        """Replace the way points of the robots in ``paths``; the others keep what is left of theirs."""
+        if not paths:
+            return
+        keep = [i for i in range(self.n_robots) if i not in paths]
+        chunks = [self._wp[self._wp_next[i]: self._wp_end[i]] for i in keep]
+        owners = keep + list(paths)
+        chunks += [self._path_points(paths[i]) for i in paths]
+        lengths = np.array([len(c) for c in chunks], dtype=np.int64)
+        starts = np.concatenate([[0], np.cumsum(lengths)[:-1]])
+        self._wp = np.concatenate(chunks) if chunks else np.empty((0, self._wp.shape[1]))
+        self._wp_next[owners] = starts
+        self._wp_end[owners] = starts + lengths
+
+    def _apply_losses(self) -> None:
+        for robot, t in self.config.losses:
+            if self.active[robot] and self.t >= t - 1e-9:
+                self.active[robot] = False
+                self.vel[robot] = 0.0
+                self.stalled[robot] = False
+                self.events.append({"t": round(self.t, 9), "kind": "lost", "robot": int(robot)})
+                self._regrouped()
+
+    def _apply_roles(self, roles: np.ndarray | None) -> None:
+        """Record the strategy's roles of this step (``None``: a strategy without roles)."""
+        if roles is None:
+            return
+        roles = np.where(self.active, roles, 0)
+        if self.steps == 0:  # the initial assignment is not a change
+            self.roles = roles
+            self.leaders_max = int(roles.sum())
+            return
+        changed = roles != self.roles
+        if changed.any():
+            for i in np.flatnonzero(changed & self.active):  # a lost robot changes no role
+                self.role_changes += 1
+                self.events.append({"t": round(self.t, 9), "kind": "role", "robot": int(i),
+                                    "role": "leader" if roles[i] else "trooper"})
+            self.leaders_max = max(self.leaders_max, int(roles.sum()))
+        self.roles = roles
+
+    # --------------------------------------------------------------------- stalls and the end
+    def _update_stalls(self) -> None:
+        k = self.steps % self._stall_steps
+        if self.steps >= self._stall_steps:
+            if len(self.beliefs) == 1:
+                has_frontier = self._one_team_has_frontier
+                has_frontier[0] = self.beliefs[0].n_frontier > 0
+            else:
+                has_frontier = np.array([b.n_frontier > 0 for b in self.beliefs])
+            now = self._stalled_next
+            if stalled_robots(self._cells(), self._hist[k], self.active, self.team_of, has_frontier, self.resolution,
+                              self.config.stall_distance, self.stalled, now):
+                for i in np.flatnonzero(now & ~self.stalled):
+                    self.stalls += 1
+                    self._stall_started[i] = self.t
+                    self.events.append({"t": round(self.t, 9), "kind": "stall", "robot": int(i)})
+                for i in np.flatnonzero(~now & self.stalled):
+                    self._stall_total += self.t - self._stall_started[i]
+            self._stalled_next, self.stalled = self.stalled, now
+        self._hist[k] = self._cells()
+
+    def stall_time_total(self) -> float:
+        """Summed duration of all stalls so far [s], counting open ones up to now."""
+        return self._stall_total + float(np.sum(self.t - self._stall_started[self.stalled]))
+
+    def _check_end(self, idle: np.ndarray | None) -> None:
+        """The termination rule (DESIGN section 2); ``idle``: the robots the strategy found no
+        reachable frontier for, or None."""
+        cfg = self.config
+        if not self.active.any():
+            self.termination = "failed"
+        elif all(b.n_frontier == 0 for b in self.beliefs):
+            self.termination = "complete"
+        elif idle is not None and idle[self.active].all() and self._no_reachable_frontier():
+            self.termination = "complete"
+        elif self.t - self._last_new_t >= cfg.stall_time and self.stalled[self.active].all():
+            self.termination = "complete" if self._no_reachable_frontier() else "stalled"
+        elif self.t >= cfg.t_max - 1e-9:
+            self.termination = "timeout"
