@@ -191,7 +191,8 @@ class SpaceSimulation:
         The deployment's centre in metres (None: :func:`~troopers.space.world.default_start`)
         and radius [m].
     yaw_rate_deg, track_pitch
-        The heading's turn-rate limit [deg/s] (also the pitch's) and whether the pitch follows
+        The heading's turn-rate limit [deg/s] (also the pitch's; the MAVs start level, facing
+        the middle of the scene's footprint) and whether the pitch follows
         the climb angle (default: it does, within 45 degrees; False: a level sensor; see
         :mod:`troopers.space.motion`).
     strategy_params
