@@ -32,9 +32,13 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass
+from typing import TYPE_CHECKING
 
 import numpy as np
 from numba import njit
+
+if TYPE_CHECKING:
+    from scipy.sparse import csr_matrix
 
 __all__ = ["segment_hit3", "segment_free3", "shorten3", "is_frontier3", "Planner3D", "Route3",
            "any_reachable_frontier", "neighbour_graph", "NO_HIT", "EPS_MOVE", "EPS_PLAN",
@@ -519,7 +523,7 @@ def any_reachable_frontier(planner: Planner3D, known: np.ndarray, band: tuple[in
     return planner.any_reachable_frontier(known, band, positions)
 
 
-def neighbour_graph(known: np.ndarray, band: tuple[int, int], resolution: float = 1.0):  # -> scipy.sparse.csr_matrix
+def neighbour_graph(known: np.ndarray, band: tuple[int, int], resolution: float = 1.0) -> "csr_matrix":
     """The 26-connected graph of the known-free band voxels that :class:`Planner3D` searches, as a
     ``scipy.sparse`` matrix over flat voxel indices with Euclidean step lengths [m] (diagonal
     steps only where every swept voxel is free): the plain reference the planner's distances are
