@@ -70,41 +70,44 @@ def integrate_forces3(
     guard = GUARD_M / resolution
     for k in range(robots.shape[0]):
         i = robots[k]
-        v = np.empty(3)
-        for a in range(3):
-            v[a] = vel[i, a] + dt * (force[i, a] - nu * vel[i, a])
-        if not (math.isfinite(v[0]) and math.isfinite(v[1]) and math.isfinite(v[2])):
-            v[:] = 0.0
-        speed = math.sqrt(v[0] * v[0] + v[1] * v[1] + v[2] * v[2])
+        vx = vel[i, 0] + dt * (force[i, 0] - nu * vel[i, 0])
+        vy = vel[i, 1] + dt * (force[i, 1] - nu * vel[i, 1])
+        vz = vel[i, 2] + dt * (force[i, 2] - nu * vel[i, 2])
+        if not (math.isfinite(vx) and math.isfinite(vy) and math.isfinite(vz)):
+            vx = vy = vz = 0.0
+        speed = math.sqrt(vx * vx + vy * vy + vz * vz)
         if speed > v_max:
-            v *= v_max / speed
+            vx *= v_max / speed
+            vy *= v_max / speed
+            vz *= v_max / speed
         x0, y0, z0 = pos[i, 0], pos[i, 1], pos[i, 2]
-        x1 = x0 + v[0] * dt / resolution
-        y1 = y0 + v[1] * dt / resolution
-        z1 = z0 + v[2] * dt / resolution
+        x1 = x0 + vx * dt / resolution
+        y1 = y0 + vy * dt / resolution
+        z1 = z0 + vz * dt / resolution
         if guarded:
             t, axes, _, _, _ = segment_hit3(known, k_lo, k_hi, x0, y0, z0, x1, y1, z1, EPS_MOVE)
-            if t != NO_HIT:  # stop short of what is not known free
+            if t != NO_HIT:  # stop short of what is not known free, with the velocity into it zeroed
                 length = math.sqrt((x1 - x0) ** 2 + (y1 - y0) ** 2 + (z1 - z0) ** 2)
                 ts = max(0.0, t - guard / length) if length > 0 else 0.0
                 x1 = x0 + ts * (x1 - x0)
                 y1 = y0 + ts * (y1 - y0)
                 z1 = z0 + ts * (z1 - z0)
-                for a in range(3):
-                    if axes & (1 << a):
-                        v[a] = 0.0
+                vx = 0.0 if axes & 1 else vx
+                vy = 0.0 if axes & 2 else vy
+                vz = 0.0 if axes & 4 else vz
         x, y, z, axes = move_clipped3(truth, k_lo, k_hi, x0, y0, z0, x1, y1, z1)
         if axes != 0:
             contacts[i] += 1
-            for a in range(3):
-                if axes & (1 << a):
-                    v[a] = 0.0
+            vx = 0.0 if axes & 1 else vx
+            vy = 0.0 if axes & 2 else vy
+            vz = 0.0 if axes & 4 else vz
         travelled[i] += math.sqrt((x - x0) ** 2 + (y - y0) ** 2 + (z - z0) ** 2) * resolution
         pos[i, 0] = x
         pos[i, 1] = y
         pos[i, 2] = z
-        for a in range(3):
-            vel[i, a] = v[a]
+        vel[i, 0] = vx
+        vel[i, 1] = vy
+        vel[i, 2] = vz
 
 
 @njit(cache=True)
