@@ -353,3 +353,23 @@ def test_heading_turns_with_a_rate_limit():
     assert math.isclose(yaw[0], math.radians(135))
     turn_heading(yaw, pitch, vel, nan, nan, np.array([0]), rate, rate, 1.0, True, math.radians(45))
     assert math.isclose(pitch[0], math.atan2(0.5, 1.0))
+
+
+def test_clipped_moves_never_enter_a_blocked_voxel():
+    rng = np.random.default_rng(21)
+    truth = (rng.random((7, 9, 9)) < 0.3).astype(np.int8)
+    band = (1, 5)
+    free = np.argwhere(truth[band[0]:band[1] + 1] == 0) + [band[0], 0, 0]
+    for _ in range(400):
+        z, y, x = free[rng.integers(len(free))]
+        a = np.array([x, y, z]) + rng.random(3)
+        b = a + rng.normal(scale=2.0, size=3)
+        if rng.random() < 0.3:  # through voxel edges and corners exactly
+            b = a + rng.integers(-3, 4, size=3).astype(float)
+        cx, cy, cz, axes = move_clipped3(truth, band[0], band[1], *a, *b)
+        end = np.array([cx, cy, cz])
+        for t in np.linspace(0.0, 1.0, 101):  # the stretch flown lies in free band voxels
+            i, j, k = np.floor(a + t * (end - a)).astype(int)
+            assert 0 <= i < 9 and 0 <= j < 9 and band[0] <= k <= band[1] and truth[k, j, i] == 0
+        if axes == 0:
+            np.testing.assert_array_equal(end, b)
