@@ -58,3 +58,15 @@ def test_bad_3d_input_exits_2_with_nothing_written(tmp_path, capsys, args, says)
     assert main(["run", *args, "--t-max", "1", "--out", str(tmp_path / "r"), "--quiet"]) == 2
     assert says in capsys.readouterr().err
     assert not (tmp_path / "r").exists()
+
+
+def test_a_3d_run_animates_and_records_for_foxglove(tmp_path):
+    out, rec = tmp_path / "run", tmp_path / "run.mcap"
+    assert main(["run", "--map", SMALL, "--robots", "2", "--t-max", "3", "--out", str(out), "--animate",
+                 "--record", str(rec), "--quiet"]) == 0
+    assert {"map.png", "map3d.png", "coverage.png", "animation.gif", "manifest.json"} <= {p.name for p in out.iterdir()}
+    from mcap.reader import make_reader
+
+    with open(rec, "rb") as f:
+        topics = {c.topic for c in make_reader(f).get_summary().channels.values()}
+    assert {"/mav_0/pose", "/mav_1/pose", "/belief/occupied", "/coverage"} <= topics

@@ -305,15 +305,17 @@ def run(
                       link_loss=link_loss, walls_block_links=walls_block_links, sensor=sensor,
                       kinematics=kinematics, turn_rate=turn_rate)
     if sc.is_3d:
-        for flag, given in (("--html", html), ("--record", record), ("--rerun", rerun)):
+        for flag, given in (("--html", html), ("--rerun", rerun)):
             if given:
-                raise _UsageError(f"{flag}: not for 3-D scenes yet (they write map.png, map3d.png, coverage.png "
-                                  "and, with --animate, animation.gif)")
-    frames = _frame_recorder(animate, html)
-    extras: list[Any] = ([_Animation(frames)] if animate else []) + ([_ReplayPage(frames)] if html else [])
+                raise _UsageError(f"{flag}: not for 3-D scenes yet (they write map.png, map3d.png, coverage.png, "
+                                  "with --animate animation.gif and with --record an MCAP file)")
+        extras: list[Any] = [_SpaceAnimation()] if animate else []
+    else:
+        frames = _frame_recorder(animate, html)
+        extras = ([_Animation(frames)] if animate else []) + ([_ReplayPage(frames)] if html else [])
     for path, kind in ((record, "mcap"), (rerun, "rerun")):
         if path is not None:
-            extras.append(_Recording(path, kind))
+            extras.append(_Recording(path, kind, space=sc.is_3d))
     with _compile_notice(quiet):
         sim = build_simulation(sc)
         with output_lock(out_dir):
@@ -370,22 +372,49 @@ class _ReplayPage:
         write_replay_page(result, self.recorder.finish(result), folder / "replay.html")
 
 
+class _SpaceAnimation:
+    """``--animate`` of a 3-D run: frames of the top view recorded during the run, drawn into
+    animation.gif after it."""
+
+    what = "animation"
+
+    def __init__(self) -> None:
+        from .viz.space import SpaceRecorder
+
+        self.recorder = SpaceRecorder()
+
+    def targets(self, out_dir: Path) -> list[Path]:
+        return [out_dir / "animation.gif"]
+
+    def write(self, result: Any, sim: Any, folder: Path) -> None:
+        from .viz.space import animate_space
+
+        animate_space(self.recorder.finish(result), folder / "animation.gif")
+
+
 class _Recording:
     """``--record FILE.mcap`` / ``--rerun FILE.rrd``: the run streamed to a robotics viewer's file
-    at the path given (docs/recordings.md); an interrupted run leaves no file."""
+    at the path given (docs/recordings.md; a 3-D run's: ``troopers.recordings.space_mcap``); an
+    interrupted run leaves no file."""
 
-    def __init__(self, path: Path, kind: str):
+    def __init__(self, path: Path, kind: str, space: bool = False):
         suffix = {"mcap": ".mcap", "rerun": ".rrd"}[kind]
         if path.suffix.lower() != suffix:
             raise _UsageError(f"--{'record' if kind == 'mcap' else 'rerun'} {path}: must end in {suffix}")
         _check_writable(path, "file")
         self.path, self.kind, self.what = path, kind, f"{'MCAP' if kind == 'mcap' else 'Rerun'} recording"
+        self.space = space
         self._files: Any = None
 
     def targets(self, out_dir: Path) -> list[Path]:
         return [self.path]
 
     def start(self) -> None:
+        if self.space:
+            from .recordings.space_mcap import SpaceMcapRecorder
+
+            self._files = SpaceMcapRecorder(self.path)
+            return
         from .recordings import open_recorder
 
         self._files = open_recorder(**{self.kind: self.path})
@@ -395,11 +424,15 @@ class _Recording:
 
     def abort(self) -> None:
         if self._files is not None:
-            self._files.abort()
+            if hasattr(self._files, "abort"):
+                self._files.abort()
             self.path.unlink(missing_ok=True)
 
     def write(self, result: Any, sim: Any, folder: Path) -> None:
-        self._files.finish(result, sim)
+        if self.space:
+            self._files.finish(result)
+        else:
+            self._files.finish(result, sim)
 
 
 def _run_and_write(sim: Any, sc: Scenario, out_dir: Path, extras: list[Any], figures: bool, quiet: bool,
