@@ -70,3 +70,16 @@ def test_a_3d_run_animates_and_records_for_foxglove(tmp_path):
     with open(rec, "rb") as f:
         topics = {c.topic for c in make_reader(f).get_summary().channels.values()}
     assert {"/mav_0/pose", "/mav_1/pose", "/belief/occupied", "/coverage"} <= topics
+
+
+def test_maps_commands_generate_show_and_list_cities(tmp_path, capsys):
+    npz, png = tmp_path / "town.npz", tmp_path / "town.png"
+    assert main(["maps", "generate", "city", "--seed", "4", "--width", "30", "--height", "20", "--out", str(npz)]) == 0
+    from troopers.space import load_scene
+
+    world = load_scene(npz)
+    assert world.shape[1:] == (40, 60) and np.array_equal(world.occupied, city(4, nx=60, ny=40).occupied)
+    assert main(["maps", "show", str(npz), "--out", str(png)]) == 0 and png.stat().st_size > 1000
+    assert main(["maps", "list"]) == 0 and "city" in capsys.readouterr().out
+    assert main(["maps", "generate", "city", "--out", str(tmp_path / "town.yaml")]) == 2
+    assert ".npz" in capsys.readouterr().err

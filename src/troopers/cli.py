@@ -662,6 +662,7 @@ def maps_list() -> None:
         table.add_row(name, f"{g.width_m:g} x {g.height_m:g}", f"{g.shape[1]} x {g.shape[0]}", f"{100 * g.free.mean():.0f} %")
     Console().print(table)
     Console().print("generators (use as --map gen:KIND:SEED): " + ", ".join(sorted(GENERATORS)))
+    Console().print("3-D scene generators (MAV runs, docs/3d.md): city")
 
 
 @maps_app.command("show")
@@ -670,12 +671,28 @@ def maps_show(
     out: Annotated[Optional[Path], typer.Option(help="PNG to write.", show_default="NAME.png")] = None,
     resolution: Annotated[Optional[float], typer.Option(help="Metres per cell, for plain images.", show_default="the map file's")] = None,
 ) -> None:
-    """Draw a map, in metres, to a PNG, with the start a run on it uses by default."""
+    """Draw a map, in metres, to a PNG, with the start a run on it uses by default (a 3-D scene:
+    its top view with the buildings' heights)."""
     _need_matplotlib("troopers maps show")
     if out is not None:
         if out.suffix.lower() != ".png":
             raise _UsageError(f"--out {out}: must end in .png")
         _check_writable(out, "file")
+    if _is_scene(spec):
+        from .space import load_scene
+        from .viz.space import plot_city_top
+        from .viz.style import new_figure, save_png
+
+        world = load_scene(spec)
+        target = out or Path(f"{world.name}.png")
+        fig = new_figure((8.0, 6.0))
+        plot_city_top(world, ax=fig.add_subplot())
+        try:
+            save_png(fig, target)
+        except OSError as exc:
+            raise _UsageError(f"cannot write to {target}: {exc.strerror or exc}") from None
+        Console().print(f"wrote {target}")
+        return
     from .maps import load_map
     from .scenario import auto_start
     from .viz import save_map_preview
@@ -691,20 +708,42 @@ def maps_show(
 
 @maps_app.command("generate")
 def maps_generate(
-    kind: Annotated[str, typer.Argument(help="rooms, cave or obstacles.")],
-    out: Annotated[Path, typer.Option(help="ROS map YAML to write (a PNG is written beside it).")],
+    kind: Annotated[str, typer.Argument(help="rooms, cave or obstacles; city: a 3-D scene.")],
+    out: Annotated[Path, typer.Option(help="ROS map YAML to write (a PNG is written beside it); a city: a voxel file, .npz.")],
     seed: Annotated[int, typer.Option(help="Generator seed.")] = 0,
     width: Annotated[Optional[float], typer.Option(help="Map width (m).", show_default="the generator's")] = None,
     height: Annotated[Optional[float], typer.Option(help="Map height (m).", show_default="the generator's")] = None,
     resolution: Annotated[Optional[float], typer.Option(help="Metres per cell.", show_default="the generator's")] = None,
 ) -> None:
     """Generate a seeded map and save it as a ROS map (YAML + PNG); `--map gen:KIND:SEED[:key=value...]`
-    makes the same map on the fly (docs/scenarios.md lists every generator's parameters)."""
+    makes the same map on the fly (docs/scenarios.md lists every generator's parameters). A city
+    is written as a voxel file (docs/3d.md), `--width` and `--height` its sides in metres."""
+    if kind == "city":
+        _save_city(out, seed, width, height, resolution)
+        return
     from .maps import generate
 
     target = _ros_map_target(out)
     sizes = {"width_m": width, "height_m": height, "resolution": resolution}
     _save_ros_map(generate(kind, seed, **{k: v for k, v in sizes.items() if v is not None}), target)
+
+
+def _save_city(out: Path, seed: int, width: float | None, height: float | None, resolution: float | None) -> None:
+    from .space import city, save_voxels
+
+    if out.suffix.lower() != ".npz":
+        raise _UsageError(f"--out {out}: a city is a voxel file and must end in .npz")
+    _check_writable(out, "file")
+    res = 0.5 if resolution is None else resolution
+    if not (math.isfinite(res) and res > 0):
+        raise _UsageError(f"--resolution {resolution}: must be a number > 0 (metres per voxel)")
+    sizes = {k: int(round(v / res)) for k, v in (("nx", width), ("ny", height)) if v is not None}
+    world = city(seed, resolution=res, **sizes)
+    try:
+        save_voxels(world, out)
+    except OSError as exc:
+        raise _UsageError(f"cannot write to {out}: {exc.strerror or exc}") from None
+    Console().print(f"wrote {out} ({world.shape[2]} x {world.shape[1]} x {world.shape[0]} voxels of {res:g} m)")
 
 
 @maps_app.command("convert")
