@@ -166,7 +166,7 @@ def test_bad_input(small_city):
         make_strategy("leader", r_lead=5.0)
     with pytest.raises(ScenarioError, match="yaw_rate_deg"):
         SpaceSimulation(small_city, 2, "leader", _cfg(), yaw_rate_deg=-5)
-    sim = SpaceSimulation(small_city, 2, "leader", _cfg(comm_range=10.0))
+    sim = SpaceSimulation(small_city, 2, "leader", _cfg(comm_range=5.0))
     with pytest.raises(ScenarioError, match="condition \\(9\\)"):
         sim.reset(0)
     with pytest.raises(ScenarioError, match="only 2 MAVs"):

@@ -49,7 +49,7 @@ __all__ = ["Action3", "SpaceStrategy", "LeaderMAVs", "FieldMAVs", "NearestMAVs",
 
 TROOPER = 0
 LEADER = 1
-R_LEAD_3D = 20.0  # m: default leader detection radius in a city (well above rho0_rob = 6 m, eq. 8)
+R_LEAD_3D = 8.0  # m: default leader detection radius in a city (above rho0_rob = 6 m, eq. 8; docs/3d.md)
 _FACED = math.radians(2.0)  # a heading within this of the direction to face has turned
 
 
