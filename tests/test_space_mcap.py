@@ -134,3 +134,14 @@ def test_bad_settings(tmp_path):
         SpaceMcapRecorder(tmp_path / "a.mcap", pose_every=0)
     with pytest.raises(ValueError, match="cloud_period"):
         SpaceMcapRecorder(tmp_path / "b.mcap", cloud_period=0.0)
+
+
+def test_abort_closes_the_file(tmp_path):
+    sim = SpaceSimulation(scene(), 2, "nearest", SimConfig(sensor_range=3.0, t_max=2.0))
+    rec = SpaceMcapRecorder(tmp_path / "cut.mcap")
+    sim.reset(0)
+    sim.step()
+    rec(sim)
+    rec.abort()
+    assert rec._sink._file.closed
+    (tmp_path / "cut.mcap").unlink()

@@ -154,6 +154,23 @@ def test_recorder_keeps_few_evenly_spaced_monotone_frames(run):
     assert all(p.shape == (3, 3) for p in frames.pos)
 
 
+def test_recorder_spaces_its_first_frames_by_the_time_limit():
+    occ = np.zeros((6, 12, 12), bool)
+    occ[0] = True
+    sim = SpaceSimulation(VoxelWorld(occ, 0.5, floor=0.5), 2, "nearest", SimConfig(sensor_range=3.0, t_max=600.0))
+    sim.reset(0)
+    sim.step()
+    rec = sv.SpaceRecorder(max_frames=10, every=3)
+    rec(sim)
+    assert rec.every == 6000 // 40  # a run to 600 s thins twice at most
+    short = sv.SpaceRecorder(max_frames=10, every=3)
+    brief = SpaceSimulation(VoxelWorld(occ, 0.5, floor=0.5), 2, "nearest", SimConfig(sensor_range=3.0, t_max=5.0))
+    brief.reset(0)
+    brief.step()
+    short(brief)
+    assert short.every == 3  # never fewer frames than asked for
+
+
 def test_recorder_frames_are_2d_and_bounded_on_a_large_scene():
     world = city(0, nx=400, ny=400, nz=20)
     rec = sv.SpaceRecorder(max_frames=4, max_columns=100)

@@ -202,6 +202,13 @@ class SpaceMcapRecorder:
         self._state(sim.world, sim.steps, sim.t, sim.pos_m, sim.yaw, sim.pitch, sim.roles, sim.labels,
                     sim.explored_fraction, beliefs)
 
+    def abort(self) -> None:
+        """Close the file without finishing it (an interrupted run; the caller removes it)."""
+        try:
+            self._sink._file.close()
+        except OSError:
+            pass
+
     def finish(self, result: "SpaceResult") -> Path:
         """Write the final state of ``result`` (poses, the whole team's known occupied voxels as
         team 0, the summary as metadata) and close the file; returns its path."""

@@ -526,9 +526,10 @@ class SpaceRecorder:
     A frame holds the known share of each column (an image of at most
     :data:`FRAME_MAX_COLUMNS` pixels a side) and the poses, never a 3-D belief, so the memory
     stays bounded by ``max_frames`` images whatever the scene's height and the mission's length.
-    It starts with a frame every ``every`` steps; when more than ``max_frames`` are kept, every
-    second one is dropped and the interval doubles. Call :meth:`finish` with the run's result to
-    add the final state.
+    It starts with a frame every ``every`` steps, or every ``max_steps // (4 max_frames)`` steps
+    of the simulation it first sees if that is more (so a run to its time limit halves its frames
+    at most twice); when more than ``max_frames`` are kept, every second one is dropped and the
+    interval doubles. Call :meth:`finish` with the run's result to add the final state.
 
     Examples
     --------
@@ -549,9 +550,14 @@ class SpaceRecorder:
         self.max_frames = max_frames
         self.every = every
         self.max_columns = max_columns
+        self._auto = True
         self.frames: SpaceFrames | None = None
 
     def __call__(self, sim: "SpaceSimulation") -> None:
+        if self.frames is None and self._auto:
+            # a run to its time limit thins at most twice: a frame costs a pass over the belief
+            self.every = max(self.every, sim.max_steps // (4 * self.max_frames))
+            self._auto = False
         if sim.steps % self.every == 0 and sim.beliefs:
             self._capture(sim.world, sim.steps, sim.t, sim.explored_fraction, [b.known for b in sim.beliefs],
                           sim.pos_m, sim.yaw, sim.pitch, sim.roles, sim.labels)
