@@ -83,3 +83,19 @@ def test_maps_commands_generate_show_and_list_cities(tmp_path, capsys):
     assert main(["maps", "list"]) == 0 and "city" in capsys.readouterr().out
     assert main(["maps", "generate", "city", "--out", str(tmp_path / "town.yaml")]) == 2
     assert ".npz" in capsys.readouterr().err
+
+
+def test_the_planar_rl_environments_refuse_a_3d_scene():
+    from troopers.env.config import make_config
+
+    with pytest.raises(ScenarioError, match="3-D scene"):
+        make_config(map=SMALL)
+
+
+def test_compare_runs_3d_strategies_on_the_same_seeds(tmp_path):
+    from troopers.compare import compare
+
+    sc = Scenario(map=SMALL, robots=2, sensor_range=6.0, sensor="cone:90", t_max=4.0)
+    table = compare(sc, ["leader", "nearest"], range(2))
+    assert [r["strategy"] for r in table.runs] == ["leader", "leader", "nearest", "nearest"]
+    assert all(r["dimension"] == 3 for r in table.runs)

@@ -146,4 +146,7 @@ def make_config(scenario: Scenario | str | Path | None = None, *, max_steps: int
         scen = dataclasses.replace(base, **{k: v for k, v in kwargs.items() if v is not None})
     except TypeError as exc:
         raise ScenarioError(str(exc)) from None
+    if scen.is_3d:
+        raise ScenarioError(f"map {scen.map!r} is a 3-D scene: the RL environments are planar (their observations are "
+                            "map crops); use a planar map, or troopers.space.sim.SpaceSimulation for MAVs")
     return EnvConfig(scenario=scen, **env_kw)
