@@ -51,6 +51,36 @@ class TeamLoop:
     def _maps_regrouped(self) -> None:
         """After the sub-teams' maps changed (merged, copied): a hook for what is kept per map."""
 
+    # ---------------------------------------------------------------------------- the state
+    def _reset_counters(self) -> None:
+        """What a reset starts from, once the team is deployed (``_cells`` holds its positions): no
+        way point, role, stall, event, contact or sensed cell yet, at ``t = 0``."""
+        n, dims = self._cells().shape
+        self.own_count = np.zeros(n, dtype=np.int64)
+        self.n_seen = 0
+        self.n_explored = 0
+        self.travelled = np.zeros(n)
+        self.contacts = np.zeros(n, dtype=np.int64)
+        self._wp = np.empty((0, dims))
+        self._wp_next = np.zeros(n, dtype=np.int64)
+        self._wp_end = np.zeros(n, dtype=np.int64)
+        self.roles = np.zeros(n, dtype=np.int64)
+        self.stalled = np.zeros(n, dtype=bool)
+        self._stalled_next = np.zeros(n, dtype=bool)
+        self._one_team_has_frontier = np.zeros(1, dtype=bool)
+        self._hist = np.empty((self._stall_steps, n, dims))
+        self._hist[0] = self._cells()
+        self.t = 0.0
+        self.steps = 0
+        self.termination: str | None = None
+        self.events: list[dict] = []
+        self._stall_started = np.zeros(n)
+        self._stall_total = 0.0
+        self.stalls = 0
+        self.role_changes = 0
+        self.leaders_max = 0
+        self._last_new_t = 0.0
+
     # ---------------------------------------------------------------------- sub-teams and maps
     def _regrouped(self) -> None:
         """After a change of sub-teams or of the active robots: each sub-team's active robots."""

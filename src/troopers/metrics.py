@@ -28,7 +28,7 @@ from .params import sensor_spec
 if TYPE_CHECKING:
     from .sim import Simulation
 
-__all__ = ["Series", "Result", "first_time_at", "CLEARANCE_CAP"]
+__all__ = ["Series", "Result", "first_time_at", "mission_summary", "CLEARANCE_CAP"]
 
 #: ``min_clearance`` is measured up to this distance [m]: a run that never came closer to a wall
 #: reports this value.
@@ -109,6 +109,41 @@ def _num(x: float | None, nd: int = 6) -> float | None:
     return None if x is None else round(float(x), nd)
 
 
+def mission_summary(sim: Any, t: np.ndarray, explored: np.ndarray, head: dict[str, Any], min_clearance: float | None,
+                    wall_clock_s: float) -> dict[str, Any]:
+    """The summary metrics of a run of ``sim`` (planar or 3-D), after ``head`` (what names the
+    run: strategy, map, seed, team, sensor): the settings, how it ended, the explored fraction
+    and the times it reached 50, 90 and 99 %, path lengths, overlap, stalls, roles, contacts."""
+    own = sim.own_count.astype(np.float64)
+    cfg = sim.config
+    return {
+        **head,
+        "comm_range": None if math.isinf(cfg.comm_range) else cfg.comm_range,
+        "dt": cfg.dt,
+        "t_max": cfg.t_max,
+        "termination": sim.termination or "running",
+        "sim_time": _num(sim.t),
+        "steps": sim.steps,
+        "explored_fraction": _num(explored[-1]),
+        "t_50": _num(first_time_at(t, explored, 0.5)),
+        "t_90": _num(first_time_at(t, explored, 0.9)),
+        "t_99": _num(first_time_at(t, explored, 0.99)),
+        "t_complete": _num(sim.t) if sim.termination == "complete" else None,
+        "path_length": [_num(v, 4) for v in sim.travelled],
+        "path_length_total": _num(sim.travelled.sum(), 4),
+        "overlap_rate": _num(own.sum() / sim.n_seen - 1.0 if sim.n_seen else 0.0),
+        "coverage_spread": _num(own.std() / own.mean() if own.mean() > 0 else 0.0),
+        "stalls": sim.stalls,
+        "stall_time_total": _num(sim.stall_time_total()),
+        "role_changes": sim.role_changes,
+        "leaders_max": sim.leaders_max,
+        "wall_contacts": int(sim.contacts.sum()),
+        "min_clearance": min_clearance,
+        "wall_clock_s": round(wall_clock_s, 4),
+        "events": len(sim.events),
+    }
+
+
 def _min_clearance(sim: "Simulation", s: Series, xy: np.ndarray) -> float | None:
     """The smallest distance [m] from a robot the potential field moved to a wall, where it
     arrived (up to :data:`CLEARANCE_CAP`); None when the field moved no robot."""
@@ -173,39 +208,10 @@ class Result:
         t = s.t.copy()
         xy = s.xy  # metres (converted once)
         ex = s.explored.copy()
-        own = sim.own_count.astype(np.float64)
-        summary: dict[str, Any] = {
-            "strategy": sim.policy.name,
-            "map": sim.grid.name,
-            "seed": sim.seed,
-            "robots": sim.n_robots,
-            "sensor_range": sim.config.sensor_range,
-            "sensor": sensor_spec(sim.config.sensor_fov),
-            "kinematics": sim.config.kinematics,
-            "comm_range": None if math.isinf(sim.config.comm_range) else sim.config.comm_range,
-            "dt": sim.config.dt,
-            "t_max": sim.config.t_max,
-            "termination": sim.termination or "running",
-            "sim_time": _num(sim.t),
-            "steps": sim.steps,
-            "explored_fraction": _num(ex[-1]),
-            "t_50": _num(first_time_at(t, ex, 0.5)),
-            "t_90": _num(first_time_at(t, ex, 0.9)),
-            "t_99": _num(first_time_at(t, ex, 0.99)),
-            "t_complete": _num(sim.t) if sim.termination == "complete" else None,
-            "path_length": [_num(v, 4) for v in sim.travelled],
-            "path_length_total": _num(sim.travelled.sum(), 4),
-            "overlap_rate": _num(own.sum() / sim.n_seen - 1.0 if sim.n_seen else 0.0),
-            "coverage_spread": _num(own.std() / own.mean() if own.mean() > 0 else 0.0),
-            "stalls": sim.stalls,
-            "stall_time_total": _num(sim.stall_time_total()),
-            "role_changes": sim.role_changes,
-            "leaders_max": sim.leaders_max,
-            "wall_contacts": int(sim.contacts.sum()),
-            "min_clearance": _min_clearance(sim, s, xy),
-            "wall_clock_s": round(wall_clock_s, 4),
-            "events": len(sim.events),
-        }
+        head = {"strategy": sim.policy.name, "map": sim.grid.name, "seed": sim.seed, "robots": sim.n_robots,
+                "sensor_range": sim.config.sensor_range, "sensor": sensor_spec(sim.config.sensor_fov),
+                "kinematics": sim.config.kinematics}
+        summary = mission_summary(sim, t, ex, head, _min_clearance(sim, s, xy), wall_clock_s)
         belief = union_known(sim.beliefs) if sim.beliefs else None
         return cls(summary=summary, t=t, explored=ex, trajectories=xy, roles=s.roles.copy(),
                    teams=s.teams.copy(), belief=belief, grid=sim.grid, events=list(sim.events),

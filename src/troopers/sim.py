@@ -160,33 +160,10 @@ class Simulation(TeamLoop):
         self._n_reach_free = int(self._reach_free.sum())
         self._seen = np.zeros(self.grid.shape, dtype=np.uint8)
         self._own_bits = np.zeros((n, self.grid.shape[0], (self.grid.shape[1] + 7) // 8), dtype=np.uint8)
-        self.own_count = np.zeros(n, dtype=np.int64)
-        self.n_seen = 0
-        self.n_explored = 0
         self._new_cells = np.empty(n * disc_cell_count(self.sensor_cells, self.grid.shape), dtype=np.int64)
-        self.travelled = np.zeros(n)
-        self.contacts = np.zeros(n, dtype=np.int64)
-        self._wp = np.empty((0, 2))
-        self._wp_next = np.zeros(n, dtype=np.int64)
-        self._wp_end = np.zeros(n, dtype=np.int64)
-        self.roles = np.zeros(n, dtype=np.int64)
         self._none_driven = np.zeros(n, dtype=bool)
         self.field_driven = self._none_driven  # moved by a force in the last step
-        self.stalled = np.zeros(n, dtype=bool)
-        self._stalled_next = np.zeros(n, dtype=bool)
-        self._one_team_has_frontier = np.zeros(1, dtype=bool)
-        self._hist = np.empty((self._stall_steps, n, 2))
-        self._hist[0] = self.xy
-        self.t = 0.0
-        self.steps = 0
-        self.termination: str | None = None
-        self.events: list[dict] = []
-        self._stall_started = np.zeros(n)
-        self._stall_total = 0.0
-        self.stalls = 0
-        self.role_changes = 0
-        self.leaders_max = 0
-        self._last_new_t = 0.0
+        self._reset_counters()
         self._sense()
         self._share()
         self.series = Series(n, self.grid.to_world)

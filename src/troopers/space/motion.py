@@ -31,7 +31,7 @@ from numba import njit
 from ..motion import GUARD_M
 from .planning import EPS_MOVE, NO_HIT, segment_hit3
 
-__all__ = ["move_clipped3", "integrate_forces3", "follow_paths3", "turn_heading", "stalled_robots3",
+__all__ = ["move_clipped3", "integrate_forces3", "follow_paths3", "turn_heading",
            "YAW_RATE_DEG", "PITCH_MAX_DEG"]
 
 YAW_RATE_DEG = 90.0  # deg/s: default turn-rate limit of the heading
@@ -210,20 +210,3 @@ def turn_heading(
         d = goal_pitch - pitch[i]
         step = pitch_rate * dt
         pitch[i] = pitch[i] + min(max(d, -step), step)
-
-
-@njit(cache=True)
-def stalled_robots3(
-    pos: np.ndarray, past: np.ndarray, active: np.ndarray, team: np.ndarray, team_has_frontier: np.ndarray,
-    resolution: float, stall_distance: float, before: np.ndarray, now: np.ndarray,
-) -> bool:
-    """Write into ``now`` which MAVs are stalled (as in the plane, :func:`troopers.motion.stalled_robots`,
-    with 3-D distances): active, with a frontier left in their sub-team's belief, and closer than
-    ``stall_distance`` [m] to where they were at ``past``. Returns whether that differs from ``before``."""
-    changed = False
-    for i in range(pos.shape[0]):
-        d = math.sqrt((pos[i, 0] - past[i, 0]) ** 2 + (pos[i, 1] - past[i, 1]) ** 2
-                      + (pos[i, 2] - past[i, 2]) ** 2) * resolution
-        now[i] = active[i] and team_has_frontier[team[i]] and d < stall_distance
-        changed |= now[i] != before[i]
-    return changed

@@ -1,7 +1,8 @@
 """The MAV team's episode loop in 3-D: ``reset(seed)`` -> ``step()`` ... -> :class:`SpaceResult`.
 
 The loop of the plane (:mod:`troopers.sim`) over a voxel scene: each step runs decide -> move ->
-turn -> sense -> share -> measure. MAVs carry a cone sensor (horizontal and vertical fields of
+turn -> sense -> share -> measure; sub-teams and their maps, faults, roles, stalls, way points and
+the termination rule are the planar loop's own (:class:`troopers.loop.TeamLoop`). MAVs carry a cone sensor (horizontal and vertical fields of
 view about their yaw and pitch, radius ``sensor_range``), since the paper's future work asks for
 "a cone of visibility for each robot, instead of an omnidirectional vision" (Renzaglia &
 Martinelli, SSRR 2010, section V). Sub-teams form by ``comm_range`` (:func:`troopers.team.components`
@@ -32,15 +33,16 @@ from typing import Any, Callable
 import numpy as np
 
 from ..errors import ScenarioError, StartPositionError, cut
-from ..metrics import CLEARANCE_CAP, Result, first_time_at
+from ..belief import union_known
+from ..metrics import CLEARANCE_CAP, Result, mission_summary
 from ..params import SimConfig
-from ..team import components
+from ..loop import TeamLoop
 from .belief import VoxelBelief
 from .field import FrontierIndex, closest_obstacle_point3
-from .motion import (PITCH_MAX_DEG, YAW_RATE_DEG, follow_paths3, integrate_forces3, stalled_robots3,
+from .motion import (PITCH_MAX_DEG, YAW_RATE_DEG, follow_paths3, integrate_forces3,
                      turn_heading)
 from .planning import EPS_MOVE, PLANNER_BYTES_PER_VOXEL, Planner3D, segment_free3
-from .strategies import Action3, SpaceStrategy, make_strategy
+from .strategies import SpaceStrategy, make_strategy
 from .world import VoxelWorld, deploy3d, reachable_flyable
 
 __all__ = ["SpaceSimulation", "SpaceResult", "SpaceSeries", "check_fov", "space_memory_estimate"]
@@ -167,7 +169,7 @@ class SpaceResult(Result):
         return super().save(out_dir)
 
 
-class SpaceSimulation:
+class SpaceSimulation(TeamLoop):
     """A MAV team exploring a voxel scene with a strategy.
 
     Parameters
@@ -348,33 +350,11 @@ class SpaceSimulation:
         # are all clear at reset: writing zeros changes nothing but the mapping.
         for buf in (self._seen, self._own_bits, self.beliefs[0].frontier_bits):
             buf.fill(0)
-        self.own_count = np.zeros(n, dtype=np.int64)
-        self.n_seen = 0
-        self.n_explored = 0
         self._new_cells = np.empty(n * scan_capacity(self.radius, w.shape), dtype=np.int64)
         self._h_half = math.radians(self.h_fov) / 2.0
         self._v_half = math.radians(self.v_fov) / 2.0
-        self.travelled = np.zeros(n)
-        self.contacts = np.zeros(n, dtype=np.int64)
-        self._wp = np.empty((0, 3))
-        self._wp_next = np.zeros(n, dtype=np.int64)
-        self._wp_end = np.zeros(n, dtype=np.int64)
-        self.roles = np.zeros(n, dtype=np.int64)
         self.field_driven = np.zeros(n, dtype=bool)
-        self.stalled = np.zeros(n, dtype=bool)
-        self._stalled_next = np.zeros(n, dtype=bool)
-        self._hist = np.empty((self._stall_steps, n, 3))
-        self._hist[0] = self.pos
-        self.t = 0.0
-        self.steps = 0
-        self.termination: str | None = None
-        self.events: list[dict] = []
-        self._stall_started = np.zeros(n)
-        self._stall_total = 0.0
-        self.stalls = 0
-        self.role_changes = 0
-        self.leaders_max = 0
-        self._last_new_t = 0.0
+        self._reset_counters()
         self._nan = np.full(n, math.nan)
         self._sense()
         self._share()
@@ -392,7 +372,7 @@ class SpaceSimulation:
         if cfg.losses:
             self._apply_losses()
         action = self.strategy.act(self)
-        self._apply_roles(action)
+        self._apply_roles(action.roles)
         self._set_paths(action.paths)
         follow = np.flatnonzero(action.follow & self.active)
         if len(follow):
@@ -426,7 +406,7 @@ class SpaceSimulation:
         self._share()
         self._update_stalls()
         self.series.record(self)
-        self._check_end(action)
+        self._check_end(action.idle)
         return self.termination is not None
 
     def run(self, seed: int = 0, on_step: Callable[["SpaceSimulation"], None] | None = None) -> SpaceResult:
@@ -457,115 +437,28 @@ class SpaceSimulation:
             total += n_new
         return total
 
-    def _regrouped(self) -> None:
-        self._members = [np.flatnonzero(self.active & (self.team_of == t)) for t in range(len(self.beliefs))]
-        self.labels = np.where(self.active, self.team_of, -1)
+    # -------------------------------------------------------------- what 3-D gives the loop
+    def _cells(self) -> np.ndarray:
+        return self.pos
 
-    def _share(self) -> None:
-        """Regroup into sub-teams; merged sub-teams unite their beliefs, split ones copy them."""
-        cfg = self.config
-        if not self.active.any():
-            return  # the team is lost: its beliefs stay as they were
-        if math.isinf(cfg.comm_range) and cfg.link_loss == 0.0 and not cfg.walls_block_links and len(self.beliefs) == 1:
-            return
-        labels = components(self.pos_m, self.active, cfg.comm_range, self._usable_links())
-        live = labels >= 0
-        if np.array_equal(labels[live], self.team_of[live]) and len(self.beliefs) == int(labels.max(initial=-1)) + 1:
-            return
-        users: dict[int, int] = {}
-        for lb in np.unique(labels[live]):
-            for o in np.unique(self.team_of[labels == lb]):
-                users[int(o)] = users.get(int(o), 0) + 1
-        beliefs: list[VoxelBelief] = []
-        for lb in np.unique(labels[live]):
-            olds = [int(o) for o in np.unique(self.team_of[labels == lb])]
-            base = self.beliefs[olds[0]]
-            belief = base if users[olds[0]] == 1 else base.copy()
-            users[olds[0]] -= 1
-            for o in olds[1:]:
-                belief.merge(self.beliefs[o])
-            beliefs.append(belief)
-        self.beliefs = beliefs
-        self._fi = [FrontierIndex(self.world.shape) for _ in beliefs]
-        self._fi_dirty = [True] * len(beliefs)
-        self.team_of = np.where(live, labels, 0)
-        self._regrouped()
+    def _metres(self) -> np.ndarray:
+        return self.pos_m
 
-    def _usable_links(self) -> np.ndarray | None:
-        cfg = self.config
-        if cfg.link_loss == 0.0 and not cfg.walls_block_links:
-            return None
+    def _sight_pairs(self) -> np.ndarray:
         n = self.n_robots
         usable = np.ones((n, n), dtype=bool)
-        if cfg.walls_block_links:
-            top = self.world.shape[0] - 1
-            for i in range(n):
-                for j in range(i + 1, n):
-                    ok = segment_free3(self.truth, 0, top, *self.pos[i], *self.pos[j], EPS_MOVE)
-                    usable[i, j] = usable[j, i] = ok
-        if cfg.link_loss > 0.0:
-            lost = np.triu(self._link_rng.random((n, n)) < cfg.link_loss, 1)
-            usable &= ~(lost | lost.T)
+        top = self.world.shape[0] - 1
+        for i in range(n):
+            for j in range(i + 1, n):
+                usable[i, j] = usable[j, i] = segment_free3(self.truth, 0, top, *self.pos[i], *self.pos[j], EPS_MOVE)
         return usable
 
-    def _set_paths(self, paths: dict[int, np.ndarray]) -> None:
-        if not paths:
-            return
-        keep = [i for i in range(self.n_robots) if i not in paths]
-        chunks = [self._wp[self._wp_next[i]: self._wp_end[i]] for i in keep]
-        owners = keep + list(paths)
-        chunks += [np.asarray(paths[i], dtype=np.float64).reshape(-1, 3) for i in paths]
-        lengths = np.array([len(c) for c in chunks], dtype=np.int64)
-        starts = np.concatenate([[0], np.cumsum(lengths)[:-1]])
-        self._wp = np.concatenate(chunks) if chunks else np.empty((0, 3))
-        self._wp_next[owners] = starts
-        self._wp_end[owners] = starts + lengths
+    def _path_points(self, path: np.ndarray) -> np.ndarray:
+        return np.asarray(path, dtype=np.float64).reshape(-1, 3)
 
-    def _apply_losses(self) -> None:
-        for robot, t in self.config.losses:
-            if self.active[robot] and self.t >= t - 1e-9:
-                self.active[robot] = False
-                self.vel[robot] = 0.0
-                self.stalled[robot] = False
-                self.events.append({"t": round(self.t, 9), "kind": "lost", "robot": int(robot)})
-                self._regrouped()
-
-    def _apply_roles(self, action: Action3) -> None:
-        if action.roles is None:
-            return
-        roles = np.where(self.active, action.roles, 0)
-        if self.steps == 0:
-            self.roles = roles
-            self.leaders_max = int(roles.sum())
-            return
-        changed = roles != self.roles
-        if changed.any():
-            for i in np.flatnonzero(changed & self.active):
-                self.role_changes += 1
-                self.events.append({"t": round(self.t, 9), "kind": "role", "robot": int(i),
-                                    "role": "leader" if roles[i] else "trooper"})
-            self.leaders_max = max(self.leaders_max, int(roles.sum()))
-        self.roles = roles
-
-    def _update_stalls(self) -> None:
-        k = self.steps % self._stall_steps
-        if self.steps >= self._stall_steps:
-            has_frontier = np.array([b.n_frontier > 0 for b in self.beliefs])
-            now = self._stalled_next
-            if stalled_robots3(self.pos, self._hist[k], self.active, self.team_of, has_frontier, self.resolution,
-                               self.config.stall_distance, self.stalled, now):
-                for i in np.flatnonzero(now & ~self.stalled):
-                    self.stalls += 1
-                    self._stall_started[i] = self.t
-                    self.events.append({"t": round(self.t, 9), "kind": "stall", "robot": int(i)})
-                for i in np.flatnonzero(~now & self.stalled):
-                    self._stall_total += self.t - self._stall_started[i]
-            self._stalled_next, self.stalled = self.stalled, now
-        self._hist[k] = self.pos
-
-    def stall_time_total(self) -> float:
-        """Summed duration of all stalls so far [s], counting open ones up to now."""
-        return self._stall_total + float(np.sum(self.t - self._stall_started[self.stalled]))
+    def _maps_regrouped(self) -> None:
+        self._fi = [FrontierIndex(self.world.shape) for _ in self.beliefs]
+        self._fi_dirty = [True] * len(self.beliefs)
 
     def _no_reachable_frontier(self) -> bool:
         for team, belief in enumerate(self.beliefs):
@@ -574,19 +467,6 @@ class SpaceSimulation:
                     self.planner.any_reachable_frontier(belief.known, self.band, self.pos[robots]):
                 return False
         return True
-
-    def _check_end(self, action: Action3) -> None:
-        cfg = self.config
-        if not self.active.any():
-            self.termination = "failed"
-        elif all(b.n_frontier == 0 for b in self.beliefs):
-            self.termination = "complete"
-        elif action.idle is not None and action.idle[self.active].all() and self._no_reachable_frontier():
-            self.termination = "complete"
-        elif self.t - self._last_new_t >= cfg.stall_time and self.stalled[self.active].all():
-            self.termination = "complete" if self._no_reachable_frontier() else "stalled"
-        elif self.t >= cfg.t_max - 1e-9:
-            self.termination = "timeout"
 
     # ---------------------------------------------------------------------------- the result
     def _min_clearance(self, s: SpaceSeries) -> float | None:
@@ -611,50 +491,14 @@ class SpaceSimulation:
         s = self.series
         t = s.t.copy()
         ex = s.explored.copy()
-        own = self.own_count.astype(np.float64)
-        cfg = self.config
+        head = {"strategy": self.strategy.name, "map": self.world.name, "dimension": 3, "seed": self.seed,
+                "robots": self.n_robots, "sensor_range": self.config.sensor_range,
+                "sensor_fov_deg": [self.h_fov, self.v_fov]}
+        summary = mission_summary(self, t, ex, head, self._min_clearance(s), wall)
         voxel_m3 = self.resolution ** 3
-
-        def num(x: float | None, nd: int = 6) -> float | None:
-            return None if x is None else round(float(x), nd)
-
-        summary: dict[str, Any] = {
-            "strategy": self.strategy.name,
-            "map": self.world.name,
-            "dimension": 3,
-            "seed": self.seed,
-            "robots": self.n_robots,
-            "sensor_range": cfg.sensor_range,
-            "sensor_fov_deg": [self.h_fov, self.v_fov],
-            "comm_range": None if math.isinf(cfg.comm_range) else cfg.comm_range,
-            "dt": cfg.dt,
-            "t_max": cfg.t_max,
-            "termination": self.termination or "running",
-            "sim_time": num(self.t),
-            "steps": self.steps,
-            "explored_fraction": num(ex[-1]),
-            "explored_volume_m3": num(self.n_explored * voxel_m3, 3),
-            "reachable_volume_m3": num(self._n_reach * voxel_m3, 3),
-            "t_50": num(first_time_at(t, ex, 0.5)),
-            "t_90": num(first_time_at(t, ex, 0.9)),
-            "t_99": num(first_time_at(t, ex, 0.99)),
-            "t_complete": num(self.t) if self.termination == "complete" else None,
-            "path_length": [num(v, 4) for v in self.travelled],
-            "path_length_total": num(self.travelled.sum(), 4),
-            "overlap_rate": num(own.sum() / self.n_seen - 1.0 if self.n_seen else 0.0),
-            "coverage_spread": num(own.std() / own.mean() if own.mean() > 0 else 0.0),
-            "stalls": self.stalls,
-            "stall_time_total": num(self.stall_time_total()),
-            "role_changes": self.role_changes,
-            "leaders_max": self.leaders_max,
-            "wall_contacts": int(self.contacts.sum()),
-            "min_clearance": self._min_clearance(s),
-            "wall_clock_s": round(wall, 4),
-            "events": len(self.events),
-        }
-        belief = self.beliefs[0].known.copy()
-        for b in self.beliefs[1:]:
-            np.maximum(belief, b.known, out=belief, where=belief < 0)
+        summary["explored_volume_m3"] = round(self.n_explored * voxel_m3, 3)
+        summary["reachable_volume_m3"] = round(self._n_reach * voxel_m3, 3)
+        belief = union_known(self.beliefs)
         return SpaceResult(summary=summary, t=t, explored=ex, trajectories=s.pos * self.resolution,
                            roles=s.roles.copy(), teams=s.teams.copy(), belief=belief, grid=self.world,
                            events=list(self.events), scenario=self.scenario, yaw=s.yaw.copy(), pitch=s.pitch.copy())
