@@ -4,7 +4,7 @@
 radio and the merging and copying of their maps, faults, the record of roles, stalls, the
 way points of the robots on planned paths, and the termination rule (DESIGN section 2). The
 planar :class:`~troopers.sim.Simulation` and the MAVs' :class:`~troopers.space.sim.SpaceSimulation`
-inherit it and add their world: how positions are read (:meth:`TeamLoop._cells`, in cells or
+inherit it (with :meth:`TeamLoop.run` and the end of each step) and add their world: how positions are read (:meth:`TeamLoop._cells`, in cells or
 voxels; :meth:`TeamLoop._metres`), which pairs of robots see each other (:meth:`TeamLoop._sight_pairs`),
 how a path becomes way points (:meth:`TeamLoop._path_points`) and whether a reachable frontier is
 left (:meth:`TeamLoop._no_reachable_frontier`).
@@ -170,6 +170,29 @@ class TeamLoop:
                                     "role": "leader" if roles[i] else "trooper"})
             self.leaders_max = max(self.leaders_max, int(roles.sum()))
         self.roles = roles
+
+    # ------------------------------------------------------------------------------ the loop
+    def run(self, seed: int = 0, on_step: Any = None) -> Any:
+        """Reset with ``seed`` and step until the episode ends; returns the result.
+        ``on_step(sim)`` is called after every step."""
+        self.reset(seed)
+        while not self.step():
+            if on_step is not None:
+                on_step(self)
+        return self.result()
+
+    def _end_step(self, idle: np.ndarray | None) -> bool:
+        """A step's end, once the robots moved: the clock, the scan, the radio, stalls, the
+        records and the termination test (``idle``: see :meth:`_check_end`); True when it ended."""
+        self.steps += 1
+        self.t = self.steps * self.config.dt
+        if self._sense() > 0:
+            self._last_new_t = self.t
+        self._share()
+        self._update_stalls()
+        self.series.record(self)
+        self._check_end(idle)
+        return self.termination is not None
 
     # --------------------------------------------------------------------- stalls and the end
     def _update_stalls(self) -> None:

@@ -18,7 +18,7 @@ from __future__ import annotations
 import math
 import os
 import time
-from typing import Any, Callable
+from typing import Any
 
 import numpy as np
 
@@ -207,23 +207,7 @@ class Simulation(TeamLoop):
             if len(self._members[team]):
                 turn_headings(belief.known, self.xy, self.vel, self.heading, action.follow, force, self._wp_next,
                               self._wp_end, self._members[team], self.unicycle, self.turn_rate * cfg.dt)
-        self.t = (self.steps + 1) * cfg.dt
-        self.steps += 1
-        if self._sense() > 0:
-            self._last_new_t = self.t
-        self._share()
-        self._update_stalls()
-        self.series.record(self)
-        self._check_end(action.idle)
-        return self.termination is not None
-
-    def run(self, seed: int = 0, on_step: Callable[["Simulation"], None] | None = None) -> Result:
-        """Reset with ``seed`` and step until the episode ends; returns the result."""
-        self.reset(seed)
-        while not self.step():
-            if on_step is not None:
-                on_step(self)
-        return self.result()
+        return self._end_step(action.idle)
 
     def result(self) -> Result:
         """The result of the episode so far."""

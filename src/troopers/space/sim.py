@@ -28,7 +28,7 @@ import math
 import time
 from dataclasses import dataclass
 from pathlib import Path
-from typing import Any, Callable
+from typing import Any
 
 import numpy as np
 
@@ -399,23 +399,7 @@ class SpaceSimulation(TeamLoop):
         face_pitch = self._nan if action.face_pitch is None else np.asarray(action.face_pitch, dtype=np.float64)
         turn_heading(self.yaw, self.pitch, self.vel, face, face_pitch, np.flatnonzero(self.active), self.yaw_rate,
                      self.yaw_rate, cfg.dt, self.track_pitch, math.radians(PITCH_MAX_DEG))
-        self.steps += 1
-        self.t = self.steps * cfg.dt
-        if self._sense() > 0:
-            self._last_new_t = self.t
-        self._share()
-        self._update_stalls()
-        self.series.record(self)
-        self._check_end(action.idle)
-        return self.termination is not None
-
-    def run(self, seed: int = 0, on_step: Callable[["SpaceSimulation"], None] | None = None) -> SpaceResult:
-        """Reset with ``seed`` and step until the episode ends; returns the result."""
-        self.reset(seed)
-        while not self.step():
-            if on_step is not None:
-                on_step(self)
-        return self.result()
+        return self._end_step(action.idle)
 
     # ---------------------------------------------------------------------------- the pieces
     def _sense(self) -> int:
