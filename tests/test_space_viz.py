@@ -215,3 +215,20 @@ def test_the_3d_core_imports_no_plotting():
         assert "matplotlib" not in sys.modules and "troopers.viz.space" not in sys.modules
     """)
     subprocess.run([sys.executable, "-c", code], check=True)
+
+
+def test_a_lost_mav_is_a_cross_where_it_was_lost(tmp_path):
+    occ = np.zeros((6, 12, 12), bool)
+    occ[0] = True
+    cfg = SimConfig(sensor_range=3.0, t_max=4.0, losses=((1, 2.0),), comm_range=10.0)
+    rec = sv.SpaceRecorder(max_frames=6)
+    sim = SpaceSimulation(VoxelWorld(occ, 0.5, floor=0.5), 3, "leader", cfg)
+    result = sim.run(seed=0, on_step=rec)
+    artists = sv.plot_city_top(result, ax=new_figure((6, 5)).add_subplot())
+    lost = next(a for a in artists if a.get_gid() == "lost")
+    k = int(np.argmax(result.teams[:, 1] < 0))
+    assert np.allclose(lost.get_offsets(), [result.trajectories[k, 1, :2]])
+    frames = rec.finish(result)
+    assert frames.teams[-1][1] == -1
+    path = sv.animate_space(frames, tmp_path / "lost.gif", size=(480, 320), dpi=64, inset=False)
+    assert path.stat().st_size > 0
