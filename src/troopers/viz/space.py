@@ -47,8 +47,8 @@ if TYPE_CHECKING:
     from ..space.world import VoxelWorld
 
 __all__ = ["plot_city_top", "plot_trajectories_3d", "save_space_figures", "column_known_fraction",
-           "SpaceRecorder", "SpaceFrames", "animate_space", "height_cmap", "step_surface", "HEIGHT_CMAP",
-           "UNSEEN_COLOUR", "BARS_PER_SIDE", "TOP_MAX_PIXELS"]
+           "SpaceRecorder", "SpaceFrames", "animate_space", "sensor_text", "height_cmap", "step_surface",
+           "HEIGHT_CMAP", "UNSEEN_COLOUR", "BARS_PER_SIDE", "TOP_MAX_PIXELS"]
 
 #: The colour map of building heights: white streets to dark grey towers (grey levels, so that
 #: no height is mistaken for a MAV's colour).
@@ -156,12 +156,22 @@ def _runs(points: np.ndarray, segments: np.ndarray) -> np.ndarray:
     return np.concatenate(pieces) if pieces else np.empty((0, points.shape[1]))
 
 
+def sensor_text(fov: tuple[float, float] | list[float]) -> str:
+    """The sensor of a run for a title.
+
+    >>> sensor_text([90, 60]), sensor_text([360, 180])
+    ('cone 90 x 60 deg', 'all-round sensor')
+    """
+    h, v = fov
+    return "all-round sensor" if h >= 360 and v >= 180 else f"cone {h:g} x {v:g} deg"
+
+
 def _title(result: "SpaceResult", width: int) -> str:
     s = result.summary
     head = map_title(s, width=10_000).replace(" robots,", " MAVs,").replace(" robot,", " MAV,")
     fov = s.get("sensor_fov_deg")
     if fov:
-        head = head.replace("\n", f", cone {fov[0]:g} x {fov[1]:g} deg\n", 1)
+        head = head.replace("\n", f", {sensor_text(fov)}\n", 1)
     return wrap(head, width)
 
 
@@ -619,8 +629,7 @@ class _SpaceCanvas:
         self._fig = fig
         title = f"{s.get('strategy', '?')} on {s.get('map', world.name)}: {n} MAV{'s' if n != 1 else ''}"
         if "sensor_range" in s:
-            h, v = s["sensor_fov_deg"]
-            title += f", cone {h:g} x {v:g} deg, range {s['sensor_range']:g} m"
+            title += f", {sensor_text(s['sensor_fov_deg'])}, range {s['sensor_range']:g} m"
         fig.suptitle(title, x=0.02, ha="left", fontsize=10, fontweight="bold")
         # the top view: as wide as 0.6 of the figure or as high as 0.84, whichever binds
         fw, fh = size
