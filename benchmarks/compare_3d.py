@@ -19,8 +19,9 @@ half-width of t_50, t_90 and t_99, where a run that never reached the level coun
 (so those means are lower bounds whenever a level was missed; the number of runs that reached it
 is given beside them), the explored fraction at the end, the total path length, the overlap rate
 and the wall contacts; then the per-seed differences leader - field and leader - nearest on t_90
-(censored the same way) and on the explored fraction at the end. Runs go to a process pool; the table is printed and written, with every
-run's summary, into ``--out``.
+(censored the same way) and on the explored fraction at the end. Runs go to a process pool; the
+tables are printed and written, with every run's summary, into ``--out``; ``--table-from
+RUNS_JSON`` prints the tables of runs written before.
 """
 
 from __future__ import annotations
@@ -86,7 +87,8 @@ def table(runs: list[dict], t_max: float) -> str:
         ends = {t: sum(r["termination"] == t for r in rs) for t in ("stalled", "timeout")}
         end_note = ", ".join(f"{n} {t}" for t, n in ends.items() if n)
         lines.append("| " + " | ".join([
-            s, str(len(rs)), f"{k}/{len(rs)} [{100 * lo:.0f}-{100 * hi:.0f} %]" + (f" ({end_note})" if end_note else ""),
+            s, str(len(rs)),
+            f"{k}/{len(rs)} [{100 * lo:.0f}-{100 * hi:.0f} %]" + (f" ({end_note})" if end_note else ""),
             *levels, cell([r["explored_fraction"] for r in rs], 1, 100.0),
             cell([r["path_length_total"] for r in rs], 0), cell([r["overlap_rate"] for r in rs], 2),
             cell([r["wall_contacts"] for r in rs], 1), cell([r["wall_clock_s"] for r in rs], 0)]) + " |")
