@@ -30,7 +30,7 @@ def scene() -> VoxelWorld:
 def recorded(tmp_path_factory):
     path = tmp_path_factory.mktemp("space_mcap") / "run.mcap"
     sim = SpaceSimulation(scene(), 3, "leader", SimConfig(sensor_range=3.0, t_max=8.0))
-    rec = SpaceMcapRecorder(path, cloud_period=1.0)
+    rec = SpaceMcapRecorder(path, cloud_period=1.0, full_period=3.0)
     result = sim.run(seed=0, on_step=rec)
     rec.finish(result)
     msgs = defaultdict(list)
@@ -56,7 +56,8 @@ def voxel_set(points: np.ndarray, resolution: float) -> set[tuple[int, int, int]
 def test_a_ros2_file_with_the_documented_topics(recorded):
     msgs = recorded["msgs"]
     assert recorded["header"].profile == "ros2"
-    expected = {"/scene/surface", "/belief/occupied", "/mavs/roles", "/coverage"} | {f"/mav_{i}/pose" for i in range(3)}
+    expected = {"/scene/surface", "/belief/occupied", "/belief/occupied_new", "/mavs/roles", "/coverage"}
+    expected |= {f"/mav_{i}/pose" for i in range(3)}
     assert set(msgs) == expected
     types = {t.replace("{i}", "0"): kind for t, (kind, _) in SPACE_TOPICS.items()}
     for topic, rows in msgs.items():
@@ -99,14 +100,27 @@ def test_attitude_quaternion_nose_up_for_a_positive_pitch():
 def test_clouds_hold_the_known_occupied_voxels_and_grow(recorded):
     result, msgs = recorded["result"], recorded["msgs"]
     res = result.grid.resolution
-    clouds = msgs["/belief/occupied"]
-    assert len(clouds) >= int(result.t[-1] // 1.0)  # one a second and one at the end
-    sets = [voxel_set(cloud_points(m), res) for _, _, m in clouds]
+    full, new = msgs["/belief/occupied"], msgs["/belief/occupied_new"]
+    assert len(new) >= int(result.t[-1] // 1.0) and len(full) >= int(result.t[-1] // 3.0)  # and one at the end
+    sets = [voxel_set(cloud_points(m), res) for _, _, m in full]
     for a, b in zip(sets, sets[1:]):
         assert a <= b  # knowledge only grows
     final = set(map(tuple, np.argwhere(result.belief == 1).tolist()))
-    assert sets[-1] == final and clouds[-1][0] == ns(result.t[-1])
+    assert sets[-1] == final and full[-1][0] == ns(result.t[-1]) and new[-1][0] == ns(result.t[-1])
     assert all(result.grid.occupied[v] for v in final)
+    # the new clouds are disjoint, and up to each full cloud they add up to it
+    pieces = [(lt, voxel_set(cloud_points(m), res), len(cloud_points(m))) for lt, _, m in new]
+    assert all(len(v) == n for _, v, n in pieces)
+    full_at = {m[0]: f for m, f in zip(full, sets)}
+    seen: set = set()
+    checked = 0
+    for lt, v, _ in pieces:
+        assert not (seen & v)
+        seen |= v
+        if lt in full_at:
+            assert seen == full_at[lt]
+            checked += 1
+    assert checked == len(full)  # every full cloud has a new one at its stamp
 
 
 def test_the_scene_surface_once_at_the_start(recorded):
@@ -134,6 +148,8 @@ def test_bad_settings(tmp_path):
         SpaceMcapRecorder(tmp_path / "a.mcap", pose_every=0)
     with pytest.raises(ValueError, match="cloud_period"):
         SpaceMcapRecorder(tmp_path / "b.mcap", cloud_period=0.0)
+    with pytest.raises(ValueError, match="full_period"):
+        SpaceMcapRecorder(tmp_path / "c.mcap", full_period=float("inf"))
 
 
 def test_abort_closes_the_file(tmp_path):

@@ -5,21 +5,28 @@ A :class:`SpaceMcapRecorder` is an ``on_step`` callback of
 final state and closes the file. It writes, in the ``map`` frame (world metres from the scene's
 corner, z up) and stamped with the simulated time in nanoseconds (t = 0 at the start):
 
-========================  ===============================  ============================================
-topic                     type                             what
-========================  ===============================  ============================================
-``/scene/surface``        ``sensor_msgs/msg/PointCloud2``  the ground truth's surface voxels (occupied,
-                                                           with a free face neighbour), once at t = 0
+========================  =================================  ==============================================
+topic                     type                               what
+========================  =================================  ==============================================
+``/scene/surface``        ``sensor_msgs/msg/PointCloud2``    the ground truth's surface voxels (occupied,
+                                                             with a free face neighbour), once at t = 0
 ``/mav_{i}/pose``         ``geometry_msgs/msg/PoseStamped``  MAV i's position and attitude (yaw, pitch)
-``/belief/occupied``      ``sensor_msgs/msg/PointCloud2``  the occupied voxels the team knows, every
-                                                           ``cloud_period`` s and at the end
-``/mavs/roles``           ``std_msgs/msg/String``          JSON: role and sub-team per MAV, on change
-``/coverage``             ``std_msgs/msg/Float64``         explored fraction of the reachable volume
-========================  ===============================  ============================================
+``/belief/occupied_new``  ``sensor_msgs/msg/PointCloud2``    the occupied voxels that became known since
+                                                             the previous one, every ``cloud_period`` s
+                                                             and at the end
+``/belief/occupied``      ``sensor_msgs/msg/PointCloud2``    all the occupied voxels the team knows, every
+                                                             ``full_period`` s and at the end
+``/mavs/roles``           ``std_msgs/msg/String``            JSON: role and sub-team per MAV, on change
+``/coverage``             ``std_msgs/msg/Float64``           explored fraction of the reachable volume
+========================  =================================  ==============================================
 
 A point of a cloud is the centre of its voxel, with float32 fields ``x, y, z, team`` (``team``:
-the sub-team that knows it, -1 in the ground truth; a voxel several sub-teams know appears once
-per sub-team). The attitude is a turn by the yaw about z, then by the pitch about the turned y
+the sub-team that knows it, -1 in the ground truth; in a full cloud a voxel several sub-teams know
+appears once per sub-team, in the new ones once, under the first sub-team that knew it). A cloud
+costs 16 bytes a point, and a city's known surface grows to hundreds of thousands of voxels
+(369 077 surface voxels on the default 200 m city, the ground included), so the frequent clouds
+carry only what is new (a viewer accumulates them: Foxglove's decay time) and the full ones come
+rarely. The attitude is a turn by the yaw about z, then by the pitch about the turned y
 axis, nose up for a positive pitch (a ROS body frame: x forward, y left, z up), so the
 quaternion turns ``(1, 0, 0)`` into the cone's axis. Needs the ``mcap`` extra.
 """
@@ -46,7 +53,8 @@ __all__ = ["SpaceMcapRecorder", "SPACE_TOPICS", "attitude_quaternion", "surface_
 SPACE_TOPICS: dict[str, tuple[str, str]] = {
     "/scene/surface": ("sensor_msgs/msg/PointCloud2", "ground truth surface voxels, once at t = 0"),
     "/mav_{i}/pose": ("geometry_msgs/msg/PoseStamped", "MAV i's position and attitude (yaw, pitch)"),
-    "/belief/occupied": ("sensor_msgs/msg/PointCloud2", "occupied voxels the team knows (x, y, z, team)"),
+    "/belief/occupied_new": ("sensor_msgs/msg/PointCloud2", "occupied voxels newly known (x, y, z, team)"),
+    "/belief/occupied": ("sensor_msgs/msg/PointCloud2", "all occupied voxels the team knows (x, y, z, team)"),
     "/mavs/roles": ("std_msgs/msg/String", "JSON: role and sub-team per MAV, on change"),
     "/coverage": ("std_msgs/msg/Float64", "explored fraction of the reachable flyable volume"),
 }
@@ -114,7 +122,9 @@ class SpaceMcapRecorder:
     pose_every
         Steps between two samples of the poses, roles and coverage (1: every step).
     cloud_period
-        Simulated seconds between two clouds of the known occupied voxels (and one at the end).
+        Simulated seconds between two clouds of the newly known occupied voxels (and one at the end).
+    full_period
+        Simulated seconds between two clouds of all the known occupied voxels (and one at the end).
     surface
         Write the ground truth's surface voxels once at t = 0.
     compression
@@ -130,23 +140,27 @@ class SpaceMcapRecorder:
     >>> sim = SpaceSimulation(VoxelWorld(occ, 0.5, floor=0.5), 2, "nearest", SimConfig(sensor_range=3.0, t_max=5.0))
     >>> rec = SpaceMcapRecorder(pathlib.Path(tempfile.mkdtemp()) / "run.mcap", cloud_period=1.0)
     >>> path = rec.finish(sim.run(seed=1, on_step=rec))
-    >>> rec.counts["/mav_0/pose"] == sim.steps + 1 and rec.counts["/belief/occupied"] >= 5
-    True
+    >>> rec.counts["/mav_0/pose"] == sim.steps + 1, rec.counts["/belief/occupied_new"] >= 5
+    (True, True)
     """
 
-    def __init__(self, path: str | Path, pose_every: int = 1, cloud_period: float = 2.0, surface: bool = True,
-                 compression: str = "zstd") -> None:
+    def __init__(self, path: str | Path, pose_every: int = 1, cloud_period: float = 2.0, full_period: float = 30.0,
+                 surface: bool = True, compression: str = "zstd") -> None:
         if isinstance(pose_every, bool) or not isinstance(pose_every, int) or pose_every < 1:
             raise ValueError(f"pose_every = {pose_every!r}: must be an integer >= 1 (steps)")
-        if not cloud_period > 0:
-            raise ValueError(f"cloud_period = {cloud_period!r}: must be > 0 (simulated seconds)")
+        for key, value in (("cloud_period", cloud_period), ("full_period", full_period)):
+            if not (isinstance(value, (int, float)) and value > 0 and value < float("inf")):
+                raise ValueError(f"{key} = {value!r}: must be a finite number > 0 (simulated seconds)")
         self.path = Path(path)
         self.pose_every = pose_every
         self.cloud_period = float(cloud_period)
+        self.full_period = float(full_period)
         self.surface = surface
         self._sink = McapSink(self.path, compression=compression)
         self._started = False
         self._next_cloud = 0.0
+        self._next_full = 0.0
+        self._published: np.ndarray | None = None  # voxels some new cloud has carried
         self._last_roles: str | None = None
         self._last_step = -1
 
@@ -181,11 +195,23 @@ class SpaceMcapRecorder:
                 self._sink._send("/mavs/roles", "std_msgs/msg/String", stamp, encode.string(info))
                 self._last_roles = info
         if beliefs is not None and (cloud or t >= self._next_cloud - 1e-9):
-            cloud = np.concatenate([voxel_cloud(known == 1, world.resolution, float(team)) for team, known in beliefs])
-            self._sink._send("/belief/occupied", "sensor_msgs/msg/PointCloud2", stamp,
-                             encode.point_cloud(stamp, FRAME, cloud))
+            if self._published is None:
+                self._published = np.zeros(world.shape, dtype=bool)
+            parts = []
+            for team, known in beliefs:
+                new = (known == 1) & ~self._published
+                self._published |= new
+                parts.append(voxel_cloud(new, world.resolution, float(team)))
+            self._sink._send("/belief/occupied_new", "sensor_msgs/msg/PointCloud2", stamp,
+                             encode.point_cloud(stamp, FRAME, np.concatenate(parts)))
             while self._next_cloud <= t + 1e-9:
                 self._next_cloud += self.cloud_period
+        if beliefs is not None and (cloud or t >= self._next_full - 1e-9):
+            full = np.concatenate([voxel_cloud(known == 1, world.resolution, float(team)) for team, known in beliefs])
+            self._sink._send("/belief/occupied", "sensor_msgs/msg/PointCloud2", stamp,
+                             encode.point_cloud(stamp, FRAME, full))
+            while self._next_full <= t + 1e-9:
+                self._next_full += self.full_period
         self._last_step = step
 
     def __call__(self, sim: "SpaceSimulation") -> None:
@@ -197,7 +223,7 @@ class SpaceMcapRecorder:
             s = sim.series
             self._state(sim.world, 0, float(s.t[0]), s.pos[0] * sim.resolution, s.yaw[0], s.pitch[0], s.roles[0],
                         s.teams[0], float(s.explored[0]), None, poses=True)
-        due = sim.t >= self._next_cloud - 1e-9
+        due = sim.t >= min(self._next_cloud, self._next_full) - 1e-9
         beliefs = [(team, b.known) for team, b in enumerate(sim.beliefs) if len(sim._members[team])] if due else None
         self._state(sim.world, sim.steps, sim.t, sim.pos_m, sim.yaw, sim.pitch, sim.roles, sim.labels,
                     sim.explored_fraction, beliefs)
@@ -210,8 +236,8 @@ class SpaceMcapRecorder:
             pass
 
     def finish(self, result: "SpaceResult") -> Path:
-        """Write the final state of ``result`` (poses, the whole team's known occupied voxels as
-        team 0, the summary as metadata) and close the file; returns its path."""
+        """Write the final state of ``result`` (poses; the occupied voxels known at the end, new
+        and all, as team 0; the summary as metadata) and close the file; returns its path."""
         world = result.grid
         if not self._started:
             self._start(world, dict(result.summary))
