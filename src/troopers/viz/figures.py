@@ -25,7 +25,7 @@ if TYPE_CHECKING:
     from ..grid import Grid
     from ..metrics import Result
 
-__all__ = ["plot_map", "plot_coverage", "coverage_axes", "save_figures", "save_map_preview",
+__all__ = ["plot_trajectories", "plot_map", "plot_coverage", "coverage_axes", "save_figures", "save_map_preview",
            "save_comparison_figure", "map_handles", "map_title", "lost_steps", "belief_classes",
            "block_classes", "map_extent", "MAP_COLOURS", "MAP_LAYERS", "MAP_LUT"]
 
@@ -114,13 +114,17 @@ def lost_steps(result: "Result") -> np.ndarray:
 
 
 def _runs(points: np.ndarray, segments: np.ndarray) -> np.ndarray:
-    """The points of the runs of selected segments (``segments[k]``: from point k to k+1), with a
-    NaN row between runs, so that one line draws them all."""
+    """The points (any dimension) of the runs of selected segments (``segments[k]``: from point k
+    to k+1), with a NaN row between runs, so that one line draws them all.
+
+    >>> _runs(np.arange(8.0).reshape(4, 2), np.array([True, False, True])).tolist()[:2]
+    [[0.0, 1.0], [2.0, 3.0]]
+    """
     edges = np.diff(np.concatenate([[0], segments.astype(np.int8), [0]]))
     pieces = []
     for a, b in zip(np.flatnonzero(edges == 1), np.flatnonzero(edges == -1)):
-        pieces += [points[a : b + 1], np.full((1, 2), np.nan)]
-    return np.concatenate(pieces) if pieces else np.empty((0, 2))
+        pieces += [points[a : b + 1], np.full((1, points.shape[1]), np.nan)]
+    return np.concatenate(pieces) if pieces else np.empty((0, points.shape[1]))
 
 
 def map_title(summary: dict, state: str | None = None, width: int = 200) -> str:
@@ -173,19 +177,12 @@ def _legend(ax: Any, handles: list[Any], n_robots: int, where: str) -> Any:
                      framealpha=0.85)
 
 
-def plot_map(result: "Result", ax: Any = None, legend: str | None = "inside", state: str | None = None) -> list[Any]:
-    """Final belief with each robot's trajectory, start, final position and id (one colour per
-    robot), leader and trooper segments told apart, lost robots where they were lost.
-
-    ``legend`` is ``"inside"`` (upper right), ``"outside"`` (right of the axes) or None (the
-    caller draws one from :func:`map_handles`); ``state`` replaces the termination in the title.
-    Artists carry a ``gid``: ``"leader i"`` / ``"trooper i"`` (or ``"robot i"``) lines, ``"start"``,
-    ``"final"``, ``"leader"`` and ``"lost"`` markers, ``"id i"`` labels.
-    """
+def plot_trajectories(result: "Result", ax: Any = None) -> list[Any]:
+    """Each robot's trajectory in the x-y plane (a 3-D run's seen from above), leader and trooper
+    segments told apart, its start, final position (a star for a leader, a cross where a robot was
+    lost) and id, one colour per robot; artists with a ``gid`` as :func:`plot_map` lists."""
     ax = _axes(ax)
-    g = result.grid
-    image, blocks = _show_classes(ax, g, belief_classes(result.belief, g.occupied))
-    artists: list[Any] = [image]
+    artists: list[Any] = []
     traj = result.trajectories
     n = traj.shape[1]
     colours = robot_colours(n)
@@ -194,7 +191,7 @@ def plot_map(result: "Result", ax: Any = None, legend: str | None = "inside", st
     lost = lost_steps(result)
     for i, colour in enumerate(colours):
         end = lost[i] if lost[i] >= 0 else len(traj) - 1
-        points, seg = traj[: end + 1, i], led[:end, i]
+        points, seg = traj[: end + 1, i, :2], led[:end, i]
         if led.any():
             artists += ax.plot(*_runs(points, ~seg).T, color=colour, alpha=0.9, zorder=2, gid=f"trooper {i}",
                                **TROOPER_STYLE)
@@ -213,9 +210,27 @@ def plot_map(result: "Result", ax: Any = None, legend: str | None = "inside", st
                                       c=[colours[i] for i in np.flatnonzero(mask)], edgecolors="black",
                                       linewidths=0.7))
     for i in range(n):
-        artists.append(ax.annotate(str(i), final[i], xytext=(4, 4), textcoords="offset points", fontsize=7,
+        artists.append(ax.annotate(str(i), final[i, :2], xytext=(4, 4), textcoords="offset points", fontsize=7,
                                    fontweight="bold", color=colours[i], zorder=5, gid=f"id {i}",
                                    bbox={"boxstyle": "round,pad=0.1", "fc": "white", "ec": "none", "alpha": 0.7}))
+    return artists
+
+
+def plot_map(result: "Result", ax: Any = None, legend: str | None = "inside", state: str | None = None) -> list[Any]:
+    """Final belief with each robot's trajectory, start, final position and id (one colour per
+    robot), leader and trooper segments told apart, lost robots where they were lost.
+
+    ``legend`` is ``"inside"`` (upper right), ``"outside"`` (right of the axes) or None (the
+    caller draws one from :func:`map_handles`); ``state`` replaces the termination in the title.
+    Artists carry a ``gid``: ``"leader i"`` / ``"trooper i"`` (or ``"robot i"``) lines, ``"start"``,
+    ``"final"``, ``"leader"`` and ``"lost"`` markers, ``"id i"`` labels.
+    """
+    ax = _axes(ax)
+    g = result.grid
+    image, blocks = _show_classes(ax, g, belief_classes(result.belief, g.occupied))
+    artists: list[Any] = [image]
+    artists += plot_trajectories(result, ax)
+    n = result.trajectories.shape[1]
     width_in = ax.get_position().width * ax.figure.get_figwidth()
     ax.set_title(map_title(result.summary, state, max(30, int(width_in * 14))), fontsize=8.5)
     if legend is not None:

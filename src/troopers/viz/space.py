@@ -38,7 +38,7 @@ from typing import TYPE_CHECKING, Any
 
 import numpy as np
 
-from .figures import LEADER_STYLE, PLAIN_STYLE, ROBOT_ENTRIES, TROOPER_STYLE, lost_steps, map_title
+from .figures import LEADER_STYLE, PLAIN_STYLE, ROBOT_ENTRIES, TROOPER_STYLE, lost_steps, map_title, plot_trajectories
 from .style import (line_handle, map_layout, marker_handle, new_figure, robot_colours, save_png,
                     wrap)
 
@@ -140,20 +140,6 @@ def _unseen_rgba(fraction: np.ndarray) -> np.ndarray:
     rgba[..., :3] = UNSEEN_COLOUR
     rgba[..., 3] = UNSEEN_ALPHA * np.nan_to_num(1.0 - fraction, nan=0.0)
     return rgba
-
-
-def _runs(points: np.ndarray, segments: np.ndarray) -> np.ndarray:
-    """The points (any dimension) of the runs of selected segments (``segments[k]``: from point k
-    to k+1), with a NaN row between runs, so that one line draws them all.
-
-    >>> _runs(np.arange(8.0).reshape(4, 2), np.array([True, False, True])).tolist()[:2]
-    [[0.0, 1.0], [2.0, 3.0]]
-    """
-    edges = np.diff(np.concatenate([[0], segments.astype(np.int8), [0]]))
-    pieces = []
-    for a, b in zip(np.flatnonzero(edges == 1), np.flatnonzero(edges == -1)):
-        pieces += [points[a: b + 1], np.full((1, points.shape[1]), np.nan)]
-    return np.concatenate(pieces) if pieces else np.empty((0, points.shape[1]))
 
 
 def sensor_text(fov: tuple[float, float] | list[float]) -> str:
@@ -259,7 +245,7 @@ def plot_city_top(result_or_world: "SpaceResult | VoxelWorld", ax: Any = None, l
         handles.append(Patch(fc=UNSEEN_COLOUR, ec="0.55", lw=0.6, alpha=UNSEEN_ALPHA,
                              label="not yet seen (as opaque as the\nshare of a column unknown)"))
     if result is not None:
-        artists += _top_trajectories(ax, result)
+        artists += plot_trajectories(result, ax)
         handles += _trajectory_handles(result)
         width_in = ax.get_position().width * ax.figure.get_figwidth()
         ax.set_title(_title(result, max(30, int(width_in * 14))), fontsize=8.5)
@@ -287,42 +273,6 @@ def plot_city_top(result_or_world: "SpaceResult | VoxelWorld", ax: Any = None, l
                            framealpha=0.85)
         lg.set_gid("legend")
         artists.append(lg)
-    return artists
-
-
-def _top_trajectories(ax: Any, result: "SpaceResult") -> list[Any]:
-    """Each MAV's x-y trajectory by role, its start, final position and id (as ``plot_map``)."""
-    traj = result.trajectories
-    n = traj.shape[1]
-    colours = robot_colours(n)
-    roles = np.asarray(result.roles)
-    led = roles[1:] == 1  # a step's role is the one it was flown with
-    lost = lost_steps(result)
-    artists: list[Any] = []
-    for i, colour in enumerate(colours):
-        end = lost[i] if lost[i] >= 0 else len(traj) - 1
-        points, seg = traj[: end + 1, i, :2], led[:end, i]
-        if led.any():
-            artists += ax.plot(*_runs(points, ~seg).T, color=colour, alpha=0.9, zorder=2, gid=f"trooper {i}",
-                               **TROOPER_STYLE)
-            artists += ax.plot(*_runs(points, seg).T, color=colour, alpha=0.9, zorder=2, gid=f"leader {i}",
-                               **LEADER_STYLE)
-        else:
-            artists += ax.plot(points[:, 0], points[:, 1], color=colour, alpha=0.9, zorder=2, gid=f"robot {i}",
-                               **PLAIN_STYLE)
-    final = traj[np.where(lost >= 0, lost, len(traj) - 1), np.arange(n)]
-    gone, leads = lost >= 0, (roles[-1] == 1) & (lost < 0)
-    artists.append(ax.scatter(traj[0, :, 0], traj[0, :, 1], c="black", s=10, zorder=3, gid="start"))
-    for mask, marker, size, gid in ((~gone & ~leads, "o", 30, "final"), (leads, "*", 150, "leader"),
-                                    (gone, "X", 60, "lost")):
-        if mask.any():
-            artists.append(ax.scatter(final[mask, 0], final[mask, 1], marker=marker, s=size, zorder=4, gid=gid,
-                                      c=[colours[i] for i in np.flatnonzero(mask)], edgecolors="black",
-                                      linewidths=0.7))
-    for i in range(n):
-        artists.append(ax.annotate(str(i), final[i, :2], xytext=(4, 4), textcoords="offset points", fontsize=7,
-                                   fontweight="bold", color=colours[i], zorder=5, gid=f"id {i}",
-                                   bbox={"boxstyle": "round,pad=0.1", "fc": "white", "ec": "none", "alpha": 0.7}))
     return artists
 
 
