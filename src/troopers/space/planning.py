@@ -98,7 +98,7 @@ def _axis_start(p0: float, c: int, d: float) -> tuple[int, float, float]:
 @njit(cache=True)
 def segment_hit3(
     grid: np.ndarray, k_lo: int, k_hi: int,
-    x0: float, y0: float, z0: float, x1: float, y1: float, z1: float, corner_eps: float,
+    x0: float, y0: float, z0: float, x1: float, y1: float, z1: float, corner_eps: float, end_blocks: bool = True,
 ) -> tuple[float, int, int, int, int]:
     """Traverse the segment ``(x0, y0, z0) -> (x1, y1, z1)`` voxel by voxel and find the first
     blocking voxel.
@@ -117,6 +117,10 @@ def segment_hit3(
         Distance in voxels within which two or three boundary crossings count as one edge or
         corner crossing; then every voxel beside the edge or corner must be free too, so a point
         cannot slip between voxels that touch only along an edge or at a corner.
+    end_blocks
+        False: the voxel holding the end point is not tested (a line of sight to a point inside
+        an obstacle, :func:`troopers.space.sensing.sight3`); the voxels beside an edge or corner
+        crossed on the way into it still are.
 
     Returns
     -------
@@ -187,7 +191,7 @@ def segment_hit3(
         if mz:
             tmz += tdz
             kz -= 1
-        if _blocks3(grid, k_lo, k_hi, nx, ny, nz):
+        if (end_blocks or kx > 0 or ky > 0 or kz > 0) and _blocks3(grid, k_lo, k_hi, nx, ny, nz):
             return min(t, 1.0), axes, cx, cy, cz
         cx, cy, cz = nx, ny, nz
     return NO_HIT, 0, cx, cy, cz

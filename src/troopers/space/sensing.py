@@ -55,36 +55,21 @@ import math
 import numpy as np
 from numba import njit
 
+from .planning import EPS_MOVE, NO_HIT, segment_hit3
+
 __all__ = ["sense3d", "scan_counts3d", "scan_capacity", "own_bits3d", "visible_voxels_oracle", "traced_voxels3d",
            "sight3", "in_view", "cone_params", "cone_box", "FACE_INSET", "EPS_MOVE"]
 
 FACE_INSET = 0.05  # voxels: how far inside a face the sensor aims at it (no grazing hits)
-EPS_MOVE = 1e-9  # voxels: edge and corner tolerance of the traversal (as motion uses)
 _BOX_MARGIN = 1e-6  # voxels: slack of the cone's box against the rounding of the exact test
-
-
-@njit(cache=True, inline="always")
-def _solid(truth: np.ndarray, i: int, j: int, k: int) -> bool:
-    nz, ny, nx = truth.shape
-    if i < 0 or j < 0 or k < 0 or i >= nx or j >= ny or k >= nz:
-        return True
-    return truth[k, j, i] != 0
-
-
-@njit(cache=True, inline="always")
-def _axis_start(p0: float, c: int, d: float) -> tuple[int, float, float]:
-    if d > 0:
-        return 1, 1.0 / d, (c + 1 - p0) / d
-    if d < 0:
-        return -1, -1.0 / d, (c - p0) / d
-    return 0, np.inf, np.inf
 
 
 @njit(cache=True)
 def sight3(truth: np.ndarray, x0: float, y0: float, z0: float, x1: float, y1: float, z1: float) -> bool:
     """Line of sight from ``(x0, y0, z0)`` to the point ``(x1, y1, z1)`` (voxel coordinates): the
     start voxel is free and no voxel the segment passes through blocks, except the voxel holding
-    the end point, which is not tested (the module's traversal; outside the scene blocks).
+    the end point, which is not tested (the motion's traversal, :func:`~troopers.space.planning.segment_hit3`,
+    over the whole scene's height; outside the scene blocks).
 
     Examples
     --------
@@ -92,67 +77,7 @@ def sight3(truth: np.ndarray, x0: float, y0: float, z0: float, x1: float, y1: fl
     >>> bool(sight3(t, 0.5, 0.5, 0.5, 2.5, 0.5, 0.5)), bool(sight3(t, 0.5, 0.5, 0.5, 3.5, 0.5, 0.5))
     (True, False)
     """
-    cx = int(math.floor(x0))
-    cy = int(math.floor(y0))
-    cz = int(math.floor(z0))
-    if _solid(truth, cx, cy, cz):
-        return False
-    ex = int(math.floor(x1))
-    ey = int(math.floor(y1))
-    ez = int(math.floor(z1))
-    dx = x1 - x0
-    dy = y1 - y0
-    dz = z1 - z0
-    sx, tdx, tmx = _axis_start(x0, cx, dx)
-    sy, tdy, tmy = _axis_start(y0, cy, dy)
-    sz, tdz, tmz = _axis_start(z0, cz, dz)
-    length = math.sqrt(dx * dx + dy * dy + dz * dz)
-    teps = EPS_MOVE / length if length > 0 else 0.0
-    kx = abs(ex - cx)
-    ky = abs(ey - cy)
-    kz = abs(ez - cz)
-    while kx > 0 or ky > 0 or kz > 0:
-        t = np.inf
-        if kx > 0:
-            t = tmx
-        if ky > 0 and tmy < t:
-            t = tmy
-        if kz > 0 and tmz < t:
-            t = tmz
-        mx = kx > 0 and tmx - t <= teps
-        my = ky > 0 and tmy - t <= teps
-        mz = kz > 0 and tmz - t <= teps
-        m = int(mx) + int(my) + int(mz)
-        if m >= 2:  # through an edge or a corner: the voxels beside it block as well
-            ax = sx if mx else 0
-            ay = sy if my else 0
-            az = sz if mz else 0
-            if mx and _solid(truth, cx + ax, cy, cz):
-                return False
-            if my and _solid(truth, cx, cy + ay, cz):
-                return False
-            if mz and _solid(truth, cx, cy, cz + az):
-                return False
-            if m == 3 and (_solid(truth, cx + ax, cy + ay, cz) or _solid(truth, cx + ax, cy, cz + az)
-                           or _solid(truth, cx, cy + ay, cz + az)):
-                return False
-        if mx:
-            cx += sx
-            tmx += tdx
-            kx -= 1
-        if my:
-            cy += sy
-            tmy += tdy
-            ky -= 1
-        if mz:
-            cz += sz
-            tmz += tdz
-            kz -= 1
-        if cx == ex and cy == ey and cz == ez:
-            return True
-        if _solid(truth, cx, cy, cz):
-            return False
-    return True
+    return segment_hit3(truth, 0, truth.shape[0] - 1, x0, y0, z0, x1, y1, z1, EPS_MOVE, False)[0] == NO_HIT
 
 
 @njit(cache=True)
