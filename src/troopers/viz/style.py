@@ -54,13 +54,19 @@ def range_text(summary: dict) -> str:
 
     >>> range_text({"robots": 3, "sensor_range": 2.0, "comm_range": None})
     '3 robots, sensor range 2 m, comm. range unlimited'
+    >>> range_text({"robots": 2, "sensor_range": 2.0, "sensor": "cone:90", "kinematics": "unicycle"})
+    '2 robots, sensor range 2 m (90 degree cone), unicycle'
     """
     parts = []
     if "robots" in summary:
         n = summary["robots"]
         parts.append(f"{n} robot{'s' if n != 1 else ''}")
     if "sensor_range" in summary:
-        parts.append(f"sensor range {summary['sensor_range']:g} m")
+        cone = summary.get("sensor", "omni")  # a planar cone (a 3-D run's title says its own)
+        parts.append(f"sensor range {summary['sensor_range']:g} m"
+                     + ("" if cone == "omni" else f" ({cone.replace('cone:', '')} degree cone)"))
+    if summary.get("kinematics", "holonomic") != "holonomic":
+        parts.append(summary["kinematics"])
     if "comm_range" in summary:
         comm = summary["comm_range"]
         parts.append(f"comm. range {'unlimited' if comm is None else f'{comm:g} m'}")
