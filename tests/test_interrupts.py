@@ -62,6 +62,55 @@ def test_sigterm_exits_143_and_leaves_no_temporary_folder(tmp_path):
     assert not out.exists() and leftovers(tmp_path) == []
 
 
+def wrapped_by_compiled_code(stop: BaseException) -> SystemError:
+    """How numba reports a signal that arrived inside a kernel: a SystemError caused by it."""
+    try:
+        raise stop
+    except BaseException as inner:
+        try:
+            raise SystemError("CPUDispatcher(<function sense>) returned a result with an exception set") from inner
+        except SystemError as outer:
+            return outer
+
+
+@pytest.mark.parametrize("stop, code, word", [(KeyboardInterrupt(), 130, "interrupted"),
+                                              (cli._Terminated(), 143, "terminated")])
+@pytest.mark.parametrize("command", [["run", "--map", "open", "--robots", "1", "--start", "1,1", "--quiet"],
+                                     ["compare", "--map", "open", "--robots", "1", "--start", "1,1", "--seeds", "1",
+                                      "--strategies", "nearest", "--quiet"]])
+def test_a_signal_inside_a_compiled_kernel_exits_with_its_code_and_one_line(tmp_path, monkeypatch, capsys, stop,
+                                                                            code, word, command):
+    def inside_a_kernel(*args, **kwargs):
+        raise wrapped_by_compiled_code(stop)
+
+    from troopers import compare as compare_module
+
+    monkeypatch.setattr(cli, "_run_with_progress", inside_a_kernel)
+    monkeypatch.setattr(compare_module, "run_scenario", inside_a_kernel, raising=False)
+    out = tmp_path / "run"
+    assert main([*command, "--out", str(out)]) == code
+    assert capsys.readouterr().err.strip() == f"{word}; nothing written"
+    assert not out.exists() and leftovers(tmp_path) == []
+
+
+def test_ctrl_c_during_a_real_run_exits_130_with_one_line(tmp_path):
+    """A real SIGINT, sent to a run busy in its kernels (most of its time is spent in them)."""
+    out = tmp_path / "run"
+    proc = subprocess.Popen([sys.executable, "-m", "troopers.cli", "run", "--map", "gen:rooms:1", "--strategy", "field",
+                             "--robots", "6", "--t-max", "100000", "--stall-time", "100000", "--out", str(out),
+                             "--quiet", "--no-figures"], stderr=subprocess.PIPE, text=True)
+    lock = tmp_path / ".run.troopers-lock"
+    deadline = time.monotonic() + 240
+    while not lock.exists() and proc.poll() is None and time.monotonic() < deadline:
+        time.sleep(0.05)
+    time.sleep(1.5)
+    proc.send_signal(signal.SIGINT)
+    _, err = proc.communicate(timeout=120)
+    assert proc.returncode == 130, err
+    assert err.strip() == "interrupted; nothing written"
+    assert not out.exists() and leftovers(tmp_path) == []
+
+
 def test_an_interrupted_trial_is_not_recorded_and_the_sweep_says_what_was_kept(tmp_path, monkeypatch, capsys):
     real = experiments.run_scenario
     calls = []

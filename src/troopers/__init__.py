@@ -21,7 +21,7 @@ __version__ = "0.1.0"
 _EXPORTS = {
     "run": "api",
     "TroopersError": "errors", "MapFormatError": "errors", "ScenarioError": "errors",
-    "StartPositionError": "errors",
+    "StartPositionError": "errors", "StrategyError": "errors",
     "Grid": "grid",
     "Result": "metrics",
     "Action": "policies", "load_plugin": "policies", "register_strategy": "policies",
@@ -35,7 +35,7 @@ __all__ = [
     "Grid", "Result", "Scenario", "SimConfig", "Simulation", "Deployment",
     "run", "load_scenario", "run_scenario",
     "register_strategy", "load_plugin", "Action", "TeamView", "Route",
-    "TroopersError", "MapFormatError", "ScenarioError", "StartPositionError",
+    "TroopersError", "MapFormatError", "ScenarioError", "StartPositionError", "StrategyError",
 ]
 
 
@@ -57,7 +57,7 @@ def __dir__() -> list[str]:
 
 if TYPE_CHECKING:
     from .api import run
-    from .errors import MapFormatError, ScenarioError, StartPositionError, TroopersError
+    from .errors import MapFormatError, ScenarioError, StartPositionError, StrategyError, TroopersError
     from .grid import Grid
     from .metrics import Result
     from .policies import Action, load_plugin, register_strategy

@@ -10,12 +10,14 @@ from __future__ import annotations
 
 import csv
 import io
+import traceback
 from concurrent.futures import Executor, ProcessPoolExecutor
 from dataclasses import dataclass
 from typing import Any, Callable, Iterable, Sequence
 
 import numpy as np
 
+from .errors import interruption_behind
 from .scenario import Scenario, run_scenario
 from .stats import SUMMARY_COLUMNS, markdown_table, mean_ci, summarize_runs
 from .warmup import warm_up
@@ -25,10 +27,18 @@ __all__ = ["Comparison", "compare", "mean_ci"]
 COLUMNS = ["strategy", *SUMMARY_COLUMNS]
 
 
-def _one(scenario: Scenario) -> tuple[dict, np.ndarray, np.ndarray]:
+def _one(scenario: Scenario) -> tuple[dict, np.ndarray | None, np.ndarray | None]:
+    """One run's summary and coverage curve; a run that failed (its strategy raised, say) is a
+    summary ``{"strategy", "seed", "status": "error", "error"}`` without a curve, as a sweep records it."""
     warm_up([scenario])  # once per worker process: the workers compile one at a time, not side by side
-    r = run_scenario(scenario)
-    return r.summary, r.t, r.explored
+    try:
+        r = run_scenario(scenario)
+    except Exception as exc:
+        if interruption_behind(exc) is not None:  # an interrupted run is no result
+            raise
+        detail = traceback.format_exception_only(type(exc), exc)[-1].strip()
+        return {"strategy": scenario.strategy, "seed": scenario.seed, "status": "error", "error": detail}, None, None
+    return {**r.summary, "status": "ok", "error": None}, r.t, r.explored
 
 
 @dataclass
@@ -38,10 +48,18 @@ class Comparison:
     runs: list[dict]
     curves: dict[str, list[tuple[np.ndarray, np.ndarray]]]
 
+    @property
+    def failed(self) -> list[dict]:
+        """The runs that failed (``status`` ``error``), with their ``error``."""
+        return [r for r in self.runs if r["status"] == "error"]
+
     def table(self) -> list[dict[str, Any]]:
+        """One row per strategy with a finished run, summarizing its finished runs."""
         rows = []
-        for strategy in self.curves:
-            rows.append({"strategy": strategy, **summarize_runs([r for r in self.runs if r["strategy"] == strategy])})
+        for strategy, curves in self.curves.items():
+            if curves:
+                done = [r for r in self.runs if r["strategy"] == strategy and r["status"] == "ok"]
+                rows.append({"strategy": strategy, **summarize_runs(done)})
         return rows
 
     def csv(self) -> str:
@@ -68,6 +86,8 @@ class Comparison:
             _, ax = plt.subplots(figsize=(7, 4))
         artists: list[Any] = []
         for strategy, curves in self.curves.items():
+            if not curves:
+                continue
             end = max(t[-1] for t, _ in curves)
             grid = np.linspace(0.0, end, 400)
             f = np.array([np.interp(grid, t, e, right=e[-1]) for t, e in curves]) * 100
@@ -106,5 +126,6 @@ def compare(scenario: Scenario, strategies: Sequence[str], seeds: Sequence[int],
         results = collect(executor.map(_one, jobs))
     curves: dict[str, list[tuple[np.ndarray, np.ndarray]]] = {s: [] for s in strategies}
     for (summary, t, explored) in results:
-        curves[summary["strategy"]].append((t, explored))
+        if t is not None:
+            curves[summary["strategy"]].append((t, explored))
     return Comparison(runs=[r[0] for r in results], curves=curves)

@@ -7,7 +7,7 @@ from __future__ import annotations
 
 from typing import Any
 
-__all__ = ["TroopersError", "MapFormatError", "ScenarioError", "StartPositionError", "ReplayError", "cut", "cut_text",
+__all__ = ["TroopersError", "MapFormatError", "ScenarioError", "StartPositionError", "ReplayError", "StrategyError", "cut", "cut_text",
            "interruption_behind"]
 
 
@@ -44,6 +44,11 @@ class StartPositionError(TroopersError):
 
 class ReplayError(TroopersError):
     """A run folder cannot be replayed, or its replay does not give the recorded run."""
+
+
+class StrategyError(TroopersError):
+    """A strategy raised, or returned an action the simulator cannot use (names the strategy,
+    its file and the step)."""
 
 
 def interruption_behind(exc: BaseException) -> BaseException | None:

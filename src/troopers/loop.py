@@ -17,7 +17,9 @@ from typing import Any
 
 import numpy as np
 
+from .errors import StrategyError
 from .motion import stalled_robots
+from .strategy_boundary import ask_strategy, check_action, strategy_label
 from .team import components
 
 __all__ = ["TeamLoop"]
@@ -130,14 +132,32 @@ class TeamLoop:
         return usable
 
     # ------------------------------------------------------------------- paths, faults, roles
-    def _set_paths(self, paths: dict[int, Any]) -> None:
-        """Replace the way points of the robots in ``paths``; the others keep what is left of theirs."""
+    def _act(self, strategy: Any, arg: Any, kind: type) -> Any:
+        """``strategy.act(arg)``, checked at the boundary (:mod:`troopers.strategy_boundary`)."""
+        action = ask_strategy(strategy, lambda: strategy.act(arg), self._when)
+        check_action(action, kind, strategy, self.n_robots, self._wp.shape[1], self._when)
+        return action
+
+    def _when(self) -> str:
+        """The step being decided, as messages name it."""
+        return f"step {self.steps + 1} (t = {self.t:g} s)"
+
+    def _set_paths(self, paths: dict[int, Any], strategy: Any) -> None:
+        """Replace the way points of the robots in ``paths`` (from ``strategy``); the others keep
+        what is left of theirs. A way point outside the map is the strategy's error."""
         if not paths:
             return
         keep = [i for i in range(self.n_robots) if i not in paths]
         chunks = [self._wp[self._wp_next[i]: self._wp_end[i]] for i in keep]
         owners = keep + list(paths)
-        chunks += [self._path_points(paths[i]) for i in paths]
+        extent = np.array(self.truth.shape[::-1], dtype=np.float64)  # cells along x, y (, z)
+        for i in paths:
+            points = self._path_points(paths[i])
+            inside = ((points >= 0.0) & (points < extent)).all(axis=1)  # False for NaN too
+            if not inside.all():
+                raise StrategyError(f"{strategy_label(strategy)} at {self._when()}: way point "
+                                    f"{int(np.flatnonzero(~inside)[0])} of robot {i}'s path lies outside the map")
+            chunks.append(points)
         lengths = np.array([len(c) for c in chunks], dtype=np.int64)
         starts = np.concatenate([[0], np.cumsum(lengths)[:-1]])
         self._wp = np.concatenate(chunks) if chunks else np.empty((0, self._wp.shape[1]))

@@ -418,8 +418,8 @@ def _segment_worst(kf: np.ndarray, h: int, w: int, x0: float, y0: float, x1: flo
     tmy = ((cy + 1 - y0) / dy if dy > 0 else (cy - y0) / dy) if dy != 0 else np.inf
     length = math.hypot(dx, dy)
     teps = EPS_PLAN / length if length > 0 else 0.0
-    kx = abs(ex - cx)
-    ky = abs(ey - cy)
+    kx = abs(ex - cx) if sx != 0 else 0  # (bounded, as in troopers.segment.segment_hit)
+    ky = abs(ey - cy) if sy != 0 else 0
     while kx > 0 or ky > 0:
         if kx > 0 and ky > 0 and abs(tmx - tmy) <= teps:
             for v in (cy * w + cx + sx, (cy + sy) * w + cx):

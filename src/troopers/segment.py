@@ -96,8 +96,11 @@ def segment_hit(
     sy, tdy, tmy = _axis_start(y0, cy, dy)
     length = math.hypot(dx, dy)
     teps = corner_eps / length if length > 0 else 0.0
-    kx = abs(ex - cx)  # boundary crossings left on each axis: the traversal ends in the end cell
-    ky = abs(ey - cy)
+    # boundary crossings left on each axis: the traversal ends in the end cell. An axis without
+    # motion has none (what |ex - cx| is for finite points; a NaN end point gives no step count
+    # that never ends); a step that leaves the grid ends the traversal, so it is bounded.
+    kx = abs(ex - cx) if sx != 0 else 0
+    ky = abs(ey - cy) if sy != 0 else 0
     while kx > 0 or ky > 0:
         if kx > 0 and ky > 0 and abs(tmx - tmy) <= teps:
             t = min(tmx, tmy)
@@ -165,8 +168,8 @@ def sight_blocker(
     sy, tdy, tmy = _axis_start(y0, cy, dy)
     ub = 4.0 * corner_eps * min(tdx, tdy)
     teps = -1.0  # not computed yet
-    kx = abs(ex - cx)
-    ky = abs(ey - cy)
+    kx = abs(ex - cx) if sx != 0 else 0  # (bounded, as in segment_hit)
+    ky = abs(ey - cy) if sy != 0 else 0
     while kx > 0 or ky > 0:
         corner = False
         if kx > 0 and ky > 0 and abs(tmx - tmy) <= ub:

@@ -31,8 +31,9 @@ from .metrics import Result, Series
 from .params import SimConfig
 from .motion import follow_paths, integrate_forces, turn_headings
 from .planning import Planner
-from .policies.base import Policy
+from .policies.base import Action, Policy
 from .sensing import disc_cell_count, sense
+from .strategy_boundary import ask_strategy
 from .team import Deployment, deploy, pairwise_line_of_sight, reachable_free
 from .view import Route, TeamView
 
@@ -169,7 +170,8 @@ class Simulation(TeamLoop):
         self.series = Series(n, self.grid.to_world)
         self.series.record(self)
         self.view = TeamView(self)
-        self.policy.reset(self.view, np.random.default_rng(policy_ss))
+        rng = np.random.default_rng(policy_ss)
+        ask_strategy(self.policy, lambda: self.policy.reset(self.view, rng), lambda: "reset")
         self._wall_start = time.perf_counter()
 
     def step(self) -> bool:
@@ -179,9 +181,9 @@ class Simulation(TeamLoop):
         cfg = self.config
         if cfg.losses:
             self._apply_losses()
-        action = self.policy.act(self.view)
+        action = self._act(self.policy, self.view, Action)
         self._apply_roles(action.roles)
-        self._set_paths(action.paths)
+        self._set_paths(action.paths, self.policy)
         follow = np.flatnonzero(action.follow & self.active)
         if len(follow):
             follow_paths(self.truth, self.xy, self.vel, self._wp, self._wp_next, self._wp_end, follow,

@@ -24,7 +24,7 @@ import warnings
 from pathlib import Path
 from typing import Any, Callable, TypeVar
 
-from ..errors import ScenarioError
+from ..errors import ScenarioError, cut_text
 
 __all__ = ["register_strategy", "load_plugin", "factories", "ENTRY_POINT_GROUP"]
 
@@ -102,6 +102,22 @@ def broken(name: str) -> str | None:
     return _BROKEN.get(name)
 
 
+def _imported(spec: str, do: Callable[[], Any]) -> Any:
+    """``do()``, the import of plugin ``spec``: whatever its code raises, ``sys.exit`` included,
+    becomes one :class:`ScenarioError` naming the plugin (Ctrl-C and SIGTERM pass through)."""
+    try:
+        return do()
+    except ScenarioError:
+        raise
+    except ImportError as exc:
+        if isinstance(exc, ModuleNotFoundError) and exc.name and (spec + ".").startswith(exc.name + "."):
+            raise ScenarioError(f"plugin {spec}: cannot import it ({exc})") from None
+        raise ScenarioError(f"plugin {spec}: importing it failed: {type(exc).__name__}: {exc}") from None
+    except (Exception, SystemExit) as exc:
+        what = f"it called sys.exit({exc.code!r})" if isinstance(exc, SystemExit) else f"{type(exc).__name__}: {exc}"
+        raise ScenarioError(f"plugin {spec}: importing it failed: {cut_text(what, 200)}") from None
+
+
 def load_plugin(spec: str | Path) -> str:
     """Import a plugin (a ``.py`` file, or an importable module name) so that its strategies
     register; returns the module's name. Each plugin is imported once per process."""
@@ -120,17 +136,11 @@ def load_plugin(spec: str | Path) -> str:
         module = importlib.util.module_from_spec(module_spec)
         sys.modules[name] = module
         try:
-            module_spec.loader.exec_module(module)
+            _imported(spec, lambda: module_spec.loader.exec_module(module))
         except ScenarioError:
             del sys.modules[name]
             raise
-        except Exception as exc:
-            del sys.modules[name]
-            raise ScenarioError(f"plugin {spec}: importing it failed: {type(exc).__name__}: {exc}") from None
     else:
-        try:
-            name = importlib.import_module(spec).__name__
-        except ImportError as exc:
-            raise ScenarioError(f"plugin {spec}: cannot import it ({exc})") from None
+        name = _imported(spec, lambda: importlib.import_module(spec)).__name__
     _plugins[spec] = name
     return name

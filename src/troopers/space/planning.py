@@ -153,9 +153,9 @@ def segment_hit3(
     sz, tdz, tmz = _axis_start(z0, cz, dz)
     length = math.sqrt(dx * dx + dy * dy + dz * dz)
     teps = corner_eps / length if length > 0 else 0.0
-    kx = abs(int(np.floor(x1)) - cx)
-    ky = abs(int(np.floor(y1)) - cy)
-    kz = abs(int(np.floor(z1)) - cz)
+    kx = abs(int(np.floor(x1)) - cx) if sx != 0 else 0  # (bounded, as in troopers.segment.segment_hit)
+    ky = abs(int(np.floor(y1)) - cy) if sy != 0 else 0
+    kz = abs(int(np.floor(z1)) - cz) if sz != 0 else 0
     while kx > 0 or ky > 0 or kz > 0:
         t = np.inf
         if kx > 0:

@@ -42,7 +42,8 @@ from .field import FrontierIndex, closest_obstacle_point3
 from .motion import (PITCH_MAX_DEG, YAW_RATE_DEG, follow_paths3, integrate_forces3,
                      turn_heading)
 from .planning import EPS_MOVE, PLANNER_BYTES_PER_VOXEL, Planner3D, segment_free3
-from .strategies import SpaceStrategy, make_strategy
+from ..strategy_boundary import ask_strategy
+from .strategies import Action3, SpaceStrategy, make_strategy
 from .world import VoxelWorld, deploy3d, reachable_flyable
 
 __all__ = ["SpaceSimulation", "SpaceResult", "SpaceSeries", "check_fov", "space_memory_estimate"]
@@ -360,7 +361,8 @@ class SpaceSimulation(TeamLoop):
         self._share()
         self.series = SpaceSeries(n)
         self.series.record(self)
-        self.strategy.reset(self, np.random.default_rng(policy_ss))
+        rng = np.random.default_rng(policy_ss)
+        ask_strategy(self.strategy, lambda: self.strategy.reset(self, rng), lambda: "reset")
         self._wall_start = time.perf_counter()
 
     def step(self) -> bool:
@@ -371,9 +373,9 @@ class SpaceSimulation(TeamLoop):
         k_lo, k_hi = self.band
         if cfg.losses:
             self._apply_losses()
-        action = self.strategy.act(self)
+        action = self._act(self.strategy, self, Action3)
         self._apply_roles(action.roles)
-        self._set_paths(action.paths)
+        self._set_paths(action.paths, self.strategy)
         follow = np.flatnonzero(action.follow & self.active)
         if len(follow):
             follow_paths3(self.truth, k_lo, k_hi, self.pos, self.vel, self._wp, self._wp_next, self._wp_end, follow,
