@@ -259,6 +259,37 @@ def test_workers_exit_by_themselves_when_the_sweep_process_is_killed(tmp_path):
     assert [w for w in workers if _alive(w)] == []
 
 
+@pytest.mark.skipif(not Path("/proc/self/stat").exists(), reason="needs /proc to find the worker processes")
+def test_sigterm_stops_a_sweeps_running_workers_and_keeps_its_finished_rows(tmp_path):
+    """Two short trials finish, two endless ones run: SIGTERM ends the sweep without waiting for
+    them (they would never end), its workers gone and the finished rows kept."""
+    sweep = tmp_path / "sweep.toml"
+    sweep.write_text('name = "mixed"\nseeds = 2\n\n[set]\nstall_time = 100000.0\n"map.source" = "gen:rooms:1"\n'
+                     '"strategy.name" = "field"\n"team.robots" = 3\n\n[vary]\nt_max = [2.0, 100000.0]\n')
+    out = tmp_path / "out"
+    proc = subprocess.Popen([sys.executable, "-m", "troopers.cli", "sweep", str(sweep), "--workers", "2",
+                             "--out", str(out), "--quiet", "--no-figures"], stderr=subprocess.PIPE, text=True)
+    deadline = time.monotonic() + 240
+    while proc.poll() is None and time.monotonic() < deadline:
+        time.sleep(0.2)
+        if (out / "runs.csv").exists() and len(rows(out / "runs.csv")) == 2:
+            break
+    workers = _children(proc.pid)
+    time.sleep(1.0)
+    proc.send_signal(signal.SIGTERM)
+    try:
+        _, err = proc.communicate(timeout=120)  # without stopping its workers it would wait for endless trials
+    except subprocess.TimeoutExpired:
+        for pid in [proc.pid, *workers]:
+            os.kill(pid, signal.SIGKILL)
+        raise
+    assert proc.returncode == 143, err
+    assert err.strip().startswith("terminated: the finished trials are in") and "Traceback" not in err
+    recorded = rows(out / "runs.csv")
+    assert [(r["t_max"], r["status"]) for r in recorded] == [("2.0", "ok"), ("2.0", "ok")]
+    assert workers and [w for w in workers if _alive(w)] == []
+
+
 def _alive(pid: int) -> bool:
     try:
         state = Path(f"/proc/{pid}/stat").read_text().rsplit(")", 1)[1].split()[0]

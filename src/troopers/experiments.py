@@ -296,6 +296,9 @@ def run_trial(trial: Trial) -> dict[str, Any]:
     return {"row": row, "coverage": coverage, "wall_clock_s": time.perf_counter() - start}
 
 
+#: Seconds an interrupted sweep gives its running workers to stop before it kills them.
+STOP_GRACE_S = 2.0
+
 #: How many times a trial whose worker process died (the OOM killer, a crash) is run again.
 WORKER_RETRIES = 2
 
@@ -376,6 +379,22 @@ class RespawningProcessPool(Executor):
 
     def shutdown(self, wait: bool = True, *, cancel_futures: bool = False) -> None:
         self._pool.shutdown(wait=wait, cancel_futures=cancel_futures)
+
+    def stop(self, grace: float = STOP_GRACE_S) -> None:
+        """Cancel the trials not started and end the running ones: each worker is asked to stop
+        (SIGTERM), and killed if it has not after ``grace`` seconds. For an interrupted sweep,
+        whose finished trials are recorded already and whose running ones would be dropped."""
+        processes = list((getattr(self._pool, "_processes", None) or {}).values())
+        self._pool.shutdown(wait=False, cancel_futures=True)
+        for process in processes:
+            if process.is_alive():
+                process.terminate()
+        deadline = time.monotonic() + grace
+        for process in processes:
+            process.join(max(0.0, deadline - time.monotonic()))
+            if process.is_alive():
+                process.kill()
+                process.join(1.0)
 
 
 class _Store:
@@ -540,8 +559,10 @@ def open_executor(workers: int | None = None, scheduler: str | None = None) -> I
         pool = RespawningProcessPool(workers)
         try:
             yield pool, 2 * workers
-        finally:
-            pool.shutdown(wait=True, cancel_futures=True)
+        except BaseException:  # interrupted, or failed: do not wait for the trials in flight
+            pool.stop()
+            raise
+        pool.shutdown(wait=True, cancel_futures=True)
     else:
         yield None, 1
 
