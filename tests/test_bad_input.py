@@ -250,3 +250,47 @@ def test_animate_copes_with_odd_but_readable_manifests(tmp_path, capsys):
     (run / "manifest.json").write_text(json.dumps(manifest))
     assert main(["animate", str(run), "--frames", "5", "--quiet"]) == 2
     assert "the replay does not reproduce the recorded run" in capsys.readouterr().err
+
+
+NESTED_TOML = "[" + ".".join(["a"] * 340) + "]\nx = 1\n"  # 3 KB, 340 tables deep
+
+
+@pytest.mark.parametrize("command", [["run", "{f}"], ["compare", "{f}", "--seeds", "1"], ["sweep", "{f}"],
+                                     ["tune", "{f}"]])
+def test_deeply_nested_files_are_refused_with_one_line(bad, capsys, command):
+    if command[0] == "tune":
+        pytest.importorskip("optuna")
+    path = bad / "nested.toml"
+    path.write_text(NESTED_TOML)
+    before = sorted(p.name for p in bad.rglob("*"))
+    assert main([a.format(f=path) for a in command] + ["--out", str(bad / "out")]) == 2
+    err = capsys.readouterr().err.strip()
+    assert "nested more than 32 levels deep" in err and "\n" not in err and "Traceback" not in err
+    assert sorted(p.name for p in bad.rglob("*")) == before
+
+
+def test_a_refused_run_leaves_no_empty_folders_behind(tmp_path, capsys):
+    out = tmp_path / "new" / "deep" / "run"
+    assert main(["run", "--map", "open", "--start", "0,0", "--robots", "1", "--out", str(out), "--quiet"]) == 2
+    assert "inside a wall" in capsys.readouterr().err
+    assert list(tmp_path.iterdir()) == []
+
+
+def test_an_absurd_mission_length_gets_a_short_memory_figure(bad, capsys):
+    assert main(["run", "--t-max", "1e300", "--out", str(bad / "out"), "--quiet"]) == 2
+    err = capsys.readouterr().err.strip()
+    assert "this run would need about" in err and "e+" in err and len(err) < 400
+
+
+@pytest.mark.parametrize("command", [["replay"], ["animate", "--frames", "5"]])
+def test_replaying_a_3d_run_folder_says_it_cannot_yet(tmp_path, capsys, command):
+    run = tmp_path / "d3"
+    assert main(["run", "--map", "gen:city:2:nx=40:ny=40:nz=12", "--robots", "2", "--t-max", "2", "--out", str(run),
+                 "--quiet", "--no-figures"]) == 0
+    before = sorted(p.name for p in run.iterdir())
+    if command[0] == "animate":
+        pytest.importorskip("matplotlib")
+    assert main([command[0], str(run), *command[1:], "--quiet"]) == 2
+    err = capsys.readouterr().err.strip()
+    assert "a 3-D run; replaying a run folder" in err and "\n" not in err and "Traceback" not in err
+    assert sorted(p.name for p in run.iterdir()) == before

@@ -43,10 +43,20 @@ def test_a_plugin_named_in_a_scenario_file_runs(tmp_path):
     ('plugin = "broken.py"\nname = "gain"', "plugin .*broken.py: importing it failed: ZeroDivisionError"),
     ('plugin = 5\nname = "gain"', "strategy.plugin = \\(5,\\): must be a file or module name"),
     ('name = "nobody"', "strategy.name = 'nobody': unknown"),
+    ('plugin = "troopers_test_broken_module"\nname = "gain"',
+     "plugin troopers_test_broken_module: importing it failed: ZeroDivisionError"),
+    ('plugin = "exits.py"\nname = "gain"', r"plugin .*exits.py: importing it failed: it called sys.exit\(5\)"),
+    ('plugin = "troopers_test_exiting_module"\nname = "gain"',
+     r"plugin troopers_test_exiting_module: importing it failed: it called sys.exit\(5\)"),
+    ('plugin = "troopers_test_no_such_module"\nname = "gain"', "plugin troopers_test_no_such_module: cannot import it"),
 ])
-def test_bad_plugins_and_parameters_get_one_clear_message(tmp_path, capsys, strategy_table, message):
+def test_bad_plugins_and_parameters_get_one_clear_message(tmp_path, capsys, monkeypatch, strategy_table, message):
     (tmp_path / "gain_frontier.py").write_text(EXAMPLE.read_text())
     (tmp_path / "broken.py").write_text("1 / 0\n")
+    (tmp_path / "exits.py").write_text("import sys\nsys.exit(5)\n")
+    (tmp_path / "troopers_test_broken_module.py").write_text("1 / 0\n")  # plugins given as module names
+    (tmp_path / "troopers_test_exiting_module.py").write_text("import sys\nsys.exit(5)\n")
+    monkeypatch.syspath_prepend(str(tmp_path))
     path = tmp_path / "bad.toml"
     path.write_text(f'[map]\nsource = "open"\n\n[strategy]\n{strategy_table}\n')
     out = tmp_path / "out"

@@ -53,10 +53,12 @@ def output_lock(out: str | Path) -> Iterator[None]:
     releases it if the process dies."""
     out = Path(out).resolve()
     path = out.parent / f".{out.name}.troopers-lock"
+    made = [folder for folder in (out.parent, *out.parent.parents) if not folder.exists()]  # deepest first
     try:
         out.parent.mkdir(parents=True, exist_ok=True)
         fh = open(path, "a+", encoding="utf-8")
     except OSError as exc:
+        _remove_empty(made)
         raise ScenarioError(f"cannot write to {out}: {exc.strerror or exc}") from None
     try:
         fcntl.flock(fh, fcntl.LOCK_EX | fcntl.LOCK_NB)
@@ -75,3 +77,14 @@ def output_lock(out: str | Path) -> Iterator[None]:
     finally:
         path.unlink(missing_ok=True)
         fh.close()
+        _remove_empty(made)
+
+
+def _remove_empty(folders: list[Path]) -> None:
+    """Remove ``folders`` (deepest first) that this process made, up to the first one that is not
+    empty: a refused or failed command leaves no empty folder behind."""
+    for folder in folders:
+        try:
+            folder.rmdir()
+        except OSError:
+            break

@@ -199,13 +199,30 @@ def _read_text(path: str | Path, what: str, missing: str = "") -> str:
         raise ScenarioError(f"{path}: cannot read {what} file ({exc})") from None
 
 
+#: The deepest nesting of tables and lists a scenario, sweep, study or manifest may have (theirs is 4).
+MAX_NESTING = 32
+
+
+def check_nesting(document: Any, where: str) -> Any:
+    """``document`` (tables and lists of a parsed file), unless it nests deeper than
+    :data:`MAX_NESTING`: then a :class:`ScenarioError`, before any recursive code reads it."""
+    level = [document]
+    for depth in range(MAX_NESTING + 1):
+        level = [v for item in level for v in (item.values() if isinstance(item, dict) else item)
+                 if isinstance(v, (dict, list))]
+        if not level:
+            return document
+    raise ScenarioError(f"{where}: tables or lists nested more than {MAX_NESTING} levels deep; "
+                        "not a file troopers reads")
+
+
 def read_toml(path: str | Path, what: str = "scenario") -> dict:
     """The table of a TOML file; raises :class:`ScenarioError` naming the file and the problem."""
     text = _read_text(path, what)
     try:
-        return tomllib.loads(text)
-    except tomllib.TOMLDecodeError as exc:
-        raise ScenarioError(f"{path}: not valid TOML ({exc})") from None
+        return check_nesting(tomllib.loads(text), str(path))
+    except (tomllib.TOMLDecodeError, RecursionError) as exc:
+        raise ScenarioError(f"{path}: not valid TOML ({cut_text(str(exc) or 'nested too deep', 200)})") from None
 
 
 def resolve_map_source(source: Any, base_dir: Path | None) -> Any:
@@ -418,7 +435,7 @@ def read_manifest(path: str | Path) -> tuple[Scenario, dict[str, Any]]:
     where = str(path)
     text = _read_text(path, "manifest", " (a run folder written by `troopers run` has one)")
     try:
-        manifest = json.loads(text)
+        manifest = check_nesting(json.loads(text), where)
     except (json.JSONDecodeError, RecursionError) as exc:
         raise ScenarioError(f"{where}: not valid JSON ({cut_text(str(exc) or 'nested too deep', 200)})") from None
     if not isinstance(manifest, dict) or "scenario" not in manifest:

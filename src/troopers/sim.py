@@ -37,7 +37,7 @@ from .strategy_boundary import ask_strategy
 from .team import Deployment, deploy, pairwise_line_of_sight, reachable_free
 from .view import Route, TeamView
 
-__all__ = ["SimConfig", "Simulation", "memory_estimate", "check_memory"]
+__all__ = ["SimConfig", "Simulation", "memory_estimate", "check_memory", "gib"]
 
 _NO_FORCE = np.zeros((0, 2))  # no robot is force-driven this step
 
@@ -53,6 +53,16 @@ def memory_estimate(shape: tuple[int, int], robots: int, sensor_cells: float, st
             "per-step history": (steps + 1) * (robots * (16 + 8 + 1 + 4) + 16)}
 
 
+def gib(size: float) -> str:
+    """A byte count in GiB, short however large it is.
+
+    >>> gib(3 * 2**30), gib(1e300)
+    ('3.0 GiB', '9.3e+290 GiB')
+    """
+    value = size / 2**30
+    return f"{value:.1f} GiB" if value < 1e6 else f"{value:.1e} GiB"
+
+
 def check_memory(estimate: dict[str, int]) -> None:
     """Refuse a run whose :func:`memory_estimate` exceeds ``TROOPERS_MAX_RUN_BYTES`` (default:
     80 % of this machine's memory), naming what takes the most."""
@@ -64,8 +74,8 @@ def check_memory(estimate: dict[str, int]) -> None:
     total = sum(estimate.values())
     if total > limit:
         worst = max(estimate, key=estimate.__getitem__)
-        raise ScenarioError(f"this run would need about {total / 2**30:.1f} GiB ({worst}: {estimate[worst] / 2**30:.1f} GiB), "
-                            f"more than the {limit / 2**30:.1f} GiB allowed; reduce the map, the sensor range, "
+        raise ScenarioError(f"this run would need about {gib(total)} ({worst}: {gib(estimate[worst])}), "
+                            f"more than the {gib(limit)} allowed; reduce the map, the sensor range, "
                             "the team or t_max / dt (or set TROOPERS_MAX_RUN_BYTES)")
 
 

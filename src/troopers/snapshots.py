@@ -215,6 +215,9 @@ def replay_run(run_dir: str | Path, max_frames: int = 150,
         raise ReplayError(f"{run_dir}: not a folder; give the output folder of `troopers run`")
     scenario, manifest = read_manifest(run_dir / "manifest.json")
     recorded = _summary_of(run_dir)
+    if recorded.get("dimension") == 3:
+        raise ReplayError(f"{run_dir}: a 3-D run; replaying a run folder (the replay page, `troopers animate`) works "
+                          "for planar runs only so far: draw a 3-D run's animation with `troopers run --animate`")
     steps = recorded.get("steps")
     every = -(-steps // (max_frames - 1)) if isinstance(steps, int) and steps > 0 else 1
     recorder = Recorder(max_frames, every=every)
