@@ -3,15 +3,25 @@
 
 from __future__ import annotations
 
+import errno
+import gc
 import json
+import os
+import signal
+import stat
+import subprocess
 import sys
+import textwrap
 from collections import defaultdict
+from contextlib import contextmanager
+from importlib.util import find_spec
 
 import numpy as np
 import pytest
 
 from troopers import Scenario
-from troopers.errors import TroopersError
+from troopers.cli import main
+from troopers.errors import ScenarioError, TroopersError
 from troopers.recordings import MissingExtraError, Rates, chain, ns, open_recorder, record_run
 from troopers.scenario import build_simulation
 from troopers.snapshots import Recorder
@@ -252,24 +262,229 @@ def test_record_run_is_deterministic_and_thins_by_rate(tmp_path):
     assert (tmp_path / "a.mcap").read_bytes() == (tmp_path / "b.mcap").read_bytes()
 
 
-def test_an_interrupted_run_leaves_readable_files(tmp_path):
-    pytest.importorskip("rerun")
-    sim = build_simulation(Scenario(map="open", robots=2, t_max=3.0))
-    rec = open_recorder(mcap=tmp_path / "a.mcap", rerun=tmp_path / "a.rrd")
+SMALL = Scenario(map="open", robots=2, t_max=3.0)
 
-    def stop(s):
-        rec(s)
-        if s.steps == 5:
+
+def temporaries(folder):
+    """The temporary files a recording left in ``folder`` (and below it)."""
+    return sorted(p.name for p in folder.rglob("*.tmp"))
+
+
+@contextmanager
+def file_size_limit(limit):
+    """Every file write of this process past ``limit`` bytes fails with EFBIG ("File too large"),
+    a real OSError from the operating system, as a full disk gives ENOSPC."""
+    resource = pytest.importorskip("resource")
+    handler = signal.signal(signal.SIGXFSZ, signal.SIG_IGN)  # EFBIG instead of the signal
+    soft, hard = resource.getrlimit(resource.RLIMIT_FSIZE)
+    resource.setrlimit(resource.RLIMIT_FSIZE, (limit, hard))
+    try:
+        yield
+    finally:
+        resource.setrlimit(resource.RLIMIT_FSIZE, (soft, hard))
+        signal.signal(signal.SIGXFSZ, handler)
+
+
+def full_disk_when_closing(monkeypatch, sink_class):
+    """``sink_class.close`` (where the end of a small recording is written) runs with no room for
+    the file to grow. Nothing else writes a file meanwhile (no compiling, no printing)."""
+    close = sink_class.close
+
+    def close_on_a_full_disk(self, summary):
+        with file_size_limit(self.temp.stat().st_size):
+            close(self, summary)
+
+    monkeypatch.setattr(sink_class, "close", close_on_a_full_disk)
+
+
+def test_the_recording_is_a_temporary_file_until_the_run_is_complete(tmp_path):
+    pytest.importorskip("rerun")
+    target = {"mcap": tmp_path / "run.mcap", "rerun": tmp_path / "run.rrd"}
+    seen = []
+
+    def look(sim):
+        seen.append((sorted(p.name for p in tmp_path.iterdir()), temporaries(tmp_path)))
+
+    record_run(SMALL, mcap=target["mcap"], rerun=target["rerun"], on_step=look)
+    names, temps = seen[3]
+    assert "run.mcap" not in names and "run.rrd" not in names  # nothing at the paths while the run goes on
+    assert [t.split(".")[1:3] for t in temps] == [["run", "mcap"], ["run", "rrd"]]  # .run.mcap.XXXX.tmp
+    assert all(n == names for n, _ in seen)
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["run.mcap", "run.rrd"]
+    umask = os.umask(0)
+    os.umask(umask)
+    assert all(stat.S_IMODE(p.stat().st_mode) == 0o666 & ~umask for p in target.values())  # a plain file's mode
+    msgs, *_ = read_mcap(target["mcap"])
+    assert len(msgs["/robots/poses"]) == SMALL.t_max / SMALL.dt + 1
+
+
+def test_an_interrupted_recording_keeps_the_earlier_file_and_leaves_no_temporary_file(tmp_path):
+    pytest.importorskip("rerun")
+    mcap, rrd = tmp_path / "a.mcap", tmp_path / "a.rrd"
+    record_run(Scenario(map="open", robots=3, t_max=2.0), mcap=mcap, rerun=rrd)  # an earlier, complete recording
+    before = {p: p.read_bytes() for p in (mcap, rrd)}
+    during = []
+
+    def stop(sim):
+        if sim.steps == 5:
+            during.append((temporaries(tmp_path), {p: p.read_bytes() for p in before}))
             raise KeyboardInterrupt
 
     with pytest.raises(KeyboardInterrupt):
-        sim.run(seed=0, on_step=stop)
-    rec.abort()
-    msgs, summary, *_ = read_mcap(tmp_path / "a.mcap")
-    assert len(msgs["/robots/poses"]) == 6 and summary.statistics.message_end_time == ns(0.5)
-    from rerun.chunk import RrdReader
+        record_run(SMALL, mcap=mcap, rerun=rrd, on_step=stop)
+    temps, files = during[0]
+    assert len(temps) == 2 and files == before  # it was writing elsewhere
+    assert {p: p.read_bytes() for p in before} == before and temporaries(tmp_path) == []
+    msgs, *_ = read_mcap(mcap)
+    assert len(msgs["/robots/poses"]) == 2.0 / SMALL.dt + 1  # still the earlier run
 
-    assert any(c.entity_path == "/coverage" for c in RrdReader(tmp_path / "a.rrd").stream())
+    # the same with open_recorder beside the caller's own loop: abort() drops the new files
+    sim = build_simulation(SMALL)
+    rec = open_recorder(mcap=mcap, rerun=rrd)
+    with pytest.raises(KeyboardInterrupt):
+        sim.run(seed=0, on_step=chain(rec, stop))
+    rec.abort()
+    assert {p: p.read_bytes() for p in before} == before and temporaries(tmp_path) == []
+    with pytest.raises(ValueError, match="aborted"):
+        rec.finish(sim.result(), sim)
+
+
+def test_a_write_error_names_the_file_and_leaves_nothing(tmp_path, monkeypatch):
+    from troopers.recordings.mcap_sink import McapSink
+
+    path = tmp_path / "a.mcap"
+    path.write_bytes(b"the earlier recording")
+    full_disk_when_closing(monkeypatch, McapSink)
+    with pytest.raises(ScenarioError) as info:
+        record_run(SMALL, mcap=path)
+    assert str(info.value) == f"cannot write to {path}: File too large"
+    assert path.read_bytes() == b"the earlier recording" and temporaries(tmp_path) == []
+
+
+def test_a_recording_that_fails_at_the_end_puts_no_file_at_any_path(tmp_path, monkeypatch):
+    """Two files: the MCAP one is complete when the Rerun one fails; neither is put at its path."""
+    pytest.importorskip("rerun")
+    from troopers.recordings._staging import write_error
+    from troopers.recordings.rerun_sink import RerunSink
+
+    def fail(self, summary):
+        raise write_error(self.path, "No space left on device")
+
+    monkeypatch.setattr(RerunSink, "close", fail)
+    with pytest.raises(ScenarioError, match="a.rrd: No space left on device"):
+        record_run(SMALL, mcap=tmp_path / "a.mcap", rerun=tmp_path / "a.rrd")
+    assert list(tmp_path.iterdir()) == []
+
+
+def test_a_rerun_write_error_from_the_command_line_is_one_line(tmp_path):
+    """Rerun writes its file from its own thread and only logs a failed write: a file-size limit
+    in a separate process (whose stderr is a pipe, so that the limit does not touch it) while the
+    end of the recording is written, as a full disk would."""
+    pytest.importorskip("rerun")
+    path = tmp_path / "a.rrd"
+    path.write_bytes(b"the earlier recording")
+    script = textwrap.dedent("""
+        import resource, signal, sys
+        from troopers.cli import main
+        from troopers.recordings.rerun_sink import RerunSink
+        close = RerunSink.close
+        def close_on_a_full_disk(self, summary):
+            signal.signal(signal.SIGXFSZ, signal.SIG_IGN)
+            resource.setrlimit(resource.RLIMIT_FSIZE, (self.temp.stat().st_size, resource.RLIM_INFINITY))
+            close(self, summary)
+        RerunSink.close = close_on_a_full_disk
+        sys.exit(main(sys.argv[1:]))
+    """)
+    done = subprocess.run([sys.executable, "-c", script, "run", "--map", "open", "--robots", "2", "--t-max", "2",
+                           "--out", str(tmp_path / "run"), "--no-figures", "--quiet", "--rerun", str(path)],
+                          capture_output=True, text=True, timeout=300)
+    assert done.returncode == 2, done.stderr
+    assert done.stderr.splitlines()[-1] == f"error: cannot write to {path}: File too large"
+    assert "Traceback" not in done.stderr
+    assert path.read_bytes() == b"the earlier recording" and sorted(p.name for p in tmp_path.iterdir()) == ["a.rrd"]
+
+
+@pytest.mark.parametrize("where, says", [("folder", "it is a folder"), ("under_a_file", "is not a folder")])
+def test_a_path_that_cannot_be_written_is_refused_before_the_run(tmp_path, where, says):
+    (tmp_path / "folder").mkdir()
+    (tmp_path / "file").write_text("x")
+    path = tmp_path / "folder" if where == "folder" else tmp_path / "file" / "sub" / "a.mcap"
+    with pytest.raises(ScenarioError, match=says) as info:
+        record_run(SMALL, mcap=path, on_step=lambda sim: pytest.fail("simulated"))
+    assert str(path) in str(info.value)
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["file", "folder"] and not any((tmp_path / "folder").iterdir())
+
+
+@pytest.mark.skipif(not hasattr(os, "geteuid") or os.geteuid() == 0, reason="root may write anywhere")
+def test_a_folder_that_is_not_writable_is_refused_before_the_run(tmp_path):
+    locked = tmp_path / "locked"
+    locked.mkdir(mode=0o500)
+    try:
+        with pytest.raises(ScenarioError, match="is not a writable folder") as info:
+            record_run(SMALL, mcap=locked / "new" / "a.mcap", on_step=lambda sim: pytest.fail("simulated"))
+        assert "a.mcap" in str(info.value) and not any(locked.iterdir())
+    finally:
+        locked.chmod(0o700)
+
+
+def test_a_recording_into_a_missing_folder_from_the_command_line(tmp_path, capsys):
+    out = tmp_path / "run"
+    path = out / "recordings" / "x.mcap"  # inside --out, which does not exist yet
+    rrd = out / "rerun" / "x.rrd"
+    rerun = find_spec("rerun") is not None
+    assert main(["run", "--map", "open", "--robots", "2", "--t-max", "2", "--out", str(out), "--no-figures",
+                 "--record", str(path)] + (["--rerun", str(rrd)] if rerun else [])) == 0
+    assert f"MCAP recording: {path}" in capsys.readouterr().err
+    msgs, summary, *_ = read_mcap(path)
+    assert summary.statistics.message_end_time == ns(2.0) and (out / "summary.json").exists()
+    if rerun:
+        from rerun.chunk import RrdReader
+
+        assert any(c.entity_path == "/coverage" for c in RrdReader(rrd).stream())
+    assert temporaries(tmp_path) == []
+
+
+def test_an_interrupted_run_from_the_command_line_keeps_the_earlier_recording(tmp_path, capsys, monkeypatch):
+    out, path = tmp_path / "run", tmp_path / "rec" / "x.mcap"
+    args = ["run", "--map", "open", "--robots", "2", "--t-max", "2", "--out", str(out), "--no-figures", "--quiet",
+            "--record", str(path)]
+    assert main(args) == 0
+    before = path.read_bytes()
+    from troopers.sim import Simulation
+
+    step, calls, during = Simulation.step, [], []
+
+    def interrupted_step(sim):
+        calls.append(1)
+        if len(calls) == 5:
+            during.append((temporaries(tmp_path), path.read_bytes() == before))
+            raise KeyboardInterrupt
+        return step(sim)
+
+    monkeypatch.setattr(Simulation, "step", interrupted_step)
+    assert main(args) == 130
+    assert "interrupted; nothing written" in capsys.readouterr().err
+    (temps, unchanged), = during
+    assert len(temps) == 1 and temps[0].startswith(".x.mcap.") and unchanged  # it was writing elsewhere
+    assert path.read_bytes() == before and temporaries(tmp_path) == []
+
+
+def test_a_late_refusal_from_the_command_line_leaves_no_recording(tmp_path, capsys, monkeypatch):
+    """The run folder cannot be written after the run (a full disk): the recording is not finished,
+    an earlier one stays, and its temporary file goes with the recorder."""
+    out, path = tmp_path / "run", tmp_path / "x.mcap"
+    path.write_bytes(b"the earlier recording")
+    from troopers.metrics import Result
+
+    def full(self, out_dir):
+        raise OSError(errno.ENOSPC, os.strerror(errno.ENOSPC))
+
+    monkeypatch.setattr(Result, "save", full)
+    assert main(["run", "--map", "open", "--robots", "2", "--t-max", "2", "--out", str(out), "--quiet",
+                 "--record", str(path)]) == 2
+    assert "No space left on device" in capsys.readouterr().err
+    gc.collect()
+    assert path.read_bytes() == b"the earlier recording" and sorted(p.name for p in tmp_path.iterdir()) == ["x.mcap"]
 
 
 def test_full_grids_every_full_period(tmp_path):

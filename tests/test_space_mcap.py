@@ -11,12 +11,15 @@ import pytest
 mcap_reader = pytest.importorskip("mcap.reader")
 mcap_decoder = pytest.importorskip("mcap_ros2.decoder")
 
+from troopers.errors import ScenarioError  # noqa: E402
 from troopers.params import SimConfig  # noqa: E402
 from troopers.recordings.space_mcap import (SPACE_TOPICS, SpaceMcapRecorder, attitude_quaternion,  # noqa: E402
                                             surface_voxels)
 from troopers.recordings.recorder import ns  # noqa: E402
 from troopers.space import VoxelWorld  # noqa: E402
 from troopers.space.sim import SpaceSimulation  # noqa: E402
+
+from .test_recordings import full_disk_when_closing, temporaries  # noqa: E402
 
 
 def scene() -> VoxelWorld:
@@ -152,12 +155,79 @@ def test_bad_settings(tmp_path):
         SpaceMcapRecorder(tmp_path / "c.mcap", full_period=float("inf"))
 
 
-def test_abort_closes_the_file(tmp_path):
+def read_back(path):
+    with open(path, "rb") as f:
+        reader = mcap_reader.make_reader(f)
+        return reader.get_summary().statistics
+
+
+def test_an_interrupted_3d_recording_keeps_the_earlier_file_and_leaves_no_temporary_file(tmp_path):
+    path = tmp_path / "run.mcap"
     sim = SpaceSimulation(scene(), 2, "nearest", SimConfig(sensor_range=3.0, t_max=2.0))
-    rec = SpaceMcapRecorder(tmp_path / "cut.mcap")
-    sim.reset(0)
-    sim.step()
-    rec(sim)
+    rec = SpaceMcapRecorder(path)
+    rec.finish(sim.run(seed=1, on_step=rec))  # an earlier, complete recording
+    before = path.read_bytes()
+    rec = SpaceMcapRecorder(path)
+    during = []
+
+    def stop(s):
+        rec(s)
+        if s.steps == 3:
+            during.append((temporaries(tmp_path), path.read_bytes() == before, rec.temp.exists()))
+            raise KeyboardInterrupt
+
+    with pytest.raises(KeyboardInterrupt):
+        sim.run(seed=2, on_step=stop)
     rec.abort()
-    assert rec._sink._file.closed
-    (tmp_path / "cut.mcap").unlink()
+    (temps, unchanged, exists), = during
+    assert temps == [rec.temp.name] and temps[0].startswith(".run.mcap.") and unchanged and exists
+    assert path.read_bytes() == before and temporaries(tmp_path) == []
+    assert read_back(path).message_end_time == ns(2.0)
+    with pytest.raises(ValueError, match="aborted"):
+        rec.finish(sim.result())
+
+
+def test_a_3d_write_error_names_the_file_and_leaves_nothing(tmp_path, monkeypatch):
+    from troopers.recordings.mcap_sink import McapSink
+
+    path = tmp_path / "deep" / "er" / "run.mcap"  # folders made for the recording go with it
+    full_disk_when_closing(monkeypatch, McapSink)
+    sim = SpaceSimulation(scene(), 2, "nearest", SimConfig(sensor_range=3.0, t_max=2.0))
+    rec = SpaceMcapRecorder(path)
+    assert rec.temp.parent == path.parent and path.parent.is_dir()
+    result = sim.run(seed=1, on_step=rec)
+    with pytest.raises(ScenarioError) as info:
+        rec.finish(result)
+    assert str(info.value) == f"cannot write to {path}: File too large"
+    assert list(tmp_path.iterdir()) == []
+
+
+def test_a_3d_run_records_into_a_missing_folder_and_an_interrupted_one_keeps_it(tmp_path, capsys, monkeypatch):
+    from troopers.cli import main
+
+    out = tmp_path / "run"
+    path = out / "rec" / "city.mcap"  # inside --out, which does not exist yet
+    args = ["run", "--map", "gen:city:2:nx=24:ny=24:nz=8", "--robots", "2", "--t-max", "2", "--out", str(out),
+            "--no-figures", "--quiet", "--record", str(path)]
+    assert main(args) == 0
+    assert read_back(path).message_end_time == ns(2.0) and temporaries(tmp_path) == []
+    before = path.read_bytes()
+    step, calls = SpaceSimulation.step, []
+
+    def interrupted_step(sim):
+        calls.append(temporaries(tmp_path))
+        if len(calls) == 4:
+            raise KeyboardInterrupt
+        return step(sim)
+
+    monkeypatch.setattr(SpaceSimulation, "step", interrupted_step)
+    assert main(args) == 130
+    assert "interrupted; nothing written" in capsys.readouterr().err
+    assert len(calls[-1]) == 1 and calls[-1][0].startswith(".city.mcap.")  # what the run was writing
+    assert path.read_bytes() == before and temporaries(tmp_path) == []
+
+
+def test_a_3d_recording_path_that_is_a_folder_is_refused(tmp_path):
+    with pytest.raises(ScenarioError, match="it is a folder"):
+        SpaceMcapRecorder(tmp_path)
+    assert list(tmp_path.iterdir()) == []

@@ -394,8 +394,9 @@ class _SpaceAnimation:
 
 class _Recording:
     """``--record FILE.mcap`` / ``--rerun FILE.rrd``: the run streamed to a robotics viewer's file
-    at the path given (docs/recordings.md; a 3-D run's: ``troopers.recordings.space_mcap``); an
-    interrupted run leaves no file."""
+    at the path given (docs/recordings.md; a 3-D run's: ``troopers.recordings.space_mcap``), as a
+    temporary file beside it (its folder made if missing) renamed over it once complete; an
+    interrupted or failed run removes the temporary file and leaves an earlier file there as it was."""
 
     def __init__(self, path: Path, kind: str, space: bool = False):
         suffix = {"mcap": ".mcap", "rerun": ".rrd"}[kind]
@@ -424,11 +425,11 @@ class _Recording:
 
     def abort(self) -> None:
         if self._files is not None:
-            if hasattr(self._files, "abort"):
-                self._files.abort()
-            self.path.unlink(missing_ok=True)
+            self._files.abort()  # removes the temporary file only: an earlier recording at the path stays
 
     def write(self, result: Any, sim: Any, folder: Path) -> None:
+        """Finish the file and rename it over the path. A run whose folder fails before this never
+        finishes it: its temporary file is removed when the recorder is dropped (or at exit)."""
         if self.space:
             self._files.finish(result)
         else:

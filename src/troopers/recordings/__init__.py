@@ -14,6 +14,12 @@ or, beside other ``on_step`` callbacks of :meth:`~troopers.sim.Simulation.run`::
 
 The topics, entity paths, rates and frames are listed in ``docs/recordings.md``. Writing MCAP
 needs the ``mcap`` extra, Rerun the ``rerun`` extra; both are imported only when used.
+
+The files are written like run folders: under a temporary name beside the path given
+(``.NAME.XXXXXXXX.tmp``; a missing folder is made), renamed over the path only when the recording
+is complete. An interrupted or failed run (``rec.abort()``) leaves an earlier file at the path as
+it was and no temporary file; a path that cannot be written, or a write error such as a full
+disk, raises :class:`~troopers.errors.ScenarioError` naming the file.
 """
 
 from __future__ import annotations
@@ -53,7 +59,8 @@ def open_recorder(mcap: str | Path | None = None, rerun: str | Path | None = Non
     """A :class:`RunRecorder` writing to an MCAP file, a Rerun file, or both.
 
     Raises :class:`MissingExtraError` (before any file is made) when the package a file needs is
-    missing.
+    missing, and :class:`~troopers.errors.ScenarioError` naming the path when a file cannot be
+    written there (a folder, a folder that is not writable).
     """
     if mcap is None and rerun is None:
         raise ValueError("give mcap= or rerun= (a file path)")
@@ -65,21 +72,29 @@ def open_recorder(mcap: str | Path | None = None, rerun: str | Path | None = Non
             import rerun as _rr  # noqa: F401
         except ImportError:
             raise _missing("rerun") from None
-    if mcap is not None:
-        from .mcap_sink import McapSink
+    try:
+        if mcap is not None:
+            from .mcap_sink import McapSink
 
-        sinks.append(McapSink(mcap))
-    if rerun is not None:
-        from .rerun_sink import RerunSink
+            sinks.append(McapSink(mcap))
+        if rerun is not None:
+            from .rerun_sink import RerunSink
 
-        sinks.append(RerunSink(rerun))
-    return RunRecorder(sinks, rates)
+            sinks.append(RerunSink(rerun))
+        return RunRecorder(sinks, rates)
+    except BaseException:
+        for s in sinks:
+            s.discard()
+        raise
 
 
 def record_run(scenario: "Scenario", mcap: str | Path | None = None, rerun: str | Path | None = None,
                seed: int | None = None, rates: Rates | None = None,
                on_step=None) -> "Result":
     """Run ``scenario`` (with its own seed unless ``seed`` is given) and record it.
+
+    The paths are checked before the simulation is built; an interrupted or failed run writes
+    nothing and leaves earlier files at the paths as they were.
 
     Examples
     --------
@@ -92,10 +107,14 @@ def record_run(scenario: "Scenario", mcap: str | Path | None = None, rerun: str 
     """
     from ..scenario import build_simulation
 
-    sim = build_simulation(scenario)
     rec = open_recorder(mcap=mcap, rerun=rerun, rates=rates)
-    result = sim.run(seed=scenario.seed if seed is None else seed, on_step=chain(rec, on_step))
-    return rec.finish(result, sim)
+    try:
+        sim = build_simulation(scenario)
+        result = sim.run(seed=scenario.seed if seed is None else seed, on_step=chain(rec, on_step))
+        return rec.finish(result, sim)
+    except BaseException:
+        rec.abort()
+        raise
 
 
 def write_mcap(scenario: "Scenario", path: str | Path, seed: int | None = None,

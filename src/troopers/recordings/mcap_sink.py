@@ -15,6 +15,7 @@ from typing import Any
 import numpy as np
 
 from ._ros2 import SCHEMAS, encode
+from ._staging import StagedFile
 from .recorder import Meta
 
 __all__ = ["McapSink", "TOPICS", "FRAME"]
@@ -57,7 +58,11 @@ class McapSink:
     Parameters
     ----------
     path
-        The ``.mcap`` file to write (replaced if it exists).
+        The ``.mcap`` file to write. It is written as ``.NAME.XXXXXXXX.tmp`` beside it (its folder
+        is made if missing) and renamed over ``path`` by :meth:`commit`, after :meth:`close`; an
+        earlier file at ``path`` stays as it was until then, and :meth:`discard` (an interrupted
+        or failed run) removes the temporary file. A write error (a full disk) removes it too and
+        raises :class:`~troopers.errors.ScenarioError` naming ``path``.
     compression
         ``"zstd"`` (default), ``"lz4"`` or ``"none"``.
     chunk_size
@@ -73,9 +78,13 @@ class McapSink:
         if compression not in kinds:
             raise ValueError(f"compression must be one of {sorted(kinds)}, got {compression!r}")
         self.path = Path(path)
-        self._file = open(self.path, "wb")
-        self._w = Writer(self._file, chunk_size=chunk_size, compression=kinds[compression])
-        self._w.start(profile="ros2", library="troopers")
+        self._file = StagedFile(self.path)
+        try:
+            self._w = Writer(self._file, chunk_size=chunk_size, compression=kinds[compression])
+            self._w.start(profile="ros2", library="troopers")
+        except BaseException:
+            self._file.discard()
+            raise
         self._schemas: dict[str, int] = {}
         self._channels: dict[str, int] = {}
         self._seq: dict[str, int] = {}
@@ -151,6 +160,20 @@ class McapSink:
             self._send(f"/robot_{i}/trajectory", "nav_msgs/msg/Path", t, encode.path(t, FRAME, xy, stamps))
 
     def close(self, summary: dict[str, Any]) -> None:
+        """Write the summary and the file's index: the file is complete, under its temporary name."""
         self._w.add_metadata("summary", {"json": json.dumps(summary, default=str, sort_keys=True)})
         self._w.finish()
         self._file.close()
+
+    @property
+    def temp(self) -> Path:
+        """The temporary file written until :meth:`commit`."""
+        return self._file.temp
+
+    def commit(self) -> Path:
+        """Rename the finished file (after :meth:`close`) over :attr:`path`; returns the path."""
+        return self._file.commit()
+
+    def discard(self) -> None:
+        """Remove the temporary file, finished or not; a file at :attr:`path` is left as it was."""
+        self._file.discard()

@@ -3,7 +3,10 @@
 :class:`RunRecorder` is an ``on_step`` callback of :meth:`~troopers.sim.Simulation.run`. It
 streams to one or more sinks (an MCAP writer, a Rerun writer) while the run goes on, so memory
 does not grow with the length of the mission, and :meth:`RunRecorder.finish` adds the final
-state (the simulator does not call ``on_step`` after the last step) and closes the files.
+state (the simulator does not call ``on_step`` after the last step) and closes the files. The
+files are written under temporary names beside their targets and renamed over them only when
+every one is complete; :meth:`RunRecorder.abort` (an interrupted run) removes them and leaves
+earlier files at the targets as they were.
 
 What it sends, and how often (:class:`Rates`):
 
@@ -120,7 +123,10 @@ class Sink(Protocol):
     def links(self, t: int, segments: np.ndarray, teams: np.ndarray) -> None: ...
     def plans(self, t: int, paths: dict[int, np.ndarray]) -> None: ...
     def trajectories(self, t: int, paths: list[tuple[np.ndarray, np.ndarray]]) -> None: ...
-    def close(self, summary: dict[str, Any]) -> None: ...
+    def close(self, summary: dict[str, Any]) -> None:
+        """Complete the file. A sink that writes under a temporary name also has ``commit()``
+        (rename it over the target) and ``discard()`` (remove it); :class:`RunRecorder` calls
+        them when present."""
 
 
 def _due(t: float, last: float, period: float) -> bool:
@@ -167,7 +173,11 @@ class RunRecorder:
         The thinning in simulated time (:class:`Rates`).
 
     Call :meth:`finish` with the run's result (and the simulation, when no step was recorded)
-    once the run has returned; it writes the final state and closes every sink.
+    once the run has returned; it writes the final state, closes every sink and only then puts
+    the files at their paths. Call :meth:`abort` when the run did not return (an interrupt, an
+    error): nothing is written, and files already at the paths stay as they were. An error raised
+    while recording (a full disk: :class:`~troopers.errors.ScenarioError` naming the file) aborts
+    the recorder by itself.
     """
 
     def __init__(self, sinks: list[Sink], rates: Rates | None = None) -> None:
@@ -185,9 +195,19 @@ class RunRecorder:
         self._traj: list[list[tuple[float, float, int]]] = []
         self.messages = 0
         self.closed = False
+        self.aborted = False
 
     # ------------------------------------------------------------------ the callback
     def __call__(self, sim: "Simulation") -> None:
+        try:
+            self._step(sim)
+        except BaseException:
+            self.abort()
+            raise
+
+    def _step(self, sim: "Simulation") -> None:
+        if self.closed:
+            raise ValueError("this recorder is closed (finished or aborted); open a new one for another run")
         if self._sim is None:
             self._start(sim)
         self._sim = sim
@@ -202,35 +222,53 @@ class RunRecorder:
             self._trajectories(sim)
 
     def finish(self, result: "Result", sim: "Simulation | None" = None) -> "Result":
-        """Write the final state of the run (``result``) and close every sink; returns ``result``."""
+        """Write the final state of the run (``result``), close every sink and put every file at
+        its path (each renamed over an earlier one only once all are complete); returns ``result``.
+        On an error (a full disk) nothing is put at any path."""
+        if self.aborted:
+            raise ValueError("finish(): this recorder was aborted (an interrupted or failed run); nothing was written")
         if self.closed:
             return result
         sim = sim if sim is not None else self._sim
         if sim is None:
             raise ValueError("finish(result, sim): no step was recorded; pass the Simulation the result came from")
-        if self._sim is None:
-            self._start(sim)
-            self._sim = sim
-        self._rows_from(sim.series, final=True)
-        self._track_teams(sim)
-        self._grids(sim)
-        self._markers(sim)
-        self._trajectories(sim)
-        # the wall clock is left out, so that one seed gives one file, byte for byte
-        summary = {k: v for k, v in result.summary.items() if k != "wall_clock_s"}
-        for s in self.sinks:
-            s.close(summary)
+        try:
+            if self._sim is None:
+                self._start(sim)
+                self._sim = sim
+            self._rows_from(sim.series, final=True)
+            self._track_teams(sim)
+            self._grids(sim)
+            self._markers(sim)
+            self._trajectories(sim)
+            # the wall clock is left out, so that one seed gives one file, byte for byte
+            summary = {k: v for k, v in result.summary.items() if k != "wall_clock_s"}
+            for s in self.sinks:
+                s.close(summary)
+            for s in self.sinks:
+                commit = getattr(s, "commit", None)
+                if commit is not None:
+                    commit()
+        except BaseException:
+            self.abort()
+            raise
         self.closed = True
         return result
 
     def abort(self) -> None:
-        """Close every sink without the final state (a run that was interrupted): the files stay
-        readable, up to the last step recorded."""
+        """Drop the recording (a run that was interrupted or failed): the temporary files are
+        removed and nothing is put at the paths, so an earlier file there stays as it was. A sink
+        without ``discard()`` is closed instead. Does nothing once the recorder is finished."""
         if self.closed:
             return
+        self.closed = self.aborted = True
         for s in self.sinks:
-            s.close({"termination": "interrupted"})
-        self.closed = True
+            discard = getattr(s, "discard", None)
+            if discard is not None:
+                discard()
+        for s in self.sinks:
+            if getattr(s, "discard", None) is None:
+                s.close({"termination": "interrupted"})
 
     # ------------------------------------------------------------------ pieces
     def _start(self, sim: "Simulation") -> None:

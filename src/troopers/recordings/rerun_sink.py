@@ -11,12 +11,16 @@ partial image update, so each sub-team's belief is cut into square tiles
 from __future__ import annotations
 
 import json
+import os
+import warnings
 from pathlib import Path
 from typing import Any
 
 import numpy as np
 
+from ..errors import cut_text
 from ._ros2 import to_ros_cells
+from ._staging import StagedFile, write_error
 from .recorder import Meta
 
 __all__ = ["RerunSink", "ENTITIES", "TIMELINE"]
@@ -47,7 +51,11 @@ class RerunSink:
     Parameters
     ----------
     path
-        The ``.rrd`` file to write.
+        The ``.rrd`` file to write. Rerun's file sink writes ``.NAME.XXXXXXXX.tmp`` beside it (its
+        folder is made if missing), renamed over ``path`` by :meth:`commit` after :meth:`close`;
+        until then an earlier file at ``path`` stays as it was, and :meth:`discard` (an interrupted
+        or failed run) removes the temporary file. A write error (a full disk) removes it too and
+        raises :class:`~troopers.errors.ScenarioError` naming ``path``.
     tile
         Side, in cells, of the square tiles the belief maps are logged in.
     application_id
@@ -64,10 +72,19 @@ class RerunSink:
         self._rr = rr
         self.path = Path(path)
         self.tile = int(tile)
-        self.rec = rr.RecordingStream(application_id)
-        self.rec.set_log_time_enabled(False)  # simulated time only: the wall clock says nothing about a run
-        self.rec.set_log_tick_enabled(False)
-        self.rec.save(str(self.path))
+        self._file = StagedFile(self.path, open_file=False)
+        self.rec: Any = None
+        try:
+            self.rec = rr.RecordingStream(application_id)
+            self.rec.set_log_time_enabled(False)  # simulated time only: the wall clock says nothing about a run
+            self.rec.set_log_tick_enabled(False)
+            self.rec.save(str(self._file.temp))
+        except RuntimeError as exc:  # rerun's file sink could not start: its message holds the reason
+            self.discard()
+            raise write_error(self.path, cut_text(str(exc))) from None
+        except BaseException:
+            self.discard()
+            raise
         self.counts: dict[str, int] = {}
         self._team_tiles: dict[int, set[str]] = {}
 
@@ -156,5 +173,64 @@ class RerunSink:
     def close(self, summary: dict[str, Any]) -> None:
         self._log("summary", self._rr.TextDocument(json.dumps(summary, default=str, indent=1, sort_keys=True),
                                                    media_type="text/plain"), static=True)
-        self.rec.flush()
-        self.rec.disconnect()
+        try:
+            self.rec.flush()  # raises when rerun's file writer stopped on an error
+            written = True
+        except RuntimeError:
+            written = False
+        self.rec.disconnect()  # writes the footer (an error there is only logged: _complete checks)
+        if not (written and _complete(self._file.temp)):
+            reason = _write_probe(self._file.temp)
+            self.discard()
+            raise write_error(self.path, reason or "rerun's file writer stopped before the end of the recording")
+
+    @property
+    def temp(self) -> Path:
+        """The temporary file rerun writes until :meth:`commit`."""
+        return self._file.temp
+
+    def commit(self) -> Path:
+        """Rename the finished file (after :meth:`close`) over :attr:`path`; returns the path."""
+        return self._file.commit()
+
+    def discard(self) -> None:
+        """Stop writing and remove the temporary file; a file at :attr:`path` is left as it was."""
+        if self.rec is not None and self._file.pending:
+            try:
+                self.rec.disconnect()
+            except Exception:  # noqa: BLE001 - the file goes anyway
+                pass
+        self._file.discard()
+
+
+def _complete(path: Path) -> bool:
+    """Whether the ``.rrd`` at ``path`` ends with its footer (rerun's reader warns when it does
+    not: a write that failed at the end); True where this rerun-sdk cannot tell."""
+    try:
+        from rerun.chunk import RrdReader
+    except ImportError:
+        return True
+    try:
+        from rerun.error_utils import RerunWarning
+    except ImportError:  # pragma: no cover
+        RerunWarning = Warning  # noqa: N806
+    with warnings.catch_warnings():
+        warnings.simplefilter("error", RerunWarning)
+        try:
+            RrdReader(path)
+        except Exception:  # noqa: BLE001 - unreadable, or no footer
+            return False
+    return True
+
+
+def _write_probe(path: Path) -> str | None:
+    """The operating system's reason why ``path`` cannot grow (rerun logs it but does not raise
+    it): a full disk, a quota, a file-size limit; None when a probe write goes through."""
+    try:
+        with open(path, "ab") as fh:
+            fh.write(bytes(1 << 16))
+            fh.flush()
+            os.fsync(fh.fileno())
+    except OSError as exc:
+        return exc.strerror or str(exc)
+    return None

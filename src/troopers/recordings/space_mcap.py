@@ -29,6 +29,10 @@ carry only what is new (a viewer accumulates them: Foxglove's decay time) and th
 rarely. The attitude is a turn by the yaw about z, then by the pitch about the turned y
 axis, nose up for a positive pitch (a ROS body frame: x forward, y left, z up), so the
 quaternion turns ``(1, 0, 0)`` into the cone's axis. Needs the ``mcap`` extra.
+
+The file is written like a run folder: as ``.NAME.XXXXXXXX.tmp`` beside the path (a missing folder
+is made), renamed over the path by :meth:`~SpaceMcapRecorder.finish`; an interrupted or failed run
+(:meth:`~SpaceMcapRecorder.abort`) leaves an earlier file there as it was and no temporary file.
 """
 
 from __future__ import annotations
@@ -118,7 +122,9 @@ class SpaceMcapRecorder:
     Parameters
     ----------
     path
-        The ``.mcap`` file (replaced if it exists).
+        The ``.mcap`` file, replaced by :meth:`finish` if it exists (until then the recording is a
+        temporary file beside it). A path that cannot be written, or a write error such as a full
+        disk, raises :class:`~troopers.errors.ScenarioError` naming it, and writes nothing.
     pose_every
         Steps between two samples of the poses, roles and coverage (1: every step).
     cloud_period
@@ -163,6 +169,12 @@ class SpaceMcapRecorder:
         self._published: np.ndarray | None = None  # voxels some new cloud has carried
         self._last_roles: str | None = None
         self._last_step = -1
+        self._closed = self._aborted = False
+
+    @property
+    def temp(self) -> Path:
+        """The temporary file written until :meth:`finish`."""
+        return self._sink.temp
 
     @property
     def counts(self) -> dict[str, int]:
@@ -215,6 +227,15 @@ class SpaceMcapRecorder:
         self._last_step = step
 
     def __call__(self, sim: "SpaceSimulation") -> None:
+        if self._closed:
+            raise ValueError("this recorder is closed (finished or aborted); make a new one for another run")
+        try:
+            self._step(sim)
+        except BaseException:
+            self.abort()
+            raise
+
+    def _step(self, sim: "SpaceSimulation") -> None:
         if not self._started:
             self._start(sim.world, {"strategy": sim.strategy.name, "robots": sim.n_robots,
                                     "sensor_range": sim.config.sensor_range, "sensor_fov_deg": [sim.h_fov, sim.v_fov],
@@ -229,23 +250,35 @@ class SpaceMcapRecorder:
                     sim.explored_fraction, beliefs)
 
     def abort(self) -> None:
-        """Close the file without finishing it (an interrupted run; the caller removes it)."""
-        try:
-            self._sink._file.close()
-        except OSError:
-            pass
+        """Drop the recording (an interrupted or failed run): the temporary file is removed and an
+        earlier file at :attr:`path` stays as it was. Does nothing once :meth:`finish` is done."""
+        if self._closed:
+            return
+        self._closed = self._aborted = True
+        self._sink.discard()
 
     def finish(self, result: "SpaceResult") -> Path:
         """Write the final state of ``result`` (poses; the occupied voxels known at the end, new
-        and all, as team 0; the summary as metadata) and close the file; returns its path."""
-        world = result.grid
-        if not self._started:
-            self._start(world, dict(result.summary))
-        k = len(result.t) - 1
-        teams = result.teams[k] if result.teams is not None else np.zeros(result.trajectories.shape[1], int)
-        beliefs = None if result.belief is None else [(0, result.belief)]
-        self._state(world, result.steps, float(result.t[k]), result.trajectories[k], result.yaw[k], result.pitch[k],
-                    result.roles[k], teams, float(result.explored[k]), beliefs,
-                    poses=self._last_step != result.steps, cloud=True)
-        self._sink.close(dict(result.summary))
+        and all, as team 0; the summary as metadata), close the file and rename it over
+        :attr:`path`; returns the path."""
+        if self._aborted:
+            raise ValueError("finish(): this recorder was aborted (an interrupted or failed run); nothing was written")
+        if self._closed:
+            return self.path
+        try:
+            world = result.grid
+            if not self._started:
+                self._start(world, dict(result.summary))
+            k = len(result.t) - 1
+            teams = result.teams[k] if result.teams is not None else np.zeros(result.trajectories.shape[1], int)
+            beliefs = None if result.belief is None else [(0, result.belief)]
+            self._state(world, result.steps, float(result.t[k]), result.trajectories[k], result.yaw[k],
+                        result.pitch[k], result.roles[k], teams, float(result.explored[k]), beliefs,
+                        poses=self._last_step != result.steps, cloud=True)
+            self._sink.close(dict(result.summary))
+            self._sink.commit()
+        except BaseException:
+            self.abort()
+            raise
+        self._closed = True
         return self.path
