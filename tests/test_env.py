@@ -21,6 +21,7 @@ from pettingzoo.utils.conversions import parallel_to_aec  # noqa: E402
 from troopers import Scenario  # noqa: E402
 from troopers.errors import ScenarioError  # noqa: E402
 from troopers.env import ENV_ID, TroopersGymEnv, gym_env, parallel_env  # noqa: E402
+from troopers.env.config import MAX_CROP  # noqa: E402
 
 EXAMPLE = Path(__file__).resolve().parents[1] / "examples" / "cem_linear_policy.py"
 SMALL = dict(map="open", robots=3, crop=16)
@@ -275,6 +276,58 @@ def test_rgb_array_frame():
 def test_bad_arguments_are_rejected(kw, match):
     with pytest.raises(ScenarioError, match=match):
         parallel_env(map="open", **kw)
+
+
+@pytest.mark.parametrize("make", [parallel_env, gym_env])
+@pytest.mark.parametrize("kw, message", [
+    ({"crop": 200000}, "crop = 200000: must be an integer from 1 to 1024 (cells)"),
+    ({"crop": MAX_CROP + 1}, "crop = 1025: must be an integer from 1 to 1024 (cells)"),
+    ({"k_targets": 10**9, "action": "frontier"}, "k_targets = 1000000000: must be an integer from 1 to 1024 (targets)"),
+    ({"max_steps": 10**400}, "max_steps = 1000000000"),
+])
+def test_size_settings_are_bounded_before_anything_is_allocated(monkeypatch, make, kw, message):
+    import troopers.env.parallel as parallel
+
+    def no_simulation(*args, **kwargs):
+        raise AssertionError("a simulation was built for a refused setting")
+
+    monkeypatch.setattr(parallel, "build_simulation", no_simulation)
+    with pytest.raises(ScenarioError) as info:
+        make(map="open", **kw)
+    assert str(info.value).startswith(message) and "\n" not in str(info.value)
+
+
+def test_the_largest_crop_works():
+    env = parallel_env(map="open", robots=1, crop=MAX_CROP, max_steps=2)
+    obs, _ = env.reset(seed=0)
+    assert obs["robot_0"]["map"].shape == (5, MAX_CROP, MAX_CROP) and obs["robot_0"] in env.observation_space("robot_0")
+
+
+@pytest.mark.parametrize("make", [parallel_env, gym_env])
+def test_an_environment_too_large_for_memory_is_refused_before_its_buffers(monkeypatch, make):
+    monkeypatch.setenv("TROOPERS_MAX_RUN_BYTES", str(100 * 2**20))  # the run itself fits, its crops do not
+    with pytest.raises(ScenarioError, match=r"this environment would need about .* GiB \(observation crops and "
+                                            r"spaces: .*\), more than the 0.1 GiB allowed; reduce crop"):
+        make(map="open", robots=4, crop=MAX_CROP)
+    make(map="open", robots=4, crop=64, max_steps=5)  # within the limit
+
+
+def test_a_target_spacing_larger_than_the_map_offers_one_target_per_map():
+    env = parallel_env(map="open", robots=1, crop=8, max_steps=5, action="frontier", target_spacing=1e300)
+    obs, _ = env.reset(seed=0)
+    assert env._spacing == max(env.sim.grid.shape) and obs["robot_0"]["action_mask"].sum() >= 1
+    env.step({"robot_0": 0})
+
+
+def test_individual_reward_windows_are_no_larger_than_the_map():
+    kw = dict(map="gen:rooms:2:width_m=4:height_m=4", robots=2, crop=8, max_steps=20, sensor_range=1e6,
+              collision_penalty=0.0)
+    env = parallel_env(reward="individual", **kw)
+    assert env._credit.before.shape[1] <= 2 * max(env.sim.grid.shape) + 1
+    a = rollout(env, seed=1, steps=20)
+    b = rollout(parallel_env(reward="shared", **kw), seed=1, steps=20)
+    for (_, ra, _, _), (_, rb, _, _) in zip(a[1:], b[1:]):  # still the shared reward, split
+        assert sum(ra.values()) == pytest.approx(next(iter(rb.values())), abs=1e-9)
 
 
 def test_bad_actions_and_gym_reward_are_rejected():

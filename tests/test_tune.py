@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import csv
+import os
 from pathlib import Path
 
 import pytest
@@ -253,3 +254,196 @@ def test_a_refused_combination_is_not_asked_again(tmp_path):
 
     assert first_ask(0) == first_ask(0)  # deterministic
     assert first_ask(0) != first_ask(1)  # after a refusal, another point
+
+
+# ------------------------------------------------------------------------------ one study a folder
+def snapshot(folder: Path) -> dict[str, bytes]:
+    """Every file under ``folder`` with its bytes."""
+    return {str(p.relative_to(folder)): p.read_bytes() for p in sorted(folder.rglob("*")) if p.is_file()}
+
+
+def one_line(capsys) -> str:
+    lines = capsys.readouterr().err.strip().splitlines()
+    assert len(lines) == 1, lines
+    return lines[0]
+
+
+UNNAMED = STUDY.replace('name = "tiny"\n', "")  # the study's name is its file's
+
+
+@pytest.fixture(scope="module")
+def unnamed(tmp_path_factory) -> Path:
+    """A folder with one finished trial of a study whose name comes from its file, field.toml."""
+    tmp = tmp_path_factory.mktemp("unnamed")
+    out = tmp / "out"
+    assert main(["tune", str(write(tmp, UNNAMED, "field.toml")), "--out", str(out), "--trials", "1", "--quiet",
+                 "--no-figures"]) == 0
+    return out
+
+
+@pytest.fixture
+def folder(unnamed, tmp_path) -> Path:
+    """A copy of ``unnamed`` (its study.db included), for a test to change."""
+    import shutil
+
+    return Path(shutil.copytree(unnamed, tmp_path / "out"))
+
+
+def studies_in(out: Path) -> list[str]:
+    return [s.study_name for s in optuna.study.get_all_study_summaries(f"sqlite:///{out / 'study.db'}")]
+
+
+@pytest.mark.parametrize("text, expected", [
+    (UNNAMED.replace("seed = 7", "seed = 8"), "holds study 'field', written by a different study definition"),
+    ('name = "other"\n' + UNNAMED, "holds study 'field' (1 trial), not 'other': a folder holds one study"),
+    (STUDY, "holds study 'field' (1 trial), not 'tiny': a folder holds one study"),
+])
+def test_resume_with_another_study_is_refused_and_the_folder_unchanged(folder, tmp_path, capsys, text, expected):
+    before = snapshot(folder)
+    path = write(tmp_path, text, "renamed.toml")
+    assert main(["tune", str(path), "--out", str(folder), "--resume", "--trials", "2", "--quiet"]) == 2
+    line = one_line(capsys)
+    assert str(folder) in line and expected in line, line
+    assert snapshot(folder) == before and studies_in(folder) == ["field"]
+
+
+def test_resume_with_a_renamed_study_file_continues_its_study(folder, tmp_path):
+    path = write(tmp_path, UNNAMED, "field-renamed.toml")  # the same definition, under another file name
+    first = strip_wall(trials_rows(folder))
+    assert main(["tune", str(path), "--out", str(folder), "--resume", "--trials", "2", "--quiet", "--no-figures"]) == 0
+    assert studies_in(folder) == ["field"]  # one study: the folder's, continued
+    rows = strip_wall(trials_rows(folder))
+    assert rows[:1] == first and len(rows) == 2
+    header = (folder / "best.toml").read_text().splitlines()[0]
+    assert "study 'field'" in header and "field-renamed.toml" in header
+
+
+# ------------------------------------------------------------------------------ storage errors
+def damage(out: Path, how: str) -> None:
+    import sqlite3
+
+    db = out / "study.db"
+    if how == "damaged":
+        db.write_bytes(b"not a database" * 100)
+    elif how == "a folder":
+        db.unlink()
+        db.mkdir()
+        (db / "keep.txt").write_text("mine")
+    elif how == "foreign":
+        db.unlink()
+        con = sqlite3.connect(db)
+        con.execute("CREATE TABLE notes (text TEXT)")
+        con.commit()
+        con.close()
+
+
+@pytest.mark.parametrize("how, expected", [
+    ("damaged", "file is not a database (damaged, or not a study database)"),
+    ("a folder", "it is a folder"),
+    ("foreign", "not an Optuna study database (it holds the tables notes)"),
+])
+def test_a_damaged_study_database_is_one_line(folder, capsys, how, expected):
+    damage(folder, how)
+    before = snapshot(folder)
+    assert main(["tune", str(write(folder.parent, UNNAMED, "field.toml")), "--out", str(folder), "--resume",
+                 "--quiet"]) == 2
+    line = one_line(capsys)
+    assert f"{folder / 'study.db'}: cannot use the study database: {expected}" in line, line
+    assert snapshot(folder) == before
+
+
+@pytest.mark.parametrize("lock", ["EXCLUSIVE", "IMMEDIATE"])  # no reader, or no other writer
+def test_a_locked_study_database_is_one_line(folder, capsys, monkeypatch, lock):
+    import sqlite3
+
+    from troopers.tune import search
+
+    monkeypatch.setattr(search, "BUSY_TIMEOUT_S", 0.05)
+    before = snapshot(folder)
+    con = sqlite3.connect(folder / "study.db", isolation_level=None)
+    con.execute(f"BEGIN {lock}")
+    try:
+        assert main(["tune", str(write(folder.parent, UNNAMED, "field.toml")), "--out", str(folder), "--resume",
+                     "--trials", "2", "--quiet"]) == 2
+    finally:
+        con.execute("ROLLBACK")
+        con.close()
+    line = one_line(capsys)
+    assert f"{folder / 'study.db'}: cannot use the study database: database is locked (another program" in line
+    assert snapshot(folder) == before
+
+
+def test_a_read_only_storage_is_one_line(folder, tmp_path, capsys):
+    before = snapshot(folder)
+    url = f"sqlite:///file:{folder / 'study.db'}?mode=ro&uri=true"
+    assert main(["tune", str(write(tmp_path, UNNAMED, "field.toml")), "--out", str(tmp_path / "elsewhere"),
+                 "--storage", url, "--resume", "--trials", "2", "--quiet"]) == 2
+    line = one_line(capsys)
+    assert "cannot use the study database: attempt to write a readonly database (the file or its folder is read-only)" \
+        in line, line
+    assert snapshot(folder) == before and not (tmp_path / "elsewhere").exists()
+
+
+@pytest.mark.skipif(not hasattr(os, "geteuid") or os.geteuid() == 0, reason="root writes into read-only folders")
+def test_a_read_only_folder_is_one_line(folder, capsys):
+    before = snapshot(folder)
+    folder.chmod(0o555)
+    try:
+        assert main(["tune", str(write(folder.parent, UNNAMED, "field.toml")), "--out", str(folder), "--resume",
+                     "--trials", "2", "--quiet"]) == 2
+    finally:
+        folder.chmod(0o755)
+    line = one_line(capsys)
+    assert str(folder) in line and ("read-only" in line or "not a writable folder" in line), line
+    assert snapshot(folder) == before
+
+
+def test_a_database_failing_under_a_trial_is_one_line_and_resume_goes_on(tmp_path, capsys, monkeypatch):
+    import sqlite3
+
+    from troopers.tune import search
+
+    monkeypatch.setattr(search, "BUSY_TIMEOUT_S", 0.05)
+    real, locks = search._evaluate, []
+
+    def evaluate_then_lock(*args, **kwargs):  # another program takes the database during the first trial
+        if not locks:
+            locks.append(sqlite3.connect(out / "study.db", isolation_level=None))
+            locks[0].execute("BEGIN EXCLUSIVE")
+        return real(*args, **kwargs)
+
+    out = tmp_path / "out"
+    path = write(tmp_path)
+    monkeypatch.setattr(search, "_evaluate", evaluate_then_lock)
+    try:
+        assert main(["tune", str(path), "--out", str(out), "--trials", "2", "--quiet", "--no-figures"]) == 2
+    finally:
+        locks[0].execute("ROLLBACK")
+        locks[0].close()
+    line = one_line(capsys)
+    assert f"{out / 'study.db'}: cannot use the study database: database is locked" in line, line
+    assert sorted(p.name for p in out.iterdir()) == ["study.db"]  # no report of a study that did not finish
+    monkeypatch.setattr(search, "_evaluate", real)
+    assert main(["tune", str(path), "--out", str(out), "--trials", "2", "--resume", "--quiet", "--no-figures"]) == 0
+    assert [r["state"] for r in trials_rows(out)].count("COMPLETE") + \
+        [r["state"] for r in trials_rows(out)].count("PRUNED") == 2
+
+
+# ------------------------------------------------------------------------------ nothing to tune
+PARAMS = "[params]\nk_att = {low = 0.3, high = 4.0, log = true}\nnu = {low = 0.8, high = 4.0}\nk_rep_obs = 0.3\n"
+
+
+@pytest.mark.parametrize("params, expected", [
+    ("", "no [params] table: nothing to tune"),
+    ("[params]\n", "[params] is empty: nothing to tune"),
+    ("[params]\nk_rep_obs = 0.3\n", "[params] gives one value only (k_rep_obs): every trial would be the same"),
+    ("[params]\nk_att = [1.0]\nnu = {low = 1, high = 2, step = 5}\n", "[params] gives one value only (k_att, nu)"),
+])
+def test_a_study_with_nothing_to_tune_is_refused(tmp_path, capsys, params, expected):
+    assert PARAMS in STUDY
+    path = write(tmp_path, STUDY.replace(PARAMS, params))
+    out = tmp_path / "out"
+    assert main(["tune", str(path), "--out", str(out), "--quiet"]) == 2
+    line = one_line(capsys)
+    assert line.startswith(f"error: {path}: {expected}") and "give at least one range" in line, line
+    assert not out.exists()

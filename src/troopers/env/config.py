@@ -12,14 +12,21 @@ from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
-from ..errors import ScenarioError
+from ..errors import ScenarioError, cut
 from ..scenario import DEFAULT_SCENARIO, Scenario, load_scenario
 
-__all__ = ["EnvConfig", "make_config", "ACTIONS", "REWARDS", "RENDER_MODES", "SCENARIO_KEYS"]
+__all__ = ["EnvConfig", "make_config", "ACTIONS", "REWARDS", "RENDER_MODES", "SCENARIO_KEYS", "MAX_CROP",
+           "MAX_K_TARGETS"]
 
 ACTIONS = ("velocity", "frontier")
 REWARDS = ("shared", "individual")
 RENDER_MODES = (None, "rgb_array")
+
+#: The largest crop side [cells]: a 1024 x 1024 crop is 5 MiB a robot and step, and covers 51 m of a
+#: map of 5 cm cells (the whole map is :meth:`~troopers.env.parallel.TroopersParallelEnv.state`).
+MAX_CROP = 1024
+#: The most frontier targets an agent may be offered (the size of its ``Discrete`` action).
+MAX_K_TARGETS = 1024
 
 #: Scenario fields an environment accepts as keyword arguments (the env's agents are the strategy).
 SCENARIO_KEYS = tuple(f.name for f in dataclasses.fields(Scenario) if f.name not in ("params", "source", "strategy", "plugins"))
@@ -27,7 +34,13 @@ SCENARIO_KEYS = tuple(f.name for f in dataclasses.fields(Scenario) if f.name not
 
 def _int_at_least(name: str, value: Any, low: int) -> int:
     if not isinstance(value, int) or isinstance(value, bool) or value < low:
-        raise ScenarioError(f"{name} = {value!r}: must be an integer >= {low}")
+        raise ScenarioError(f"{name} = {cut(value)}: must be an integer >= {low}")
+    return value
+
+
+def _int_in(name: str, value: Any, low: int, high: int, unit: str) -> int:
+    if not isinstance(value, int) or isinstance(value, bool) or not low <= value <= high:
+        raise ScenarioError(f"{name} = {cut(value)}: must be an integer from {low} to {high} ({unit})")
     return value
 
 
@@ -46,12 +59,12 @@ class EnvConfig:
     scenario
         Map, team, faults and simulator settings; its ``seed`` is the first episode's seed.
     crop
-        Side of the ego-centric map crop [cells].
+        Side of the ego-centric map crop [cells], 1 to :data:`MAX_CROP` (1024).
     action
         ``"velocity"`` (a desired velocity [m/s]) or ``"frontier"`` (one of the ``k_targets``
         closest frontier targets, reached along a planned path).
     k_targets
-        Frontier targets offered to an agent (``action="frontier"``).
+        Frontier targets offered to an agent (``action="frontier"``), 1 to :data:`MAX_K_TARGETS` (1024).
     target_spacing
         Size [m] of the squares that split the frontier into targets (``action="frontier"``).
     reward
@@ -75,9 +88,9 @@ class EnvConfig:
     def __post_init__(self) -> None:
         if not isinstance(self.scenario, Scenario):
             raise ScenarioError(f"scenario = {self.scenario!r}: must be a troopers.Scenario, a file or a ready name")
-        _int_at_least("crop", self.crop, 1)
+        _int_in("crop", self.crop, 1, MAX_CROP, "cells")
         _choice("action", self.action, ACTIONS)
-        _int_at_least("k_targets", self.k_targets, 1)
+        _int_in("k_targets", self.k_targets, 1, MAX_K_TARGETS, "targets")
         _choice("reward", self.reward, REWARDS)
         _choice("render_mode", self.render_mode, RENDER_MODES)
         for name in ("target_spacing", "collision_penalty"):
@@ -86,7 +99,7 @@ class EnvConfig:
             if (not isinstance(value, (int, float)) or isinstance(value, bool) or not math.isfinite(value)
                     or not low_ok):
                 bound = "> 0 (metres)" if name == "target_spacing" else ">= 0"
-                raise ScenarioError(f"{name} = {value!r}: must be a finite number {bound}")
+                raise ScenarioError(f"{name} = {cut(value)}: must be a finite number {bound}")
 
     @property
     def max_steps(self) -> int:
@@ -114,7 +127,7 @@ def make_config(scenario: Scenario | str | Path | None = None, *, max_steps: int
     >>> make_config(crop=0)
     Traceback (most recent call last):
     ...
-    troopers.errors.ScenarioError: crop = 0: must be an integer >= 1
+    troopers.errors.ScenarioError: crop = 0: must be an integer from 1 to 1024 (cells)
     """
     if scenario is None:
         base = DEFAULT_SCENARIO
@@ -135,7 +148,15 @@ def make_config(scenario: Scenario | str | Path | None = None, *, max_steps: int
         _int_at_least("max_steps", max_steps, 1)
         if "t_max" in kwargs:
             raise ScenarioError("give max_steps or t_max, not both")
-        kwargs["t_max"] = max_steps * kwargs.get("dt", base.dt)
+        dt = kwargs.get("dt", base.dt)
+        if isinstance(dt, (int, float)) and not isinstance(dt, bool):  # else the scenario refuses dt
+            try:
+                t_max = float(max_steps * dt)
+            except OverflowError:
+                t_max = math.inf
+            if not math.isfinite(t_max):
+                raise ScenarioError(f"max_steps = {cut(max_steps)}: too many steps (max_steps * dt is no finite time)")
+            kwargs["t_max"] = t_max
     if "map" in kwargs and "starts" not in kwargs and kwargs["map"] != base.map:
         kwargs["starts"] = ()
     if "losses" in kwargs and kwargs["losses"] is not None:

@@ -11,6 +11,7 @@ reward.
 from __future__ import annotations
 
 import math
+import os
 import warnings
 from typing import Any
 
@@ -18,8 +19,10 @@ import numpy as np
 from gymnasium import spaces
 from pettingzoo import ParallelEnv
 
+from .._limits import env_limit
+from ..errors import ScenarioError
 from ..scenario import build_simulation
-from ..sim import Simulation
+from ..sim import Simulation, memory_estimate
 from .config import EnvConfig
 from .drive import CommandRelay, candidate_targets, frontier_path, velocity_force
 from ..belief import union_known
@@ -34,6 +37,38 @@ TERMINAL = ("complete", "failed")
 TRUNCATING = ("timeout", "stalled")
 
 _FRAME_PIXELS = 400  # an rgb_array frame is scaled up to about this many pixels a side
+
+
+def env_memory_estimate(config: EnvConfig, sim: Simulation) -> dict[str, int]:
+    """Bytes the environment holds beyond its simulation, at most, by what holds them: the
+    crops of a step and the observation spaces (the single-agent wrapper's stacked copies
+    included), the global state and its space, and the windows of ``individual`` rewards."""
+    n, crop, cells = sim.n_robots, config.crop, sim.grid.shape[0] * sim.grid.shape[1]
+    out = {"observation crops and spaces": 6 * n * N_CHANNELS * crop * crop + n * config.k_targets * 64,
+           "global state and its space": 3 * N_CHANNELS * cells}
+    if config.reward == "individual":
+        side = 2 * AreaCredit.window_half(sim.grid.shape, sim.sensor_cells, sim.config.v_max * sim.config.dt
+                                          / sim.resolution) + 1
+        out["individual-reward windows"] = n * side * side + 4 * cells
+    return out
+
+
+def check_env_memory(config: EnvConfig, sim: Simulation) -> None:
+    """Refuse an environment whose buffers and its simulation's together exceed
+    ``TROOPERS_MAX_RUN_BYTES`` (default: 80 % of this machine's memory), before allocating them."""
+    estimate = {**memory_estimate(sim.grid.shape, sim.n_robots, sim.sensor_cells, sim.max_steps),
+                **env_memory_estimate(config, sim)}
+    try:
+        physical = int(0.8 * os.sysconf("SC_PAGE_SIZE") * os.sysconf("SC_PHYS_PAGES"))
+    except (ValueError, OSError, AttributeError):  # no such figure on this system: no default limit
+        physical = 1 << 62
+    limit = env_limit("TROOPERS_MAX_RUN_BYTES", physical)
+    total = sum(estimate.values())
+    if total > limit:
+        worst = max(estimate, key=estimate.__getitem__)
+        raise ScenarioError(f"this environment would need about {total / 2**30:.1f} GiB ({worst}: "
+                            f"{estimate[worst] / 2**30:.1f} GiB), more than the {limit / 2**30:.1f} GiB allowed; "
+                            "reduce crop, the team, the map or t_max / dt (or set TROOPERS_MAX_RUN_BYTES)")
 
 
 class TroopersParallelEnv(ParallelEnv):
@@ -64,7 +99,9 @@ class TroopersParallelEnv(ParallelEnv):
         self.metadata = {**self.metadata, "render_fps": max(1, round(1.0 / self._dt))}  # one frame per step
         self._area = sim.resolution ** 2
         self._extent = max(sim.grid.width_m, sim.grid.height_m)
-        self._spacing = max(1, int(round(config.target_spacing / sim.resolution)))
+        # squares larger than the map split it as the map-sized one does
+        self._spacing = max(1, int(round(min(config.target_spacing / sim.resolution, max(sim.grid.shape)))))
+        check_env_memory(config, sim)
         self._observation_spaces = {a: self._make_observation_space() for a in self.possible_agents}
         self._action_spaces = {a: self._make_action_space() for a in self.possible_agents}
         self.state_space = spaces.Box(0, 1, (N_CHANNELS, *sim.grid.shape), np.uint8)

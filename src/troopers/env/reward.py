@@ -105,13 +105,19 @@ class AreaCredit:
     """
 
     def __init__(self, shape: tuple[int, int], n_robots: int, radius: float, move: float):
-        self.half = int(math.ceil(radius + 0.5 + move)) + 2
+        self.half = self.window_half(shape, radius, move)
         side = 2 * self.half + 1
         self.radius = float(radius)
         self.before = np.ones((n_robots, side, side), dtype=np.int8)
         self.origin = np.zeros((n_robots, 2), dtype=np.int64)
         self.claims = np.zeros(shape, dtype=np.int32)
         self._had = np.zeros(n_robots, dtype=bool)
+
+    @staticmethod
+    def window_half(shape: tuple[int, int], radius: float, move: float) -> int:
+        """Half the side of a robot's window [cells]: its sensor disc after its longest move,
+        at most the map's larger side (a window that wide covers the whole map from any cell)."""
+        return min(int(math.ceil(radius + 0.5 + move)) + 2, max(shape))
 
     def before_step(self, beliefs: list, team_of: np.ndarray, xy: np.ndarray, active: np.ndarray) -> None:
         """Take the windows of the active robots (call just before the simulator's step)."""

@@ -136,7 +136,7 @@ def _trial_value(t: Any, study: Study, states: Any) -> float | None:
     return None
 
 
-def _figures(out: Path, study: Study, ostudy: Any, states: Any, importances: dict[str, float]) -> list[str]:
+def _figures(out: Path, study: Study, trials: Sequence[Any], states: Any, importances: dict[str, float]) -> list[str]:
     try:
         from ..viz.style import new_figure, save_png
     except ImportError:
@@ -145,7 +145,6 @@ def _figures(out: Path, study: Study, ostudy: Any, states: Any, importances: dic
         import matplotlib  # noqa: F401
     except ImportError:
         return []
-    trials = ostudy.get_trials(deepcopy=False)
     written = []
     fig = new_figure((6.4, 3.6), layout="constrained")
     ax = fig.add_subplot()

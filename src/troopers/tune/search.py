@@ -11,7 +11,7 @@ from typing import Any, Callable
 import numpy as np
 
 from .._files import atomic_write_text, output_lock
-from ..errors import ScenarioError, TroopersError
+from ..errors import ScenarioError, TroopersError, cut_text
 from ..experiments import Trial, _finished
 from ..scenario import Scenario, load_scenario
 from ..warmup import warm_up
@@ -73,6 +73,135 @@ def default_storage(out: Path) -> str:
     return f"sqlite:///{(out / 'study.db').resolve()}"
 
 
+# ------------------------------------------------------------------------------ storage errors
+#: Seconds the check of a SQLite study database waits for another program's lock on it.
+BUSY_TIMEOUT_S = 5.0
+
+_HINTS = {
+    "file is not a database": "damaged, or not a study database",
+    "database disk image is malformed": "damaged",
+    "database is locked": "another program holds it; close that program, or wait for it, and run again",
+    "attempt to write a readonly database": "the file or its folder is read-only",
+    "unable to open database file": "a missing folder, or no permission to read and write it",
+    "disk i/o error": "the disk failed or is full",
+    "database or disk is full": "the disk is full",
+}
+
+
+def _db_file(url: str) -> Path | None:
+    """The file of a SQLite storage URL (None for another database, or one in memory)."""
+    try:
+        from sqlalchemy.engine import make_url
+
+        parsed = make_url(url)
+    except Exception:  # noqa: BLE001 - not a URL SQLAlchemy reads: optuna will say so
+        return None
+    if parsed.get_backend_name() != "sqlite" or not parsed.database or parsed.database == ":memory:" \
+            or parsed.query.get("uri") in ("true", "1"):
+        return None
+    return Path(parsed.database)
+
+
+def _storage_where(url: str) -> str:
+    """What a storage message names: the database file, or the URL without its password."""
+    file = _db_file(url)
+    if file is not None:
+        return str(file)
+    try:
+        from sqlalchemy.engine import make_url
+
+        return make_url(url).render_as_string(hide_password=True)
+    except Exception:  # noqa: BLE001
+        return cut_text(url, 120)
+
+
+def _storage_reason(exc: BaseException) -> str:
+    """The database's own reason behind ``exc`` (SQLite's, without SQLAlchemy's SQL and links), on one line."""
+    import sqlite3
+
+    seen: set[int] = set()
+    cause: BaseException | None = exc
+    reason = None
+    while cause is not None and id(cause) not in seen:
+        seen.add(id(cause))
+        orig = getattr(cause, "orig", None)  # a SQLAlchemy DBAPIError: the driver's exception
+        if isinstance(cause, sqlite3.Error) or isinstance(orig, BaseException):
+            reason = str(orig if isinstance(orig, BaseException) else cause)
+            break
+        cause = cause.__cause__ or cause.__context__
+    if reason is None:
+        reason = str(exc)
+    lines = [line for line in reason.splitlines() if line.strip() and not line.startswith(("[SQL:", "(Background"))]
+    reason = lines[0].strip() if lines else type(exc).__name__
+    if reason.startswith("(") and ") " in reason:  # "(sqlite3.OperationalError) database is locked"
+        reason = reason.split(") ", 1)[1]
+    hint = _HINTS.get(reason.lower().rstrip("."))
+    return cut_text(reason + (f" ({hint})" if hint else ""), 240)
+
+
+def _storage_error(exc: BaseException, url: str) -> TroopersError:
+    return TroopersError(f"{_storage_where(url)}: cannot use the study database: {_storage_reason(exc)}")
+
+
+def _storage_errors() -> tuple[type[BaseException], ...]:
+    """The exceptions of a failing storage (any other is no storage error)."""
+    import sqlite3
+
+    optuna = _optuna()
+    errors: list[type[BaseException]] = [sqlite3.Error, optuna.exceptions.StorageInternalError]
+    try:
+        from sqlalchemy.exc import SQLAlchemyError
+
+        errors.append(SQLAlchemyError)
+    except ImportError:  # pragma: no cover - optuna's RDB storage needs it
+        pass
+    return tuple(errors)
+
+
+def _storage(optuna: Any, url: str) -> Any:
+    """The Optuna storage of ``url``, opened once (a SQLite file waits :data:`BUSY_TIMEOUT_S` for a lock)."""
+    kwargs = {"connect_args": {"timeout": BUSY_TIMEOUT_S}} if _db_file(url) is not None else {}
+    try:
+        return optuna.storages.RDBStorage(url, engine_kwargs=kwargs)
+    except Exception as exc:  # noqa: BLE001 - any error opening it is the user's URL or file
+        raise _storage_error(exc, url) from None
+
+
+def check_sqlite(url: str) -> None:
+    """Refuse a SQLite study database that cannot be used (damaged, not a study database, a
+    folder, locked by another program, read-only, or in a read-only folder) before Optuna opens it:
+    one line naming the file and the reason, and the file left as it was (it is read, then written
+    to in a transaction that is rolled back)."""
+    import sqlite3
+
+    path = _db_file(url)
+    if path is None or not path.exists():
+        return
+    where = f"{path}: cannot use the study database"
+    if not path.is_file():
+        raise TroopersError(f"{where}: it is {'a folder' if path.is_dir() else 'not a file'}")
+    uri = path.resolve().as_uri()
+    try:
+        con = sqlite3.connect(f"{uri}?mode=ro", uri=True, timeout=BUSY_TIMEOUT_S, isolation_level=None)
+        try:
+            tables = [r[0] for r in con.execute("SELECT name FROM sqlite_master WHERE type = 'table'")]
+        finally:
+            con.close()
+        if tables and "studies" not in tables:
+            raise TroopersError(f"{where}: not an Optuna study database (it holds the tables "
+                                f"{cut_text(', '.join(sorted(tables)), 80)})")
+        con = sqlite3.connect(f"{uri}?mode=rw", uri=True, timeout=BUSY_TIMEOUT_S, isolation_level=None)
+        try:  # the write lock Optuna will need, and a write (its journal beside the file) rolled back
+            con.execute("BEGIN IMMEDIATE")
+            version = int(con.execute("PRAGMA user_version").fetchone()[0])
+            con.execute(f"PRAGMA user_version = {version}")
+            con.execute("ROLLBACK")
+        finally:
+            con.close()
+    except sqlite3.Error as exc:
+        raise _storage_error(exc, url) from None
+
+
 def _sampler(optuna: Any, study: Study, finished: int, refused: int = 0) -> Any:
     """The sampler for the next trial: seeded by the study seed, the finished trials and the
     refused combinations since the last finished one (so a refused point is not asked again)."""
@@ -91,14 +220,21 @@ def _finished_trials(ostudy: Any, optuna: Any) -> list[Any]:
     return ostudy.get_trials(deepcopy=False, states=states)
 
 
-def open_study(study: Study, storage: str, resume: bool, where: str) -> Any:
+def open_study(study: Study, storage: Any, resume: bool, where: str, single: bool = False) -> tuple[Any, Study]:
     """Create the Optuna study, or load it with ``resume`` (checking that it is the same study
-    definition); RUNNING trials left by a killed process are marked FAIL."""
+    definition); RUNNING trials left by a killed process are marked FAIL. With ``single`` (the
+    folder's own ``study.db``) the storage holds one study: another one there is refused, except
+    the same definition under the name of a renamed study file (a study file without ``name``),
+    which continues under the name it was written with. Returns the Optuna study and the study
+    (renamed so)."""
     optuna = _optuna()
     try:
-        names = [s.study_name for s in optuna.study.get_all_study_summaries(storage)]
-    except Exception as exc:  # noqa: BLE001 - any storage error is the user's URL
-        raise TroopersError(f"cannot open the Optuna storage {storage}: {exc}") from None
+        summaries = optuna.study.get_all_study_summaries(storage, include_best_trial=False)
+    except Exception as exc:  # noqa: BLE001 - any storage error is the user's URL or file
+        raise _storage_error(exc, storage if isinstance(storage, str) else storage.url) from None
+    names = [s.study_name for s in summaries]
+    if single and names and study.name not in names:
+        study = _the_folders_study(study, summaries, where)
     directions = ["maximize", "minimize"] if study.objective == "multi" else ["minimize"]
     if study.name in names:
         ostudy = optuna.load_study(study_name=study.name, storage=storage, sampler=_sampler(optuna, study, 0),
@@ -116,7 +252,25 @@ def open_study(study: Study, storage: str, resume: bool, where: str) -> Any:
     ostudy.set_user_attr("definition", study.digest())
     for t in ostudy.get_trials(deepcopy=False, states=(optuna.trial.TrialState.RUNNING,)):
         ostudy.tell(t.number, state=optuna.trial.TrialState.FAIL)
-    return ostudy
+    return ostudy, study
+
+
+def _the_folders_study(study: Study, summaries: list[Any], where: str) -> Study:
+    """``study`` under the name of the one study in the folder's database when it is the same
+    definition and its own name is only its file's; otherwise the refusal (one study a folder)."""
+    import dataclasses
+
+    if len(summaries) == 1 and not study.named:
+        held = summaries[0]
+        renamed = dataclasses.replace(study, name=held.study_name)
+        if held.user_attrs.get("definition") == renamed.digest():
+            return renamed
+        raise ScenarioError(f"{where}: holds study {held.study_name!r}, written by a different study definition "
+                            f"than {study.source}; cannot resume it with this file (choose another --out)")
+    held_text = ", ".join(f"{s.study_name!r} ({s.n_trials} trial{'' if s.n_trials == 1 else 's'})"
+                          for s in summaries)
+    raise ScenarioError(f"{where}: holds study {cut_text(held_text, 120)}, not {study.name!r}: a folder holds one "
+                        "study; resume it with its own study file, or choose another --out")
 
 
 def run_tune(study: Study, out: str | Path, executor: Executor | None = None, in_flight: int = 1,
@@ -133,7 +287,6 @@ def run_tune(study: Study, out: str | Path, executor: Executor | None = None, in
 
 def _run_tune(study: Study, out: Path, executor: Executor | None, in_flight: int, storage: str | None,
               resume: bool, n_trials: int, progress: Callable[[int, int, str], None] | None, figures: bool) -> TuneRun:
-    optuna = _optuna()
     start = time.perf_counter()
     if storage is None and not resume and (out / "study.db").exists():
         raise ScenarioError(f"{out}: already holds a study (study.db); pass --resume to continue it, "
@@ -141,8 +294,20 @@ def _run_tune(study: Study, out: Path, executor: Executor | None, in_flight: int
     if storage is None:
         out.mkdir(parents=True, exist_ok=True)
     url = storage or default_storage(out)
-    ostudy = open_study(study, url, resume, str(out) if storage is None else url)
-    out.mkdir(parents=True, exist_ok=True)
+    check_sqlite(url)
+    try:
+        return _tune(study, out, executor, in_flight, url, storage is None, resume, n_trials, progress, figures,
+                     start)
+    except _storage_errors() as exc:  # the database failed under a trial (locked, disk full, ...)
+        raise _storage_error(exc, url) from None
+
+
+def _tune(study: Study, out: Path, executor: Executor | None, in_flight: int, url: str, own_db: bool,
+          resume: bool, n_trials: int, progress: Callable[[int, int, str], None] | None, figures: bool,
+          start: float) -> TuneRun:
+    optuna = _optuna()
+    ostudy, study = open_study(study, _storage(optuna, url), resume, str(out) if own_db else _storage_where(url),
+                               single=own_db)
     before = len(_finished_trials(ostudy, optuna))
     t_max_train = study.scenario({}, study.train.maps[0]).t_max
     labels = [m.label for _ in study.train.seeds for m in study.train.maps]
@@ -221,8 +386,9 @@ def _finish(study: Study, ostudy: Any, out: Path, executor: Executor | None, in_
             figures: bool, start: float, n_trials: int) -> TuneRun:
     optuna = _optuna()
     states = optuna.trial.TrialState
-    trials = ostudy.get_trials(deepcopy=False)
+    trials = ostudy.get_trials(deepcopy=False)  # the storage is read before any file is written
     best = _best(study, ostudy, optuna)
+    importances = _importances(ostudy, optuna, study)
     best_values = {p.name: best.params[p.name] for p in study.tuned}
     pruned = sum(t.state == states.PRUNED for t in trials)
     failed = sum(t.state == states.FAIL for t in trials)
@@ -238,6 +404,7 @@ def _finish(study: Study, ostudy: Any, out: Path, executor: Executor | None, in_
         warm_up([r.scenario for r in runs[:1]], builtin_only=True)
         evaluation[key] = _evaluate(runs, executor, in_flight, labels) or []
 
+    out.mkdir(parents=True, exist_ok=True)  # (made before with the folder's own study.db)
     best_sc = study.scenario(best_values, (study.test or study.train).maps[0])
     text = scenario_toml(best_sc, header=[
         f"The best parameters of study {study.name!r} ({study.source}), trial {best.number} of {len(trials)};",
@@ -252,8 +419,7 @@ def _finish(study: Study, ostudy: Any, out: Path, executor: Executor | None, in_
     if settings(loaded) != settings(best_sc):
         raise TroopersError(f"{out / 'best.toml'}: does not read back as the best scenario (a bug; please report it)")
     _write_trials_csv(out / "trials.csv", study, trials, states)
-    importances = _importances(ostudy, optuna, study)
-    figure_files = _figures(out, study, ostudy, states, importances) if figures else []
+    figure_files = _figures(out, study, trials, states, importances) if figures else []
     wall = time.perf_counter() - start
     report = out / "report.md"
     atomic_write_text(report, _report(study, ostudy, best, best_values, evaluation, importances, figure_files,

@@ -10,7 +10,7 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
-from ..errors import ScenarioError, TroopersError, cut
+from ..errors import ScenarioError, TroopersError, cut, cut_text
 from ..experiments import Trial, _flatten, _trial_scenario, check_trial_count, trial_seeds
 from ..maps import load_map
 from ..scenario import Scenario, read_toml
@@ -53,6 +53,17 @@ class Param:
         if self.kind == "categorical":
             return trial.suggest_categorical(self.name, list(self.choices))
         return self.choices[0]
+
+    def points(self) -> float:
+        """How many values the parameter can take (``inf`` for a float range without a step)."""
+        if self.kind == "fixed":
+            return 1
+        if self.kind == "categorical":
+            return len(self.choices)
+        step = self.step or (1 if self.kind == "int" else None)
+        if step is None:
+            return math.inf
+        return math.floor((self.high - self.low) / step + 1e-9) + 1
 
     def describe(self) -> str:
         if self.kind in ("float", "int"):
@@ -107,6 +118,7 @@ class Study:
     pruner_warmup: int = 0
     sampler_startup: int = 5
     strategy: str = "leader"
+    named: bool = field(default=True, compare=False)  # False: the name is the study file's stem
 
     @property
     def tuned(self) -> tuple[Param, ...]:
@@ -310,6 +322,7 @@ def parse_study(data: dict, where: str = "study", base_dir: Path | None = None) 
             raise ScenarioError(f"{where}: scenario = {cut(top)}: must be a path to a scenario file")
         bases[top] = (read_toml(base_dir / top), (base_dir / top).parent)
     params = tuple(_parse_param(k, v, where) for k, v in _params_table(data.get("params", {})).items())
+    _check_something_to_tune(params, "params" in data, where)
     for p in params:
         if p.key in fixed:
             raise ScenarioError(f"{where}: params.{p.name}: also set in [set]; give it in one place")
@@ -321,7 +334,7 @@ def parse_study(data: dict, where: str = "study", base_dir: Path | None = None) 
     study = Study(name=name, source=where, base_dir=base_dir, top_scenario=top, bases=bases, fixed=fixed,
                   params=params, train=train, test=test, trials=trials, seed=seed, objective=objective,
                   pruner=pruner, pruner_startup=pruner_startup, pruner_warmup=pruner_warmup,
-                  sampler_startup=sampler_startup)
+                  sampler_startup=sampler_startup, named="name" in data)
     base = study.scenario({}, None)  # the base scenario with [set]: checks [set]
     study = _with_strategy(study, base.strategy)
     _check_ranges(study)
@@ -335,6 +348,22 @@ def parse_study(data: dict, where: str = "study", base_dir: Path | None = None) 
             except TroopersError as exc:
                 raise ScenarioError(f"{where}: {key}.maps[{i}] = {m.source!r}: {_strip(str(exc), where)}") from None
     return study
+
+
+_WHAT_TO_TUNE = ("give at least one range (k_att = {low = 0.2, high = 5.0}) or a list of two or more "
+                 "choices (single_leader = [true, false])")
+
+
+def _check_something_to_tune(params: tuple[Param, ...], has_table: bool, where: str) -> None:
+    """Refuse a study whose trials would all be the same: no [params], or nothing in it that varies."""
+    if not has_table:
+        raise ScenarioError(f"{where}: no [params] table: nothing to tune; {_WHAT_TO_TUNE}")
+    if not params:
+        raise ScenarioError(f"{where}: [params] is empty: nothing to tune; {_WHAT_TO_TUNE}")
+    if math.prod(p.points() for p in params) <= 1:
+        names = ", ".join(p.name for p in params)
+        raise ScenarioError(f"{where}: [params] gives one value only ({cut_text(names, 80)}): every trial would be "
+                            f"the same; {_WHAT_TO_TUNE}")
 
 
 def _params_table(table: dict) -> dict[str, Any]:
