@@ -76,8 +76,7 @@ def wrapped_by_compiled_code(stop: BaseException) -> SystemError:
 @pytest.mark.parametrize("stop, code, word", [(KeyboardInterrupt(), 130, "interrupted"),
                                               (cli._Terminated(), 143, "terminated")])
 @pytest.mark.parametrize("command", [["run", "--map", "open", "--robots", "1", "--start", "1,1", "--quiet"],
-                                     ["compare", "--map", "open", "--robots", "1", "--start", "1,1", "--seeds", "1",
-                                      "--strategies", "nearest", "--quiet"]])
+                                     ["compare", "--seeds", "1", "--strategies", "nearest", "--workers", "1", "--quiet"]])
 def test_a_signal_inside_a_compiled_kernel_exits_with_its_code_and_one_line(tmp_path, monkeypatch, capsys, stop,
                                                                             code, word, command):
     def inside_a_kernel(*args, **kwargs):
@@ -86,7 +85,7 @@ def test_a_signal_inside_a_compiled_kernel_exits_with_its_code_and_one_line(tmp_
     from troopers import compare as compare_module
 
     monkeypatch.setattr(cli, "_run_with_progress", inside_a_kernel)
-    monkeypatch.setattr(compare_module, "run_scenario", inside_a_kernel, raising=False)
+    monkeypatch.setattr(compare_module, "compare", inside_a_kernel)
     out = tmp_path / "run"
     assert main([*command, "--out", str(out)]) == code
     assert capsys.readouterr().err.strip() == f"{word}; nothing written"

@@ -401,7 +401,9 @@ def test_a_rerun_write_error_from_the_command_line_is_one_line(tmp_path):
     assert done.returncode == 2, done.stderr
     assert done.stderr.splitlines()[-1] == f"error: cannot write to {path}: File too large"
     assert "Traceback" not in done.stderr
-    assert path.read_bytes() == b"the earlier recording" and sorted(p.name for p in tmp_path.iterdir()) == ["a.rrd"]
+    assert path.read_bytes() == b"the earlier recording"
+    # the run folder, complete before the recording is finished, is kept; no temporary file is left
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["a.rrd", "run"] and (tmp_path / "run" / "summary.json").exists()
 
 
 @pytest.mark.parametrize("where, says", [("folder", "it is a folder"), ("under_a_file", "is not a folder")])

@@ -22,7 +22,7 @@ from rich.console import Console
 from rich.table import Table
 
 from ._files import atomic_write_text, output_lock
-from .errors import TroopersError
+from .errors import TroopersError, interruption_behind
 
 if TYPE_CHECKING:  # the simulator (numpy, numba, scipy) is imported by the commands that run it
     from .metrics import Result
@@ -340,6 +340,7 @@ class _Animation:
     """``--animate``: frames recorded during the run, drawn into animation.gif (and .mp4) after it."""
 
     what = "animation"
+    own_file = False  # written into the run folder
 
     def __init__(self, recorder: Any) -> None:
         self.recorder = recorder
@@ -359,6 +360,7 @@ class _ReplayPage:
     """``--html``: frames recorded during the run, embedded in the self-contained replay.html."""
 
     what = "replay page"
+    own_file = False
 
     def __init__(self, recorder: Any) -> None:
         self.recorder = recorder
@@ -377,6 +379,7 @@ class _SpaceAnimation:
     animation.gif after it."""
 
     what = "animation"
+    own_file = False  # written into the run folder
 
     def __init__(self) -> None:
         from .viz.space import SpaceRecorder
@@ -397,6 +400,8 @@ class _Recording:
     at the path given (docs/recordings.md; a 3-D run's: ``troopers.recordings.space_mcap``), as a
     temporary file beside it (its folder made if missing) renamed over it once complete; an
     interrupted or failed run removes the temporary file and leaves an earlier file there as it was."""
+
+    own_file = True  # written at its own path, not into the run folder
 
     def __init__(self, path: Path, kind: str, space: bool = False):
         suffix = {"mcap": ".mcap", "rerun": ".rrd"}[kind]
@@ -428,8 +433,8 @@ class _Recording:
             self._files.abort()  # removes the temporary file only: an earlier recording at the path stays
 
     def write(self, result: Any, sim: Any, folder: Path) -> None:
-        """Finish the file and rename it over the path. A run whose folder fails before this never
-        finishes it: its temporary file is removed when the recorder is dropped (or at exit)."""
+        """Finish the file and rename it over the path, once the run folder is written (a command
+        that fails before then aborts the recording: no file is put at the path)."""
         if self.space:
             self._files.finish(result)
         else:
@@ -443,18 +448,12 @@ def _run_and_write(sim: Any, sc: Scenario, out_dir: Path, extras: list[Any], fig
     from .recordings import chain
 
     existed = {t for extra in extras for t in extra.targets(out_dir) if t.exists()}
-    for extra in extras:
-        if hasattr(extra, "start"):
-            extra.start()
     try:
+        for extra in extras:
+            if hasattr(extra, "start"):
+                extra.start()
         result = _run_with_progress(sim, sc, show=not (quiet or as_json) and _err.is_terminal,
                                     on_step=chain(*dict.fromkeys(extra.recorder for extra in extras)) if extras else None)
-    except BaseException:
-        for extra in extras:
-            if hasattr(extra, "abort"):
-                extra.abort()
-        raise
-    try:
         out_dir.parent.mkdir(parents=True, exist_ok=True)
         with tempfile.TemporaryDirectory(prefix=".troopers-", dir=out_dir.parent) as tmp:
             result.save(tmp)  # with manifest.json: the simulation was built from sc
@@ -474,10 +473,19 @@ def _run_and_write(sim: Any, sc: Scenario, out_dir: Path, extras: list[Any], fig
 
                     save_figures(result, tmp)
             for extra in extras:
-                extra.write(result, sim, Path(tmp))
+                if not extra.own_file:
+                    extra.write(result, sim, Path(tmp))
             _publish(Path(tmp), out_dir, replaces=RUN_FILES)
-    except OSError as exc:
-        raise _UsageError(f"cannot write to {out_dir}: {exc.strerror or exc}") from None
+        for extra in extras:  # recordings at their own paths: put there once the run folder is
+            if extra.own_file:
+                extra.write(result, sim, out_dir)
+    except BaseException as exc:
+        for extra in extras:  # an interrupted or failed command: no recording is put at its path
+            if hasattr(extra, "abort"):
+                extra.abort()
+        if isinstance(exc, OSError):
+            raise _UsageError(f"cannot write to {out_dir}: {exc.strerror or exc}") from None
+        raise
     if as_json:
         sys.stdout.write(result.summary_json())
         if not quiet:
@@ -518,6 +526,9 @@ def compare_cmd(
     quiet: Annotated[bool, typer.Option("--quiet", "-q", help="Print nothing but errors.", show_default="off")] = False,
 ) -> None:
     """Run several strategies on the same seeds; write comparison.csv, comparison.md, runs.csv and a figure."""
+    import csv
+    import io
+
     from .compare import compare
     from .policies import strategy_names
     from .scenario import DEFAULT_SCENARIO, build_simulation, load_scenario
@@ -545,15 +556,27 @@ def compare_cmd(
         task = bar.add_task(f"compare on {Path(base.map).stem}", total=len(names) * seeds, info="") if bar else None
         result = compare(base, names, range(seeds), workers=workers,
                          progress=(lambda d, n: bar.update(task, completed=d, info=f"{d}/{n} runs")) if bar else None)
+    failed = result.failed
+    if failed:
+        first = failed[0]
+        what = f"every run failed; the first ({first['strategy']}, seed {first['seed']})" if len(failed) == len(result.runs) \
+            else f"{len(failed)} of {len(result.runs)} runs failed (status error in runs.csv); the first ({first['strategy']}, seed {first['seed']})"
+        if len(failed) == len(result.runs):
+            raise _UsageError(f"{what}: {first['error']}")
+        _err.print(f"note: {what}: {first['error']}", soft_wrap=True, markup=False, highlight=False)
     out_dir = out or Path("runs") / time.strftime("compare-%Y%m%d-%H%M%S")
     try:
         out_dir.parent.mkdir(parents=True, exist_ok=True)
         with tempfile.TemporaryDirectory(prefix=".troopers-", dir=out_dir.parent) as tmp:
             atomic_write_text(Path(tmp) / "comparison.csv", result.csv())
             atomic_write_text(Path(tmp) / "comparison.md", result.markdown())
-            keys = [k for k in result.runs[0] if k not in ("events", "path_length")]
-            rows = [",".join(keys)] + [",".join("" if r[k] is None else str(r[k]) for k in keys) for r in result.runs]
-            atomic_write_text(Path(tmp) / "runs.csv", "\n".join(rows) + "\n")
+            ordered = sorted(result.runs, key=lambda r: r["status"] != "ok")  # a finished run's columns first
+            keys = list(dict.fromkeys(k for r in ordered for k in r if k not in ("events", "path_length")))
+            buf = io.StringIO()
+            writer = csv.DictWriter(buf, fieldnames=keys, lineterminator="\n")
+            writer.writeheader()
+            writer.writerows({k: ("" if r.get(k) is None else r[k]) for k in keys} for r in result.runs)
+            atomic_write_text(Path(tmp) / "runs.csv", buf.getvalue())
             from importlib.util import find_spec
 
             if find_spec("matplotlib") is not None:
@@ -842,12 +865,11 @@ def sweep_cmd(
         try:
             done = run_sweep(sweep, out_dir, executor=executor, resume=resume, in_flight=in_flight,
                              progress=tick, figures=figures, keep_errors=keep_errors)
-        except (KeyboardInterrupt, _Terminated) as exc:
-            raise _Stopped(f"{'terminated' if isinstance(exc, _Terminated) else 'interrupted'}: the finished "
-                           f"trials are in {out_dir}/runs.csv; run again with --resume to finish the sweep",
-                           _TERMINATE_CODE if isinstance(exc, _Terminated) else _INTERRUPT_CODE) from None
         except OSError as exc:
             raise _UsageError(f"cannot write to {out_dir}: {exc.strerror or exc}") from None
+        except BaseException as exc:
+            raise _stopped(exc, f"the finished trials are in {out_dir}/runs.csv; run again with --resume to "
+                                "finish the sweep") from None
     if not quiet:
         Console().print(f"{done.ran} trials run ({done.errors} failed), {done.skipped} already done, "
                         f"in {time.perf_counter() - start:.1f} s: {out_dir}/summary.md")
@@ -889,13 +911,11 @@ def tune_cmd(
         try:
             done = run_tune(study, out_dir, executor=executor, in_flight=in_flight, storage=storage, resume=resume,
                             trials=n_trials, progress=tick, figures=figures)
-        except (KeyboardInterrupt, _Terminated) as exc:
-            raise _Stopped(f"{'terminated' if isinstance(exc, _Terminated) else 'interrupted'}: the finished "
-                           f"trials are in the study's storage ({storage or out_dir / 'study.db'}); run again with "
-                           "--resume to finish the study",
-                           _TERMINATE_CODE if isinstance(exc, _Terminated) else _INTERRUPT_CODE) from None
         except OSError as exc:
             raise _UsageError(f"cannot write to {out_dir}: {exc.strerror or exc}") from None
+        except BaseException as exc:
+            raise _stopped(exc, f"the finished trials are in the study's storage ({storage or out_dir / 'study.db'}); "
+                                "run again with --resume to finish the study") from None
     if not quiet:
         Console().print(f"{done.ran} trials run now, {done.before} finished before ({done.pruned} pruned, "
                         f"{done.failed} failed in all), in {time.perf_counter() - start:.1f} s; best: "
@@ -969,6 +989,25 @@ class _Stopped(Exception):
 
 #: Exit codes of an interrupt (Ctrl-C) and of SIGTERM, by shell convention (128 + signal).
 _INTERRUPT_CODE, _TERMINATE_CODE = 130, 143
+_STOP_WORD = {_INTERRUPT_CODE: "interrupted", _TERMINATE_CODE: "terminated"}
+
+
+def _stop_code(exc: BaseException) -> int | None:
+    """The exit code of the Ctrl-C or SIGTERM behind ``exc`` (itself, or the exception that compiled
+    code wraps it in: numba reports a signal that arrived inside a kernel as a ``SystemError``), or
+    None when ``exc`` is no interrupt."""
+    stop = interruption_behind(exc)
+    if isinstance(stop, KeyboardInterrupt):
+        return _INTERRUPT_CODE
+    if isinstance(stop, _Terminated):
+        return _TERMINATE_CODE
+    return None
+
+
+def _stopped(exc: BaseException, kept: str) -> BaseException:
+    """``exc`` as raised again, or, when it is an interrupt, a :class:`_Stopped` saying what was ``kept``."""
+    code = _stop_code(exc)
+    return exc if code is None else _Stopped(f"{_STOP_WORD[code]}: {kept}", code)
 
 
 def _on_sigterm(signum: int, frame: Any) -> None:
@@ -988,16 +1027,14 @@ def main(argv: list[str] | None = None) -> int:
     except _Stopped as exc:
         _err.print(str(exc))
         return exc.code
-    except KeyboardInterrupt:
-        _err.print("interrupted; nothing written")
-        return _INTERRUPT_CODE
-    except _Terminated:
-        _err.print("terminated; nothing written")
-        return _TERMINATE_CODE
     except (typer.Exit, typer.Abort) as exc:
         return getattr(exc, "exit_code", _INTERRUPT_CODE)
-    except Exception as exc:
-        if not _is_usage_error(exc):
+    except BaseException as exc:
+        code = _stop_code(exc)
+        if code is not None:  # Ctrl-C or SIGTERM, raised in Python or wrapped by a compiled kernel
+            _err.print(f"{_STOP_WORD[code]}; nothing written")
+            return code
+        if not isinstance(exc, Exception) or not _is_usage_error(exc):
             raise
         if type(exc).__name__ == "NoArgsIsHelpError":  # `troopers` or `troopers maps` alone: the help
             exc.show()

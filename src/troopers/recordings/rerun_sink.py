@@ -12,6 +12,7 @@ from __future__ import annotations
 
 import json
 import os
+import threading
 import warnings
 from pathlib import Path
 from typing import Any
@@ -21,6 +22,9 @@ import numpy as np
 from ..errors import cut_text
 from ._ros2 import to_ros_cells
 from ._staging import StagedFile, write_error
+
+#: Seconds without the file growing after which a flush of the recording counts as failed.
+STALLED_WRITER_S = 5.0
 from .recorder import Meta
 
 __all__ = ["RerunSink", "ENTITIES", "TIMELINE"]
@@ -173,16 +177,53 @@ class RerunSink:
     def close(self, summary: dict[str, Any]) -> None:
         self._log("summary", self._rr.TextDocument(json.dumps(summary, default=str, indent=1, sort_keys=True),
                                                    media_type="text/plain"), static=True)
-        try:
-            self.rec.flush()  # raises when rerun's file writer stopped on an error
-            written = True
-        except RuntimeError:
-            written = False
-        self.rec.disconnect()  # writes the footer (an error there is only logged: _complete checks)
+        written = self._flushed()
+        written &= self._disconnected()  # writes the footer (an error there is only logged: _complete checks)
         if not (written and _complete(self._file.temp)):
             reason = _write_probe(self._file.temp)
             self.discard()
             raise write_error(self.path, reason or "rerun's file writer stopped before the end of the recording")
+
+    def _disconnected(self) -> bool:
+        """Close rerun's file sink; False when it failed, or hung on a file writer that died (it
+        then gets :data:`STALLED_WRITER_S` seconds, and rerun's own exit handler, which would wait
+        on the same writer, is removed)."""
+        outcome: list[bool] = []
+
+        def disconnect() -> None:
+            try:
+                self.rec.disconnect()
+                outcome.append(True)
+            except Exception:  # noqa: BLE001 - reported as a failed write
+                outcome.append(False)
+
+        worker = threading.Thread(target=disconnect, daemon=True, name="troopers-rerun-disconnect")
+        worker.start()
+        worker.join(STALLED_WRITER_S)
+        if worker.is_alive():
+            self._rr.unregister_shutdown()
+            return False
+        return outcome == [True]
+
+    def _flushed(self) -> bool:
+        """Wait until rerun has written everything logged; False when its file writer failed.
+        rerun raises when the writer stopped on an error, but may also wait for ever on a writer
+        that died (a full disk): the wait is given up once the file has not grown for
+        :data:`STALLED_WRITER_S` seconds."""
+        size, still = -1, 0.0
+        while still < STALLED_WRITER_S:
+            try:
+                self.rec.flush(timeout_sec=1.0)
+                return True
+            except TimeoutError:
+                pass  # not all written within the second: go on waiting while the file grows
+            except RuntimeError as exc:
+                if "time" not in str(exc).lower():
+                    return False  # the writer stopped on an error
+            now = self._file.temp.stat().st_size if self._file.temp.exists() else -1
+            still = still + 1.0 if now == size else 0.0
+            size = now
+        return False
 
     @property
     def temp(self) -> Path:
@@ -196,10 +237,7 @@ class RerunSink:
     def discard(self) -> None:
         """Stop writing and remove the temporary file; a file at :attr:`path` is left as it was."""
         if self.rec is not None and self._file.pending:
-            try:
-                self.rec.disconnect()
-            except Exception:  # noqa: BLE001 - the file goes anyway
-                pass
+            self._disconnected()
         self._file.discard()
 
 
