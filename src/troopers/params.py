@@ -10,7 +10,7 @@ import math
 from dataclasses import dataclass, fields
 from typing import Any
 
-from .errors import ScenarioError
+from .errors import ScenarioError, cut
 
 __all__ = ["SimConfig", "FieldParams", "R_LEAD", "KINEMATICS", "V_FOV_DEFAULT", "parse_sensor", "sensor_spec"]
 
@@ -123,6 +123,8 @@ class SimConfig:
             raise ScenarioError(f"link_loss = {self.link_loss!r}: must be a probability in [0, 1)")
         if not isinstance(self.walls_block_links, bool):
             raise ScenarioError(f"walls_block_links = {self.walls_block_links!r}: must be true or false")
+        if not (isinstance(self.losses, tuple) and all(isinstance(p, tuple) and len(p) == 2 for p in self.losses)):
+            raise ScenarioError(f"losses = {cut(self.losses)}: must be (robot, time) pairs, e.g. ((0, 20.0),)")
         for robot, t in self.losses:
             if not isinstance(robot, int) or isinstance(robot, bool) or robot < 0:
                 raise ScenarioError(f"lose {robot!r}@{t!r}: the robot must be an index >= 0")

@@ -206,8 +206,8 @@ MAX_NESTING = 32
 def check_nesting(document: Any, where: str) -> Any:
     """``document`` (tables and lists of a parsed file), unless it nests deeper than
     :data:`MAX_NESTING`: then a :class:`ScenarioError`, before any recursive code reads it."""
-    level = [document]
-    for depth in range(MAX_NESTING + 1):
+    level = [document] if isinstance(document, (dict, list)) else []
+    for _ in range(MAX_NESTING + 1):
         level = [v for item in level for v in (item.values() if isinstance(item, dict) else item)
                  if isinstance(v, (dict, list))]
         if not level:

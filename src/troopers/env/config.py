@@ -95,9 +95,8 @@ class EnvConfig:
         _choice("render_mode", self.render_mode, RENDER_MODES)
         for name in ("target_spacing", "collision_penalty"):
             value = getattr(self, name)
-            low_ok = value > 0 if name == "target_spacing" else value >= 0
-            if (not isinstance(value, (int, float)) or isinstance(value, bool) or not math.isfinite(value)
-                    or not low_ok):
+            number = isinstance(value, (int, float)) and not isinstance(value, bool)
+            if not (number and math.isfinite(value) and (value > 0 if name == "target_spacing" else value >= 0)):
                 bound = "> 0 (metres)" if name == "target_spacing" else ">= 0"
                 raise ScenarioError(f"{name} = {cut(value)}: must be a finite number {bound}")
 
@@ -160,7 +159,10 @@ def make_config(scenario: Scenario | str | Path | None = None, *, max_steps: int
     if "map" in kwargs and "starts" not in kwargs and kwargs["map"] != base.map:
         kwargs["starts"] = ()
     if "losses" in kwargs and kwargs["losses"] is not None:
-        kwargs["losses"] = tuple(tuple(p) for p in kwargs["losses"])
+        losses = kwargs["losses"]
+        if not (isinstance(losses, (list, tuple)) and all(isinstance(p, (list, tuple)) for p in losses)):
+            raise ScenarioError(f"losses = {cut(losses)}: must be (robot, time) pairs, e.g. [(0, 20.0)]")
+        kwargs["losses"] = tuple(tuple(p) for p in losses)
     if "starts" in kwargs and kwargs["starts"] is not None:
         kwargs["starts"] = tuple(tuple(p) for p in kwargs["starts"])
     try:
