@@ -63,9 +63,11 @@ def gib(size: float) -> str:
     return f"{value:.1f} GiB" if value < 1e6 else f"{value:.1e} GiB"
 
 
-def check_memory(estimate: dict[str, int]) -> None:
-    """Refuse a run whose :func:`memory_estimate` exceeds ``TROOPERS_MAX_RUN_BYTES`` (default:
-    80 % of this machine's memory), naming what takes the most."""
+def check_memory(estimate: dict[str, int], what: str = "this run",
+                 fix: str = "the map, the sensor range, the team or t_max / dt") -> None:
+    """Refuse ``what`` (a run, an environment) whose :func:`memory_estimate` exceeds
+    ``TROOPERS_MAX_RUN_BYTES`` (default: 80 % of this machine's memory), naming what takes the
+    most and what to reduce (``fix``)."""
     try:
         physical = int(0.8 * os.sysconf("SC_PAGE_SIZE") * os.sysconf("SC_PHYS_PAGES"))
     except (ValueError, OSError, AttributeError):  # no such figure on this system: no default limit
@@ -74,9 +76,8 @@ def check_memory(estimate: dict[str, int]) -> None:
     total = sum(estimate.values())
     if total > limit:
         worst = max(estimate, key=estimate.__getitem__)
-        raise ScenarioError(f"this run would need about {gib(total)} ({worst}: {gib(estimate[worst])}), "
-                            f"more than the {gib(limit)} allowed; reduce the map, the sensor range, "
-                            "the team or t_max / dt (or set TROOPERS_MAX_RUN_BYTES)")
+        raise ScenarioError(f"{what} would need about {gib(total)} ({worst}: {gib(estimate[worst])}), "
+                            f"more than the {gib(limit)} allowed; reduce {fix} (or set TROOPERS_MAX_RUN_BYTES)")
 
 
 class Simulation(TeamLoop):

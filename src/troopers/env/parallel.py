@@ -11,7 +11,6 @@ reward.
 from __future__ import annotations
 
 import math
-import os
 import warnings
 from typing import Any
 
@@ -19,10 +18,8 @@ import numpy as np
 from gymnasium import spaces
 from pettingzoo import ParallelEnv
 
-from .._limits import env_limit
-from ..errors import ScenarioError
 from ..scenario import build_simulation
-from ..sim import Simulation, memory_estimate
+from ..sim import Simulation, check_memory, memory_estimate
 from .config import EnvConfig
 from .drive import CommandRelay, candidate_targets, frontier_path, velocity_force
 from ..belief import union_known
@@ -58,17 +55,7 @@ def check_env_memory(config: EnvConfig, sim: Simulation) -> None:
     ``TROOPERS_MAX_RUN_BYTES`` (default: 80 % of this machine's memory), before allocating them."""
     estimate = {**memory_estimate(sim.grid.shape, sim.n_robots, sim.sensor_cells, sim.max_steps),
                 **env_memory_estimate(config, sim)}
-    try:
-        physical = int(0.8 * os.sysconf("SC_PAGE_SIZE") * os.sysconf("SC_PHYS_PAGES"))
-    except (ValueError, OSError, AttributeError):  # no such figure on this system: no default limit
-        physical = 1 << 62
-    limit = env_limit("TROOPERS_MAX_RUN_BYTES", physical)
-    total = sum(estimate.values())
-    if total > limit:
-        worst = max(estimate, key=estimate.__getitem__)
-        raise ScenarioError(f"this environment would need about {total / 2**30:.1f} GiB ({worst}: "
-                            f"{estimate[worst] / 2**30:.1f} GiB), more than the {limit / 2**30:.1f} GiB allowed; "
-                            "reduce crop, the team, the map or t_max / dt (or set TROOPERS_MAX_RUN_BYTES)")
+    check_memory(estimate, "this environment", "crop, the team, the map or t_max / dt")
 
 
 class TroopersParallelEnv(ParallelEnv):
