@@ -15,7 +15,6 @@ import json
 import math
 import os
 import tomllib
-import zipfile
 from pathlib import Path
 
 import numpy as np
