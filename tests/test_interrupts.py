@@ -45,20 +45,22 @@ def test_ctrl_c_in_a_run_exits_130_and_writes_nothing(tmp_path, monkeypatch, cap
     assert not out.exists() and leftovers(tmp_path) == []
 
 
-def test_sigterm_exits_143_and_leaves_no_temporary_folder(tmp_path):
+@pytest.mark.parametrize("sent, code, word", [(signal.SIGTERM, 143, "terminated"), (signal.SIGINT, 130, "interrupted")])
+def test_a_real_signal_exits_with_its_code_and_leaves_no_temporary_folder(tmp_path, sent, code, word):
+    """SIGTERM or Ctrl-C sent to a run busy in its kernels (most of its time is spent in them)."""
     out = tmp_path / "run"
     proc = subprocess.Popen([sys.executable, "-m", "troopers.cli", "run", "--map", "gen:rooms:1", "--strategy", "field",
-                             "--robots", "4", "--t-max", "100000", "--stall-time", "100000", "--out", str(out),
+                             "--robots", "6", "--t-max", "100000", "--stall-time", "100000", "--out", str(out),
                              "--quiet", "--no-figures"], stderr=subprocess.PIPE, text=True)
     lock = tmp_path / ".run.troopers-lock"
     deadline = time.monotonic() + 240
     while not lock.exists() and proc.poll() is None and time.monotonic() < deadline:
         time.sleep(0.05)  # the lock is taken once the command runs, signal handler installed
-    time.sleep(2.0)
-    proc.send_signal(signal.SIGTERM)
+    time.sleep(1.5)
+    proc.send_signal(sent)
     _, err = proc.communicate(timeout=120)
-    assert proc.returncode == 143, err
-    assert err.strip() == "terminated; nothing written"
+    assert proc.returncode == code, err
+    assert err.strip() == f"{word}; nothing written"
     assert not out.exists() and leftovers(tmp_path) == []
 
 
@@ -89,24 +91,6 @@ def test_a_signal_inside_a_compiled_kernel_exits_with_its_code_and_one_line(tmp_
     out = tmp_path / "run"
     assert main([*command, "--out", str(out)]) == code
     assert capsys.readouterr().err.strip() == f"{word}; nothing written"
-    assert not out.exists() and leftovers(tmp_path) == []
-
-
-def test_ctrl_c_during_a_real_run_exits_130_with_one_line(tmp_path):
-    """A real SIGINT, sent to a run busy in its kernels (most of its time is spent in them)."""
-    out = tmp_path / "run"
-    proc = subprocess.Popen([sys.executable, "-m", "troopers.cli", "run", "--map", "gen:rooms:1", "--strategy", "field",
-                             "--robots", "6", "--t-max", "100000", "--stall-time", "100000", "--out", str(out),
-                             "--quiet", "--no-figures"], stderr=subprocess.PIPE, text=True)
-    lock = tmp_path / ".run.troopers-lock"
-    deadline = time.monotonic() + 240
-    while not lock.exists() and proc.poll() is None and time.monotonic() < deadline:
-        time.sleep(0.05)
-    time.sleep(1.5)
-    proc.send_signal(signal.SIGINT)
-    _, err = proc.communicate(timeout=120)
-    assert proc.returncode == 130, err
-    assert err.strip() == "interrupted; nothing written"
     assert not out.exists() and leftovers(tmp_path) == []
 
 

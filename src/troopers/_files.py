@@ -11,7 +11,7 @@ from typing import Iterable, Iterator
 
 from .errors import ScenarioError
 
-__all__ = ["atomic_write_text", "atomic_write_bytes", "usual_mode", "output_lock"]
+__all__ = ["atomic_write_text", "atomic_write_bytes", "usual_mode", "output_lock", "missing_folders", "remove_empty"]
 
 
 _UMASK = os.umask(0o022)  # read once, at import: os.umask can only be read by setting it
@@ -53,12 +53,12 @@ def output_lock(out: str | Path) -> Iterator[None]:
     releases it if the process dies."""
     out = Path(out).resolve()
     path = out.parent / f".{out.name}.troopers-lock"
-    made = [folder for folder in (out.parent, *out.parent.parents) if not folder.exists()]  # deepest first
+    made = missing_folders(out.parent)
     try:
         out.parent.mkdir(parents=True, exist_ok=True)
         fh = open(path, "a+", encoding="utf-8")
     except OSError as exc:
-        _remove_empty(made)
+        remove_empty(made)
         raise ScenarioError(f"cannot write to {out}: {exc.strerror or exc}") from None
     try:
         fcntl.flock(fh, fcntl.LOCK_EX | fcntl.LOCK_NB)
@@ -77,10 +77,15 @@ def output_lock(out: str | Path) -> Iterator[None]:
     finally:
         path.unlink(missing_ok=True)
         fh.close()
-        _remove_empty(made)
+        remove_empty(made)
 
 
-def _remove_empty(folders: list[Path]) -> None:
+def missing_folders(folder: Path) -> list[Path]:
+    """``folder`` and its ancestors that do not exist yet, the deepest first: what making it makes."""
+    return [f for f in (folder, *folder.parents) if not f.exists()]
+
+
+def remove_empty(folders: list[Path]) -> None:
     """Remove ``folders`` (deepest first) that this process made, up to the first one that is not
     empty: a refused or failed command leaves no empty folder behind."""
     for folder in folders:

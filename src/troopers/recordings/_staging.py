@@ -16,10 +16,10 @@ import weakref
 from pathlib import Path
 from typing import IO, NoReturn
 
-from .._files import usual_mode
+from .._files import missing_folders, remove_empty, usual_mode
 from ..errors import ScenarioError
 
-__all__ = ["StagedFile", "check_target", "write_error"]
+__all__ = ["StagedFile", "StagedSink", "check_target", "write_error"]
 
 
 def write_error(target: Path, exc: OSError | str) -> ScenarioError:
@@ -62,11 +62,7 @@ def _remove(fh: IO[bytes] | None, temp: str, made: list[Path]) -> None:
             fh.close()
         except OSError:
             pass
-    for folder in made:  # the deepest first
-        try:
-            folder.rmdir()
-        except OSError:
-            break
+    remove_empty(made)
 
 
 class StagedFile:
@@ -82,11 +78,7 @@ class StagedFile:
 
     def __init__(self, target: str | Path, open_file: bool = True) -> None:
         self.target = check_target(target)
-        made: list[Path] = []  # the folders this recording makes, the deepest first
-        folder = self.target.parent
-        while not folder.exists() and folder != folder.parent:
-            made.append(folder)
-            folder = folder.parent
+        made = missing_folders(self.target.parent)  # those this recording makes
         try:
             self.target.parent.mkdir(parents=True, exist_ok=True)
             fd, temp = tempfile.mkstemp(prefix=f".{self.target.name}.", suffix=".tmp", dir=self.target.parent)
@@ -159,3 +151,22 @@ class StagedFile:
     def discard(self) -> None:
         """Remove the temporary file (and the folders made for it, if empty); the target is left as it was."""
         self._cleanup()
+
+
+class StagedSink:
+    """What a sink writing a :class:`StagedFile` (its ``_file``) gives :class:`~troopers.recordings.RunRecorder`."""
+
+    _file: StagedFile
+
+    @property
+    def temp(self) -> Path:
+        """The temporary file written until :meth:`commit`."""
+        return self._file.temp
+
+    def commit(self) -> Path:
+        """Rename the finished file (after ``close``) over the target; returns the target."""
+        return self._file.commit()
+
+    def discard(self) -> None:
+        """Remove the temporary file, finished or not; a file at the target is left as it was."""
+        self._file.discard()

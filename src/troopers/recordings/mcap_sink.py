@@ -15,7 +15,7 @@ from typing import Any
 import numpy as np
 
 from ._ros2 import SCHEMAS, encode
-from ._staging import StagedFile
+from ._staging import StagedFile, StagedSink
 from .recorder import Meta
 
 __all__ = ["McapSink", "TOPICS", "FRAME"]
@@ -52,7 +52,7 @@ def _missing(extra: str) -> Exception:
                              f"pip install 'troopers[{extra}]'")
 
 
-class McapSink:
+class McapSink(StagedSink):
     """Writes a run to an MCAP file (``ros2`` profile, zstd-compressed chunks by default).
 
     Parameters
@@ -165,15 +165,3 @@ class McapSink:
         self._w.finish()
         self._file.close()
 
-    @property
-    def temp(self) -> Path:
-        """The temporary file written until :meth:`commit`."""
-        return self._file.temp
-
-    def commit(self) -> Path:
-        """Rename the finished file (after :meth:`close`) over :attr:`path`; returns the path."""
-        return self._file.commit()
-
-    def discard(self) -> None:
-        """Remove the temporary file, finished or not; a file at :attr:`path` is left as it was."""
-        self._file.discard()

@@ -21,7 +21,7 @@ import numpy as np
 
 from ..errors import cut_text
 from ._ros2 import to_ros_cells
-from ._staging import StagedFile, write_error
+from ._staging import StagedFile, StagedSink, write_error
 
 #: Seconds without the file growing after which a flush of the recording counts as failed.
 STALLED_WRITER_S = 5.0
@@ -49,7 +49,7 @@ _TROOPER = (38, 89, 217, 255)
 _LOST = (128, 128, 128, 160)
 
 
-class RerunSink:
+class RerunSink(StagedSink):
     """Writes a run to a Rerun ``.rrd`` file.
 
     Parameters
@@ -224,15 +224,6 @@ class RerunSink:
             still = still + 1.0 if now == size else 0.0
             size = now
         return False
-
-    @property
-    def temp(self) -> Path:
-        """The temporary file rerun writes until :meth:`commit`."""
-        return self._file.temp
-
-    def commit(self) -> Path:
-        """Rename the finished file (after :meth:`close`) over :attr:`path`; returns the path."""
-        return self._file.commit()
 
     def discard(self) -> None:
         """Stop writing and remove the temporary file; a file at :attr:`path` is left as it was."""
