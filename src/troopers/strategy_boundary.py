@@ -12,6 +12,7 @@ strategy's own exception, or an action that fails a check, becomes one
 from __future__ import annotations
 
 import inspect
+import math
 import numbers
 from typing import Any, Callable
 
@@ -63,14 +64,14 @@ def check_action(action: Any, kind: type, strategy: Any, n: int, dims: int, wher
     if force is not None:
         if not (isinstance(force, np.ndarray) and force.shape == (n, dims) and force.dtype.kind in "fiu"):
             fail(f"force must be a float array of shape ({n}, {dims}) [m/s^2] or None, got {_describe(force)}")
-        if not np.isfinite(force).all():
+        if not math.isfinite(force.sum()) and not np.isfinite(force).all():  # (the sum: the quick test)
             bad = int(np.flatnonzero(~np.isfinite(force).all(axis=1))[0])
             fail(f"force holds a NaN or an infinite value (robot {bad})")
     roles = action.roles
     if roles is not None:
         if not (isinstance(roles, np.ndarray) and roles.shape == (n,) and roles.dtype.kind in "iub"):
             fail(f"roles must be an integer array of shape ({n},) or None, got {_describe(roles)}")
-        if ((roles != 0) & (roles != 1)).any():
+        if roles.dtype.kind != "b" and np.count_nonzero(roles.view(f"u{roles.itemsize}") > 1):  # (negatives too)
             fail(f"roles must be 0 (trooper) or 1 (leader), got {cut(np.unique(roles).tolist())}")
     for name in ("face_yaw", "face_pitch"):
         angles = getattr(action, name, None)
@@ -79,7 +80,7 @@ def check_action(action: Any, kind: type, strategy: Any, n: int, dims: int, wher
                 fail(f"{name} must be a float array of shape ({n},) [rad] or None, got {_describe(angles)}")
             if np.isinf(angles).any():
                 fail(f"{name} holds an infinite value (NaN means: the direction of flight)")
-    if not (isinstance(action.damping, numbers.Real) and np.isfinite(action.damping)):
+    if not (isinstance(action.damping, numbers.Real) and math.isfinite(action.damping)):
         fail(f"damping must be a finite number [1/s], got {cut(action.damping)}")
     if not isinstance(action.guarded, (bool, np.bool_)):
         fail(f"guarded must be True or False, got {cut(action.guarded)}")
@@ -87,7 +88,8 @@ def check_action(action: Any, kind: type, strategy: Any, n: int, dims: int, wher
     if not isinstance(paths, dict):
         fail(f"paths must be a dict of robot -> way points, got {_describe(paths)}")
     for robot, path in paths.items():
-        if isinstance(robot, (bool, np.bool_)) or not isinstance(robot, numbers.Integral) or not 0 <= robot < n:
+        if type(robot) is not int and (isinstance(robot, (bool, np.bool_)) or not isinstance(robot, numbers.Integral)) \
+                or not 0 <= robot < n:
             fail(f"paths names robot {cut(robot)}; the robots are 0-{n - 1}")
         if type(path).__name__ == "Route":  # the planner service's own: checked in cells by the loop
             continue
