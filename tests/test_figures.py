@@ -162,26 +162,35 @@ def test_comparison_band_says_it_is_the_min_max_range():
 # ------------------------------------------------------------------------------------ sweeps
 def sweep_rows():
     rows = []
-    for s in ("leader", "field", "nearest"):
+    for s in ("leader", "field", "nearest", "random"):
         for n in (2, 4):
             for seed in range(3):
+                t_99 = None if (seed == 2 and s == "field") or s == "random" else 100.0 + seed
                 rows.append({"status": "ok", "map.source": "a-rather-long-map-name-of-a-store-with-many-aisles-7.yaml",
                              "map": "m", "strategy": s, "robots": n, "team.robots": n, "strategy.name": s,
-                             "t_99": None if seed == 2 and s == "field" else 100.0 + seed, "trial_id": f"{s}{n}{seed}"})
+                             "t_max": 300.0, "t_99": t_99, "trial_id": f"{s}{n}{seed}"})
     return rows, ["map.source", "team.robots", "strategy.name"]
 
 
-def test_sweep_points_are_dodged_and_count_the_runs_that_reached_99():
+def test_sweep_points_are_dodged_medians_that_count_the_runs_that_never_reached_99():
     from troopers.viz.sweeps import plot_t99_vs_team
 
     rows, keys = sweep_rows()
     fig = plot_t99_vs_team(rows, keys)
     ax = fig.axes[0]
-    xs = [tuple(bars.lines[0].get_xdata()) for bars in ax.containers]
-    assert len(xs) == 3 and len({x[0] for x in xs}) == 3  # one x per strategy at each team size
+    lines = {line.get_label(): line for line in ax.get_lines() if not line.get_label().startswith("_")}
+    assert sorted(lines) == ["field", "leader", "nearest", "random"]
+    xs = [tuple(line.get_xdata()) for line in lines.values()]
+    assert len({x[0] for x in xs}) == 4  # one x per strategy at each team size
     assert all(abs(x[0] - 2) < 1 and abs(x[1] - 4) < 1 for x in xs)  # nearer its own size than the next
+    assert list(lines["leader"].get_ydata()) == [101.0, 101.0]  # the median of 100, 101, 102
+    assert list(lines["random"].get_ydata()) == [300.0, 300.0]  # never reached: drawn at t_max, not left out
     notes = [t.get_text() for t in ax.texts]
-    assert notes.count("3/3") == 4 and notes.count("2/3") == 2
+    assert notes.count("2/3") == 2 and notes.count("0/3") == 2 and "3/3" not in notes  # only where some failed
+    bottom, top = ax.get_ylim()
+    for bars in ax.collections:  # every bar lies within [0, t_max]
+        for segment in bars.get_segments():
+            assert all(0.0 <= y <= 300.0 for _, y in segment)
     texts = [fig._suptitle.get_text(), ax.get_ylabel()]
-    assert any("95 % CI" in t for t in texts)
+    assert any("median" in t for t in texts) and any("t_max" in t for t in texts)
     assert all(len(line) <= 52 for line in ax.get_title().split("\n"))

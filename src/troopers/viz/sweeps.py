@@ -1,9 +1,11 @@
 """Figures of a sweep: ``t_99`` against team size per strategy, and explored fraction over time
 per strategy, one panel per map (or base scenario) and team size.
 
-In the ``t_99`` figure the strategies sit side by side at each team size (dodged), so their 95 %
-confidence intervals do not hide each other, and each point says over how many of its runs the
-mean was taken (the runs that reached 99 %). Figures are plain ``Figure`` objects (no pyplot).
+In the ``t_99`` figure the strategies sit side by side at each team size (dodged), so their
+bars do not hide each other; each point is the median of all runs, those that never reached 99 %
+counting as later than ``t_max`` (:func:`censored_quartiles`), so a strategy that fails often
+cannot look fast, and nothing is drawn outside ``[0, t_max]``. Figures are plain ``Figure``
+objects (no pyplot).
 """
 
 from __future__ import annotations
@@ -13,11 +15,10 @@ from typing import Any, Sequence
 
 import numpy as np
 
-from ..stats import mean_ci
 from .figures import coverage_axes
 from .style import new_figure, save_png, wrap
 
-__all__ = ["plot_t99_vs_team", "plot_sweep_coverage", "save_sweep_figures"]
+__all__ = ["plot_t99_vs_team", "plot_sweep_coverage", "save_sweep_figures", "censored_quartiles"]
 
 _PANEL_KEYS = ("scenario", "map.source")
 _NOT_LINES = {*_PANEL_KEYS, "strategy.name", "team.robots"}
@@ -78,10 +79,27 @@ def dodge(n_lines: int, sizes: Sequence[float]) -> np.ndarray:
     return (np.arange(n_lines) - (n_lines - 1) / 2) * step
 
 
+def censored_quartiles(values: Sequence[float | None]) -> tuple[float, float, float]:
+    """Lower quartile, median and upper quartile of times to reach a level, where None (the run
+    never reached it) counts as later than any time (``inf``): each is a time some run took, or
+    ``inf``. A mean over the runs that reached the level would favour a strategy that often fails.
+
+    >>> censored_quartiles([10.0, 20.0, None, 30.0])
+    (10.0, 20.0, 30.0)
+    >>> censored_quartiles([10.0, None, None])
+    (10.0, inf, inf)
+    """
+    v = np.array([np.inf if x is None else x for x in values], dtype=float)
+    q = np.percentile(v, [25, 50, 75], method="inverted_cdf")
+    return float(q[0]), float(q[1]), float(q[2])
+
+
 def plot_t99_vs_team(rows: Sequence[dict], keys: Sequence[str]) -> Any:
-    """Mean ``t_99`` over the runs that reached 99 % with its 95 % confidence interval against
-    team size, a line per strategy, dodged; beside each point ``reached/runs``. A point is
-    missing where no run reached 99 %."""
+    """Median ``t_99`` and its interquartile range against team size, a line per strategy,
+    dodged. A run that never reached 99 % counts as later than ``t_max`` (the median is then at
+    most what half the runs did; bars and points never leave ``[0, t_max]``): a median beyond
+    ``t_max`` is drawn as an open triangle on the ``t_max`` line, an upper quartile beyond it as
+    a bar up to that line. Beside each point where some run did not reach 99 %, ``reached/runs``."""
     from matplotlib.ticker import MaxNLocator
 
     groups = _grouped(rows, keys)
@@ -90,32 +108,50 @@ def plot_t99_vs_team(rows: Sequence[dict], keys: Sequence[str]) -> Any:
     fig, axes = _subplots((n + 3) // 4, min(n, 4), (4.4, 3.4))
     for ax, (panel, lines) in zip(axes.flat, groups.items()):
         all_sizes = sorted({r["robots"] for members in lines.values() for r in members})
+        everyone = [r for members in lines.values() for r in members]
+        limit = max((r.get("t_max") or 0.0 for r in everyone), default=0.0) or \
+            max((r["t_99"] for r in everyone if r["t_99"] is not None), default=1.0)  # t_max unknown: the latest
         for offset, (line, members) in zip(dodge(len(lines), all_sizes), lines.items()):
-            sizes = sorted({r["robots"] for r in members})
-            points = []
-            for k in sizes:
+            x, mid, low, high, beyond, notes = [], [], [], [], [], []
+            for k in sorted({r["robots"] for r in members}):
                 values = [r["t_99"] for r in members if r["robots"] == k]
-                m, h = mean_ci(values)
-                if m is not None:
-                    points.append((k + offset, m, h or 0.0, f"{sum(v is not None for v in values)}/{len(values)}"))
-            if points:
-                x, m, h, counts = zip(*points)
-                ax.errorbar(x, m, yerr=h, marker="o", ms=4, capsize=3, lw=1.4, color=colour[line], label=line)
-                for xi, mi, text in zip(x, m, counts):
-                    ax.annotate(text, (xi, mi), xytext=(4, 2), textcoords="offset points", fontsize=6.5,
+                q1, q2, q3 = (min(q, limit) for q in censored_quartiles(values))
+                x.append(k + offset)
+                mid.append(q2)
+                low.append(q2 - q1)
+                high.append(q3 - q2)
+                beyond.append(q2 >= limit and None in values)
+                reached = sum(v is not None for v in values)
+                notes.append(f"{reached}/{len(values)}" if reached < len(values) else "")
+            x, mid = np.array(x), np.array(mid)
+            beyond = np.array(beyond, dtype=bool)
+            bars = ax.errorbar(x, mid, yerr=[low, high], fmt="none", capsize=3, lw=1.2, color=colour[line])
+            ax.plot(x, mid, lw=1.4, color=colour[line], label=line)
+            ax.plot(x[~beyond], mid[~beyond], "o", ms=4, color=colour[line])
+            ax.plot(x[beyond], mid[beyond], "^", ms=6, mfc="white", color=colour[line])
+            bars.set_label(None)
+            for xi, mi, text in zip(x, mid, notes):
+                if text:
+                    ax.annotate(text, (xi, mi), xytext=(4, -9), textcoords="offset points", fontsize=6.5,
                                 color=colour[line])
+        if limit > 0:
+            ax.axhline(limit, color="0.4", lw=0.8, ls="--")
+            ax.annotate(f"t_max {limit:g} s", (0.0, limit), xycoords=("axes fraction", "data"), xytext=(3, 2),
+                        textcoords="offset points", ha="left", fontsize=6.5, color="0.3")
+            ax.set_ylim(0, 1.1 * limit)
+        ax.margins(x=0.15)  # room for the counts beside the outer points
         ax.set_title(wrap(panel, 52), fontsize=9)
         ax.xaxis.set_major_locator(MaxNLocator(integer=True))
-        ax.set_ylim(bottom=0)
         ax.set_xlabel("team size (robots)")
-        ax.set_ylabel("t_99 (s), mean and 95 % CI")
+        ax.set_ylabel("t_99 (s): median, quartiles")
         ax.grid(alpha=0.3)
         if ax.has_data():
             ax.legend(fontsize=7)
     for ax in axes.flat[len(groups):]:
         ax.set_visible(False)
-    _suptitle(fig, "Time to 99 % explored: mean over the runs that reached 99 % (bars: 95 % CI); "
-                   "beside each point, runs that reached 99 % / runs")
+    _suptitle(fig, "Time to 99 % explored: median and quartiles of all runs, a run that never reached 99 % "
+                   "counting as later than t_max (open triangle: the median is); beside a point, "
+                   "runs that reached 99 % / runs where some did not")
     return fig
 
 
