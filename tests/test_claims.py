@@ -76,7 +76,8 @@ def test_fig3_compares_the_field_at_the_leaders_end():
 def test_the_note_names_the_shortened_limit_only_when_timeouts_may_explain_a_part():
     timed_out = [{"termination": "timeout", "t_99": None, "explored": 0.8, "end": 40.0} for _ in range(20)]
     claim = scene_claims("paper-fig4", runs(leader=LEADER, field=timed_out), shortened_to=40.0)[0]
-    assert claim.verdict == "partly" and "20 runs of `field` hit the shortened time limit of 40 s" in claim.note
+    assert claim.verdict == "partly" and "20 of the 20 runs of `field` hit the shortened time limit of 40 s" in claim.note
+    assert "`leader`" not in claim.note  # the leader's runs completed: the note does not name them
     assert scene_claims("paper-fig4", runs(leader=LEADER, field=SLOW), shortened_to=100.0)[0].note == ""
 
 
@@ -88,3 +89,12 @@ def test_baselines_are_paired_against_the_leader():
     assert t99_or_limit(run("field", 0, **STUCK[0])[0]) == 300.0  # never at 99 %: the time limit
     with pytest.raises(ValueError, match="same seeds"):
         baseline_rows({"leader": [run("leader", 0)], "nearest": [run("nearest", 1)]})
+
+
+def test_effect_sizes_are_given_from_five_pairs_on():
+    from troopers.stats import paired_difference
+
+    two = paired_difference([10.0, 12.0], [14.0, 15.1]).text(" s")
+    five = paired_difference([10.0, 12.0, 11.0, 13.0, 12.5], [14.0, 15.0, 16.0, 15.5, 17.0]).text(" s")
+    assert "d_z" not in two and "n = 2" in two
+    assert "d_z = " in five and "n = 5" in five

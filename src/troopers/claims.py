@@ -186,12 +186,13 @@ def scene_claims(scene: str, runs: Runs, shortened_to: float | None = None) -> l
 def _limit_note(runs: Runs, parts: tuple[Part, ...], shortened_to: float | None) -> str:
     if shortened_to is None:
         return ""
-    involved = {x for p in parts if p.holds is not True for x in p.strategies}
-    timeouts = sum(s["termination"] == "timeout" for x in sorted(involved) for s, _, _ in runs[x])
-    if not timeouts:
+    involved = sorted({x for p in parts if p.holds is not True for x in p.strategies})
+    hit = {x: sum(s["termination"] == "timeout" for s, _, _ in runs[x]) for x in involved}
+    named = [f"{k} of the {len(runs[x])} runs of `{x}`" for x, k in hit.items() if k]  # only those that hit it
+    if not named:
         return ""
-    return (f"{timeouts} run{'s' if timeouts > 1 else ''} of {', '.join(f'`{x}`' for x in sorted(involved))} "
-            f"hit the shortened time limit of {shortened_to:g} s: the parts that did not hold may be due to it.")
+    return (f"{' and '.join(named)} hit the shortened time limit of {shortened_to:g} s: the parts that did not "
+            "hold may be due to it.")
 
 
 def baseline_rows(runs: Runs, reference: str = "leader") -> list[dict]:

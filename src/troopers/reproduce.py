@@ -37,7 +37,7 @@ from .errors import ScenarioError
 from .metrics import Result
 from .policies import make_policy
 from .scenario import SCENARIOS_DIR, Scenario, load_scenario, run_scenario
-from .stats import mean_ci
+from .stats import EFFECT_MIN_N, mean_ci
 
 __all__ = ["SCENES", "STRATEGIES", "Scene", "reproduce", "write_report", "explored_at"]
 
@@ -163,7 +163,8 @@ def _curve_line(scene: Scene) -> str:
         runs = [s for s, _, _ in scene.runs(strategy)]
         at = explored_at(scene.comparison.curves[strategy], times)
         parts.append(f"`{strategy}`: " + ", ".join(f"{100 * f:.1f} % at {t:g} s" for t, f in zip(times, at))
-                     + f"; stall time per run {_ci([r['stall_time_total'] for r in runs])}")
+                     + f"; stall time per run, summed over its {scene.scenario.robots} robots, "
+                       f"{_ci([r['stall_time_total'] for r in runs])}")
     return "Mean explored fraction over the seeds: " + ". ".join(parts) + "."
 
 
@@ -180,7 +181,7 @@ def _baselines(scene: Scene) -> tuple[list[str], list[str]]:
                         f"{r['t99_diff'].text(' s')}.")
     lines.append("")
     lines.append("t_99 of a run that never reached 99 % counts as its time limit; d_z is the mean difference over "
-                 "the standard deviation of the differences.")
+                 f"the standard deviation of the differences (given from {EFFECT_MIN_N} seeds on).")
     return lines, wins
 
 
@@ -211,15 +212,24 @@ def _map_figure(scene: Scene, path: Path, same_time: bool) -> Any:
         cut = same_time and result.termination == "timeout" and strategy != "leader"
         plot_map(result, ax=ax, legend=None, state=state if cut else None)
         ax.set_title(f"({letter}) {CAPTIONS.get(strategy, strategy)}\n" + ax.get_title(), fontsize=8)
-    if same_time:
-        fig.suptitle(f"Every run shown at t = {lead.sim_time:g} s, when the leader's run "
-                     f"{'completed' if lead.termination == 'complete' else 'ended'}", fontsize=9)
+    title = (f"Every run shown at t = {lead.sim_time:g} s, when the leader's run "
+             f"{'completed' if lead.termination == 'complete' else 'ended'}") if same_time else ""
+    if scene.shortened_to is not None:
+        title = "; ".join(filter(None, [title, _cut_note(scene).removeprefix("; ")]))
+    if title:
+        fig.suptitle(title, fontsize=9)
     classes = np.unique(np.concatenate([np.unique(belief_classes(r.belief, r.grid.occupied)) for r in results]))
     handles = list({h.get_label(): h for r in results for h in map_handles(r, classes)}.values())
     fig.legend(handles=handles, loc="upper left", bbox_to_anchor=(1 - side / size[0], 0.97), fontsize=7,
                frameon=False)
     save_png(fig, path)
     return fig
+
+
+def _cut_note(scene: Scene) -> str:
+    """What a figure's title adds when its runs' time limit was shortened."""
+    cut = scene.shortened_to
+    return "" if cut is None else f"; time limit shortened to {cut:g} s (the scenario's: {scene.file_t_max:g} s)"
 
 
 def _coverage_figure(scene: Scene, path: Path, title: str) -> None:
@@ -258,8 +268,10 @@ def write_report(scenes: list[Scene], out_dir: Path, seeds: int, wall_s: float) 
     n = f"{seeds} seed{'s' if seeds > 1 else ''}"
     for name, same_time in (("paper-fig2", False), ("paper-fig3", True), ("paper-fig4", False), ("paper-fig6", False)):
         _map_figure(by[name], out_dir / f"fig{SCENES[name][1][0]}.png", same_time)
-    _coverage_figure(by["paper-fig4"], out_dir / "fig5.png", f"Fig. 5 (scene of fig. 4): explored over time, mean and min-max range of {n}")
-    _coverage_figure(by["paper-fig6"], out_dir / "fig7.png", f"Fig. 7 (scene of fig. 6): explored over time, mean and min-max range of {n}")
+    _coverage_figure(by["paper-fig4"], out_dir / "fig5.png", f"Fig. 5 (scene of fig. 4): explored over time, mean and "
+                     f"min-max range of {n}{_cut_note(by['paper-fig4'])}")
+    _coverage_figure(by["paper-fig6"], out_dir / "fig7.png", f"Fig. 7 (scene of fig. 6): explored over time, mean and "
+                     f"min-max range of {n}{_cut_note(by['paper-fig6'])}")
     written = [out_dir / f"fig{k}.png" for k in range(2, 8)]
 
     lines = ["# Reproducing Renzaglia & Martinelli (SSRR 2010), figures 2-7", "",

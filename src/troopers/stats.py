@@ -49,6 +49,10 @@ def mean_ci(values: Iterable[float | None]) -> tuple[float | None, float | None]
     return float(v.mean()), float(half)
 
 
+#: The fewest pairs whose effect size (d_z) is reported.
+EFFECT_MIN_N = 5
+
+
 @dataclass(frozen=True)
 class Paired:
     """The mean of per-seed differences ``a - b`` with its 95 % Student-t interval.
@@ -69,7 +73,9 @@ class Paired:
         return 1 if self.low > 0 else (-1 if self.high < 0 else 0)
 
     def text(self, unit: str = "", scale: float = 1.0) -> str:
-        e = "" if self.effect is None else f", d_z = {self.effect:.2f}"
+        """The difference, its interval, the effect size (from :data:`EFFECT_MIN_N` pairs on: with
+        fewer, the spread it is scaled by is no estimate) and ``n``."""
+        e = "" if self.effect is None or self.n < EFFECT_MIN_N else f", d_z = {self.effect:.2f}"
         return (f"{scale * self.mean:+.1f}{unit} [95 % CI {scale * self.low:+.1f}, {scale * self.high:+.1f}]"
                 f"{e}, n = {self.n}")
 
