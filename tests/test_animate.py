@@ -266,3 +266,22 @@ def test_the_map_figure_of_a_large_map_is_drawn_in_blocks(monkeypatch):
     assert image.get_extent() == pytest.approx((0.0, 46 * 0.25, 0.0, 24 * 0.25))
     assert ax.get_xlim() == pytest.approx((0.0, 230 * 0.05))
     plt.close(fig)
+
+
+def test_segments_driven_as_leader_and_as_trooper_are_drawn_apart_as_in_the_map(run):
+    """The GIF's trajectories: a thick solid line where a robot led, a thin dashed one where it
+    followed the field (map.png's styles), together exactly the robot's path so far."""
+    result, snaps = run
+    canvas = FrameCanvas(result)
+    step = snaps.steps[-1]
+    canvas.draw(step, result.belief)
+    led = np.asarray(result.roles)[1:] == 1
+    assert led.any() and (~led).any()  # the run has both
+    for i, (lead, troop) in enumerate(canvas._paths):
+        assert lead.get_linewidth() > troop.get_linewidth() and troop.get_linestyle() != lead.get_linestyle()
+        end = min(step, len(result.t) - 1) if canvas._lost[i] < 0 or canvas._lost[i] > step else canvas._lost[i]
+        segments = led[:end, i]
+        drawn = sum(int(np.isnan(np.asarray(line.get_xdata(), dtype=float)).sum()) for line in (lead, troop))
+        changes = int(np.count_nonzero(np.diff(segments.astype(int)))) + 1 if end > 0 else 0
+        assert drawn == changes  # one NaN-terminated piece per run of equal roles
+    assert {"driven as leader", "driven as trooper"} <= legend_labels(canvas)

@@ -28,7 +28,8 @@ import numpy as np
 
 from .._files import atomic_write_bytes, usual_mode
 from ..team import radio_links
-from .figures import belief_classes, block_classes, coverage_axes, lost_steps
+from .figures import (FILLED, LEADER_STYLE, PLAIN_STYLE, TROOPER_STYLE, _runs, belief_classes, block_classes,
+                      coverage_axes, lost_steps)
 from .style import (MAP_LUT, layer_handles, line_handle, marker_handle, range_text, robot_colours)
 
 if TYPE_CHECKING:
@@ -174,7 +175,11 @@ class FrameCanvas:
         ax.set_aspect("equal")
         ax.set_xlim(x0, x1)
         ax.set_ylim(y0, y1)
-        self._paths = [ax.plot([], [], color=c, lw=1.0, alpha=0.85, zorder=2)[0] for c in colours]
+        # a robot's segments driven as a leader and as a trooper, styled as in map.png
+        self._led = np.asarray(result.roles)[1:] == 1  # a step's role is the one it was driven with
+        styles = (LEADER_STYLE, TROOPER_STYLE) if self._led.any() else (PLAIN_STYLE,)
+        self._paths = [[ax.plot([], [], color=c, alpha=0.85, zorder=2, **style)[0] for style in styles]
+                       for c in colours]
         # a disc is clipped to the map's axes, so a robot near the edge draws nothing past them
         self._discs = [ax.add_patch(Circle((0, 0), s["sensor_range"], fill=False, lw=0.8, ec=c, alpha=0.45,
                                            zorder=2, clip_on=True)) for c in colours]
@@ -196,11 +201,12 @@ class FrameCanvas:
         self._explored = fig.text(0.71, 0.83, "", fontsize=11, family="monospace")
         self._teams = fig.text(0.71, 0.815, "", fontsize=8.5, va="top", family="monospace")
         handles = [*layer_handles(),
-                   line_handle("trajectory (robot's colour)", lw=1.0),
+                   *([line_handle("driven as leader", **LEADER_STYLE), line_handle("driven as trooper", **TROOPER_STYLE)]
+                     if self._led.any() else [line_handle("trajectory (robot's colour)", **PLAIN_STYLE)]),
                    marker_handle("o", "start", "black", 4),
-                   marker_handle("o", "trooper (id beside it)", "white", 7),
-                   marker_handle("*", "leader", "white", 13),
-                   marker_handle("X", "lost", "white", 8),
+                   marker_handle("o", "trooper (id beside it)", FILLED, 7),
+                   marker_handle("*", "leader", FILLED, 13),
+                   marker_handle("X", "lost", FILLED, 8),
                    line_handle("planned path", lw=1.4, ls=(0, (1.0, 1.5))),
                    marker_handle("D", "target of the path", "none", 6, "0.25"),
                    marker_handle("o", f"sensor range ({s['sensor_range']:g} m)", "none", 11, "0.4")]
@@ -213,7 +219,7 @@ class FrameCanvas:
         t_end = max(float(result.t[-1]), 1e-9)
         cov.plot(result.t, 100 * result.explored, color="0.8", lw=1.0, label="whole run")
         self._curve = cov.plot([], [], color="black", lw=1.5, label="so far")[0]
-        self._now = cov.plot([], [], "o", color="black", ms=3.5)[0]
+        self._now = cov.plot([], [], "o", color="black", ms=3.5, clip_on=False)[0]  # (whole at the run's end)
         coverage_axes(cov)
         cov.legend(loc="lower right", fontsize=6.5, frameon=False, handlelength=1.2)
         cov.set_xlim(0, t_end)
@@ -222,7 +228,8 @@ class FrameCanvas:
         cov.yaxis.label.set_fontsize(8)
 
         # blitting: draw the static parts once, then only what changes from frame to frame
-        self._dynamic = [self._image, *ax.spines.values(), starts, *self._paths, *self._discs, self._links,
+        self._dynamic = [self._image, *ax.spines.values(), starts, *(ln for lines in self._paths for ln in lines),
+                         *self._discs, self._links,
                          self._plans, self._targets, self._lost_marks, self._troopers, self._leaders, *self._ids,
                          self._clock, self._explored, self._teams, self._curve, self._now]
         for a in self._dynamic:
@@ -247,9 +254,14 @@ class FrameCanvas:
         teams = np.where(lost, -1, r.teams[step]) if getattr(r, "teams", None) is not None else np.where(lost, -1, 0)
         r0, r1, c0, c1 = self._window
         self._image.set_data(MAP_LUT[self._map.update(known[r0:r1, c0:c1])])
-        for i, (line, disc, label) in enumerate(zip(self._paths, self._discs, self._ids)):
+        for i, (lines, disc, label) in enumerate(zip(self._paths, self._discs, self._ids)):
             end = self._lost[i] if lost[i] else step
-            line.set_data(r.trajectories[: end + 1, i, 0], r.trajectories[: end + 1, i, 1])
+            points = r.trajectories[: end + 1, i, :2]
+            if len(lines) == 1:
+                lines[0].set_data(points[:, 0], points[:, 1])
+            else:
+                for line, driven in zip(lines, (self._led[:end, i], ~self._led[:end, i])):
+                    line.set_data(*_runs(points, driven).T)
             disc.center = (xy[i, 0], xy[i, 1])
             disc.set_visible(not lost[i])
             label.set_position((xy[i, 0] + self._id_offset, xy[i, 1] + self._id_offset))

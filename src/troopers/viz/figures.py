@@ -34,6 +34,8 @@ ROBOT_ENTRIES = 10  # a legend names each robot's colour up to this many robots
 LEADER_STYLE = {"lw": 2.0, "ls": "-", "solid_capstyle": "round"}
 TROOPER_STYLE = {"lw": 0.9, "ls": (0, (3.0, 1.6))}
 PLAIN_STYLE = {"lw": 1.0, "ls": "-"}  # a strategy without roles
+FILLED = "0.55"  # the fill of a legend's marker that the map fills with each robot's colour
+ID_OFFSET = (7, 6)  # points from a robot's final marker to its id: clear of a leader's star
 
 
 def _axes(ax: Any, size: tuple[float, float] = (6, 6)) -> Any:
@@ -158,11 +160,11 @@ def map_handles(result: "Result", classes: Sequence[int] | None = None) -> list[
     else:
         handles.append(line_handle("trajectory (no leader roles)", **PLAIN_STYLE))
     handles.append(marker_handle("o", "start", "black", 4.5))
-    handles.append(marker_handle("o", "final position", "white", 6.5))
+    handles.append(marker_handle("o", "final position", FILLED, 6.5))  # (filled with the robot's colour)
     if (np.asarray(result.roles)[-1] == 1).any():
-        handles.append(marker_handle("*", "leader at the end", "white", 11))
+        handles.append(marker_handle("*", "leader at the end", FILLED, 11))
     if (lost_steps(result) >= 0).any():
-        handles.append(marker_handle("X", "lost here", "white", 8))
+        handles.append(marker_handle("X", "lost here", FILLED, 8))
     if n <= ROBOT_ENTRIES:
         handles += [line_handle(f"robot {i}", c, lw=3) for i, c in enumerate(robot_colours(n))]
     return handles
@@ -210,7 +212,7 @@ def plot_trajectories(result: "Result", ax: Any = None) -> list[Any]:
                                       c=[colours[i] for i in np.flatnonzero(mask)], edgecolors="black",
                                       linewidths=0.7))
     for i in range(n):
-        artists.append(ax.annotate(str(i), final[i, :2], xytext=(4, 4), textcoords="offset points", fontsize=7,
+        artists.append(ax.annotate(str(i), final[i, :2], xytext=ID_OFFSET, textcoords="offset points", fontsize=7,
                                    fontweight="bold", color=colours[i], zorder=5, gid=f"id {i}",
                                    bbox={"boxstyle": "round,pad=0.1", "fc": "white", "ec": "none", "alpha": 0.7}))
     return artists

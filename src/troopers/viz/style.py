@@ -19,7 +19,7 @@ __all__ = ["MAP_COLOURS", "MAP_LAYERS", "MAP_LABELS", "MAP_LUT", "ROBOT_COLOURS"
 #: Colours of the map layers, shared by every map figure and the animations.
 MAP_COLOURS = {
     "unexplored": (0.78, 0.78, 0.80),
-    "unexplored obstacle": (0.55, 0.55, 0.58),
+    "unexplored obstacle": (0.45, 0.45, 0.48),  # (far enough from the unexplored grey to tell apart)
     "explored free": (1.0, 1.0, 1.0),
     "obstacle": (0.05, 0.05, 0.05),
     "frontier": (1.0, 0.55, 0.0),
@@ -29,7 +29,7 @@ MAP_COLOURS = {
 MAP_LAYERS = ("unexplored", "unexplored obstacle", "explored free", "obstacle", "frontier")
 
 #: What a legend calls each layer.
-MAP_LABELS = {"unexplored": "unexplored", "unexplored obstacle": "obstacle, not yet seen",
+MAP_LABELS = {"unexplored": "unexplored", "unexplored obstacle": "obstacle, not seen",
               "explored free": "explored free", "obstacle": "obstacle, seen", "frontier": "frontier"}
 
 #: The colours of :data:`MAP_LAYERS` as ``uint8`` RGB, indexed by class.
