@@ -225,7 +225,7 @@ def _print_summary(result: Result, out: Path, console: Console) -> None:
             ("path length", f"{s['path_length_total']:g} m total"), ("overlap rate", fmt(s["overlap_rate"])),
             ("stalls", fmt(s["stalls"])), ("role changes", f"{s['role_changes']} (at most {s['leaders_max']} leaders)"),
             ("wall contacts", fmt(s["wall_contacts"])),
-            ("min clearance", "-" if s["min_clearance"] is None else f"{100 * s['min_clearance']:.0f} cm (robots in the field)"),
+            ("min clearance", "-" if s["min_clearance"] is None else f"{_short_length(s['min_clearance'])} (robots in the field)"),
             ("wall clock", f"{s['wall_clock_s']:.2f} s"), ("written to", str(out))]
     for k, v in rows:
         table.add_row(k, str(v))
@@ -320,6 +320,15 @@ def run(
         sim = build_simulation(sc)
         with output_lock(out_dir):
             _run_and_write(sim, sc, out_dir, extras, figures, quiet, as_json)
+
+
+def _short_length(metres: float) -> str:
+    """A small length in cm, or in mm below 1 cm (a clearance of 1.1 mm is no "0 cm").
+
+    >>> _short_length(0.234), _short_length(0.0011), _short_length(0.0)
+    ('23 cm', '1.1 mm', '0 mm')
+    """
+    return f"{100 * metres:.0f} cm" if metres >= 0.01 else f"{1000 * metres:.1f} mm".replace("0.0 mm", "0 mm")
 
 
 def _frame_recorder(animate: bool, html: bool) -> Any:
