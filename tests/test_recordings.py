@@ -148,7 +148,7 @@ def test_mcap_counts_and_series_match_the_run(recorded, mcap_data):
     keys = [(tuple(r), tuple(t)) for r, t in zip(result.roles.tolist(), result.teams.tolist())]
     assert len(infos) == 1 + sum(a != b for a, b in zip(keys, keys[1:]))
     assert infos[-1]["active"] == [True, True, True, False]  # robot 3 was lost at t = 5 s
-    assert all(set(i["roles"]) <= {"leader", "trooper"} for i in infos)
+    assert all(set(i["roles"]) == {"robot"} for i in infos)  # nearest gives no roles: no robot is a "trooper"
 
 
 def test_mcap_belief_grids_rebuild_the_run_beliefs(recorded, mcap_data):

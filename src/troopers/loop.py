@@ -67,6 +67,7 @@ class TeamLoop:
         self._wp_next = np.zeros(n, dtype=np.int64)
         self._wp_end = np.zeros(n, dtype=np.int64)
         self.roles = np.zeros(n, dtype=np.int64)
+        self.assigns_roles = False  # whether the strategy gives roles (leaders, troopers) at all
         self.stalled = np.zeros(n, dtype=bool)
         self._stalled_next = np.zeros(n, dtype=bool)
         self._one_team_has_frontier = np.zeros(1, dtype=bool)
@@ -177,6 +178,7 @@ class TeamLoop:
         """Record the strategy's roles of this step (``None``: a strategy without roles)."""
         if roles is None:
             return
+        self.assigns_roles = True
         roles = np.where(self.active, roles, 0)
         if self.steps == 0:  # the initial assignment is not a change
             self.roles = roles

@@ -129,6 +129,16 @@ class Sink(Protocol):
         them when present."""
 
 
+def role_names(roles, assigns_roles: bool) -> list[str]:
+    """What a recording calls each robot: ``leader`` or ``trooper``, or ``robot`` for every one
+    when the strategy gives no roles (``nearest``: nobody is a trooper there).
+
+    >>> role_names([1, 0], True), role_names([0, 0], False)
+    (['leader', 'trooper'], ['robot', 'robot'])
+    """
+    return [("leader" if r == 1 else "trooper") if assigns_roles else "robot" for r in list(roles)]
+
+
 def _due(t: float, last: float, period: float) -> bool:
     """Whether a sample sent at ``last`` is followed by one at ``t``: the first sample, then one at
     every multiple of ``period`` (so grids fall on whole seconds, whatever ``dt``)."""
@@ -306,7 +316,7 @@ class RunRecorder:
             key = (tuple(roles_all[k].tolist()), tuple(teams.tolist()))
             if key != self._last_roles:
                 self._last_roles = key
-                info = {"t": round(float(t_all[k]), 9), "roles": ["leader" if r else "trooper" for r in key[0]],
+                info = {"t": round(float(t_all[k]), 9), "roles": role_names(key[0], self._sim.assigns_roles),
                         "team": list(key[1]), "active": [tm >= 0 for tm in key[1]],
                         "leaders": [i for i, r in enumerate(key[0]) if r and key[1][i] >= 0]}
                 for s in self.sinks:

@@ -45,7 +45,7 @@ import numpy as np
 
 from ._ros2 import Cdr, encode
 from .mcap_sink import FRAME, McapSink
-from .recorder import ns
+from .recorder import ns, role_names
 
 if TYPE_CHECKING:
     from ..space.sim import SpaceResult, SpaceSimulation
@@ -168,6 +168,7 @@ class SpaceMcapRecorder:
         self._next_full = 0.0
         self._published: np.ndarray | None = None  # voxels some new cloud has carried
         self._last_roles: str | None = None
+        self._assigns_roles = True  # (until a step says: the strategy gives no roles)
         self._last_step = -1
         self._closed = self._aborted = False
 
@@ -201,7 +202,7 @@ class SpaceMcapRecorder:
                 self._sink._send(f"/mav_{i}/pose", "geometry_msgs/msg/PoseStamped", stamp,
                                  _pose_stamped(stamp, float(p[0]), float(p[1]), float(p[2]), qi))
             self._sink._send("/coverage", "std_msgs/msg/Float64", stamp, encode.float64(explored))
-            info = json.dumps({"roles": ["leader" if r == 1 else "trooper" for r in np.asarray(roles).tolist()],
+            info = json.dumps({"roles": role_names(np.asarray(roles).tolist(), self._assigns_roles),
                                "teams": np.asarray(teams).astype(int).tolist()})
             if info != self._last_roles:
                 self._sink._send("/mavs/roles", "std_msgs/msg/String", stamp, encode.string(info))
@@ -236,6 +237,7 @@ class SpaceMcapRecorder:
             raise
 
     def _step(self, sim: "SpaceSimulation") -> None:
+        self._assigns_roles = sim.assigns_roles
         if not self._started:
             self._start(sim.world, {"strategy": sim.strategy.name, "robots": sim.n_robots,
                                     "sensor_range": sim.config.sensor_range, "sensor_fov_deg": [sim.h_fov, sim.v_fov],
