@@ -268,6 +268,7 @@ def test_sigterm_stops_a_sweeps_running_workers_and_keeps_its_finished_rows(tmp_
         raise
     assert proc.returncode == 143, err
     assert err.strip().startswith("terminated: the finished trials are in") and "Traceback" not in err
+    assert len(err.strip().splitlines()) == 1  # one line, however long (stderr is no terminal here)
     recorded = rows(out / "runs.csv")
     assert [(r["t_max"], r["status"]) for r in recorded] == [("2.0", "ok"), ("2.0", "ok")]
     assert workers and [w for w in workers if _alive(w)] == []

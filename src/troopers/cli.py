@@ -32,7 +32,7 @@ __all__ = ["app", "main"]
 
 app = typer.Typer(add_completion=False, no_args_is_help=True, pretty_exceptions_enable=False,
                   help="Multi-robot exploration of unknown environments (Renzaglia & Martinelli, SSRR 2010).")
-_err = Console(stderr=True)
+_err = Console(stderr=True, soft_wrap=True)  # one message, one line: never wrapped at the terminal width
 
 
 class _UsageError(TroopersError):
@@ -1034,7 +1034,7 @@ def main(argv: list[str] | None = None) -> int:
     except TroopersError as exc:
         return _error(str(exc))
     except _Stopped as exc:
-        _err.print(str(exc))
+        _err.print(str(exc), markup=False, highlight=False)
         return exc.code
     except (typer.Exit, typer.Abort) as exc:
         return getattr(exc, "exit_code", _INTERRUPT_CODE)
