@@ -39,8 +39,8 @@ from typing import TYPE_CHECKING, Any
 import numpy as np
 
 from .figures import LEADER_STYLE, PLAIN_STYLE, ROBOT_ENTRIES, TROOPER_STYLE, lost_steps, map_title, plot_trajectories
-from .style import (line_handle, map_layout, marker_handle, new_figure, robot_colours, save_png,
-                    wrap)
+from .style import (line_handle, map_layout, marker_handle, new_figure, range_text, robot_colours, save_png,
+                    sensor_text, wrap)
 
 if TYPE_CHECKING:
     from ..space.sim import SpaceResult, SpaceSimulation
@@ -142,23 +142,8 @@ def _unseen_rgba(fraction: np.ndarray) -> np.ndarray:
     return rgba
 
 
-def sensor_text(fov: tuple[float, float] | list[float]) -> str:
-    """The sensor of a run for a title.
-
-    >>> sensor_text([90, 60]), sensor_text([360, 180])
-    ('cone 90 x 60 deg', 'all-round sensor')
-    """
-    h, v = fov
-    return "all-round sensor" if h >= 360 and v >= 180 else f"cone {h:g} x {v:g} deg"
-
-
 def _title(result: "SpaceResult", width: int) -> str:
-    s = result.summary
-    head = map_title(s, width=10_000).replace(" robots,", " MAVs,").replace(" robot,", " MAV,")
-    fov = s.get("sensor_fov_deg")
-    if fov:
-        head = head.replace("\n", f", {sensor_text(fov)}\n", 1)
-    return wrap(head, width)
+    return wrap(map_title(result.summary, width=10_000), width)
 
 
 def height_cmap() -> Any:
@@ -360,7 +345,7 @@ def plot_trajectories_3d(result: "SpaceResult", ax: Any = None, buildings: bool 
     -------
     list
         The artists, with a ``gid``: ``"buildings"``, ``"robot i"`` lines, ``"start"``,
-        ``"final"`` markers.
+        ``"final"`` markers, ``"id i"`` labels.
     """
     world, result = _world_of(result)
     if result is None:
@@ -388,6 +373,10 @@ def plot_trajectories_3d(result: "SpaceResult", ax: Any = None, buildings: bool 
     artists.append(ax.scatter(*traj[0].T, c="black", s=10, depthshade=False, gid="start"))
     artists.append(ax.scatter(*final.T, c=colours, s=28, edgecolors="black", linewidths=0.6, depthshade=False,
                               gid="final"))
+    lift = 0.03 * sz  # an id just above its MAV's final position
+    for i, colour in enumerate(colours):
+        artists.append(ax.text(final[i, 0], final[i, 1], final[i, 2] + lift, str(i), color=colour, fontsize=7,
+                               fontweight="bold", gid=f"id {i}"))
     ax.set_xlim(0, sx)
     ax.set_ylim(0, sy)
     ax.set_zlim(0, sz)
@@ -421,7 +410,13 @@ def save_space_figures(result: "SpaceResult", out_dir: str | Path) -> list[Path]
     plot_city_top(result, ax=fig.add_axes(rect), legend="outside")
     written = [save_png(fig, out / "map.png", dpi=120)]
     fig = new_figure((7.5, 6.5))
-    plot_trajectories_3d(result, ax=fig.add_axes((0.0, 0.02, 0.95, 0.9), projection="3d"))
+    ax3 = fig.add_axes((0.0, 0.02, 0.95, 0.9), projection="3d")
+    plot_trajectories_3d(result, ax=ax3)
+    n = result.trajectories.shape[1]
+    handles = [marker_handle("o", "start", "black", 4), marker_handle("o", "final position (id beside it)", "0.55", 6)]
+    if n <= 10:
+        handles += [line_handle(f"MAV {i}", c, lw=2) for i, c in enumerate(robot_colours(n))]
+    ax3.legend(handles=handles, loc="upper left", fontsize=6.5, frameon=False)
     written.append(save_png(fig, out / "map3d.png", dpi=120))
     fig = new_figure((6, 3.5))
     plot_coverage(result, ax=fig.add_axes((0.11, 0.14, 0.86, 0.77)))
@@ -577,9 +572,7 @@ class _SpaceCanvas:
         sx, sy, sz = world.size_m
         fig = new_figure((size[0] / dpi, size[1] / dpi), dpi=dpi)
         self._fig = fig
-        title = f"{s.get('strategy', '?')} on {s.get('map', world.name)}: {n} MAV{'s' if n != 1 else ''}"
-        if "sensor_range" in s:
-            title += f", {sensor_text(s['sensor_fov_deg'])}, range {s['sensor_range']:g} m"
+        title = f"{s.get('strategy', '?')} on {s.get('map', world.name)}: {range_text({**s, 'dimension': 3, 'robots': n})}"
         fig.suptitle(title, x=0.02, ha="left", fontsize=10, fontweight="bold")
         # the top view: as wide as 0.6 of the figure or as high as 0.84, whichever binds
         fw, fh = size

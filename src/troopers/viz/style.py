@@ -14,7 +14,7 @@ from typing import Any, Iterable
 import numpy as np
 
 __all__ = ["MAP_COLOURS", "MAP_LAYERS", "MAP_LABELS", "MAP_LUT", "ROBOT_COLOURS", "robot_colours", "layer_handles",
-           "marker_handle", "line_handle", "range_text", "map_layout", "wrap", "new_figure", "save_png"]
+           "marker_handle", "line_handle", "range_text", "sensor_text", "map_layout", "wrap", "new_figure", "save_png"]
 
 #: Colours of the map layers, shared by every map figure and the animations.
 MAP_COLOURS = {
@@ -49,6 +49,16 @@ def robot_colours(n: int) -> list[str]:
     return [ROBOT_COLOURS[i % len(ROBOT_COLOURS)] for i in range(n)]
 
 
+def sensor_text(fov: tuple[float, float] | list[float]) -> str:
+    """A 3-D sensor (horizontal and vertical field of view, degrees) for a title.
+
+    >>> sensor_text([90, 60]), sensor_text([360, 180])
+    ('cone 90 x 60 deg', 'all-round sensor')
+    """
+    h, v = fov
+    return "all-round sensor" if h >= 360 and v >= 180 else f"cone {h:g} x {v:g} deg"
+
+
 def range_text(summary: dict) -> str:
     """Team size, sensor range and communication range of a run, for a title (those recorded).
 
@@ -56,15 +66,21 @@ def range_text(summary: dict) -> str:
     '3 robots, sensor range 2 m, comm. range unlimited'
     >>> range_text({"robots": 2, "sensor_range": 2.0, "sensor": "cone:90", "kinematics": "unicycle"})
     '2 robots, sensor range 2 m (90 degree cone), unicycle'
+    >>> range_text({"dimension": 3, "robots": 6, "sensor_range": 10.0, "sensor_fov_deg": [90.0, 60.0]})
+    '6 MAVs, sensor range 10 m, cone 90 x 60 deg'
     """
     parts = []
+    space = summary.get("dimension") == 3
     if "robots" in summary:
         n = summary["robots"]
-        parts.append(f"{n} robot{'s' if n != 1 else ''}")
+        parts.append(f"{n} {'MAV' if space else 'robot'}{'s' if n != 1 else ''}")
     if "sensor_range" in summary:
-        cone = summary.get("sensor", "omni")  # a planar cone (a 3-D run's title says its own)
-        parts.append(f"sensor range {summary['sensor_range']:g} m"
-                     + ("" if cone == "omni" else f" ({cone.replace('cone:', '')} degree cone)"))
+        if space:
+            cone = f", {sensor_text(summary.get('sensor_fov_deg', (360.0, 180.0)))}"
+        else:
+            sensor = summary.get("sensor", "omni")
+            cone = "" if sensor == "omni" else f" ({sensor.replace('cone:', '')} degree cone)"
+        parts.append(f"sensor range {summary['sensor_range']:g} m{cone}")
     if summary.get("kinematics", "holonomic") != "holonomic":
         parts.append(summary["kinematics"])
     if "comm_range" in summary:
