@@ -612,6 +612,8 @@ class _SpaceCanvas:
                    ncols=2, handlelength=1.4, columnspacing=1.0, labelspacing=0.3)
         self._inset = None
         if inset:
+            from matplotlib.ticker import MaxNLocator
+
             ins = fig.add_axes((0.67, 0.3, 0.32, 0.4), projection="3d")
             _draw_buildings(ins, world, 16, alpha=0.3)
             ins.set_xlim(0, sx)
@@ -619,6 +621,9 @@ class _SpaceCanvas:
             ins.set_zlim(0, sz)
             ins.set_box_aspect((sx, sy, sz * _z_stretch(world)))
             ins.tick_params(labelsize=5, pad=-2)
+            ins.set_zticks([0, round(sz)])  # a flat box has no room for more: they ran into one smudge
+            for axis in (ins.xaxis, ins.yaxis):
+                axis.set_major_locator(MaxNLocator(3))
             ins.view_init(elev=30, azim=-60)
             self._inset_lines = [ins.plot([], [], [], color=c, lw=0.8)[0] for c in colours]
             self._inset_now = ins.scatter(*frames.pos[0].T, s=12, c=colours, depthshade=False)
