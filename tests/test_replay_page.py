@@ -211,6 +211,7 @@ def test_hover_names_a_robot_and_a_robot_can_be_followed(page, run):
     assert (page.pixels() != whole).any()
     page.js("replay.follow(null)")
     page.js("replay.highlight(null)")
+    assert (page.pixels() == whole).all()  # unfollowed: the whole map again, not the last pan
     page.page.dblclick("#map", position={"x": 2, "y": 2})
     assert (page.pixels() == whole).all()
 
