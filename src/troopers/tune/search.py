@@ -405,10 +405,17 @@ def _finish(study: Study, ostudy: Any, out: Path, executor: Executor | None, in_
         evaluation[key] = _evaluate(runs, executor, in_flight, labels) or []
 
     out.mkdir(parents=True, exist_ok=True)  # (made before with the folder's own study.db)
-    best_sc = study.scenario(best_values, (study.test or study.train).maps[0])
+    first = (study.test or study.train).maps[0]
+    best_sc = study.scenario(best_values, first)
+    on_it = [r for r in evaluation["tuned/test" if study.test else "tuned/train"] if r["map"] == first.label]
+    done = [r for r in on_it if r["status"] == "ok"]
+    measured = (f"on it the tuned parameters explored {100 * sum(r['explored_fraction'] for r in done) / len(done):.0f} % "
+                f"on average and completed {sum(r['termination'] == 'complete' for r in done)} of {len(on_it)} runs"
+                if done else "no run on it finished")
     text = scenario_toml(best_sc, header=[
         f"The best parameters of study {study.name!r} ({study.source}), trial {best.number} of {len(trials)};",
-        f"map: the first {'test' if study.test else 'training'} map. Written by `troopers tune`."])
+        f"map: the first {'test' if study.test else 'training'} map; {measured} (report.md has the rest).",
+        "Written by `troopers tune`."])
     atomic_write_text(out / "best.toml", text)
     from ..scenario import scenario_to_dict
 
