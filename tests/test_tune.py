@@ -128,6 +128,8 @@ def test_a_study_writes_best_trials_and_report(tuned, tmp_path):
     assert {"k_att", "nu"} <= dict(best.params).keys()
     assert main(["run", str(tuned / "best.toml"), "--out", str(tmp_path / "run"), "--no-figures", "--quiet"]) == 0
     assert (tmp_path / "run" / "summary.json").is_file()
+    header = [line for line in (tuned / "best.toml").read_text().splitlines() if line.startswith("#")]
+    assert any("tuned parameters explored" in line and "completed" in line for line in header)  # how it did there
 
 
 def test_report_shows_train_and_test_side_by_side(tuned):
