@@ -30,7 +30,8 @@ from .._files import atomic_write_bytes, usual_mode
 from ..team import radio_links
 from .figures import (FILLED, LEADER_STYLE, PLAIN_STYLE, TROOPER_STYLE, _runs, belief_classes, block_classes,
                       coverage_axes, lost_steps)
-from .style import (MAP_LUT, layer_handles, line_handle, marker_handle, range_text, robot_colours)
+from .style import (MAP_LUT, chars_across, layer_handles, line_handle, marker_handle, range_text, robot_colours,
+                    wrap)
 
 if TYPE_CHECKING:
     from ..metrics import Result
@@ -156,7 +157,8 @@ class FrameCanvas:
         self._comm = s.get("comm_range")
         fig = new_figure((size[0] / dpi, size[1] / dpi), dpi=dpi)
         self.canvas = fig.canvas
-        fig.suptitle(f"{s['strategy']} on {s['map']}: {range_text(s)}", x=0.02, ha="left", fontsize=11,
+        title = f"{s['strategy']} on {s['map']}: {range_text(s)}"
+        fig.suptitle(wrap(title, chars_across(fig.get_figwidth(), 11)), x=0.02, ha="left", fontsize=11,
                      fontweight="bold")
 
         ax = fig.add_axes((0.07, 0.09, 0.60, 0.83))

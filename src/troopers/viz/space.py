@@ -39,8 +39,8 @@ from typing import TYPE_CHECKING, Any
 import numpy as np
 
 from .figures import LEADER_STYLE, PLAIN_STYLE, ROBOT_ENTRIES, TROOPER_STYLE, lost_steps, map_title, plot_trajectories
-from .style import (line_handle, map_layout, marker_handle, new_figure, range_text, robot_colours, save_png,
-                    sensor_text, wrap)
+from .style import (chars_across, line_handle, map_layout, marker_handle, new_figure, range_text, robot_colours,
+                    save_png, sensor_text, wrap)
 
 if TYPE_CHECKING:
     from ..space.sim import SpaceResult, SpaceSimulation
@@ -573,7 +573,7 @@ class _SpaceCanvas:
         fig = new_figure((size[0] / dpi, size[1] / dpi), dpi=dpi)
         self._fig = fig
         title = f"{s.get('strategy', '?')} on {s.get('map', world.name)}: {range_text({**s, 'dimension': 3, 'robots': n})}"
-        fig.suptitle(title, x=0.02, ha="left", fontsize=10, fontweight="bold")
+        fig.suptitle(wrap(title, chars_across(fig.get_figwidth(), 10)), x=0.02, ha="left", fontsize=10, fontweight="bold")
         # the top view: as wide as 0.6 of the figure or as high as 0.84, whichever binds
         fw, fh = size
         w_px, h_px = 0.6 * fw, 0.84 * fh

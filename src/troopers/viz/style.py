@@ -14,7 +14,7 @@ from typing import Any, Iterable
 import numpy as np
 
 __all__ = ["MAP_COLOURS", "MAP_LAYERS", "MAP_LABELS", "MAP_LUT", "ROBOT_COLOURS", "robot_colours", "layer_handles",
-           "marker_handle", "line_handle", "range_text", "sensor_text", "map_layout", "wrap", "new_figure", "save_png"]
+           "marker_handle", "line_handle", "range_text", "sensor_text", "chars_across", "map_layout", "wrap", "new_figure", "save_png"]
 
 #: Colours of the map layers, shared by every map figure and the animations.
 MAP_COLOURS = {
@@ -96,6 +96,16 @@ def wrap(text: str, width: int = 48) -> str:
     'aaaaa\\nbbbbb'
     """
     return "\n".join(textwrap.fill(line, width) for line in text.split("\n"))
+
+
+def chars_across(width_in: float, fontsize: float, share: float = 0.95) -> int:
+    """How many characters of a ``fontsize`` (points) text fit on one line across ``share`` of a
+    figure ``width_in`` inches wide (an average glyph is about 0.6 em; bold a little wider).
+
+    >>> chars_across(9.0, 11)
+    84
+    """
+    return max(20, int(share * width_in * 72 / (0.6 * fontsize * 1.1)))
 
 
 def layer_handles(classes: Iterable[int] | None = None) -> list[Any]:
