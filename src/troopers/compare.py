@@ -10,14 +10,13 @@ from __future__ import annotations
 
 import csv
 import io
-import traceback
 from concurrent.futures import Executor, ProcessPoolExecutor
 from dataclasses import dataclass
 from typing import Any, Callable, Iterable, Sequence
 
 import numpy as np
 
-from .errors import interruption_behind
+from .errors import failed_run_text
 from .scenario import Scenario, run_scenario
 from .stats import SUMMARY_COLUMNS, markdown_table, mean_ci, summarize_runs
 from .warmup import warm_up
@@ -34,10 +33,8 @@ def _one(scenario: Scenario) -> tuple[dict, np.ndarray | None, np.ndarray | None
     try:
         r = run_scenario(scenario)
     except Exception as exc:
-        if interruption_behind(exc) is not None:  # an interrupted run is no result
-            raise
-        detail = traceback.format_exception_only(type(exc), exc)[-1].strip()
-        return {"strategy": scenario.strategy, "seed": scenario.seed, "status": "error", "error": detail}, None, None
+        return ({"strategy": scenario.strategy, "seed": scenario.seed, "status": "error", "error": failed_run_text(exc)},
+                None, None)
     return {**r.summary, "status": "ok", "error": None}, r.t, r.explored
 
 

@@ -8,7 +8,7 @@ from __future__ import annotations
 from typing import Any
 
 __all__ = ["TroopersError", "MapFormatError", "ScenarioError", "StartPositionError", "ReplayError", "StrategyError", "cut", "cut_text",
-           "interruption_behind"]
+           "interruption_behind", "failed_run_text"]
 
 
 def cut(value: Any, limit: int = 60) -> str:
@@ -62,3 +62,14 @@ def interruption_behind(exc: BaseException) -> BaseException | None:
         seen.add(id(cause))
         cause = cause.__cause__ or cause.__context__
     return None
+
+
+def failed_run_text(exc: Exception) -> str:
+    """The one line a sweep or comparison records for a run that raised ``exc``; the interrupt
+    behind it, if any, is raised instead (an interrupted run is no result)."""
+    stop = interruption_behind(exc)
+    if stop is not None:
+        raise stop from None
+    import traceback
+
+    return traceback.format_exception_only(type(exc), exc)[-1].strip()

@@ -41,7 +41,6 @@ import math
 import os
 import threading
 import time
-import traceback
 from concurrent.futures import FIRST_COMPLETED, Executor, Future, ProcessPoolExecutor, wait
 from concurrent.futures.process import BrokenProcessPool
 from contextlib import contextmanager
@@ -53,7 +52,7 @@ import numpy as np
 
 from ._files import atomic_write_text, output_lock
 from ._limits import env_limit
-from .errors import ScenarioError, TroopersError, interruption_behind
+from .errors import ScenarioError, TroopersError, failed_run_text
 from .maps import load_map
 from .scenario import Scenario, parse_scenario, read_toml, resolve_map_source, run_scenario
 from .stats import SUMMARY_COLUMNS, markdown_table, summarize_runs
@@ -279,11 +278,7 @@ def run_trial(trial: Trial) -> dict[str, Any]:
     try:
         result = run_scenario(trial.scenario)
     except Exception as exc:  # recorded, so that one bad trial does not stop the sweep
-        stop = interruption_behind(exc)
-        if stop is not None:  # an interrupted trial is no result (compiled code wraps the signal)
-            raise stop from None
-        detail = traceback.format_exception_only(type(exc), exc)[-1].strip()
-        return {"row": {**row, "status": "error", "error": detail}, "coverage": [],
+        return {"row": {**row, "status": "error", "error": failed_run_text(exc)}, "coverage": [],
                 "wall_clock_s": time.perf_counter() - start}
     s = result.summary
     t, ex = result.t, result.explored
