@@ -180,7 +180,7 @@ def test_run_animate_writes_the_animation(run_dir):
 
     steps = json.loads((run_dir / "summary.json").read_text())["steps"]
     with Image.open(run_dir / "animation.gif") as im:
-        assert im.n_frames == steps  # under the cap of 150 frames: one per step
+        assert im.n_frames == steps + 1  # under the cap of 150 frames: t = 0 and one per step
     assert (run_dir / "animation.mp4").is_file() == mp4_available()
 
 

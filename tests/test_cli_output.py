@@ -191,6 +191,6 @@ def test_animate_and_html_share_one_recording_of_the_run(tmp_path):
         Recorder.__call__ = real
     assert len(set(calls)) == 1  # one recorder, called once a step
     steps = json.loads((tmp_path / "r" / "summary.json").read_text())["steps"]
-    assert len(calls) == steps - 1 and steps > ANIMATION_FRAMES
+    assert len(calls) == steps and steps > ANIMATION_FRAMES  # t = 0 and every step but the last
     with Image.open(tmp_path / "r" / "animation.gif") as gif:
         assert gif.n_frames <= ANIMATION_FRAMES  # the animation thins the page's frames

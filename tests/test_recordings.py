@@ -137,11 +137,11 @@ def test_mcap_counts_and_series_match_the_run(recorded, mcap_data):
     assert np.allclose(xy, result.trajectories)
     yaw = np.array([[2 * np.arctan2(p.orientation.z, p.orientation.w) for p in m.poses] for _, _, m in msgs["/robots/poses"]])
     assert np.allclose(np.cos(yaw), np.cos(result.headings)) and np.allclose(np.sin(yaw), np.sin(result.headings))
-    # grids and frontier clouds: after the first step, on whole seconds, and at the end
+    # grids and frontier clouds: at t = 0 (the first scan), on whole seconds, and at the end
     grid_times = sorted({lt for topic in msgs if topic.startswith("/belief/") for lt, _, _ in msgs[topic]})
-    assert grid_times[0] == ns(SCENE.dt) and grid_times[-1] == ns(result.summary["sim_time"])
-    assert all(t % 10**9 == 0 for t in grid_times[1:-1])
-    assert len(msgs["/frontier"]) == len(grid_times) <= int(result.summary["sim_time"]) + 1
+    assert grid_times[0] == 0 and grid_times[-1] == ns(result.summary["sim_time"])
+    assert all(t % 10**9 == 0 for t in grid_times[:-1])
+    assert len(msgs["/frontier"]) == len(grid_times) <= int(result.summary["sim_time"]) + 2
     assert all(len(msgs[f"/robot_{i}/trajectory"]) == len(msgs["/robot_0/trajectory"]) for i in range(SCENE.robots))
     # roles: one JSON message per change of role, sub-team or activity
     infos = [json.loads(m.data) for _, _, m in msgs["/robots/roles"]]
@@ -256,8 +256,8 @@ def test_record_run_is_deterministic_and_thins_by_rate(tmp_path):
     steps = a.summary["steps"]
     assert len(msgs["/robots/poses"]) == len(range(0, steps + 1, 5)) + (steps % 5 != 0)
     times = [lt for lt, _, _ in msgs["/frontier"]]
-    assert times[0] == ns(scene.dt) and times[-1] == ns(a.summary["sim_time"])
-    assert all(t % (2 * 10**9) == 0 for t in times[1:-1]) and len(times) <= 3
+    assert times[0] == 0 and times[-1] == ns(a.summary["sim_time"])
+    assert all(t % (2 * 10**9) == 0 for t in times[:-1]) and len(times) <= 3
     record_run(scene, mcap=tmp_path / "b.mcap", rates=Rates(pose_every=5, grid_period=2.0))
     assert (tmp_path / "a.mcap").read_bytes() == (tmp_path / "b.mcap").read_bytes()
 

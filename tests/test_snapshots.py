@@ -60,6 +60,7 @@ def test_recorder_keeps_few_monotone_frames_that_add_up_to_the_final_map():
     snaps = rec.finish(result)
     assert 3 <= len(snaps) <= 7 and rec.every > 1
     assert snaps.steps == sorted(set(snaps.steps)) and snaps.steps[-1] == result.steps
+    assert snaps.steps[0] == 0 and len(snaps.cells[0]) > 0  # the frame of t = 0: the first scan, kept by thinning
     cells = np.concatenate(snaps.cells)
     assert len(cells) == len(np.unique(cells))  # every cell enters one delta: memory bounded by the map
     previous = None
@@ -102,3 +103,14 @@ def test_replay_needs_a_run_folder(tmp_path):
     (tmp_path / "manifest.json").write_text(json.dumps({"scenario": scenario_to_dict(SC)}))
     with pytest.raises(ReplayError, match="summary.json: not found"):
         replay_run(tmp_path)
+
+
+def test_t0_is_seen_by_callbacks_and_row_0_holds_the_first_decision():
+    """``on_step`` sees the state at t = 0; the series' first row takes the roles the strategy
+    gave at t = 0 (the leader of the paper's hierarchy, robot 0), not the empty ones before it."""
+    seen = []
+    sim = build_simulation(Scenario(map="open", robots=3, strategy="leader", t_max=3.0))
+    result = sim.run(seed=0, on_step=lambda s: seen.append((s.steps, s.roles.copy())))
+    assert seen[0][0] == 0 and not seen[0][1].any()  # before the first decision: no roles yet
+    assert [k for k, _ in seen] == list(range(result.steps))
+    assert result.roles[0].tolist() == [1, 0, 0] == result.roles[1].tolist()

@@ -196,8 +196,11 @@ class TeamLoop:
     # ------------------------------------------------------------------------------ the loop
     def run(self, seed: int = 0, on_step: Any = None) -> Any:
         """Reset with ``seed`` and step until the episode ends; returns the result.
-        ``on_step(sim)`` is called after every step."""
+        ``on_step(sim)`` is called with the state at t = 0 (``sim.steps == 0``: sensed, before
+        the strategy's first decision) and after every step."""
         self.reset(seed)
+        if on_step is not None:
+            on_step(self)
         while not self.step():
             if on_step is not None:
                 on_step(self)
@@ -206,6 +209,8 @@ class TeamLoop:
     def _end_step(self, idle: np.ndarray | None) -> bool:
         """A step's end, once the robots moved: the clock, the scan, the radio, stalls, the
         records and the termination test (``idle``: see :meth:`_check_end`); True when it ended."""
+        if self.steps == 0:  # the roles and drive the robots start with are the first decision's
+            self.series.amend_start(self)
         self.steps += 1
         self.t = self.steps * self.config.dt
         if self._sense() > 0:

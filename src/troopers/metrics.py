@@ -70,6 +70,11 @@ class Series:
         self._teams[k] = sim.labels
         self._n += 1
 
+    def amend_start(self, sim: "Simulation") -> None:
+        """Row 0 (t = 0, recorded before any decision) takes the roles and drive of the first one."""
+        self._roles[0] = sim.roles
+        self._driven[0] = sim.field_driven
+
     @property
     def t(self) -> np.ndarray:
         return self._t[: self._n]

@@ -4,7 +4,7 @@ A :class:`Recorder` is an ``on_step`` callback of :meth:`~troopers.sim.Simulatio
 at most ``max_frames`` snapshots of what the team knows (the union of the sub-teams' maps), each
 stored as the cells that became known since the previous one. Knowledge only grows (DESIGN
 section 2), so every cell enters one delta and the memory is bounded by the map size, whatever
-the length of the mission. It starts with a snapshot every step; whenever more than
+the length of the mission. It starts with a snapshot at t = 0 and after every step; whenever more than
 ``max_frames`` are kept, neighbours are merged pairwise and the interval doubles, so the frames
 stay evenly spaced in simulated time. With each snapshot it keeps the way points left to every
 robot that follows a planned path (the leaders' shortest paths to their frontier, Renzaglia &
@@ -69,6 +69,8 @@ class Snapshots:
         >>> t = s.thinned(2)
         >>> t.steps, [c.tolist() for c in t.cells]
         ([2, 4], [[0, 1], [2, 3]])
+        >>> Snapshots((1, 3), [0, 1, 2], [np.array([k]) for k in range(3)], [np.array([0], np.int8)] * 3).thinned(2).steps
+        [0, 2]
         """
         if max_frames < 2:
             raise ValueError("max_frames must be >= 2")
@@ -88,9 +90,11 @@ class Snapshots:
 
 def _merge_pairs(steps: list[int], cells: list[np.ndarray], values: list[np.ndarray],
                  paths: list[dict[int, np.ndarray]]) -> tuple[list, list, list, list]:
-    """Frames merged pairwise: each pair becomes its later frame, with the cells of both."""
-    out: tuple[list, list, list, list] = ([], [], [], [])
-    for i in range(0, len(steps), 2):
+    """Frames merged pairwise: each pair becomes its later frame, with the cells of both; the
+    frame of t = 0 (step 0) is kept as it is."""
+    first = 1 if steps and steps[0] == 0 else 0
+    out: tuple[list, list, list, list] = (steps[:first], cells[:first], values[:first], paths[:first])
+    for i in range(first, len(steps), 2):
         j = min(i + 2, len(steps))
         out[0].append(steps[j - 1])
         out[1].append(np.concatenate(cells[i:j]))
@@ -107,7 +111,8 @@ class Recorder:
     """``on_step`` callback keeping at most ``max_frames`` evenly spaced belief snapshots.
 
     ``every`` is the first interval in steps; when the length of the run is known (a replay),
-    ``ceil(steps / (max_frames - 1))`` gives ``max_frames`` frames with no merging. Call
+    ``ceil(steps / (max_frames - 2))`` gives at most ``max_frames`` frames (t = 0, every
+    ``every`` steps, the end) with no merging. Call
     :meth:`finish` with the run's result to add the final state.
 
     Examples
@@ -219,7 +224,8 @@ def replay_run(run_dir: str | Path, max_frames: int = 150,
         raise ReplayError(f"{run_dir}: a 3-D run; replaying a run folder (the replay page, `troopers animate`) works "
                           "for planar runs only so far: draw a 3-D run's animation with `troopers run --animate`")
     steps = recorded.get("steps")
-    every = -(-steps // (max_frames - 1)) if isinstance(steps, int) and steps > 0 else 1
+    # frames at t = 0, every ``every`` steps and at the end: at most max_frames with no merging
+    every = -(-steps // max(1, max_frames - 2)) if isinstance(steps, int) and steps > 0 else 1
     recorder = Recorder(max_frames, every=every)
 
     def step(sim: "Simulation") -> None:

@@ -221,7 +221,8 @@ class RunRecorder:
         if self._sim is None:
             self._start(sim)
         self._sim = sim
-        self._rows_from(sim.series)
+        if sim.steps:  # row 0 (t = 0) takes its roles from the first decision, made in the first step
+            self._rows_from(sim.series)
         self._track_teams(sim)
         t, r = sim.t, self.rates
         if _due(t, self._t_grid, r.grid_period):

@@ -237,12 +237,14 @@ class SpaceMcapRecorder:
             raise
 
     def _step(self, sim: "SpaceSimulation") -> None:
+        if sim.steps == 0:  # t = 0 is written from the series once the first decision gave its roles
+            return
         self._assigns_roles = sim.assigns_roles
         if not self._started:
             self._start(sim.world, {"strategy": sim.strategy.name, "robots": sim.n_robots,
                                     "sensor_range": sim.config.sensor_range, "sensor_fov_deg": [sim.h_fov, sim.v_fov],
                                     "seed": sim.seed})
-            # the state at t = 0 is not seen by an on_step callback: the start positions from the series
+            # the state at t = 0 from the series: its row 0 holds the roles of the first decision
             s = sim.series
             self._state(sim.world, 0, float(s.t[0]), s.pos[0] * sim.resolution, s.yaw[0], s.pitch[0], s.roles[0],
                         s.teams[0], float(s.explored[0]), None, poses=True)

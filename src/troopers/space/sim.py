@@ -119,6 +119,11 @@ class SpaceSeries:
         self._driven[k] = sim.field_driven
         self._n += 1
 
+    def amend_start(self, sim: "SpaceSimulation") -> None:
+        """Row 0 (t = 0, recorded before any decision) takes the roles and drive of the first one."""
+        self._roles[0] = sim.roles
+        self._driven[0] = sim.field_driven
+
     def __getattr__(self, name: str) -> np.ndarray:
         if "_" + name in self._NAMES:
             return self.__dict__["_" + name][: self.__dict__["_n"]]

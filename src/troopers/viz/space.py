@@ -552,6 +552,8 @@ class SpaceRecorder:
                           result.trajectories[k], result.yaw[k], result.pitch[k], result.roles[k], teams,
                           thin=False)
         assert self.frames is not None
+        if self.frames.steps[0] == 0:  # the frame of t = 0 was taken before the first decision gave the roles
+            self.frames.roles[0] = np.array(result.roles[0], dtype=np.int8)
         self.frames.summary = dict(result.summary)
         return self.frames
 
