@@ -194,3 +194,27 @@ def test_animate_and_html_share_one_recording_of_the_run(tmp_path):
     assert len(calls) == steps and steps > ANIMATION_FRAMES  # t = 0 and every step but the last
     with Image.open(tmp_path / "r" / "animation.gif") as gif:
         assert gif.n_frames <= ANIMATION_FRAMES  # the animation thins the page's frames
+
+
+def test_a_run_that_may_take_minutes_more_says_so_once(tmp_path, capsys, monkeypatch):
+    """After ``LONG_RUN_NOTE_S`` of wall clock, a run whose pace so far needs as long again to
+    reach t_max prints one note (here the threshold is 0 s: the first check is due at once)."""
+    from troopers import cli
+
+    monkeypatch.setattr(cli, "LONG_RUN_NOTE_S", 0.0)
+    assert main(RUN + ["--t-max", "30", "--out", str(tmp_path / "a")]) == 0
+    err = capsys.readouterr().err
+    assert err.count("note: a long run:") == 1 and "of 30 s simulated" in err and "--t-max" in err
+    assert main(RUN + ["--t-max", "30", "--quiet", "--out", str(tmp_path / "b")]) == 0
+    assert "long run" not in capsys.readouterr().err
+
+
+def test_the_long_run_note_projects_the_pace_to_the_limit():
+    from types import SimpleNamespace
+
+    from troopers.cli import _long_run_note
+
+    early = SimpleNamespace(t=10.0, explored_fraction=0.4)
+    assert "up to 59 min more" in _long_run_note(early, 600.0, 60.0)  # 60 s for 10 s: 590 s left take 59 min
+    late = SimpleNamespace(t=500.0, explored_fraction=0.9)
+    assert _long_run_note(late, 600.0, 60.0) is None  # 12 s left: nothing to say

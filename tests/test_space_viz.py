@@ -152,6 +152,9 @@ def test_recorder_keeps_few_evenly_spaced_monotone_frames(run):
         assert (b >= a).all()  # knowledge only grows
     assert frames.explored == sorted(frames.explored)
     assert all(p.shape == (3, 3) for p in frames.pos)
+    # t = 0 with the roles of the first decision; the trails are every step flown, not frame to frame
+    assert frames.steps[0] == 0 and frames.roles[0].tolist() == result.roles[0].tolist() == [1, 0, 0]
+    assert np.array_equal(frames.tracks, result.trajectories)
 
 
 def test_recorder_spaces_its_first_frames_by_the_time_limit():

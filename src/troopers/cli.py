@@ -117,21 +117,47 @@ def _compile_notice(quiet: bool) -> Iterator[None]:
         yield
 
 
-def _run_with_progress(sim, sc: Scenario, show: bool, on_step=None) -> Result:
-    """Run the mission, with a progress bar in simulated time on a terminal; ``on_step`` is
-    called after every step too."""
+LONG_RUN_NOTE_S = 60.0  # wall seconds after which a run that may take minutes more says so, once
+
+
+def _long_run_note(sim, t_max: float, elapsed: float) -> str | None:
+    """The note for a run ``elapsed`` wall seconds in, if it may need more than as long again
+    to reach ``t_max`` at its pace so far (None otherwise)."""
+    if sim.t <= 0.0:
+        return None
+    left = elapsed * (t_max - sim.t) / sim.t
+    if left < max(LONG_RUN_NOTE_S, elapsed):
+        return None
+    return (f"note: a long run: {sim.t:.0f} s of {t_max:g} s simulated in {elapsed / 60:.1f} min "
+            f"({100 * sim.explored_fraction:.0f} % explored); up to {left / 60:.0f} min more if it runs to the limit "
+            "(--t-max, fewer robots or a smaller map shorten it; Ctrl-C stops it and writes nothing)")
+
+
+def _run_with_progress(sim, sc: Scenario, show: bool, on_step=None, note: bool = True) -> Result:
+    """Run the mission, with a progress bar in simulated time on a terminal and, unless ``note``
+    is False, one note on stderr when the run may take minutes more; ``on_step`` is called
+    after every step too."""
+    started, noted = time.perf_counter(), not note
     with _progress_bar(show) as bar:
-        if bar is None:
-            return sim.run(seed=sc.seed, on_step=on_step)
-        task = bar.add_task(f"{sc.strategy} on {Path(sc.map).stem}", total=sc.t_max, info="")
+        task = None if bar is None else bar.add_task(f"{sc.strategy} on {Path(sc.map).stem}", total=sc.t_max, info="")
 
         def tick(s) -> None:
+            nonlocal noted
             if on_step is not None:
                 on_step(s)
             if s.steps % 20 == 0:
-                bar.update(task, completed=s.t, info=f"t = {s.t:.0f} s, {100 * s.explored_fraction:.1f} % explored")
+                if task is not None:
+                    bar.update(task, completed=s.t, info=f"t = {s.t:.0f} s, {100 * s.explored_fraction:.1f} % explored")
+                elapsed = time.perf_counter() - started
+                if not noted and s.t > 0 and elapsed >= LONG_RUN_NOTE_S:
+                    noted = True
+                    text = _long_run_note(s, sc.t_max, elapsed)
+                    if text:
+                        _err.print(text, markup=False, highlight=False)
 
         result = sim.run(seed=sc.seed, on_step=tick)
+        if bar is None:
+            return result
         bar.update(task, completed=sc.t_max, info=f"{result.termination} at t = {result.sim_time:g} s")  # full, also when early
         return result
 
@@ -461,7 +487,7 @@ def _run_and_write(sim: Any, sc: Scenario, out_dir: Path, extras: list[Any], fig
         for extra in extras:
             if hasattr(extra, "start"):
                 extra.start()
-        result = _run_with_progress(sim, sc, show=not (quiet or as_json) and _err.is_terminal,
+        result = _run_with_progress(sim, sc, show=not (quiet or as_json) and _err.is_terminal, note=not quiet,
                                     on_step=chain(*dict.fromkeys(extra.recorder for extra in extras)) if extras else None)
         out_dir.parent.mkdir(parents=True, exist_ok=True)
         with tempfile.TemporaryDirectory(prefix=".troopers-", dir=out_dir.parent) as tmp:

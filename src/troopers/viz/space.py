@@ -447,6 +447,9 @@ class SpaceFrames:
         ``(n,)`` per frame (1 for a leader; -1 for a lost MAV).
     summary
         The run's summary keys an animation's title needs (strategy, map, MAVs, sensor).
+    tracks
+        ``(steps + 1, n, 3)`` metres: every step's positions, set by :meth:`SpaceRecorder.finish`,
+        so the trails are the paths flown, not lines between frames (None: between frames).
     """
 
     world: "VoxelWorld"
@@ -461,6 +464,7 @@ class SpaceFrames:
     roles: list[np.ndarray] = field(default_factory=list)
     teams: list[np.ndarray] = field(default_factory=list)
     summary: dict = field(default_factory=dict)
+    tracks: np.ndarray | None = None
 
     def __len__(self) -> int:
         return len(self.steps)
@@ -555,6 +559,7 @@ class SpaceRecorder:
         if self.frames.steps[0] == 0:  # the frame of t = 0 was taken before the first decision gave the roles
             self.frames.roles[0] = np.array(result.roles[0], dtype=np.int8)
         self.frames.summary = dict(result.summary)
+        self.frames.tracks = np.asarray(result.trajectories, dtype=np.float64)
         return self.frames
 
 
@@ -640,7 +645,9 @@ class _SpaceCanvas:
         cov.set_ylabel("explored (%)", fontsize=7)
         cov.tick_params(labelsize=6)
         cov.grid(alpha=0.3)
-        self._tracks = np.stack(frames.pos)  # (frames, n, 3)
+        # the trail of frame k: every step flown up to it where the frames carry them
+        self._tracks = np.stack(frames.pos) if frames.tracks is None else frames.tracks
+        self._upto = np.arange(len(frames)) if frames.tracks is None else np.asarray(frames.steps)
 
     def draw(self, k: int) -> np.ndarray:
         """Frame ``k`` as an ``(h, w, 3)`` ``uint8`` array."""
@@ -658,7 +665,7 @@ class _SpaceCanvas:
         self._cones.set_alpha(0.22)
         self._cones.set_facecolors([c if not lost[i] else "none" for i, c in enumerate(self._colours)])
         self._cones.set_edgecolors([c if not lost[i] else "none" for i, c in enumerate(self._colours)])
-        track = self._tracks[: k + 1]
+        track = self._tracks[: self._upto[k] + 1]
         self._paths.set_segments([track[:, i, :2] for i in range(track.shape[1])])
         for artist, mask in ((self._troopers, ~leader & ~lost), (self._leaders, leader), (self._lost, lost)):
             artist.set_offsets(xy[mask].reshape(-1, 2))
