@@ -73,7 +73,7 @@ SCENARIOS = [
     ("noroom.toml", "no free cell"),
     ("startint.toml", "team.start = 5: must be one point [x, y]"),
     ("lostmap.toml", "lostmap.toml: map.source: gone.yaml: map file not found"),
-    ("flatstarts.toml", "team.starts = [1.0, 2.0]: must be a list of points"),
+    ("flatstarts.toml", "team.starts = [1.0, 2.0]: must be a list of [x, y] points"),
     ("nope.toml", "not found"),
     ("folder.toml", "is a folder"),
 ]
@@ -148,7 +148,7 @@ def test_commands_that_draw_say_how_to_get_matplotlib(monkeypatch, tmp_path, cap
 
 @pytest.mark.parametrize("call, message", [
     (lambda: Scenario(starts=5), "team.starts = 5"),
-    (lambda: Scenario(map_resolution="abc"), "map.resolution = 'abc'"),
+    (lambda: Scenario(resolution="abc"), "map.resolution = 'abc'"),
     (lambda: Scenario(map=None), "map.source = None"),
     (lambda: troopers.run(map=5), "map.source = 5"),
     (lambda: run_scenario("cup"), "expected a troopers.Scenario, got str"),

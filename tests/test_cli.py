@@ -77,7 +77,7 @@ def test_scenario_value_error_names_file_and_key(tmp_path, capsys):
     sc.write_text('[team]\nsensor_range = -1\n')
     assert main(["run", str(sc), "--out", str(tmp_path / "o")]) == 2
     err = capsys.readouterr().err
-    assert "s.toml" in err and "team.sensor_range = -1" in err and "metres" in err
+    assert "s.toml" in err and "team.sensor_range = -1" in err and "must be a number > 0 (m)" in err
 
 
 def test_console_script_exit_code(tmp_path):

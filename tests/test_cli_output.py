@@ -18,7 +18,7 @@ RUN = ["run", "--map", "open", "--robots", "2", "--start", "1,1", "--no-figures"
 
 def test_a_run_writes_trajectories_and_events_and_the_summary_counts_the_events(tmp_path):
     out = tmp_path / "run"
-    assert main(RUN + ["--robots", "3", "--lose", "1@2", "--t-max", "6", "--out", str(out), "--quiet"]) == 0
+    assert main(RUN + ["--robots", "3", "--losses", "1@2", "--t-max", "6", "--out", str(out), "--quiet"]) == 0
     summary = json.loads((out / "summary.json").read_text())
     with open(out / "trajectories.csv") as f:
         rows = list(csv.DictReader(f))
@@ -85,20 +85,23 @@ def test_every_option_shows_its_default_and_no_flag_a_placeholder():
 
 
 def test_the_help_defaults_are_the_default_scenarios():
+    """``--help`` shows the declared defaults; they are the built-in default scenario's (its file
+    included), and the strategy options' are the strategy's own."""
+    from troopers.cli import _shown_default
     from troopers.fields import FieldParams
     from troopers.policies.leader import LeaderTroopers
-    from troopers.scenario import DEFAULT_SCENARIO
+    from troopers.scenario import DEFAULT_SCENARIO, load_scenario
+    from troopers.schema import SETTINGS
 
-    sc, config, field = DEFAULT_SCENARIO, DEFAULT_SCENARIO.sim_config(), FieldParams()
-    expected = {"map": sc.map, "strategy": sc.strategy, "robots": sc.robots, "seed": sc.seed, "dt": config.dt,
-                "t_max": config.t_max, "sensor_range": config.sensor_range, "v_max": config.v_max,
-                "stall_time": config.stall_time, "stall_distance": config.stall_distance,
-                "link_loss": config.link_loss, "k_att": field.k_att, "k_rep_rob": field.k_rep_rob,
-                "rho0_rob": field.rho0_rob, "k_rep_obs": field.k_rep_obs, "rho0_obs": field.rho0_obs,
-                "nu": field.nu, "r_lead": LeaderTroopers().r_lead}
-    for key, value in expected.items():
-        assert _DEFAULT[key] == (f"{value:g}" if isinstance(value, float) else str(value)), key
-    assert _DEFAULT["start"] == ",".join(f"{v:g}" for v in sc.starts[0]) and R_LEAD == LeaderTroopers().r_lead
+    assert load_scenario("default") == DEFAULT_SCENARIO
+    shown = {s.name: _shown_default(s) for s in SETTINGS}
+    assert shown["map"] == DEFAULT_SCENARIO.map and shown["robots"] == str(DEFAULT_SCENARIO.robots)
+    assert shown["starts"] == ",".join(f"{v:g}" for v in DEFAULT_SCENARIO.starts[0])
+    assert shown["comm_range"] == "unlimited" and shown["t_max"] == f"{DEFAULT_SCENARIO.t_max:g}"
+    field = FieldParams()
+    for key in ("k_att", "k_rep_rob", "rho0_rob", "k_rep_obs", "rho0_obs", "nu"):
+        assert _DEFAULT[key] == f"{getattr(field, key):g}", key
+    assert _DEFAULT["r_lead"] == f"{LeaderTroopers().r_lead:g}" and R_LEAD == LeaderTroopers().r_lead
 
 
 def test_help_is_rendered_for_every_command(capsys):

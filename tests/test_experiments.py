@@ -85,7 +85,7 @@ def test_map_paths_are_relative_to_the_sweep_file_and_deploy_at_their_open_point
         sweep = parse_sweep(data, base_dir=tmp_path / "sweeps")
         mine, cup = (t.scenario for t in sweep.trials)
         assert Path(mine.map).resolve() == (tmp_path / "maps" / "mine.yaml").resolve() and cup.map == "cup"
-        assert mine.starts == () and cup.starts == ()  # a new map: its own most open point
+        assert mine.starts == () and cup.starts == ((5.0, 5.0),)  # a new map: its own most open point; the base's keeps its start
         assert dict(sweep.trials[0].params)["map.source"] == "../maps/mine.yaml"
         ids.append([t.trial_id for t in sweep.trials])
     assert ids[0] == ids[1]

@@ -66,7 +66,7 @@ def test_every_strategy_runs_with_headings_and_keeps_the_invariants(strategy, se
 @pytest.mark.parametrize("fov, kinematics", [(90.0, "holonomic"), (180.0, "unicycle")])
 def test_the_team_knows_exactly_what_the_cone_oracle_sees_from_every_recorded_pose(fov, kinematics):
     grid = builtin_map("paper-fig2")
-    cfg = SimConfig(sensor_range=2.0, t_max=30.0, sensor_fov=fov, kinematics=kinematics)
+    cfg = SimConfig(sensor_range=2.0, t_max=30.0, sensor=f"cone:{fov:g}", kinematics=kinematics)
     sim = Simulation(grid, Deployment(((1.0, 1.0),), robots=3), make_policy("leader"), cfg)
     sim.run(seed=2)
     s = sim.series

@@ -40,7 +40,7 @@ def write(tmp_path, text):
     "text, message",
     [
         ("[strategy]\nname = 'leader'\nk_atr = 1\n", "no parameter 'k_atr'"),
-        ("[faults]\nlose = [[0]]\n", "faults.lose"),
+        ("[faults]\nlosses = [[0]]\n", "faults.losses"),
         ("[faults]\nkill = 3\n", "faults.kill"),
         ("[team]\nrobots = 2.5\n", "team.robots = 2.5"),
         ("[team]\ncomm_range = -2\n", "team.comm_range"),
@@ -57,7 +57,7 @@ def test_bad_scenarios_name_the_problem(tmp_path, text, message):
 
 
 def test_faults_and_communication_from_a_file(tmp_path):
-    sc = load_scenario(write(tmp_path, "[team]\ncomm_range = 8.0\n[faults]\nlose = [[1, 12.5]]\n"))
+    sc = load_scenario(write(tmp_path, "[team]\ncomm_range = 8.0\n[faults]\nlosses = [[1, 12.5]]\n"))
     assert sc.comm_range == 8.0 and sc.losses == ((1, 12.5),)
     assert math.isinf(load_scenario(write(tmp_path, "[team]\ncomm_range = inf\n")).comm_range)
 
@@ -66,7 +66,7 @@ def test_cli_options_reach_the_strategy(tmp_path, capsys):
     import json
 
     args = ["run", "--map", "office", "--robots", "3", "--start", "1,1", "--no-figures", "--json"]
-    assert main(args + ["--single-leader", "--lose", "2@4", "--out", str(tmp_path / "a")]) == 0
+    assert main(args + ["--single-leader", "--losses", "2@4", "--out", str(tmp_path / "a")]) == 0
     s = json.loads(capsys.readouterr().out)
     assert s["leaders_max"] == 1 and s["events"] >= 1
     assert "4,lost,2," in (tmp_path / "a" / "events.csv").read_text()

@@ -2,7 +2,6 @@
 
 from __future__ import annotations
 
-import dataclasses
 from pathlib import Path
 from typing import Any
 
@@ -10,9 +9,6 @@ from .metrics import Result
 from .scenario import DEFAULT_SCENARIO, Scenario, load_scenario, run_scenario
 
 __all__ = ["run"]
-
-_FIELDS = {f.name for f in dataclasses.fields(Scenario)} - {"params", "source"}
-
 
 def run(scenario: Scenario | str | Path | None = None, **overrides: Any) -> Result:
     """Run one mission and return its :class:`~troopers.metrics.Result`.
@@ -23,8 +19,9 @@ def run(scenario: Scenario | str | Path | None = None, **overrides: Any) -> Resu
         A :class:`~troopers.scenario.Scenario`, the path of a scenario file, or None for the
         built-in default scenario.
     **overrides
-        Scenario fields (``map``, ``robots``, ``strategy``, ``seed``, ``sensor_range``, ...) or
-        parameters of the strategy (``k_att``, ``r_lead``, ...); everything is validated.
+        Settings (``map``, ``robots``, ``strategy``, ``seed``, ``sensor_range``, ...: the names of
+        ``docs/parameters.md``) or parameters of the strategy (``k_att``, ``r_lead``, ...), by
+        the rule of :meth:`~troopers.scenario.Scenario.with_overrides`; everything is validated.
 
     Examples
     --------
@@ -41,12 +38,4 @@ def run(scenario: Scenario | str | Path | None = None, **overrides: Any) -> Resu
         base = scenario
     else:
         base = load_scenario(scenario)
-    fields = {k: v for k, v in overrides.items() if k in _FIELDS}
-    params = {k: v for k, v in overrides.items() if k not in _FIELDS}
-    if "strategy" in fields and fields["strategy"] != base.strategy:
-        base = base.replace(params=())
-    if params:
-        fields["params"] = tuple(sorted({**dict(base.params), **params}.items()))
-    if "starts" not in fields and "map" in fields:
-        fields["starts"] = base.starts if base.map == fields["map"] else ()
-    return run_scenario(base.replace(**fields))
+    return run_scenario(base.with_overrides(overrides))

@@ -23,6 +23,7 @@ from rich.table import Table
 
 from ._files import atomic_write_text, output_lock
 from .errors import TroopersError, interruption_behind
+from .schema import BY_NAME, SETTINGS, Setting, parse_cli_value
 
 if TYPE_CHECKING:  # the simulator (numpy, numba, scipy) is imported by the commands that run it
     from .metrics import Result
@@ -40,27 +41,91 @@ class _UsageError(TroopersError):
 
 
 def _help_defaults() -> dict[str, str]:
-    """What ``troopers run`` uses for an option left out, as its help shows it: the built-in
-    default scenario's value (``scenarios/default.toml``), else the simulator's or the
-    strategy's default (:mod:`troopers.params`). Read without loading the simulator, so that
-    ``--help`` stays instant; the tests hold these to ``DEFAULT_SCENARIO``."""
-    import tomllib
+    """The defaults ``--help`` shows for the strategy's options (:mod:`troopers.params`), read
+    without loading the simulator, so that ``--help`` stays instant."""
     from dataclasses import asdict
-    from importlib.resources import files
 
-    from .params import R_LEAD, FieldParams, SimConfig
+    from .params import R_LEAD, FieldParams
 
-    scenario = tomllib.loads(files(__package__).joinpath("scenarios", "default.toml").read_text(encoding="utf-8"))
-    team = scenario.get("team", {})
-    values: dict[str, Any] = {**asdict(SimConfig()), **asdict(FieldParams()), "r_lead": R_LEAD}
-    values.update({k: scenario[k] for k in ("seed", "dt", "t_max") if k in scenario})
-    values.update({k: team[k] for k in ("robots", "sensor_range") if k in team})
-    values.update(map=scenario["map"]["source"], strategy=scenario["strategy"]["name"],
-                  start=",".join(f"{v:g}" for v in team["start"]))
+    values: dict[str, Any] = {**asdict(FieldParams()), "r_lead": R_LEAD}
     return {k: f"{v:g}" if isinstance(v, float) else str(v) for k, v in values.items()}
 
 
 _DEFAULT = _help_defaults()
+
+
+def _shown_default(s: Setting) -> str:
+    """A setting's default as ``--help`` shows it."""
+    v = s.default
+    if v is None:
+        return "the map's"
+    if v == ():
+        return "none"
+    if s.kind == "points":
+        return " ".join(",".join(f"{c:g}" for c in p) for p in v)
+    if isinstance(v, float):
+        return "unlimited" if math.isinf(v) else f"{v:g}"
+    if isinstance(v, bool):
+        return "on" if v else "off"
+    return str(v)
+
+
+def _setting_options(command: Any) -> Any:
+    """``command`` with one option per setting that has a flag (:data:`troopers.schema.SETTINGS`:
+    its flag, help, panel and default) and ``--set NAME=VALUE`` for every setting and strategy
+    parameter; the command receives the given ones as ``overrides`` (name -> value, checked by
+    :meth:`troopers.scenario.Scenario.with_overrides`)."""
+    import functools
+    import inspect
+
+    from rich.markup import escape
+
+    kinds = {"int": Optional[int], "float": Optional[float], "str": Optional[str], "bool": Optional[bool]}
+    added = []
+    for st in SETTINGS:
+        if st.flag is None:
+            continue
+        decls = [f"{st.flag}/--no-{st.flag[2:]}"] if st.kind == "bool" else [st.flag]
+        unit = f" ({st.unit})" if st.unit not in ("-", "", "-, s") else ""
+        option = typer.Option(*decls, help=escape(st.help + unit), rich_help_panel=st.panel, show_default=_shown_default(st),
+                              metavar={"points": "X,Y", "losses": "ROBOT@T", "names": "FILE"}.get(st.kind))
+        added.append(inspect.Parameter(st.name, inspect.Parameter.KEYWORD_ONLY, default=None,
+                                       annotation=Annotated[kinds.get(st.kind, Optional[list[str]]), option]))
+    names = ", ".join(s.name for s in SETTINGS)
+    added.append(inspect.Parameter("set_", inspect.Parameter.KEYWORD_ONLY, default=None, annotation=Annotated[
+        Optional[list[str]], typer.Option("--set", metavar="NAME=VALUE", show_default="none", help=(
+            f"Any setting ({names}) or parameter of the strategy, as a TOML value (2.5, inf, true, "
+            "[[1, 2]], cone:90); repeatable. docs/parameters.md lists them all."))]))
+    signature = inspect.signature(command)
+    kept = [p for p in signature.parameters.values() if p.name != "overrides"]
+
+    @functools.wraps(command)
+    def with_settings(*args: Any, **kw: Any) -> Any:
+        overrides = {st.name: _from_flag(st, kw.pop(st.name)) for st in SETTINGS if st.flag and kw.get(st.name) is not None}
+        for st in SETTINGS:
+            kw.pop(st.name, None)
+        for text in kw.pop("set_") or ():
+            name, eq, value = text.partition("=")
+            if not eq or not name.strip():
+                raise _UsageError(f"--set {text!r}: expected NAME=VALUE, e.g. --set spread=0.5")
+            overrides[name.strip()] = parse_cli_value(BY_NAME.get(name.strip()), value.strip())
+        return command(*args, overrides=overrides, **kw)
+
+    with_settings.__signature__ = signature.replace(parameters=kept + added)  # type: ignore[attr-defined]
+    with_settings.__annotations__ = {**{k: v for k, v in command.__annotations__.items() if k != "overrides"},
+                                     **{p.name: p.annotation for p in added}}
+    return with_settings
+
+
+def _from_flag(st: Setting, value: Any) -> Any:
+    """A flag's value as the setting takes it: ``X,Y`` points, ``ROBOT@T`` losses, plugin paths."""
+    if st.kind == "points":
+        return tuple(_parse_point(v) for v in value)
+    if st.kind == "losses":
+        return tuple(_parse_loss(v) for v in value)
+    if st.kind == "names":
+        return tuple(_plugin_path(p) for p in value)
+    return value
 
 
 def _parse_point(text: str) -> tuple[float, ...]:
@@ -86,7 +151,7 @@ def _parse_loss(text: str) -> tuple[int, float]:
         robot, t = text.split("@")
         return int(robot), float(t)
     except ValueError:
-        raise _UsageError(f"--lose {text!r}: expected ROBOT@T, e.g. --lose 0@30 (robot 0 lost at 30 s)") from None
+        raise _UsageError(f"--losses {text!r}: expected ROBOT@T, e.g. --losses 0@30 (robot 0 lost at 30 s)") from None
 
 
 @contextmanager
@@ -259,21 +324,9 @@ def _print_summary(result: Result, out: Path, console: Console) -> None:
 
 
 @app.command()
+@_setting_options
 def run(
     scenario: Annotated[Optional[Path], typer.Argument(help="Scenario file (TOML) or a ready scenario (default, paper-fig2, paper-fig3, paper-fig4, paper-fig6); default: the default one.")] = None,
-    map: Annotated[Optional[str], typer.Option("--map", help="Map: ROS YAML, image, built-in name or gen:KIND:SEED[:key=value...] (docs/scenarios.md).", show_default=_DEFAULT["map"])] = None,
-    resolution: Annotated[Optional[float], typer.Option(help="Metres per cell, for plain image maps.", show_default="the map file's")] = None,
-    strategy: Annotated[Optional[str], typer.Option(help="Strategy: leader (the paper's), field, nearest, utility, random, or one a plugin registers.", show_default=_DEFAULT["strategy"])] = None,
-    plugin: Annotated[Optional[list[str]], typer.Option(help="A .py file or module that registers strategies (docs/strategies.md); repeatable.", show_default="none")] = None,
-    robots: Annotated[Optional[int], typer.Option(help="Team size.", show_default=_DEFAULT["robots"])] = None,
-    start: Annotated[Optional[list[str]], typer.Option(help="X,Y in metres; once: the team deploys around it; repeated: one per robot. With --map: the map's most open point.", show_default=_DEFAULT["start"])] = None,
-    sensor_range: Annotated[Optional[float], typer.Option(help="Sensor radius (m).", show_default=_DEFAULT["sensor_range"])] = None,
-    sensor: Annotated[Optional[str], typer.Option(help="omni (all around, the paper's) or cone:DEGREES (a field of view about the heading); in a 3-D scene cone:HxV (vertical default 60).", show_default="omni")] = None,
-    kinematics: Annotated[Optional[str], typer.Option(help="holonomic (moves any way, the paper's) or unicycle (moves along its heading; turns at --turn-rate).", rich_help_panel="Team", show_default=_DEFAULT["kinematics"])] = None,
-    turn_rate: Annotated[Optional[float], typer.Option(help="Most a robot turns (degrees/s).", rich_help_panel="Team", show_default=_DEFAULT["turn_rate"])] = None,
-    dt: Annotated[Optional[float], typer.Option(help="Time step (s).", show_default=_DEFAULT["dt"])] = None,
-    t_max: Annotated[Optional[float], typer.Option(help="Simulated time limit (s).", show_default=_DEFAULT["t_max"])] = None,
-    seed: Annotated[Optional[int], typer.Option(help="Random seed (deployment and strategy).", show_default=_DEFAULT["seed"])] = None,
     k_att: Annotated[Optional[float], typer.Option(help="Attraction gain k_att (eq. 6).", rich_help_panel="Potential field", show_default=_DEFAULT["k_att"])] = None,
     k_rep_rob: Annotated[Optional[float], typer.Option(help="Robot repulsion gain (eq. 2).", rich_help_panel="Potential field", show_default=_DEFAULT["k_rep_rob"])] = None,
     rho0_rob: Annotated[Optional[float], typer.Option(help="Robot repulsion range (m).", rich_help_panel="Potential field", show_default=_DEFAULT["rho0_rob"])] = None,
@@ -282,13 +335,6 @@ def run(
     nu: Annotated[Optional[float], typer.Option(help="Viscous coefficient (1/s, eq. 7).", rich_help_panel="Potential field", show_default=_DEFAULT["nu"])] = None,
     r_lead: Annotated[Optional[float], typer.Option(help="Leader detection radius (m).", rich_help_panel="Leaders", show_default=_DEFAULT["r_lead"])] = None,
     single_leader: Annotated[Optional[bool], typer.Option("--single-leader/--local-leaders", help="One leader only, or local leaders by the paper's hierarchy.", rich_help_panel="Leaders", show_default="local leaders")] = None,
-    comm_range: Annotated[Optional[float], typer.Option(help="Communication range (m).", rich_help_panel="Team", show_default="unlimited")] = None,
-    link_loss: Annotated[Optional[float], typer.Option(help="Probability that a link fails for a step.", rich_help_panel="Team", show_default=_DEFAULT["link_loss"])] = None,
-    walls_block_links: Annotated[Optional[bool], typer.Option("--walls-block-links/--links-through-walls", help="Whether the radio needs a clear line of sight.", rich_help_panel="Team", show_default="through walls")] = None,
-    v_max: Annotated[Optional[float], typer.Option(help="Speed cap (m/s).", rich_help_panel="Team", show_default=_DEFAULT["v_max"])] = None,
-    stall_time: Annotated[Optional[float], typer.Option(help="Stall window (s).", rich_help_panel="Team", show_default=_DEFAULT["stall_time"])] = None,
-    stall_distance: Annotated[Optional[float], typer.Option(help="Stall distance (m).", rich_help_panel="Team", show_default=_DEFAULT["stall_distance"])] = None,
-    lose: Annotated[Optional[list[str]], typer.Option(help="Fault: ROBOT@T loses robot ROBOT at T seconds (repeatable).", rich_help_panel="Team", show_default="none")] = None,
     out: Annotated[Optional[Path], typer.Option(help="Output folder.", show_default="runs/<timestamp>")] = None,
     figures: Annotated[bool, typer.Option(help="Write map.png and coverage.png (needs matplotlib).", show_default="figures")] = True,
     animate: Annotated[bool, typer.Option("--animate", help="Also write animation.gif (and .mp4 with imageio-ffmpeg).", show_default="off")] = False,
@@ -297,12 +343,12 @@ def run(
     rerun: Annotated[Optional[Path], typer.Option(help="Also record the run to FILE.rrd for the Rerun viewer (pip install 'troopers\\[rerun]').", show_default="none")] = None,
     as_json: Annotated[bool, typer.Option("--json", help="Print the summary as JSON on stdout (where the files went: on stderr).", show_default="off")] = False,
     quiet: Annotated[bool, typer.Option("--quiet", "-q", help="Print nothing but errors.", show_default="off")] = False,
+    overrides: dict[str, Any] | None = None,
 ) -> None:
     """Run one exploration mission; write summary.json, coverage.csv, trajectories.csv, events.csv,
     manifest.json and figures.
 
-    An option left out takes the scenario's value; the defaults shown are the built-in default
-    scenario's."""
+    An option left out takes the scenario's value; the defaults shown are the built-in default scenario's. A new map deploys the team at its most open point unless --start is given; a new strategy drops the scenario's strategy parameters; a 3-D scene takes a 10 m sensor unless --sensor-range is given."""
     from .scenario import DEFAULT_SCENARIO, build_simulation, load_scenario
 
     if animate:
@@ -310,26 +356,13 @@ def run(
     out_dir = out or _default_out()
     _check_writable(out_dir)  # before any simulating
     base: Scenario = load_scenario(scenario) if scenario is not None else DEFAULT_SCENARIO
-    starts = tuple(_parse_point(s) for s in start) if start else None
-    if map is not None and starts is None:
-        starts = ()  # a new map: deploy around its most open point unless told otherwise
-    given = {"k_att": k_att, "k_rep_rob": k_rep_rob, "rho0_rob": rho0_rob, "k_rep_obs": k_rep_obs,
-             "rho0_obs": rho0_obs, "nu": nu, "r_lead": r_lead, "single_leader": single_leader}
-    params = dict(base.params) if strategy is None or strategy == base.strategy else {}
-    params.update({k: v for k, v in given.items() if v is not None})
-    losses = tuple(_parse_loss(v) for v in lose) if lose else None
-    if plugin:
-        base = base.replace(plugins=base.plugins + tuple(_plugin_path(p) for p in plugin))
-    if map is not None and sensor_range is None and scenario is None and _is_scene(map):
-        from .space.scenarios import SENSOR_RANGE_3D
-
-        sensor_range = SENSOR_RANGE_3D  # the plane's 2 m would take a MAV an age to map a city
-    sc = base.replace(map=map, map_resolution=resolution, strategy=strategy, robots=robots,
-                      starts=starts, sensor_range=sensor_range, dt=dt, t_max=t_max, seed=seed,
-                      params=tuple(sorted(params.items())), comm_range=comm_range, v_max=v_max,
-                      stall_time=stall_time, stall_distance=stall_distance, losses=losses,
-                      link_loss=link_loss, walls_block_links=walls_block_links, sensor=sensor,
-                      kinematics=kinematics, turn_rate=turn_rate)
+    changes = dict(overrides or {})
+    if "plugins" in changes:  # plugins given on the command line come beside the scenario's
+        changes["plugins"] = base.plugins + tuple(changes["plugins"])
+    strategy_options = {"k_att": k_att, "k_rep_rob": k_rep_rob, "rho0_rob": rho0_rob, "k_rep_obs": k_rep_obs,
+                        "rho0_obs": rho0_obs, "nu": nu, "r_lead": r_lead, "single_leader": single_leader}
+    changes.update({k: v for k, v in strategy_options.items() if v is not None})
+    sc = base.with_overrides(changes)
     if sc.is_3d:
         for flag, given in (("--html", html), ("--rerun", rerun)):
             if given:
@@ -572,6 +605,7 @@ def compare_cmd(
     if plugin:
         base = base.replace(plugins=base.plugins + tuple(_plugin_path(p) for p in plugin))
     names = [s.strip() for s in strategies.split(",") if s.strip()]
+    base.load_plugins()  # the strategies they register are named next
     for name in names:
         if name not in strategy_names():
             raise _UsageError(f"--strategies: unknown strategy {name!r}; choose from {', '.join(strategy_names())}")
@@ -847,7 +881,7 @@ def reproduce_cmd(
     plugins = tuple(_plugin_path(p) for p in plugin or ())
     for p in plugins:
         load_plugin(p)
-    DEFAULT_SCENARIO.replace(sensor=sensor, kinematics=kinematics)  # a bad sensor or kinematics fails now
+    DEFAULT_SCENARIO.with_overrides({k: v for k, v in (("sensor", sensor), ("kinematics", kinematics)) if v is not None})  # a bad one fails now
     extra = [s.strip() for s in (also or "").split(",") if s.strip()]
     for name in extra:
         if name not in strategy_names():

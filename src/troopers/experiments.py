@@ -44,6 +44,7 @@ import time
 from concurrent.futures import FIRST_COMPLETED, Executor, Future, ProcessPoolExecutor, wait
 from concurrent.futures.process import BrokenProcessPool
 from contextlib import contextmanager
+import dataclasses
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any, Callable, Iterable, Iterator, Sequence
@@ -54,7 +55,8 @@ from ._files import atomic_write_text, output_lock
 from ._limits import env_limit
 from .errors import ScenarioError, TroopersError, failed_run_text
 from .maps import load_map
-from .scenario import Scenario, parse_scenario, read_toml, resolve_map_source, run_scenario
+from .scenario import (DEFAULT_SCENARIO, Scenario, overrides_of_paths, parse_scenario, read_toml, resolve_map_source,
+                       run_scenario)
 from .stats import SUMMARY_COLUMNS, markdown_table, summarize_runs
 from .warmup import warm_up
 
@@ -119,16 +121,6 @@ def _flatten(table: dict, prefix: str = "") -> dict[str, Any]:
         else:
             out[f"{prefix}{k}"] = v
     return out
-
-
-def _assign(data: dict, key: str, value: Any, where: str) -> None:
-    *parents, last = key.split(".")
-    node = data
-    for p in parents:
-        node = node.setdefault(p, {})
-        if not isinstance(node, dict):
-            raise ScenarioError(f"{where}: {key}: {p} is not a table")
-    node[last] = value
 
 
 def trial_seeds(root_seed: int, n: int) -> list[int]:
@@ -205,7 +197,7 @@ def parse_sweep(data: dict, where: str = "sweep", base_dir: Path | None = None) 
             key = json.dumps({"params": params, "seed_index": k, "root_seed": root}, sort_keys=True)
             trials.append(Trial(index=len(trials), trial_id=hashlib.sha1(key.encode()).hexdigest()[:12],
                                 params=params, seed_index=k, seed=seed, scenario=scenario.replace(seed=seed)))
-    for source, resolution in sorted({(t.scenario.map, t.scenario.map_resolution) for t in trials}, key=str):
+    for source, resolution in sorted({(t.scenario.map, t.scenario.resolution) for t in trials}, key=str):
         load_map(source, resolution=resolution)  # a missing or malformed map fails now, not per trial
     return Sweep(name=str(name), root_seed=root, seeds=seeds, factors=factors, trials=tuple(trials), source=where)
 
@@ -219,34 +211,20 @@ def _resolved(value: Any, folder: Path | None) -> Any:
 
 def _trial_scenario(params: dict, fixed: dict, bases: dict, top: str | None, where: str, sweep_dir: Path) -> Scenario:
     """The scenario of one combination: base file, then ``[set]``, then the varied values (map
-    paths relative to the file that names them)."""
+    paths relative to the file that names them), by the one override rule
+    (:meth:`~troopers.scenario.Scenario.with_overrides`)."""
     base_name = params.get("scenario", top)
+    label = where + (f" (scenario {base_name})" if base_name else "")
     if base_name is None:
-        data, base_dir = {}, None
+        base = DEFAULT_SCENARIO
     else:
-        data, base_dir = copy.deepcopy(bases[base_name][0]), bases[base_name][1]
-        m = data.get("map")
-        if isinstance(m, dict) and "source" in m:
-            m["source"] = resolve_map_source(m["source"], base_dir)
-        strat = data.get("strategy")
-        if isinstance(strat, dict) and isinstance(strat.get("plugin"), (str, list)):
-            strat["plugin"] = _resolved(strat["plugin"], base_dir)
+        data, base_dir = bases[base_name]
+        base = parse_scenario(copy.deepcopy(data), where=label, base_dir=base_dir)
     changes = {**fixed, **{k: v for k, v in params.items() if k != "scenario"}}
     for key in ("map.source", "strategy.plugin"):
         if key in changes:
             changes[key] = _resolved(changes[key], sweep_dir)
-    strat = data.get("strategy")
-    if isinstance(strat, dict) and changes.get("strategy.name", strat.get("name")) != strat.get("name", Scenario.strategy):
-        # the base file's strategy parameters belong to its own strategy; its plugins stay
-        data["strategy"] = {"plugin": strat["plugin"]} if "plugin" in strat else {}
-    if "map.source" in changes and not {"team.start", "team.starts"} & changes.keys():
-        team = data.setdefault("team", {})  # a start belongs to its map: deploy at the new map's most open point
-        team.pop("start", None)
-        team["starts"] = []
-    label = where + (f" (scenario {base_name})" if base_name else "")
-    for key, value in changes.items():
-        _assign(data, key, value, label)
-    return parse_scenario(data, where=label, base_dir=None)
+    return dataclasses.replace(base, source=label).with_overrides(overrides_of_paths(changes, label))
 
 
 # ------------------------------------------------------------------------------ running

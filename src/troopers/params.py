@@ -7,15 +7,15 @@ default in its help at once.
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass, fields
+from dataclasses import dataclass, field, fields, make_dataclass
 from typing import Any
 
-from .errors import ScenarioError, cut
+from .errors import ScenarioError
+from .schema import KINEMATICS, SIM_SETTINGS, check_value
 
 __all__ = ["SimConfig", "FieldParams", "R_LEAD", "KINEMATICS", "V_FOV_DEFAULT", "parse_sensor", "sensor_spec"]
 
 R_LEAD = 6.0  # m: the leader detection radius r_lead of section III-C (the paper gives no value)
-KINEMATICS = ("holonomic", "unicycle")
 
 
 V_FOV_DEFAULT = 60.0  # degrees: a MAV cone's vertical field of view when a spec gives only the horizontal one
@@ -60,85 +60,14 @@ def sensor_spec(fov: float) -> str:
     return "omni" if fov >= 360.0 else f"cone:{fov:g}"
 
 
-@dataclass(frozen=True)
-class SimConfig:
-    """Simulator settings (units in brackets); every value is checked when built.
-
-    Attributes
-    ----------
-    sensor_range
-        Sensor radius [m]. The paper uses 1.5, 2 and 2.5 m.
-    dt
-        Time step [s].
-    t_max
-        Simulated time limit [s].
-    v_max
-        Speed cap [m/s]; the paper's robots have 1 m/s.
-    stall_time, stall_distance
-        A robot is stalled when it moved less than ``stall_distance`` [m] in the last
-        ``stall_time`` [s] while its map still has a frontier.
-    comm_range
-        Communication range [m]; ``inf`` (the paper's base case) makes one sub-team.
-    losses
-        Faults: ``(robot, t)`` pairs; the robot stops, stops sensing and goes silent at ``t`` [s].
-    link_loss
-        Probability in ``[0, 1)`` that a link fails for one step (drawn with the seed).
-    walls_block_links
-        When True, two robots can talk only with a clear line of sight between them.
-    sensor_fov
-        The sensor's field of view [degrees] in ``(0, 360]``: 360 (the paper's) is
-        omnidirectional; less is a cone about the robot's heading (:mod:`troopers.sensing`).
-    kinematics
-        ``"holonomic"`` (the paper's point robots: they move in any direction, the heading only
-        aims the sensor) or ``"unicycle"`` (a differential-drive robot: it moves only along its
-        heading, at most ``v_max``, and turns at most ``turn_rate``; see :mod:`troopers.motion`).
-    turn_rate
-        The most a robot turns [degrees/s], > 0 (``inf``: at once). A holonomic robot's heading
-        turns at this rate too.
-    """
-
-    sensor_range: float = 2.0
-    dt: float = 0.1
-    t_max: float = 600.0
-    v_max: float = 1.0
-    stall_time: float = 5.0
-    stall_distance: float = 0.2
-    comm_range: float = math.inf
-    losses: tuple[tuple[int, float], ...] = ()
-    link_loss: float = 0.0
-    walls_block_links: bool = False
-    sensor_fov: float = 360.0
-    kinematics: str = "holonomic"
-    turn_rate: float = 90.0
+class _SimChecks:
+    """The checks of :class:`SimConfig` that span settings; each one alone is checked against
+    its declaration in :data:`troopers.schema.SETTINGS`."""
 
     def __post_init__(self) -> None:
-        if self.kinematics not in KINEMATICS:
-            raise ScenarioError(f"kinematics = {self.kinematics!r}: must be one of {', '.join(KINEMATICS)}")
-        if not (isinstance(self.sensor_fov, (int, float)) and not isinstance(self.sensor_fov, bool)
-                and 0.0 < self.sensor_fov <= 360.0):
-            raise ScenarioError(f"sensor_fov = {self.sensor_fov!r}: must be a number in (0, 360] (degrees; 360: omnidirectional)")
-        if not (isinstance(self.turn_rate, (int, float)) and not isinstance(self.turn_rate, bool) and self.turn_rate > 0):
-            raise ScenarioError(f"turn_rate = {self.turn_rate!r}: must be a number > 0 (degrees/s; inf: turns at once)")
-        if not (isinstance(self.link_loss, (int, float)) and 0.0 <= self.link_loss < 1.0):
-            raise ScenarioError(f"link_loss = {self.link_loss!r}: must be a probability in [0, 1)")
-        if not isinstance(self.walls_block_links, bool):
-            raise ScenarioError(f"walls_block_links = {self.walls_block_links!r}: must be true or false")
-        if not (isinstance(self.losses, tuple) and all(isinstance(p, tuple) and len(p) == 2 for p in self.losses)):
-            raise ScenarioError(f"losses = {cut(self.losses)}: must be (robot, time) pairs, e.g. ((0, 20.0),)")
-        for robot, t in self.losses:
-            if not isinstance(robot, int) or isinstance(robot, bool) or robot < 0:
-                raise ScenarioError(f"lose {robot!r}@{t!r}: the robot must be an index >= 0")
-            if not (isinstance(t, (int, float)) and math.isfinite(t) and t >= 0):
-                raise ScenarioError(f"lose {robot!r}@{t!r}: the time must be a number >= 0 (seconds)")
-        for f in fields(self):
-            if f.name in ("losses", "link_loss", "walls_block_links", "sensor_fov", "kinematics", "turn_rate"):
-                continue
-            value = getattr(self, f.name)
-            unit = {"dt": "seconds", "t_max": "seconds", "stall_time": "seconds", "v_max": "m/s"}.get(f.name, "metres")
-            if not isinstance(value, (int, float)) or isinstance(value, bool) or math.isnan(value) or value <= 0:
-                raise ScenarioError(f"{f.name} = {value!r}: must be a number > 0 ({unit})")
-            if math.isinf(value) and f.name != "comm_range":
-                raise ScenarioError(f"{f.name} = {value!r}: must be finite ({unit})")
+        for s in SIM_SETTINGS:
+            object.__setattr__(self, s.name, check_value(s, getattr(self, s.name)))
+        parse_sensor(self.sensor, vertical="x" in self.sensor)  # the spec reads (a 3-D one may give a vertical field)
         if self.dt > self.t_max:
             raise ScenarioError(f"dt = {self.dt} is longer than t_max = {self.t_max}")
         if self.v_max * self.dt > self.sensor_range:
@@ -146,6 +75,21 @@ class SimConfig:
                 f"dt = {self.dt} s: at v_max = {self.v_max} m/s a robot moves {self.v_max * self.dt:g} m in a step, "
                 f"farther than it senses (sensor_range = {self.sensor_range} m); use dt <= "
                 f"{self.sensor_range / self.v_max:g} s")
+
+    @property
+    def sensor_fov(self) -> float:
+        """The sensor's horizontal field of view [degrees]: 360 omnidirectional, less a cone
+        about the heading (:mod:`troopers.sensing`)."""
+        return float(parse_sensor(self.sensor, vertical=True)[0])
+
+
+#: Simulator settings: the fields are those of :data:`troopers.schema.SETTINGS` marked ``sim``
+#: (names, defaults, units and what each allows: ``docs/parameters.md``); every value is checked
+#: when built. ``SimConfig(sensor_range=2.5, t_max=60.0)``.
+SimConfig = make_dataclass(
+    "SimConfig", [(s.name, Any, field(default=s.default)) for s in SIM_SETTINGS], bases=(_SimChecks,), frozen=True,
+    namespace={"__module__": __name__, "__doc__": "Simulator settings (see :data:`troopers.schema.SETTINGS`); "
+               "every value is checked when built."})
 
 
 @dataclass(frozen=True)

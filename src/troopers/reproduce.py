@@ -96,7 +96,7 @@ def _map_runs(sc: Scenario, strategies: Sequence[str], same_time: bool) -> dict[
     """Seed 0 of each strategy as :func:`compare` runs it; with ``same_time`` the others stop
     when the leader's run ended (runs are deterministic, so this is the same run cut short)."""
     leader = run_scenario(sc.replace(strategy="leader", seed=0))
-    t_max = leader.sim_time if same_time else None
+    t_max = leader.sim_time if same_time else sc.t_max
     return {"leader": leader} | {s: run_scenario(sc.replace(strategy=s, seed=0, params=(), t_max=t_max))
                                  for s in strategies if s != "leader"}
 
@@ -119,7 +119,8 @@ def reproduce(seeds: int = 10, scenarios_dir: Path | None = None, t_max: float |
     for name, (file, _) in SCENES.items():
         if not (folder / file).is_file():
             raise ScenarioError(f"{folder / file}: the paper's scenario file is missing")
-        files[name] = load_scenario(folder / file).replace(plugins=tuple(plugins) or None)
+        sc = load_scenario(folder / file)
+        files[name] = sc.with_overrides({"plugins": tuple(plugins)}) if plugins else sc
     for name in strategies:
         make_policy(name)  # an unknown strategy fails before any run
     total = len(SCENES) * len(strategies) * seeds
@@ -127,7 +128,8 @@ def reproduce(seeds: int = 10, scenarios_dir: Path | None = None, t_max: float |
 
     def run_all(pool: Executor) -> None:
         for k, (name, file_sc) in enumerate(files.items()):
-            sc = file_sc.replace(t_max=t_max, sensor=sensor, kinematics=kinematics)
+            given = {"t_max": t_max, "sensor": sensor, "kinematics": kinematics}
+            sc = file_sc.with_overrides({k: v for k, v in given.items() if v is not None})
             tick = None if progress is None else (lambda d, _n, k=k: progress(k * len(strategies) * seeds + d, total))
             result = compare(sc, strategies, range(seeds), executor=pool, progress=tick)
             figs = SCENES[name][1]

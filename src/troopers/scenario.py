@@ -27,7 +27,7 @@ A scenario names the map, the team, the strategy and the simulator settings::
     # plugin = "my_strategy.py"   # a file (relative to this one) or module that registers strategies
 
     [faults]
-    lose = [[0, 30.0]]      # robot 0 is lost at t = 30 s
+    losses = [[0, 30.0]]    # robot 0 is lost at t = 30 s
 
 Top-level ``stall_time`` [s] and ``stall_distance`` [m], and ``team.v_max`` [m/s] and
 ``team.comm_range`` [m], ``team.link_loss`` (probability per link and step) and
@@ -43,9 +43,9 @@ import dataclasses
 import json
 import math
 import tomllib
-from dataclasses import dataclass, field
+from dataclasses import field, make_dataclass
 from pathlib import Path
-from typing import TYPE_CHECKING, Any
+from typing import TYPE_CHECKING, Any, Mapping, Sequence
 
 import numpy as np
 from scipy import ndimage
@@ -54,81 +54,36 @@ from .errors import MapFormatError, ScenarioError, TroopersError, cut, cut_text
 from .grid import Grid
 from .maps import load_map
 from .metrics import Result
-from .params import parse_sensor
+from .params import SimConfig, parse_sensor
 from .policies import load_plugin, make_policy, strategy_names
-from .sim import SimConfig, Simulation
+from .schema import BY_NAME, SETTINGS, SIM_SETTINGS, TABLES, check_value, toml_value
+from .sim import Simulation
 from .space.scenarios import build_space_simulation, check_space_scenario, is_space_scenario
 from .team import Deployment
 
 if TYPE_CHECKING:
     from .space.sim import SpaceSimulation
 
-__all__ = ["Scenario", "DEFAULT_SCENARIO", "SCENARIOS_DIR", "builtin_scenarios", "load_scenario", "parse_scenario",
+__all__ = ["Scenario", "DEFAULT_SCENARIO", "SCENARIOS_DIR", "builtin_scenarios", "load_scenario", "parse_scenario", "scenario_toml",
+           "overrides_of_paths",
            "read_toml", "build_simulation", "run_scenario", "auto_start", "scenario_to_dict", "scenario_from_dict", "read_manifest",
            "run_manifest"]
 
 
-@dataclass(frozen=True)
-class Scenario:
-    """A complete description of one run (see the module docstring for the file format).
-
-    ``starts`` empty means: deploy around the most open point of the map's largest free region.
-    """
-
-    map: str = "paper-fig3"
-    map_resolution: float | None = None
-    robots: int = 3
-    starts: tuple[tuple[float, float], ...] = ((1.0, 1.0),)
-    spread: float = 1.0
-    sensor_range: float = SimConfig.sensor_range
-    strategy: str = "leader"
-    params: tuple[tuple[str, Any], ...] = ()
-    seed: int = 0
-    dt: float = SimConfig.dt
-    t_max: float = SimConfig.t_max
-    v_max: float = SimConfig.v_max
-    stall_time: float = SimConfig.stall_time
-    stall_distance: float = SimConfig.stall_distance
-    comm_range: float = SimConfig.comm_range
-    losses: tuple[tuple[int, float], ...] = ()
-    link_loss: float = SimConfig.link_loss
-    walls_block_links: bool = SimConfig.walls_block_links
-    sensor: str = "omni"
-    kinematics: str = SimConfig.kinematics
-    turn_rate: float = SimConfig.turn_rate
-    plugins: tuple[str, ...] = ()
-    source: str | None = field(default=None, compare=False)
+class _ScenarioRules:
+    """The checks and rules of :class:`Scenario` beyond each setting's own declaration."""
 
     def __post_init__(self) -> None:
         where = f"{self.source}: " if self.source else ""
-        if not isinstance(self.plugins, tuple) or not all(isinstance(p, str) for p in self.plugins):
-            raise ScenarioError(f"{where}strategy.plugin = {cut(self.plugins)}: must be a file or module name, or a list of them")
-        try:
-            for plugin in self.plugins:
-                load_plugin(plugin)
-        except ScenarioError as exc:
-            raise ScenarioError(f"{where}{'strategy.' if str(exc).startswith('plugin ') else ''}{exc}") from None
-        if not isinstance(self.map, str) or not self.map:
-            raise ScenarioError(f"{where}map.source = {cut(self.map)}: must be a map name, a file path or gen:KIND:SEED")
-        if not isinstance(self.strategy, str):
-            raise ScenarioError(f"{where}strategy.name = {cut(self.strategy)}: must be a strategy name")
-        if not isinstance(self.starts, (tuple, list)) or not all(isinstance(p, (tuple, list)) for p in self.starts):
-            raise ScenarioError(f"{where}team.starts = {cut(self.starts)}: must be a list of [x, y] points (metres)")
+        for s in SETTINGS:
+            object.__setattr__(self, s.name, check_value(s, getattr(self, s.name), where))
         if not isinstance(self.params, (tuple, list)) or not all(
                 isinstance(p, (tuple, list)) and len(p) == 2 and isinstance(p[0], str) for p in self.params):
             raise ScenarioError(f"{where}strategy parameters = {cut(self.params)}: must be (name, value) pairs")
-        if self.map_resolution is not None and (not isinstance(self.map_resolution, (int, float))
-                                                or isinstance(self.map_resolution, bool)
-                                                or not math.isfinite(self.map_resolution)):
-            raise ScenarioError(f"{where}map.resolution = {cut(self.map_resolution)}: must be a number > 0 (metres per cell)")
-        if not isinstance(self.robots, int) or isinstance(self.robots, bool) or self.robots < 1:
-            raise ScenarioError(f"{where}team.robots = {cut(self.robots)}: must be an integer >= 1")
-        if not isinstance(self.seed, int) or isinstance(self.seed, bool) or self.seed < 0:
-            raise ScenarioError(f"{where}seed = {cut(self.seed)}: must be an integer >= 0")
-        if self.strategy not in strategy_names():
+        object.__setattr__(self, "params", tuple(sorted((str(k), v) for k, v in self.params)))
+        if not self.plugins and self.strategy not in strategy_names():  # a plugin's strategy: checked once it loads
             raise ScenarioError(
-                f"{where}strategy.name = {cut(self.strategy)}: unknown; choose one of {', '.join(strategy_names())}"
-            )
+                f"{where}strategy.name = {cut(self.strategy)}: unknown; choose one of {', '.join(strategy_names())}")
         if self.starts and len(self.starts) not in (1, self.robots):
             raise ScenarioError(
                 f"{where}team.starts has {len(self.starts)} points for {self.robots} robots: "
@@ -137,18 +92,14 @@ class Scenario:
         if self.is_3d:
             check_space_scenario(self, where)
         for p in () if self.is_3d else self.starts:
-            if len(p) != 2 or not all(isinstance(v, (int, float)) and math.isfinite(v) for v in p):
+            if len(p) != 2:
                 raise ScenarioError(f"{where}team.start = {cut(list(p))}: must be two numbers [x, y] (metres)")
-        if self.map_resolution is not None and not self.map_resolution > 0:
-            raise ScenarioError(f"{where}map.resolution = {cut(self.map_resolution)}: must be > 0 (metres per cell)")
-        if not (isinstance(self.spread, (int, float)) and self.spread > 0):
-            raise ScenarioError(f"{where}team.spread = {cut(self.spread)}: must be > 0 (metres)")
         try:
+            if not self.is_3d:
+                parse_sensor(self.sensor)
             self.sim_config()
         except ScenarioError as exc:
-            key = str(exc).split(" ", 1)[0]
-            prefix = "team." if key in _TEAM else ""
-            raise ScenarioError(f"{where}{prefix}{exc}") from None
+            raise ScenarioError(f"{where}{'team.' if str(exc).startswith('sensor ') else ''}{exc}") from None
 
     @property
     def is_3d(self) -> bool:
@@ -156,34 +107,98 @@ class Scenario:
         return is_space_scenario(self)
 
     def sim_config(self) -> SimConfig:
-        fov = parse_sensor(self.sensor, vertical=True)[0] if self.is_3d else parse_sensor(self.sensor)
-        return SimConfig(sensor_range=self.sensor_range, dt=self.dt, t_max=self.t_max, v_max=self.v_max,
-                         stall_time=self.stall_time, stall_distance=self.stall_distance,
-                         comm_range=self.comm_range, losses=self.losses, link_loss=self.link_loss,
-                         walls_block_links=self.walls_block_links, sensor_fov=fov,
-                         kinematics=self.kinematics, turn_rate=self.turn_rate)
+        """The simulator's settings of this scenario."""
+        return SimConfig(**{s.name: getattr(self, s.name) for s in SIM_SETTINGS})
 
     def replace(self, **changes: Any) -> "Scenario":
-        """A copy with ``changes`` applied (and validated); None values are ignored."""
-        return dataclasses.replace(self, **{k: v for k, v in changes.items() if v is not None})
+        """A copy with ``changes`` (fields) applied as given, and validated; for the rules of a
+        user's changes (a new map, a new strategy) use :meth:`with_overrides`."""
+        return dataclasses.replace(self, **changes)  # type: ignore[type-var]
 
+    def with_overrides(self, changes: Mapping[str, Any]) -> "Scenario":
+        """This scenario with ``changes``: settings by name (:data:`troopers.schema.SETTINGS`)
+        and parameters of the strategy, validated. The one rule of every override (the Python
+        API, the command line, the RL environment, sweeps and tuning):
+
+        * a new map drops the start points (the team deploys at the new map's most open point)
+          unless ``starts`` is given;
+        * a new strategy drops the old one's parameters unless they are given again;
+        * a map of the other dimension (a 3-D scene for a planar scenario, or back) takes that
+          dimension's sensor range unless ``sensor_range`` is given;
+        * any other key is a parameter of the strategy; one it does not take is an error.
+
+        >>> sc = Scenario().with_overrides({"map": "open", "robots": 2, "k_att": 2.0})
+        >>> sc.starts, sc.robots, sc.params
+        ((), 2, (('k_att', 2.0),))
+        >>> Scenario(strategy="leader", params=(("r_lead", 5.0),)).with_overrides({"strategy": "nearest"}).params
+        ()
+        """
+        from .space.scenarios import SENSOR_RANGE_3D
+
+        settings = {k: v for k, v in changes.items() if k in BY_NAME}
+        params = {k: v for k, v in changes.items() if k not in BY_NAME}
+        if "map" in settings and settings["map"] != self.map:
+            settings.setdefault("starts", ())
+        new = dataclasses.replace(self, **settings)  # type: ignore[type-var]
+        if new.strategy != self.strategy:
+            new = dataclasses.replace(new, params=())  # type: ignore[type-var]
+        if new.is_3d != self.is_3d and "sensor_range" not in settings:
+            new = dataclasses.replace(new, sensor_range=SENSOR_RANGE_3D if new.is_3d else BY_NAME["sensor_range"].default)  # type: ignore[type-var]
+        if params:
+            new = dataclasses.replace(new, params=tuple({**dict(new.params), **params}.items()))  # type: ignore[type-var]
+        new.check_strategy()
+        return new
+
+    def load_plugins(self) -> None:
+        """Import the scenario's plugins (files or modules that register strategies); errors
+        name the file and the key. Only building a simulation needs them: reading a scenario
+        or a manifest runs no plugin code."""
+        where = f"{self.source}: " if self.source else ""
+        try:
+            for plugin in self.plugins:
+                load_plugin(plugin)
+        except ScenarioError as exc:
+            raise ScenarioError(f"{where}{'strategy.' if str(exc).startswith('plugin ') else ''}{exc}") from None
+
+    def check_strategy(self) -> None:
+        """Build the strategy once, so that an unknown strategy parameter or value is an error
+        now (a plugin's strategy: loading its plugins first)."""
+        where = f"{self.source}: " if self.source else ""
+        if self.is_3d:
+            return  # (a 3-D scenario's strategy was checked as it was built)
+        self.load_plugins()
+        if self.strategy not in strategy_names():
+            raise ScenarioError(
+                f"{where}strategy.name = {cut(self.strategy)}: unknown; choose one of {', '.join(strategy_names())}")
+        try:
+            make_policy(self.strategy, **dict(self.params))
+        except ScenarioError as exc:
+            raise ScenarioError(f"{where}{exc}") from None
+
+
+#: A complete description of one run: the settings of :data:`troopers.schema.SETTINGS` (the
+#: scenario file's format: the module docstring), the strategy's parameters ``params`` as
+#: ``(name, value)`` pairs, and ``source``, the file it was read from (not compared).
+#: ``starts`` empty means: deploy around the most open point of the map's largest free region.
+Scenario = make_dataclass(
+    "Scenario", [(s.name, Any, field(default=s.default)) for s in SETTINGS]
+    + [("params", Any, field(default=())), ("source", Any, field(default=None, compare=False))],
+    bases=(_ScenarioRules,), frozen=True,
+    namespace={"__module__": __name__, "__doc__": "A complete description of one run (the settings of "
+               ":data:`troopers.schema.SETTINGS`, the strategy's ``params`` and the ``source`` file)."})
 
 DEFAULT_SCENARIO = Scenario()
 
-_TOP = {"seed", "dt", "t_max", "stall_time", "stall_distance", "map", "team", "strategy", "faults"}
-_FAULTS = {"lose"}
-_MAP = {"source", "resolution"}
-_TEAM = {"robots", "start", "starts", "spread", "sensor_range", "v_max", "comm_range", "link_loss",
-         "walls_block_links", "sensor", "kinematics", "turn_rate"}
 
-
-def _table(data: dict, key: str, allowed: set[str], where: str) -> dict:
+def _table(data: dict, key: str, where: str) -> dict:
+    """The table ``key`` of a scenario file, its keys checked against :data:`~troopers.schema.TABLES`."""
     value = data.get(key, {})
     if not isinstance(value, dict):
         raise ScenarioError(f"{where}: {key} must be a table ([{key}]), got {cut(value)}")
-    for k in value:
-        if k not in allowed:
-            raise ScenarioError(f"{where}: unknown key {key}.{k}; allowed: {', '.join(sorted(allowed))}")
+    if key != "strategy":  # (the rest of [strategy] is the strategy's parameters)
+        for k in value:
+            if k not in TABLES[key]:
+                raise ScenarioError(f"{where}: unknown key {key}.{k}; allowed: {', '.join(sorted(TABLES[key]))}")
     return value
 
 
@@ -261,60 +276,72 @@ def load_scenario(path: str | Path) -> Scenario:
 
 
 def parse_scenario(data: dict, where: str, base_dir: Path | None = None) -> Scenario:
-    """Validate the table of a scenario file (map paths are relative to ``base_dir``)."""
+    """Validate the table of a scenario file (map and plugin paths are relative to ``base_dir``);
+    :func:`scenario_toml` writes one back."""
+    tables = [t for t in TABLES if t]
     for k in data:
-        if k not in _TOP:
-            raise ScenarioError(f"{where}: unknown key {k}; allowed: {', '.join(sorted(_TOP))}")
-    m = _table(data, "map", _MAP, where)
-    team = _table(data, "team", _TEAM, where)
-    faults = _table(data, "faults", _FAULTS, where)
-    strat = data.get("strategy", {})
-    if not isinstance(strat, dict):
-        raise ScenarioError(f"{where}: strategy must be a table ([strategy]), got {cut(strat)}")
-    kw: dict[str, Any] = {k: data[k] for k in ("seed", "dt", "t_max", "stall_time", "stall_distance") if k in data}
-    if "source" in m:
-        src = m["source"]
-        if not isinstance(src, str):
-            raise ScenarioError(f"{where}: map.source = {cut(src)}: must be a string")
-        kw["map"] = resolve_map_source(src, base_dir)
-    if "resolution" in m:
-        kw["map_resolution"] = m["resolution"]
+        if k not in TABLES[""] and k not in tables:
+            raise ScenarioError(f"{where}: unknown key {k}; allowed: {', '.join(sorted([*TABLES[''], *tables]))}")
+    sections = {"": data, **{t: _table(data, t, where) for t in tables}}
+    team = sections["team"]
     if "start" in team and "starts" in team:
         raise ScenarioError(f"{where}: give team.start or team.starts, not both")
     if "start" in team:
         start = team["start"]
-        if not isinstance(start, list) or len(start) != 2:
+        if not isinstance(start, list) or len(start) not in (2, 3):
             raise ScenarioError(f"{where}: team.start = {cut(start)}: must be one point [x, y] (metres)")
-        kw["starts"] = (tuple(start),)
-    if "starts" in team:
-        starts = team["starts"]
-        if not isinstance(starts, list) or not all(isinstance(p, list) for p in starts):
-            raise ScenarioError(f"{where}: team.starts = {cut(starts)}: must be a list of points [[x, y], ...] (metres)")
-        kw["starts"] = tuple(tuple(p) for p in starts)
-    for k in ("robots", "spread", "sensor_range", "v_max", "comm_range", "link_loss", "walls_block_links", "sensor",
-              "kinematics", "turn_rate"):
-        if k in team:
-            kw[k] = team[k]
-    if "lose" in faults:
-        lose = faults["lose"]
-        if not isinstance(lose, list) or not all(isinstance(p, list) and len(p) == 2 for p in lose):
-            raise ScenarioError(f"{where}: faults.lose = {cut(lose)}: must be a list of [robot, t] pairs")
-        kw["losses"] = tuple((p[0], p[1]) for p in lose)
-    params = dict(strat)
-    if "name" in params:
-        kw["strategy"] = params.pop("name")
-    if "plugin" in params:
-        plugin = params.pop("plugin")
-        plugins = plugin if isinstance(plugin, list) else [plugin]
-        kw["plugins"] = tuple(resolve_map_source(p, base_dir) if isinstance(p, str) else p for p in plugins)
-    kw["params"] = tuple(sorted(params.items()))
-    try:
-        scenario = Scenario(source=where, **kw)
-    except TypeError as exc:
-        raise ScenarioError(f"{where}: {exc}") from None
-    if not scenario.is_3d:  # (a 3-D scenario's strategy was checked as it was built)
-        make_policy(scenario.strategy, **dict(scenario.params))  # reject unknown strategy parameters now
+        sections["team"] = {**team, "starts": [start]}
+    kw: dict[str, Any] = {s.name: sections[s.table][s.key] for s in SETTINGS if s.key in sections[s.table]}
+    if "map" in kw:
+        kw["map"] = resolve_map_source(kw["map"], base_dir)
+    if "plugins" in kw:
+        plugins = kw["plugins"] if isinstance(kw["plugins"], list) else [kw["plugins"]]
+        kw["plugins"] = tuple(resolve_map_source(p, base_dir) for p in plugins)
+    names = {s.key for s in SETTINGS if s.table == "strategy"}
+    kw["params"] = tuple(sorted((k, v) for k, v in sections["strategy"].items() if k not in names))
+    scenario = Scenario(source=where, **kw)
+    scenario.check_strategy()  # unknown strategy parameters now, not at the first step
     return scenario
+
+
+def overrides_of_paths(changes: Mapping[str, Any], where: str) -> dict[str, Any]:
+    """Changes given by their paths in a scenario file (``team.robots``, ``team.start``,
+    ``strategy.k_att``: a sweep's keys) as :meth:`Scenario.with_overrides` takes them, by name."""
+    by_path = {s.path: s.name for s in SETTINGS}
+    out: dict[str, Any] = {}
+    for path, value in changes.items():
+        if path in by_path:
+            out[by_path[path]] = value
+        elif path == "team.start":
+            out["starts"] = [value]
+        elif path.startswith("strategy.") and path.count(".") == 1:
+            out[path.partition(".")[2]] = value  # a parameter of the strategy
+        else:
+            known = sorted([*by_path, "team.start", "strategy.<parameter>"])
+            raise ScenarioError(f"{where}: unknown key {path}; allowed: {', '.join(known)}")
+    return out
+
+
+def scenario_toml(scenario: Scenario, header: Sequence[str] = ()) -> str:
+    """The scenario file of ``scenario`` (every setting, the strategy's parameters), which
+    :func:`parse_scenario` reads back equal; ``header`` lines go first as comments."""
+    lines = [f"# {h}" for h in header]
+    tables: dict[str, list[str]] = {}
+    for s in SETTINGS:
+        value = getattr(scenario, s.name)
+        if value is None:
+            continue  # the map file's resolution
+        if s.name == "map":
+            path = Path(value)
+            value = str(path.resolve()) if path.suffix and path.is_file() else value
+        if s.name == "plugins":
+            value = [str(Path(p).resolve()) if Path(p).is_file() else p for p in value]
+        tables.setdefault(s.table, []).append(f"{s.key} = {toml_value(value)}")
+    tables.setdefault("strategy", []).extend(f"{k} = {toml_value(v)}" for k, v in scenario.params)
+    lines += tables.pop("", [])
+    for table, rows in tables.items():
+        lines += ["", f"[{table}]", *rows]
+    return "\n".join(lines) + "\n"
 
 
 def auto_start(grid: Grid) -> tuple[float, float]:
@@ -335,12 +362,11 @@ def build_simulation(scenario: Scenario) -> "Simulation | SpaceSimulation":
     if not isinstance(scenario, Scenario):
         raise ScenarioError(f"expected a troopers.Scenario, got {type(scenario).__name__} {cut(scenario)}; "
                             "read a scenario file with load_scenario(path)")
-    for plugin in scenario.plugins:  # in a worker process, a scenario arrives without its plugins loaded
-        load_plugin(plugin)
+    scenario.check_strategy()  # loads its plugins: only now, never when a scenario is read
     if scenario.is_3d:
         return build_space_simulation(scenario)
     try:
-        grid = load_map(scenario.map, resolution=scenario.map_resolution)
+        grid = load_map(scenario.map, resolution=scenario.resolution)
     except MapFormatError as exc:
         if scenario.source is None:
             raise
@@ -376,6 +402,7 @@ def run_manifest(scenario: Scenario) -> dict[str, Any]:
 
 
 _NONFINITE = {"inf": math.inf, "-inf": -math.inf, "nan": math.nan}
+_RENAMED = {"map_resolution": "resolution"}  # old manifest key -> the setting's name
 
 
 def scenario_to_dict(scenario: Scenario) -> dict[str, Any]:
@@ -409,7 +436,7 @@ def scenario_from_dict(data: Any, where: str) -> Scenario:
     if not isinstance(data, dict):
         raise ScenarioError(f"{where}: the scenario must be a JSON object, got {type(data).__name__}")
     names = {f.name for f in dataclasses.fields(Scenario)}
-    unknown = sorted(set(data) - names)
+    unknown = sorted(set(data) - names - set(_RENAMED))
     if unknown:
         raise ScenarioError(f"{where}: unknown scenario key {unknown[0]}; allowed: {', '.join(sorted(names))}")
 
@@ -420,6 +447,7 @@ def scenario_from_dict(data: Any, where: str) -> Scenario:
             return tuple(value(x) for x in v)
         return v
 
+    data = {_RENAMED.get(k, k): v for k, v in data.items()}  # a manifest written before a key was renamed
     kw = {k: (v if k in ("map", "strategy", "source") else value(v)) for k, v in data.items()}
     if isinstance(kw.get("plugins"), str):
         kw["plugins"] = (kw["plugins"],)

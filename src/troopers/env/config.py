@@ -156,19 +156,7 @@ def make_config(scenario: Scenario | str | Path | None = None, *, max_steps: int
             if not math.isfinite(t_max):
                 raise ScenarioError(f"max_steps = {cut(max_steps)}: too many steps (max_steps * dt is no finite time)")
             kwargs["t_max"] = t_max
-    if "map" in kwargs and "starts" not in kwargs and kwargs["map"] != base.map:
-        kwargs["starts"] = ()
-    if "losses" in kwargs and kwargs["losses"] is not None:
-        losses = kwargs["losses"]
-        if not (isinstance(losses, (list, tuple)) and all(isinstance(p, (list, tuple)) for p in losses)):
-            raise ScenarioError(f"losses = {cut(losses)}: must be (robot, time) pairs, e.g. [(0, 20.0)]")
-        kwargs["losses"] = tuple(tuple(p) for p in losses)
-    if "starts" in kwargs and kwargs["starts"] is not None:
-        kwargs["starts"] = tuple(tuple(p) for p in kwargs["starts"])
-    try:
-        scen = dataclasses.replace(base, **{k: v for k, v in kwargs.items() if v is not None})
-    except TypeError as exc:
-        raise ScenarioError(str(exc)) from None
+    scen = base.with_overrides(kwargs)
     if scen.is_3d:
         raise ScenarioError(f"map {scen.map!r} is a 3-D scene: the RL environments are planar (their observations are "
                             "map crops); use a planar map, or troopers.space.sim.SpaceSimulation for MAVs")

@@ -9,57 +9,10 @@ from pathlib import Path
 from typing import Any, Sequence
 
 from .._files import atomic_write_text
-from ..scenario import Scenario
+from ..scenario import scenario_toml
 from ..stats import mean_ci, wilson_interval
 from .objective import _t99
 from .study import Study
-
-
-def _toml_value(v: Any) -> str:
-    if isinstance(v, bool):
-        return "true" if v else "false"
-    if isinstance(v, int):
-        return str(v)
-    if isinstance(v, float):
-        if math.isnan(v):
-            return "nan"
-        if math.isinf(v):
-            return "inf" if v > 0 else "-inf"
-        return repr(v)
-    if isinstance(v, str):
-        return json.dumps(v)
-    if isinstance(v, (list, tuple)):
-        return "[" + ", ".join(_toml_value(x) for x in v) + "]"
-    raise TypeError(f"cannot write {v!r} as TOML")
-
-
-def scenario_toml(sc: Scenario, header: Sequence[str] = ()) -> str:
-    """A scenario file (TOML) that :func:`troopers.scenario.load_scenario` reads back as ``sc``
-    (a map file as an absolute path)."""
-    from ..scenario import scenario_to_dict
-
-    d = scenario_to_dict(sc)
-    lines = [f"# {h}" for h in header]
-    for k in ("seed", "dt", "t_max", "stall_time", "stall_distance"):
-        lines.append(f"{k} = {_toml_value(getattr(sc, k))}")
-    lines += ["", "[map]", f"source = {_toml_value(d['map'])}"]
-    if sc.map_resolution is not None:
-        lines.append(f"resolution = {_toml_value(sc.map_resolution)}")
-    lines += ["", "[team]", f"robots = {sc.robots}"]
-    if len(sc.starts) == 1:
-        lines.append(f"start = {_toml_value(list(sc.starts[0]))}")
-    else:
-        lines.append(f"starts = {_toml_value([list(p) for p in sc.starts])}")
-    for k in ("spread", "sensor_range", "v_max", "comm_range", "link_loss", "walls_block_links"):
-        lines.append(f"{k} = {_toml_value(getattr(sc, k))}")
-    lines += ["", "[strategy]", f"name = {_toml_value(sc.strategy)}"]
-    for k, v in sc.params:
-        lines.append(f"{k} = {_toml_value(v)}")
-    if sc.plugins:
-        lines.append(f"plugin = {_toml_value(d['plugins'])}")
-    if sc.losses:
-        lines += ["", "[faults]", f"lose = {_toml_value([list(p) for p in sc.losses])}"]
-    return "\n".join(lines) + "\n"
 
 
 def _csv_text(header: Sequence[str], rows: Sequence[Sequence[Any]]) -> str:

@@ -424,7 +424,9 @@ def _finish(study: Study, ostudy: Any, out: Path, executor: Executor | None, in_
         return {k: v for k, v in scenario_to_dict(sc).items() if k != "source"}
 
     if settings(loaded) != settings(best_sc):
-        raise TroopersError(f"{out / 'best.toml'}: does not read back as the best scenario (a bug; please report it)")
+        differ = sorted(k for k, v in settings(best_sc).items() if settings(loaded).get(k) != v)
+        raise TroopersError(f"{out / 'best.toml'}: does not read back as the best scenario ({', '.join(differ)} differ; "
+                            "a bug, please report it)")
     _write_trials_csv(out / "trials.csv", study, trials, states)
     figure_files = _figures(out, study, trials, states, importances) if figures else []
     wall = time.perf_counter() - start

@@ -344,7 +344,7 @@ def parse_study(data: dict, where: str = "study", base_dir: Path | None = None) 
         for i, m in enumerate(which.maps):
             sc = study.scenario({}, m)
             try:
-                load_map(sc.map, resolution=sc.map_resolution)
+                load_map(sc.map, resolution=sc.resolution)
             except TroopersError as exc:
                 raise ScenarioError(f"{where}: {key}.maps[{i}] = {m.source!r}: {_strip(str(exc), where)}") from None
     return study

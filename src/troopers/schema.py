@@ -1,0 +1,274 @@
+"""The one declaration of every scenario setting: its name, where it sits in a scenario file,
+its type, unit, default, allowed values, command-line flag, help and the reason for its default.
+
+Everything else derives from :data:`SETTINGS`: the fields of :class:`~troopers.scenario.Scenario`
+and of :class:`~troopers.params.SimConfig` and their checks, the scenario file's reader and its
+writer (:func:`troopers.scenario.scenario_toml`, which :func:`~troopers.scenario.parse_scenario` inverts), the command line's flags and
+``--set NAME=VALUE``, the tables of ``docs/parameters.md`` (:func:`markdown_table`) and the fuzz
+tests. A setting has one name everywhere: the scenario's attribute, the key of a ``manifest.json``,
+the leaf of its path in a file (``team.sensor_range``), its flag (``--sensor-range``) and the key
+of ``--set``; the two exceptions are the keys a table is named after (``map.source`` is ``map``,
+``strategy.name`` is ``strategy``). The strategy's own parameters (``[strategy]`` table) are
+declared by each strategy (``docs/parameters.md``).
+
+Light to import (no numeric stack), so that the command line can show every default at once.
+"""
+
+from __future__ import annotations
+
+import json
+import math
+from dataclasses import dataclass
+from typing import Any, Iterable
+
+from .errors import ScenarioError, cut
+
+__all__ = ["Setting", "SETTINGS", "BY_NAME", "SIM_SETTINGS", "check_value", "parse_cli_value", "toml_value",
+           "markdown_table", "TABLES"]
+
+KINEMATICS = ("holonomic", "unicycle")
+
+
+@dataclass(frozen=True)
+class Setting:
+    """One scenario setting (see the module docstring).
+
+    ``kind`` is one of ``int``, ``float``, ``bool``, ``str``, ``points`` (``[[x, y], ...]`` in
+    metres), ``losses`` (``[[robot, t], ...]``) and ``names`` (a list of strings). A number lies in
+    ``[low, high]``, or ``(low, high)`` where ``open_low`` / ``open_high``; ``inf`` only with
+    ``inf_ok``; ``None`` only with ``none_ok``. ``sim``: the setting is one of the simulator's
+    (:class:`~troopers.params.SimConfig`). ``flag``: the command line's option (None: ``--set``
+    only); ``panel`` groups it in ``--help``.
+    """
+
+    name: str
+    path: str
+    kind: str
+    default: Any
+    unit: str
+    help: str
+    why: str
+    low: float | None = None
+    high: float | None = None
+    open_low: bool = False
+    open_high: bool = False
+    inf_ok: bool = False
+    none_ok: bool = False
+    choices: tuple[str, ...] = ()
+    sim: bool = False
+    flag: str | None = None
+    panel: str = "Scenario"
+
+    @property
+    def table(self) -> str:
+        """The scenario file's table of the setting ("" for the top level)."""
+        return self.path.rpartition(".")[0]
+
+    @property
+    def key(self) -> str:
+        """The setting's key inside its table."""
+        return self.path.rpartition(".")[2]
+
+    @property
+    def option(self) -> str:
+        """The command line's flag, or ``--set NAME=...`` for a setting without one."""
+        return self.flag or f"--set {self.name}=..."
+
+    def allowed(self) -> str:
+        """What the setting takes, in words (for errors and the docs)."""
+        if self.kind == "bool":
+            return "true or false"
+        if self.choices:
+            return "one of " + ", ".join(self.choices)
+        if self.kind in ("int", "float"):
+            what = "an integer" if self.kind == "int" else "a number"
+            bounds = []
+            if self.low is not None:
+                bounds.append(f"{'>' if self.open_low else '>='} {self.low:g}")
+            if self.high is not None:
+                bounds.append(f"{'<' if self.open_high else '<='} {self.high:g}")
+            text = f"{what} {' and '.join(bounds)}".strip()
+            if self.inf_ok:
+                text += " (inf: unlimited)"
+            return text + (f" ({self.unit})" if self.unit and self.unit != "-" else "")
+        return {"points": "a list of [x, y] points (metres)", "losses": "a list of [robot, t] pairs (an index >= 0, seconds >= 0)",
+                "names": "a file or module name, or a list of them", "str": "a string"}[self.kind]
+
+
+def _number(value: Any) -> bool:
+    return isinstance(value, (int, float)) and not isinstance(value, bool)
+
+
+def check_value(s: Setting, value: Any, where: str = "") -> Any:
+    """``value`` for setting ``s``, normalised (lists as tuples, ints as floats for a float
+    setting), or a :class:`ScenarioError` that names the key, the value and what is allowed."""
+    def bad(why: str = "") -> ScenarioError:
+        return ScenarioError(f"{where}{s.path} = {cut(value)}: must be {why or s.allowed()}")
+
+    if value is None:
+        if s.none_ok:
+            return None
+        raise bad()
+    if s.kind == "bool":
+        if not isinstance(value, bool):
+            raise bad()
+        return value
+    if s.kind in ("int", "float"):
+        if not _number(value) or (s.kind == "int" and not isinstance(value, int)) or math.isnan(value):
+            raise bad()
+        if math.isinf(value) and not (s.inf_ok and value > 0):
+            raise bad(f"finite: {s.allowed()}")
+        if s.low is not None and (value <= s.low if s.open_low else value < s.low):
+            raise bad()
+        if s.high is not None and (value >= s.high if s.open_high else value > s.high):
+            raise bad()
+        return float(value) if s.kind == "float" else value
+    if s.kind == "str":
+        if not isinstance(value, str) or not value or (s.choices and value not in s.choices):
+            raise bad()
+        return value
+    if s.kind == "names":
+        names = (value,) if isinstance(value, str) else value
+        if not isinstance(names, (list, tuple)) or not all(isinstance(p, str) and p for p in names):
+            raise bad()
+        return tuple(names)
+    if s.kind == "points":
+        if not isinstance(value, (list, tuple)) or not all(
+                isinstance(p, (list, tuple)) and len(p) in (2, 3) and all(_number(v) and math.isfinite(v) for v in p)
+                for p in value):
+            raise bad()
+        return tuple(tuple(float(v) for v in p) for p in value)
+    if s.kind == "losses":
+        if not isinstance(value, (list, tuple)) or not all(isinstance(p, (list, tuple)) and len(p) == 2 for p in value):
+            raise bad()
+        for robot, t in value:
+            if not isinstance(robot, int) or isinstance(robot, bool) or robot < 0:
+                raise ScenarioError(f"{where}{s.path}: robot {cut(robot)} at t = {cut(t)}: the robot must be an index >= 0")
+            if not (_number(t) and math.isfinite(t) and t >= 0):
+                raise ScenarioError(f"{where}{s.path}: robot {robot} at t = {cut(t)}: the time must be a number >= 0 (seconds)")
+        return tuple((robot, float(t)) for robot, t in value)
+    raise AssertionError(s.kind)
+
+
+#: Every scenario setting, in the order of a scenario file.
+SETTINGS: tuple[Setting, ...] = (
+    Setting("seed", "seed", "int", 0, "-", "Random seed (deployment and strategy).",
+            "any; the paper's figures are single runs", low=0, flag="--seed"),
+    Setting("dt", "dt", "float", 0.1, "s", "Time step.", "at 1 m/s a step moves 2 cells of 0.05 m",
+            low=0, open_low=True, sim=True, flag="--dt"),
+    Setting("t_max", "t_max", "float", 600.0, "s", "Simulated time limit.", "ten minutes of mission",
+            low=0, open_low=True, sim=True, flag="--t-max"),
+    Setting("stall_time", "stall_time", "float", 5.0, "s", "Stall window: a robot that moved less than "
+            "stall_distance in it while its map has a frontier is stalled.",
+            "long enough for a robot to turn and go round a corner", low=0, open_low=True, sim=True,
+            flag="--stall-time", panel="Team"),
+    Setting("stall_distance", "stall_distance", "float", 0.2, "m", "Stall distance.",
+            "four cells: oscillating in place counts as stalled", low=0, open_low=True, sim=True,
+            flag="--stall-distance", panel="Team"),
+    Setting("map", "map.source", "str", "paper-fig3", "-", "Map: a built-in name, a ROS YAML or image "
+            "file (relative to the scenario file), a voxel file (.npz) or gen:KIND:SEED[:key=value...].",
+            "the paper's fig. 3 scene", flag="--map"),
+    Setting("resolution", "map.resolution", "float", None, "m/cell", "Metres per cell, for plain image maps.",
+            "the map file's own (a ROS YAML gives it)", low=0, open_low=True, none_ok=True, flag="--resolution"),
+    Setting("robots", "team.robots", "int", 3, "-", "Team size.", "the paper's figs. 3-5 teams", low=1,
+            flag="--robots"),
+    Setting("starts", "team.starts", "points", ((1.0, 1.0),), "m", "Start points: one (the team deploys around "
+            "it, within spread) or one per robot; none: the map's most open point. In a file team.start = "
+            "[x, y] gives one point.", "the paper's scenes start in a corner", flag="--start"),
+    Setting("spread", "team.spread", "float", 1.0, "m", "How far from a single start point the team deploys.",
+            "a tight group, as the paper's robots start", low=0, open_low=True, flag="--spread", panel="Team"),
+    Setting("sensor_range", "team.sensor_range", "float", 2.0, "m", "Sensor radius.",
+            "the middle of the paper's 1.5 / 2 / 2.5 m (a 3-D scene given on the command line: 10 m)",
+            low=0, open_low=True, sim=True, flag="--sensor-range"),
+    Setting("sensor", "team.sensor", "str", "omni", "-", "omni (all around, the paper's) or cone:DEGREES "
+            "(a field of view about the heading); in a 3-D scene cone:HxV (vertical default 60).",
+            "the paper's omnidirectional sensor", sim=True, flag="--sensor"),
+    Setting("kinematics", "team.kinematics", "str", "holonomic", "-", "holonomic (moves any way, the paper's) "
+            "or unicycle (moves along its heading; turns at turn_rate).", "the paper's point robots",
+            choices=KINEMATICS, sim=True, flag="--kinematics", panel="Team"),
+    Setting("turn_rate", "team.turn_rate", "float", 90.0, "degrees/s", "Most a robot turns.",
+            "the paper gives none (its robots have no heading): a quarter turn a second, a slow differential drive",
+            low=0, open_low=True, inf_ok=True, sim=True, flag="--turn-rate", panel="Team"),
+    Setting("v_max", "team.v_max", "float", 1.0, "m/s", "Speed cap.", "the paper's speed cap",
+            low=0, open_low=True, sim=True, flag="--v-max", panel="Team"),
+    Setting("comm_range", "team.comm_range", "float", math.inf, "m", "Communication range.",
+            "the paper's base case: one sub-team sharing one map", low=0, open_low=True, inf_ok=True, sim=True,
+            flag="--comm-range", panel="Team"),
+    Setting("link_loss", "team.link_loss", "float", 0.0, "probability", "Probability that a link fails for a "
+            "step (drawn with the seed).", "no loss, as in the paper", low=0, high=1, open_high=True, sim=True,
+            flag="--link-loss", panel="Team"),
+    Setting("walls_block_links", "team.walls_block_links", "bool", False, "-", "Radio only with a clear line "
+            "of sight between two robots.", "the paper's radio passes walls", sim=True,
+            flag="--walls-block-links", panel="Team"),
+    Setting("losses", "faults.losses", "losses", (), "-, s", "Faults: robot ROBOT stops, stops sensing and goes "
+            "silent at T seconds (ROBOT@T on the command line, repeatable).", "none", sim=True,
+            flag="--losses", panel="Team"),
+    Setting("strategy", "strategy.name", "str", "leader", "-", "Strategy: leader (the paper's), field, nearest, "
+            "utility, random, or one a plugin registers.", "the paper's method", flag="--strategy"),
+    Setting("plugins", "strategy.plugin", "names", (), "-", "Python files (relative to the scenario file) or "
+            "modules that register strategies (docs/strategies.md).", "none", flag="--plugin"),
+)
+
+BY_NAME: dict[str, Setting] = {s.name: s for s in SETTINGS}
+SIM_SETTINGS: tuple[Setting, ...] = tuple(s for s in SETTINGS if s.sim)
+#: The scenario file's tables and the keys each allows ("" : the top level).
+TABLES: dict[str, tuple[str, ...]] = {}
+for _s in SETTINGS:
+    TABLES.setdefault(_s.table, ())
+    TABLES[_s.table] += (_s.key,)
+TABLES["team"] += ("start",)  # the one-point form of team.starts
+
+
+def parse_cli_value(s: Setting | None, text: str) -> Any:
+    """A value given on the command line as text: a TOML literal (``2.5``, ``inf``, ``true``,
+    ``[[1, 2]]``), else the text itself; ``ROBOT@T`` pairs for ``losses`` and ``X,Y`` for
+    ``starts``."""
+    import tomllib
+
+    if s is not None and s.kind == "losses" and "@" in text:
+        out = []
+        for part in text.split(","):
+            robot, _, t = part.partition("@")
+            try:
+                out.append((int(robot), float(t)))
+            except ValueError:
+                raise ScenarioError(f"{s.path} = {text!r}: expected ROBOT@T, e.g. 0@30") from None
+        return tuple(out)
+    try:
+        return tomllib.loads(f"v = {text}")["v"]
+    except tomllib.TOMLDecodeError:
+        return text
+
+
+def toml_value(v: Any) -> str:
+    """A TOML literal of ``v``: numbers (``inf``), booleans, strings and lists of them."""
+    if isinstance(v, bool):
+        return "true" if v else "false"
+    if isinstance(v, float):
+        return "inf" if v == math.inf else "-inf" if v == -math.inf else "nan" if math.isnan(v) else repr(v)
+    if isinstance(v, int):
+        return str(v)
+    if isinstance(v, str):
+        return json.dumps(v, ensure_ascii=False)  # a JSON string is a TOML basic string
+    if isinstance(v, (list, tuple)):
+        return "[" + ", ".join(toml_value(x) for x in v) + "]"
+    raise ScenarioError(f"cannot write {cut(v)} to TOML")
+
+
+def _cell(v: Any) -> str:
+    if v is None:
+        return "(the map's)"
+    if v == ():
+        return "none"
+    if isinstance(v, float) and math.isinf(v):
+        return "unlimited"
+    return f"`{toml_value(v)}`"
+
+
+def markdown_table(settings: Iterable[Setting] = SETTINGS) -> str:
+    """The table of ``docs/parameters.md`` for ``settings`` (a test keeps the page equal to it)."""
+    rows = ["| key | in a scenario file | command line | default | unit | allowed | why this default |",
+            "|---|---|---|---|---|---|---|"]
+    for s in settings:
+        rows.append(f"| `{s.name}` | `{s.path}` | `{s.option}` | {_cell(s.default)} | {s.unit} | {s.allowed()} | {s.why} |")
+    return "\n".join(rows) + "\n"
