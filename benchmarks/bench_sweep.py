@@ -16,8 +16,8 @@ import time
 from concurrent.futures import ProcessPoolExecutor
 from pathlib import Path
 
-from troopers.policies import strategy_names
 from troopers.experiments import parse_sweep, run_sweep
+from troopers.policies import strategy_names
 
 ROOT = Path(__file__).resolve().parents[1]
 

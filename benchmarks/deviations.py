@@ -80,8 +80,9 @@ def _scenario(scene: str, strategy: str, seed: int, params: tuple, fields: tuple
     sc = load_scenario(ROOT / "scenarios" / f"{scene}.toml")
     changes = dict(fields)
     dx = changes.pop("start_dx", 0.0)
-    starts = tuple((x + dx, y) for x, y in sc.starts) if dx else None
-    return sc.replace(strategy=strategy, seed=seed, params=params or None, starts=starts, **changes)
+    if dx:
+        changes["starts"] = tuple((x + dx, y) for x, y in sc.starts)
+    return sc.replace(strategy=strategy, seed=seed, params=params or sc.params, **changes)
 
 
 def _run(job: tuple) -> dict:

@@ -174,9 +174,9 @@ def run_dir(tmp_path_factory):
 
 
 def test_run_animate_writes_the_animation(run_dir):
-    from troopers.viz.animate import mp4_available
-
     import json
+
+    from troopers.viz.animate import mp4_available
 
     steps = json.loads((run_dir / "summary.json").read_text())["steps"]
     with Image.open(run_dir / "animation.gif") as im:

@@ -19,9 +19,9 @@ from pettingzoo.test import api_test, parallel_api_test  # noqa: E402
 from pettingzoo.utils.conversions import parallel_to_aec  # noqa: E402
 
 from troopers import Scenario  # noqa: E402
-from troopers.errors import ScenarioError  # noqa: E402
 from troopers.env import ENV_ID, TroopersGymEnv, gym_env, parallel_env  # noqa: E402
 from troopers.env.config import MAX_CROP  # noqa: E402
+from troopers.errors import ScenarioError  # noqa: E402
 
 EXAMPLE = Path(__file__).resolve().parents[1] / "examples" / "cem_linear_policy.py"
 SMALL = dict(map="open", robots=3, crop=16)

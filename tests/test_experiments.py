@@ -19,8 +19,8 @@ import pytest
 
 from troopers.cli import main
 from troopers.errors import ScenarioError, TroopersError
-from troopers.stats import mean_ci
 from troopers.experiments import RUN_METRICS, load_sweep, parse_sweep, read_runs, run_sweep, trial_seeds
+from troopers.stats import mean_ci
 
 ROOT = Path(__file__).resolve().parents[1]
 

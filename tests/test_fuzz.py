@@ -19,24 +19,25 @@ from pathlib import Path
 
 import numpy as np
 import yaml
-from hypothesis import HealthCheck, given, settings, strategies as st
+from hypothesis import HealthCheck, given, settings
+from hypothesis import strategies as st
 from hypothesis.extra import numpy as hnp
 
 import troopers
 from troopers.errors import StrategyError, TroopersError
 from troopers.maps import load_map
 from troopers.scenario import parse_scenario
+from troopers.schema import SETTINGS, TABLES
 
 ROOT = Path(__file__).resolve().parents[1]
 SCALARS = st.one_of(st.none(), st.booleans(), st.integers(-10**12, 10**12),
                     st.floats(allow_nan=True, allow_infinity=True), st.text(max_size=12))
 DOCUMENTS = st.recursive(SCALARS, lambda inner: st.one_of(
     st.lists(inner, max_size=4), st.dictionaries(st.text(max_size=8), inner, max_size=4)), max_leaves=12)
-SCENARIO_KEYS = {"": ["seed", "dt", "t_max", "stall_time", "stall_distance", "map", "team", "strategy", "faults", "x"],
-                 "map": ["source", "resolution"], "team": ["robots", "start", "starts", "spread", "sensor_range",
-                                                            "v_max", "comm_range", "link_loss", "walls_block_links",
-                                                            "sensor", "kinematics", "turn_rate"],
-                 "strategy": ["name", "plugin", "r_lead", "k_att", "beta"], "faults": ["lose"]}
+# the keys of a scenario file, from the one declaration of the settings, and a few the strategy and no one knows
+SCENARIO_KEYS = {table: [*keys, *([t for t in TABLES if t] + ["x"] if table == "" else [])]
+                 for table, keys in TABLES.items()}
+SCENARIO_KEYS["strategy"] += ["r_lead", "k_att", "beta"]
 MAP_KEYS = ["image", "resolution", "origin", "negate", "occupied_thresh", "free_thresh", "mode"]
 _LONG = int(os.environ.get("TROOPERS_FUZZ_EXAMPLES", "0"))
 
@@ -78,10 +79,8 @@ def scenario_tables():
     def table(section: str):
         return st.dictionaries(st.sampled_from(SCENARIO_KEYS[section]), DOCUMENTS, max_size=4)
 
-    return st.fixed_dictionaries({}, optional={"seed": DOCUMENTS, "t_max": DOCUMENTS, "dt": DOCUMENTS,
-                                               "map": table("map"), "team": table("team"),
-                                               "strategy": table("strategy"), "faults": table("faults"),
-                                               "x": DOCUMENTS})
+    return st.fixed_dictionaries({}, optional={**{k: DOCUMENTS for k in TABLES[""]}, "x": DOCUMENTS,
+                                               **{t: table(t) for t in TABLES if t}})
 
 
 @FUZZ
@@ -95,11 +94,8 @@ def test_random_scenario_documents(doc):
 VALID = {"seed": 0, "dt": 0.1, "t_max": 5.0, "map": {"source": "open"},
          "team": {"robots": 2, "start": [1.0, 1.0], "sensor_range": 2.0},
          "strategy": {"name": "leader", "r_lead": 6.0}}
-LEAVES = [("seed",), ("dt",), ("t_max",), ("map", "source"), ("map", "resolution"), ("team", "robots"),
-          ("team", "start"), ("team", "starts"), ("team", "sensor_range"), ("team", "comm_range"),
-          ("team", "spread"), ("team", "link_loss"), ("team", "sensor"), ("team", "kinematics"),
-          ("team", "turn_rate"), ("strategy", "name"), ("strategy", "r_lead"),
-          ("strategy", "k_att"), ("strategy", "plugin"), ("faults", "lose")]
+LEAVES = [tuple(s.path.split(".")) for s in SETTINGS] + [("team", "start"), ("strategy", "r_lead"),
+                                                           ("strategy", "k_att")]
 
 
 @FUZZ

@@ -21,7 +21,7 @@ import pytest
 
 from troopers import Scenario
 from troopers.belief import frontier_mask
-from troopers.scenario import build_simulation, load_scenario, builtin_scenarios
+from troopers.scenario import build_simulation, builtin_scenarios, load_scenario
 from troopers.snapshots import replay_run
 from troopers.viz.animate import radio_links, view_window
 from troopers.viz.replay_page import replay_page_for_run, write_replay_page

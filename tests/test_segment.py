@@ -3,8 +3,9 @@
 from __future__ import annotations
 
 import numpy as np
-from hypothesis import example, given, settings, strategies as st
 import pytest
+from hypothesis import example, given, settings
+from hypothesis import strategies as st
 
 from troopers.segment import EPS_MOVE, EPS_PLAN, NO_HIT, segment_free, segment_hit
 

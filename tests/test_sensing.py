@@ -3,7 +3,8 @@
 from __future__ import annotations
 
 import numpy as np
-from hypothesis import given, settings, strategies as st
+from hypothesis import given, settings
+from hypothesis import strategies as st
 
 from troopers.segment import EPS_MOVE, NO_HIT, segment_hit
 from troopers.sensing import FACE_INSET, disc_cell_count, sense, visible_cells_oracle

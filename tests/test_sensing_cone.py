@@ -11,7 +11,8 @@ from __future__ import annotations
 import math
 
 import numpy as np
-from hypothesis import given, settings, strategies as st
+from hypothesis import given, settings
+from hypothesis import strategies as st
 
 from troopers.sensing import disc_cell_count, in_cone, scan_counts, sense, visible_cells_oracle
 

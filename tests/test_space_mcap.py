@@ -13,9 +13,8 @@ mcap_decoder = pytest.importorskip("mcap_ros2.decoder")
 
 from troopers.errors import ScenarioError  # noqa: E402
 from troopers.params import SimConfig  # noqa: E402
-from troopers.recordings.space_mcap import (SPACE_TOPICS, SpaceMcapRecorder, attitude_quaternion,  # noqa: E402
-                                            surface_voxels)
 from troopers.recordings.recorder import ns  # noqa: E402
+from troopers.recordings.space_mcap import SPACE_TOPICS, SpaceMcapRecorder, attitude_quaternion, surface_voxels  # noqa: E402
 from troopers.space import VoxelWorld  # noqa: E402
 from troopers.space.sim import SpaceSimulation  # noqa: E402
 

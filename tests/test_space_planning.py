@@ -8,8 +8,7 @@ import numpy as np
 import pytest
 from scipy.sparse.csgraph import dijkstra
 
-from troopers.space.planning import (EPS_MOVE, NO_HIT, Planner3D, is_frontier3, neighbour_graph, segment_free3,
-                                     segment_hit3, shorten3)
+from troopers.space.planning import EPS_MOVE, NO_HIT, Planner3D, is_frontier3, neighbour_graph, segment_free3, segment_hit3, shorten3
 
 
 def _flat(shape, x, y, z):
@@ -186,11 +185,11 @@ def test_segment_hit_parameter_lies_on_the_blocking_boundary(start):
 
 
 # ------------------------------------------------------------------------------- the field
-from troopers.fields import trooper_forces  # noqa: E402
 from troopers.belief import BeliefMap  # noqa: E402
+from troopers.fields import trooper_forces  # noqa: E402
 from troopers.params import FieldParams  # noqa: E402
 from troopers.space.field import FrontierIndex, closest_obstacle_point3, trooper_forces3  # noqa: E402
-from troopers.space.motion import (follow_paths3, integrate_forces3, move_clipped3, turn_heading)  # noqa: E402
+from troopers.space.motion import follow_paths3, integrate_forces3, move_clipped3, turn_heading  # noqa: E402
 
 
 def _forces(known, band, pos, troopers, res, p: FieldParams, frontier=None):

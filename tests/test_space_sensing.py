@@ -6,11 +6,11 @@ import math
 
 import numpy as np
 import pytest
-from hypothesis import given, settings, strategies as st
+from hypothesis import given, settings
+from hypothesis import strategies as st
 
 from troopers.space import VoxelBelief, city, deploy3d, reachable_flyable
-from troopers.space.sensing import (FACE_INSET, cone_box, own_bits3d, scan_capacity, scan_counts3d, sense3d, sight3,
-                                    traced_voxels3d, visible_voxels_oracle)
+from troopers.space.sensing import FACE_INSET, cone_box, own_bits3d, scan_capacity, scan_counts3d, sense3d, sight3, traced_voxels3d, visible_voxels_oracle
 
 
 def readonly(a):

@@ -7,11 +7,11 @@ import zipfile
 
 import numpy as np
 import pytest
-from hypothesis import assume, given, settings, strategies as st
+from hypothesis import assume, given, settings
+from hypothesis import strategies as st
 
 from troopers.errors import MapFormatError, ScenarioError, StartPositionError
-from troopers.space import (VoxelBelief, VoxelWorld, city, default_start, deploy3d, frontier_oracle,
-                            is_scene_spec, load_scene, load_voxels, reachable_flyable, save_voxels)
+from troopers.space import VoxelBelief, VoxelWorld, city, default_start, deploy3d, frontier_oracle, is_scene_spec, load_scene, load_voxels, reachable_flyable, save_voxels
 
 
 def box(nz=8, ny=6, nx=10, **kw):

@@ -33,6 +33,7 @@ from __future__ import annotations
 
 import copy
 import csv
+import dataclasses
 import hashlib
 import io
 import itertools
@@ -44,7 +45,6 @@ import time
 from concurrent.futures import FIRST_COMPLETED, Executor, Future, ProcessPoolExecutor, wait
 from concurrent.futures.process import BrokenProcessPool
 from contextlib import contextmanager
-import dataclasses
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any, Callable, Iterable, Iterator, Sequence
@@ -55,8 +55,7 @@ from ._files import atomic_write_text, output_lock
 from ._limits import env_limit
 from .errors import ScenarioError, TroopersError, failed_run_text
 from .maps import load_map
-from .scenario import (DEFAULT_SCENARIO, Scenario, overrides_of_paths, parse_scenario, read_toml, resolve_map_source,
-                       run_scenario)
+from .scenario import DEFAULT_SCENARIO, Scenario, overrides_of_paths, parse_scenario, read_toml, resolve_map_source, run_scenario
 from .stats import SUMMARY_COLUMNS, markdown_table, summarize_runs
 from .warmup import warm_up
 

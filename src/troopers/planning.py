@@ -38,8 +38,7 @@ from numba import njit
 from .bitmap import bit, bitmap, clear_bit, set_bit, set_bits, unpack
 from .frontier_field import FrontierField, descend, encode_field
 from .grid_search import _UNBOUNDED, _dijkstra, _search_cells, _search_guided, _trace, shorten
-from .path_cost import (PathCost, _path_cost, _search_costed, _search_costed_dial, _view_pose, disc_offsets,
-                        shorten_clear)
+from .path_cost import PathCost, _path_cost, _search_costed, _search_costed_dial, _view_pose, disc_offsets, shorten_clear
 
 __all__ = ["Planner", "PathCost", "shorten", "shorten_clear"]
 

@@ -24,7 +24,7 @@ from typing import Any, Iterable
 from .errors import ScenarioError, cut
 
 __all__ = ["Setting", "SETTINGS", "BY_NAME", "SIM_SETTINGS", "check_value", "parse_cli_value", "toml_value",
-           "markdown_table", "TABLES"]
+           "markdown_table", "TABLES", "page_with_table"]
 
 KINEMATICS = ("holonomic", "unicycle")
 
@@ -58,6 +58,7 @@ class Setting:
     sim: bool = False
     flag: str | None = None
     panel: str = "Scenario"
+    accepts: str = ""  # what a text setting takes, in words
 
     @property
     def table(self) -> str:
@@ -74,8 +75,10 @@ class Setting:
         """The command line's flag, or ``--set NAME=...`` for a setting without one."""
         return self.flag or f"--set {self.name}=..."
 
-    def allowed(self) -> str:
-        """What the setting takes, in words (for errors and the docs)."""
+    def allowed(self, unit: bool = True) -> str:
+        """What the setting takes, in words (for errors and, without the ``unit``, the docs)."""
+        if self.accepts:
+            return self.accepts
         if self.kind == "bool":
             return "true or false"
         if self.choices:
@@ -90,7 +93,7 @@ class Setting:
             text = f"{what} {' and '.join(bounds)}".strip()
             if self.inf_ok:
                 text += " (inf: unlimited)"
-            return text + (f" ({self.unit})" if self.unit and self.unit != "-" else "")
+            return text + (f" ({self.unit})" if unit and self.unit and self.unit != "-" else "")
         return {"points": "a list of [x, y] points (metres)", "losses": "a list of [robot, t] pairs (an index >= 0, seconds >= 0)",
                 "names": "a file or module name, or a list of them", "str": "a string"}[self.kind]
 
@@ -167,7 +170,8 @@ SETTINGS: tuple[Setting, ...] = (
             flag="--stall-distance", panel="Team"),
     Setting("map", "map.source", "str", "paper-fig3", "-", "Map: a built-in name, a ROS YAML or image "
             "file (relative to the scenario file), a voxel file (.npz) or gen:KIND:SEED[:key=value...].",
-            "the paper's fig. 3 scene", flag="--map"),
+            "the paper's fig. 3 scene", flag="--map",
+            accepts="a map name, a map or voxel file, or gen:KIND:SEED[:key=value...] (docs/scenarios.md)"),
     Setting("resolution", "map.resolution", "float", None, "m/cell", "Metres per cell, for plain image maps.",
             "the map file's own (a ROS YAML gives it)", low=0, open_low=True, none_ok=True, flag="--resolution"),
     Setting("robots", "team.robots", "int", 3, "-", "Team size.", "the paper's figs. 3-5 teams", low=1,
@@ -178,11 +182,12 @@ SETTINGS: tuple[Setting, ...] = (
     Setting("spread", "team.spread", "float", 1.0, "m", "How far from a single start point the team deploys.",
             "a tight group, as the paper's robots start", low=0, open_low=True, flag="--spread", panel="Team"),
     Setting("sensor_range", "team.sensor_range", "float", 2.0, "m", "Sensor radius.",
-            "the middle of the paper's 1.5 / 2 / 2.5 m (a 3-D scene given on the command line: 10 m)",
+            "the middle of the paper's 1.5 / 2 / 2.5 m (a change to a 3-D scene takes 10 m: Scenario.with_overrides)",
             low=0, open_low=True, sim=True, flag="--sensor-range"),
     Setting("sensor", "team.sensor", "str", "omni", "-", "omni (all around, the paper's) or cone:DEGREES "
             "(a field of view about the heading); in a 3-D scene cone:HxV (vertical default 60).",
-            "the paper's omnidirectional sensor", sim=True, flag="--sensor"),
+            "the paper's omnidirectional sensor", sim=True, flag="--sensor",
+            accepts="omni or cone:DEGREES (0 < DEGREES <= 360); in a 3-D scene also cone:HxV (0 < V <= 180)"),
     Setting("kinematics", "team.kinematics", "str", "holonomic", "-", "holonomic (moves any way, the paper's) "
             "or unicycle (moves along its heading; turns at turn_rate).", "the paper's point robots",
             choices=KINEMATICS, sim=True, flag="--kinematics", panel="Team"),
@@ -204,7 +209,8 @@ SETTINGS: tuple[Setting, ...] = (
             "silent at T seconds (ROBOT@T on the command line, repeatable).", "none", sim=True,
             flag="--losses", panel="Team"),
     Setting("strategy", "strategy.name", "str", "leader", "-", "Strategy: leader (the paper's), field, nearest, "
-            "utility, random, or one a plugin registers.", "the paper's method", flag="--strategy"),
+            "utility, random, or one a plugin registers.", "the paper's method", flag="--strategy",
+            accepts="the name of a registered strategy (docs/strategies.md)"),
     Setting("plugins", "strategy.plugin", "names", (), "-", "Python files (relative to the scenario file) or "
             "modules that register strategies (docs/strategies.md).", "none", flag="--plugin"),
 )
@@ -270,5 +276,27 @@ def markdown_table(settings: Iterable[Setting] = SETTINGS) -> str:
     rows = ["| key | in a scenario file | command line | default | unit | allowed | why this default |",
             "|---|---|---|---|---|---|---|"]
     for s in settings:
-        rows.append(f"| `{s.name}` | `{s.path}` | `{s.option}` | {_cell(s.default)} | {s.unit} | {s.allowed()} | {s.why} |")
+        rows.append(f"| `{s.name}` | `{s.path}` | `{s.option}` | {_cell(s.default)} | {s.unit} | {s.allowed(unit=False)} | {s.why} |")
     return "\n".join(rows) + "\n"
+
+
+TABLE_BEGIN = "<!-- the settings table, generated from troopers.schema.SETTINGS: python -m troopers.schema docs/parameters.md -->"
+TABLE_END = "<!-- end of the generated table -->"
+
+
+def page_with_table(page: str) -> str:
+    """``page`` (markdown) with the text between :data:`TABLE_BEGIN` and :data:`TABLE_END`
+    replaced by :func:`markdown_table`."""
+    head, begin, rest = page.partition(TABLE_BEGIN)
+    _, end, tail = rest.partition(TABLE_END)
+    if not begin or not end:
+        raise ValueError("the page has no generated settings table (its begin and end markers)")
+    return f"{head}{TABLE_BEGIN}\n{markdown_table()}{TABLE_END}{tail}"
+
+
+if __name__ == "__main__":  # rewrite the table of the page given
+    import sys
+    from pathlib import Path
+
+    target = Path(sys.argv[1])
+    target.write_text(page_with_table(target.read_text(encoding="utf-8")), encoding="utf-8")

@@ -28,8 +28,8 @@ from .errors import ScenarioError
 from .grid import Grid
 from .loop import TeamLoop
 from .metrics import Result, Series
-from .params import SimConfig
 from .motion import follow_paths, integrate_forces, turn_headings
+from .params import SimConfig
 from .planning import Planner
 from .policies.base import Action, Policy
 from .sensing import disc_cell_count, sense

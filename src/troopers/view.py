@@ -23,10 +23,9 @@ from typing import TYPE_CHECKING
 
 import numpy as np
 
+from .planning import PathCost
 from .segment import EPS_PLAN, segment_free
 from .team import by_team, pairwise_line_of_sight
-
-from .planning import PathCost
 
 if TYPE_CHECKING:
     from .belief import BeliefMap

@@ -18,11 +18,11 @@ import numpy as np
 from gymnasium import spaces
 from pettingzoo import ParallelEnv
 
+from ..belief import union_known
 from ..scenario import build_simulation
 from ..sim import Simulation, check_memory, memory_estimate
 from .config import EnvConfig
 from .drive import CommandRelay, candidate_targets, frontier_path, velocity_force
-from ..belief import union_known
 from .observe import N_CHANNELS, global_state, write_crops
 from .render import frame
 from .reward import AreaCredit

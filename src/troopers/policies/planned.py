@@ -24,9 +24,9 @@ import numpy as np
 from numba import njit
 
 from ..belief import BeliefMap
-from ..team import by_team
 from ..errors import ScenarioError
 from ..planning import PathCost
+from ..team import by_team
 from ..view import BeliefView
 from .base import Action
 

@@ -32,17 +32,16 @@ from typing import Any
 
 import numpy as np
 
-from ..errors import ScenarioError, StartPositionError, cut
 from ..belief import union_known
+from ..errors import ScenarioError, StartPositionError, cut
+from ..loop import TeamLoop
 from ..metrics import CLEARANCE_CAP, Result, mission_summary
 from ..params import SimConfig
-from ..loop import TeamLoop
+from ..strategy_boundary import ask_strategy
 from .belief import VoxelBelief
 from .field import FrontierIndex, closest_obstacle_point3
-from .motion import (PITCH_MAX_DEG, YAW_RATE_DEG, follow_paths3, integrate_forces3,
-                     turn_heading)
+from .motion import PITCH_MAX_DEG, YAW_RATE_DEG, follow_paths3, integrate_forces3, turn_heading
 from .planning import EPS_MOVE, PLANNER_BYTES_PER_VOXEL, Planner3D, segment_free3
-from ..strategy_boundary import ask_strategy
 from .strategies import Action3, SpaceStrategy, make_strategy
 from .world import VoxelWorld, deploy3d, reachable_flyable
 

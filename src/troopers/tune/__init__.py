@@ -46,8 +46,9 @@ killed and resumed asks the same parameters as one that ran straight through.
 
 from __future__ import annotations
 
+from ..scenario import scenario_toml
 from .objective import score
-from .report import SUMMARY_HEAD, scenario_toml, summary_cells
+from .report import SUMMARY_HEAD, summary_cells
 from .search import TuneRun, run_tune
 from .study import OBJECTIVES, EvalSet, Param, Study, load_study, parse_study
 

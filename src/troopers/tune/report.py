@@ -9,7 +9,6 @@ from pathlib import Path
 from typing import Any, Sequence
 
 from .._files import atomic_write_text
-from ..scenario import scenario_toml
 from ..stats import mean_ci, wilson_interval
 from .objective import _t99
 from .study import Study

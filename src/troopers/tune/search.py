@@ -13,10 +13,10 @@ import numpy as np
 from .._files import atomic_write_text, output_lock
 from ..errors import ScenarioError, TroopersError, cut_text
 from ..experiments import Trial, _finished
-from ..scenario import Scenario, load_scenario
+from ..scenario import Scenario, load_scenario, scenario_toml
 from ..warmup import warm_up
 from .objective import _row, score
-from .report import _figures, _importances, _report, _write_eval_csv, _write_trials_csv, scenario_toml
+from .report import _figures, _importances, _report, _write_eval_csv, _write_trials_csv
 from .study import Study, _strip
 
 

@@ -28,10 +28,8 @@ import numpy as np
 
 from .._files import atomic_write_bytes, usual_mode
 from ..team import radio_links
-from .figures import (FILLED, LEADER_STYLE, PLAIN_STYLE, TROOPER_STYLE, _runs, belief_classes, block_classes,
-                      coverage_axes, lost_steps)
-from .style import (MAP_LUT, chars_across, layer_handles, line_handle, marker_handle, range_text, robot_colours,
-                    wrap)
+from .figures import FILLED, LEADER_STYLE, PLAIN_STYLE, TROOPER_STYLE, _runs, belief_classes, block_classes, coverage_axes, lost_steps
+from .style import MAP_LUT, chars_across, layer_handles, line_handle, marker_handle, range_text, robot_colours, wrap
 
 if TYPE_CHECKING:
     from ..metrics import Result

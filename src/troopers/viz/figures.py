@@ -17,8 +17,7 @@ from typing import TYPE_CHECKING, Any, Sequence
 import numpy as np
 
 from ..belief import frontier_mask
-from .style import (MAP_COLOURS, MAP_LAYERS, MAP_LUT, layer_handles, line_handle, map_layout, marker_handle,
-                    new_figure, range_text, robot_colours, save_png, wrap)
+from .style import MAP_COLOURS, MAP_LAYERS, MAP_LUT, layer_handles, line_handle, map_layout, marker_handle, new_figure, range_text, robot_colours, save_png, wrap
 
 if TYPE_CHECKING:
     from ..compare import Comparison

@@ -39,8 +39,7 @@ from typing import TYPE_CHECKING, Any
 import numpy as np
 
 from .figures import LEADER_STYLE, PLAIN_STYLE, ROBOT_ENTRIES, TROOPER_STYLE, lost_steps, map_title, plot_trajectories
-from .style import (chars_across, line_handle, map_layout, marker_handle, new_figure, range_text, robot_colours,
-                    save_png, sensor_text, wrap)
+from .style import chars_across, line_handle, map_layout, marker_handle, new_figure, range_text, robot_colours, save_png, sensor_text, wrap
 
 if TYPE_CHECKING:
     from ..space.sim import SpaceResult, SpaceSimulation
