@@ -89,7 +89,7 @@ def check_action(action: Any, kind: type, strategy: Any, n: int, dims: int, wher
         fail(f"paths must be a dict of robot -> way points, got {_describe(paths)}")
     for robot, path in paths.items():
         if type(robot) is not int and (isinstance(robot, (bool, np.bool_)) or not isinstance(robot, numbers.Integral)) \
-                or not 0 <= robot < n:
+                or not 0 <= int(robot) < n:
             fail(f"paths names robot {cut(robot)}; the robots are 0-{n - 1}")
         if type(path).__name__ == "Route":  # the planner service's own: checked in cells by the loop
             continue
