@@ -221,3 +221,22 @@ def test_the_long_run_note_projects_the_pace_to_the_limit():
     assert "up to 59 min more" in _long_run_note(early, 600.0, 60.0)  # 60 s for 10 s: 590 s left take 59 min
     late = SimpleNamespace(t=500.0, explored_fraction=0.9)
     assert _long_run_note(late, 600.0, 60.0) is None  # 12 s left: nothing to say
+
+
+def test_the_command_line_and_python_write_the_same_run_folder(tmp_path):
+    """``troopers run --out A`` and ``troopers.run_folder.run_to_folder(scenario, B)`` give the same
+    files, byte for byte but for the wall clock and the command line recorded."""
+    from troopers.run_folder import run_to_folder
+    from troopers.scenario import DEFAULT_SCENARIO
+
+    assert main(["run", "--map", "open", "--robots", "2", "--t-max", "8", "--quiet", "--out", str(tmp_path / "cli")]) == 0
+    sc = DEFAULT_SCENARIO.with_overrides({"map": "open", "robots": 2, "t_max": 8.0})
+    run_to_folder(sc, tmp_path / "py")
+    names = sorted(p.name for p in (tmp_path / "cli").iterdir())
+    assert names == sorted(p.name for p in (tmp_path / "py").iterdir()) and "map.png" in names
+    for name in ("coverage.csv", "trajectories.csv", "events.csv"):
+        assert (tmp_path / "cli" / name).read_bytes() == (tmp_path / "py" / name).read_bytes(), name
+    drop = lambda d: {k: v for k, v in d.items() if k not in ("wall_clock_s", "command")}  # noqa: E731
+    for name in ("summary.json", "manifest.json"):
+        cli, py = (json.loads((tmp_path / f / name).read_text()) for f in ("cli", "py"))
+        assert drop(cli) == drop(py), name

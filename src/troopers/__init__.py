@@ -29,11 +29,12 @@ _EXPORTS = {
     "SimConfig": "params", "Simulation": "sim",
     "Deployment": "team",
     "Route": "view", "TeamView": "view",
+    "run_to_folder": "run_folder",
 }
 
 __all__ = [
     "Grid", "Result", "Scenario", "SimConfig", "Simulation", "Deployment",
-    "run", "load_scenario", "run_scenario",
+    "run", "load_scenario", "run_scenario", "run_to_folder",
     "register_strategy", "load_plugin", "Action", "TeamView", "Route",
     "TroopersError", "MapFormatError", "ScenarioError", "StartPositionError", "StrategyError",
 ]
@@ -61,6 +62,7 @@ if TYPE_CHECKING:
     from .grid import Grid
     from .metrics import Result
     from .policies import Action, load_plugin, register_strategy
+    from .run_folder import run_to_folder
     from .scenario import Scenario, load_scenario, run_scenario
     from .sim import SimConfig, Simulation
     from .team import Deployment

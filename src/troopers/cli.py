@@ -6,8 +6,8 @@ strategy or key) ends with one clear message on stderr and exit code 2, and writ
 
 from __future__ import annotations
 
+import importlib.util
 import math
-import os
 import signal
 import sys
 import tempfile
@@ -23,6 +23,7 @@ from rich.table import Table
 
 from ._files import atomic_write_text, output_lock
 from .errors import TroopersError, interruption_behind
+from .run_folder import animation_targets, check_folder, need_matplotlib, publish
 from .schema import BY_NAME, SETTINGS, Setting, parse_cli_value
 
 if TYPE_CHECKING:  # the simulator (numpy, numba, scipy) is imported by the commands that run it
@@ -227,22 +228,11 @@ def _run_with_progress(sim, sc: Scenario, show: bool, on_step=None, note: bool =
         return result
 
 
-def _check_writable(out: Path, what: str = "folder") -> None:
-    """Fail before any work when ``out`` (a folder, or a file with ``what="file"``) cannot be written."""
-    if out.exists() and out.is_dir() != (what == "folder"):
-        raise _UsageError(f"cannot write to {out}: it exists and is not a {what}")
-    base = out.parent if what == "file" else out
-    while not base.exists() and base != base.parent:
-        base = base.parent
-    if not base.is_dir() or not os.access(base, os.W_OK | os.X_OK):
-        raise _UsageError(f"cannot write to {out}: {base} is not a writable folder")
-
-
 def _ros_map_target(out: Path) -> Path:
     """Check a ROS map YAML to write (its PNG goes beside it)."""
     if out.suffix.lower() not in (".yaml", ".yml"):
         raise _UsageError(f"{out}: a ROS map is written as FILE.yaml (with FILE.png beside it)")
-    _check_writable(out, "file")
+    check_folder(out, "file")
     if not out.parent.is_dir():
         raise _UsageError(f"cannot write to {out}: folder {out.parent} does not exist")
     return out
@@ -257,45 +247,6 @@ def _save_ros_map(grid: Any, out: Path) -> None:
     except OSError as exc:
         raise _UsageError(f"cannot write to {out}: {exc.strerror or exc}") from None
     Console().print(f"wrote {out}")
-
-
-def _need_matplotlib(what: str) -> None:
-    """Stop with a clear message when matplotlib (the ``viz`` extra) is missing."""
-    from importlib.util import find_spec
-
-    if find_spec("matplotlib") is None:
-        raise _UsageError(f"{what} needs matplotlib: pip install 'troopers[viz]'")
-
-
-def _animation_targets(out: Path) -> tuple[Path | None, Path | None]:
-    """GIF and MP4 paths for ``--out FILE.gif`` (MP4 beside it when possible) or ``FILE.mp4``."""
-    from .viz.animate import mp4_available
-
-    suffix = out.suffix.lower()
-    if suffix == ".gif":
-        return out, (out.with_suffix(".mp4") if mp4_available() else None)
-    if suffix == ".mp4":
-        if not mp4_available():
-            raise _UsageError(f"--out {out}: writing MP4 needs imageio-ffmpeg: pip install 'troopers[video]'")
-        return None, out
-    raise _UsageError(f"--out {out}: must end in .gif or .mp4")
-
-
-#: The files a run folder holds (``troopers run``); an earlier run's that a new run does not write are removed.
-RUN_FILES = ("summary.json", "coverage.csv", "trajectories.csv", "events.csv", "manifest.json", "map.png",
-             "coverage.png", "animation.gif", "animation.mp4", "replay.html")
-
-
-def _publish(files_dir: Path, out: Path, replaces: tuple[str, ...] = ()) -> None:
-    """Move every file of ``files_dir`` into ``out`` (each rename is atomic); then remove the
-    files named in ``replaces`` that an earlier run left and this one did not write, so that a
-    reused folder never mixes two runs."""
-    out.mkdir(parents=True, exist_ok=True)
-    written = sorted(files_dir.iterdir())
-    for f in written:
-        os.replace(f, out / f.name)
-    for name in set(replaces) - {f.name for f in written}:
-        (out / name).unlink(missing_ok=True)
 
 
 def _default_out() -> Path:
@@ -351,10 +302,8 @@ def run(
     An option left out takes the scenario's value; the defaults shown are the built-in default scenario's. A new map deploys the team at its most open point unless --start is given; a new strategy drops the scenario's strategy parameters; a 3-D scene takes a 10 m sensor unless --sensor-range is given."""
     from .scenario import DEFAULT_SCENARIO, build_simulation, load_scenario
 
-    if animate:
-        _need_matplotlib("--animate")
     out_dir = out or _default_out()
-    _check_writable(out_dir)  # before any simulating
+    check_folder(out_dir)  # before any simulating
     base: Scenario = load_scenario(scenario) if scenario is not None else DEFAULT_SCENARIO
     changes = dict(overrides or {})
     if "plugins" in changes:  # plugins given on the command line come beside the scenario's
@@ -363,197 +312,21 @@ def run(
                         "rho0_obs": rho0_obs, "nu": nu, "r_lead": r_lead, "single_leader": single_leader}
     changes.update({k: v for k, v in strategy_options.items() if v is not None})
     sc = base.with_overrides(changes)
-    if sc.is_3d:
-        for flag, given in (("--html", html), ("--rerun", rerun)):
-            if given:
-                raise _UsageError(f"{flag}: not for 3-D scenes yet (they write map.png, map3d.png, coverage.png, "
-                                  "with --animate animation.gif and with --record an MCAP file)")
-        extras: list[Any] = [_SpaceAnimation()] if animate else []
-    else:
-        frames = _frame_recorder(animate, html)
-        extras = ([_Animation(frames)] if animate else []) + ([_ReplayPage(frames)] if html else [])
-    for path, kind in ((record, "mcap"), (rerun, "rerun")):
-        if path is not None:
-            extras.append(_Recording(path, kind, space=sc.is_3d))
+    from .run_folder import output_extras, write_run
+
+    extras = output_extras(sc.is_3d, animate, html, record, rerun)
+    if figures and importlib.util.find_spec("matplotlib") is None:
+        figures = False
+        if not quiet:
+            _err.print("note: matplotlib is not installed, no figures written (pip install 'troopers[viz]')",
+                       markup=False, highlight=False)
+    existed = {t for extra in extras for t in extra.targets(out_dir) if t.exists()}
+    show = not (quiet or as_json) and _err.is_terminal
     with _compile_notice(quiet):
         sim = build_simulation(sc)
         with output_lock(out_dir):
-            _run_and_write(sim, sc, out_dir, extras, figures, quiet, as_json)
-
-
-def _short_length(metres: float) -> str:
-    """A small length in cm, or in mm below 1 cm (a clearance of 1.1 mm is no "0 cm").
-
-    >>> _short_length(0.234), _short_length(0.0011), _short_length(0.0)
-    ('23 cm', '1.1 mm', '0 mm')
-    """
-    return f"{100 * metres:.0f} cm" if metres >= 0.01 else f"{1000 * metres:.1f} mm".replace("0.0 mm", "0 mm")
-
-
-def _frame_recorder(animate: bool, html: bool) -> Any:
-    """One frame recorder for ``--animate`` and ``--html`` together (the page keeps more frames;
-    the animation thins a copy of them), or None."""
-    if not (animate or html):
-        return None
-    from .snapshots import ANIMATION_FRAMES, Recorder
-
-    if html:
-        from .viz.replay_page import REPLAY_FRAMES
-
-        return Recorder(max_frames=REPLAY_FRAMES)
-    return Recorder(max_frames=ANIMATION_FRAMES)
-
-
-class _Animation:
-    """``--animate``: frames recorded during the run, drawn into animation.gif (and .mp4) after it."""
-
-    what = "animation"
-    own_file = False  # written into the run folder
-
-    def __init__(self, recorder: Any) -> None:
-        self.recorder = recorder
-
-    def targets(self, out_dir: Path) -> list[Path]:
-        return [p for p in _animation_targets(out_dir / "animation.gif") if p is not None]
-
-    def write(self, result: Any, sim: Any, folder: Path) -> None:
-        from .snapshots import ANIMATION_FRAMES
-        from .viz.animate import write_animation
-
-        write_animation(result, self.recorder.finish(result).thinned(ANIMATION_FRAMES),
-                        *_animation_targets(folder / "animation.gif"))
-
-
-class _ReplayPage:
-    """``--html``: frames recorded during the run, embedded in the self-contained replay.html."""
-
-    what = "replay page"
-    own_file = False
-
-    def __init__(self, recorder: Any) -> None:
-        self.recorder = recorder
-
-    def targets(self, out_dir: Path) -> list[Path]:
-        return [out_dir / "replay.html"]
-
-    def write(self, result: Any, sim: Any, folder: Path) -> None:
-        from .viz.replay_page import write_replay_page
-
-        write_replay_page(result, self.recorder.finish(result), folder / "replay.html")
-
-
-class _SpaceAnimation:
-    """``--animate`` of a 3-D run: frames of the top view recorded during the run, drawn into
-    animation.gif after it."""
-
-    what = "animation"
-    own_file = False  # written into the run folder
-
-    def __init__(self) -> None:
-        from .viz.space import SpaceRecorder
-
-        self.recorder = SpaceRecorder()
-
-    def targets(self, out_dir: Path) -> list[Path]:
-        return [out_dir / "animation.gif"]
-
-    def write(self, result: Any, sim: Any, folder: Path) -> None:
-        from .viz.space import animate_space
-
-        animate_space(self.recorder.finish(result), folder / "animation.gif")
-
-
-class _Recording:
-    """``--record FILE.mcap`` / ``--rerun FILE.rrd``: the run streamed to a robotics viewer's file
-    at the path given (docs/recordings.md; a 3-D run's: ``troopers.recordings.space_mcap``), as a
-    temporary file beside it (its folder made if missing) renamed over it once complete; an
-    interrupted or failed run removes the temporary file and leaves an earlier file there as it was."""
-
-    own_file = True  # written at its own path, not into the run folder
-
-    def __init__(self, path: Path, kind: str, space: bool = False):
-        suffix = {"mcap": ".mcap", "rerun": ".rrd"}[kind]
-        if path.suffix.lower() != suffix:
-            raise _UsageError(f"--{'record' if kind == 'mcap' else 'rerun'} {path}: must end in {suffix}")
-        _check_writable(path, "file")
-        self.path, self.kind, self.what = path, kind, f"{'MCAP' if kind == 'mcap' else 'Rerun'} recording"
-        self.space = space
-        self._files: Any = None
-
-    def targets(self, out_dir: Path) -> list[Path]:
-        return [self.path]
-
-    def start(self) -> None:
-        if self.space:
-            from .recordings.space_mcap import SpaceMcapRecorder
-
-            self._files = SpaceMcapRecorder(self.path)
-            return
-        from .recordings import open_recorder
-
-        self._files = open_recorder(**{self.kind: self.path})
-
-    def recorder(self, sim: Any) -> None:
-        self._files(sim)
-
-    def abort(self) -> None:
-        if self._files is not None:
-            self._files.abort()  # removes the temporary file only: an earlier recording at the path stays
-
-    def write(self, result: Any, sim: Any, folder: Path) -> None:
-        """Finish the file and rename it over the path, once the run folder is written (a command
-        that fails before then aborts the recording: no file is put at the path)."""
-        if self.space:
-            self._files.finish(result)
-        else:
-            self._files.finish(result, sim)
-
-
-def _run_and_write(sim: Any, sc: Scenario, out_dir: Path, extras: list[Any], figures: bool, quiet: bool,
-                   as_json: bool) -> None:
-    """Simulate (recording for ``extras``), write the run's files into ``out_dir`` (replacing an
-    earlier run's) and report."""
-    from .recordings import chain
-
-    existed = {t for extra in extras for t in extra.targets(out_dir) if t.exists()}
-    try:
-        for extra in extras:
-            if hasattr(extra, "start"):
-                extra.start()
-        result = _run_with_progress(sim, sc, show=not (quiet or as_json) and _err.is_terminal, note=not quiet,
-                                    on_step=chain(*dict.fromkeys(extra.recorder for extra in extras)) if extras else None)
-        out_dir.parent.mkdir(parents=True, exist_ok=True)
-        with tempfile.TemporaryDirectory(prefix=".troopers-", dir=out_dir.parent) as tmp:
-            result.save(tmp)  # with manifest.json: the simulation was built from sc
-            if figures:
-                from importlib.util import find_spec
-
-                if find_spec("matplotlib") is None:
-                    if not quiet:
-                        _err.print("note: matplotlib is not installed, no figures written (pip install 'troopers[viz]')", soft_wrap=True,
-                                   markup=False, highlight=False)
-                elif result.summary.get("dimension") == 3:
-                    from .viz.space import save_space_figures
-
-                    save_space_figures(result, tmp)
-                else:
-                    from .viz import save_figures
-
-                    save_figures(result, tmp)
-            for extra in extras:
-                if not extra.own_file:
-                    extra.write(result, sim, Path(tmp))
-            _publish(Path(tmp), out_dir, replaces=RUN_FILES)
-        for extra in extras:  # recordings at their own paths: put there once the run folder is
-            if extra.own_file:
-                extra.write(result, sim, out_dir)
-    except BaseException as exc:
-        for extra in extras:  # an interrupted or failed command: no recording is put at its path
-            if hasattr(extra, "abort"):
-                extra.abort()
-        if isinstance(exc, OSError):
-            raise _UsageError(f"cannot write to {out_dir}: {exc.strerror or exc}") from None
-        raise
+            result = write_run(sim, out_dir, figures=figures, extras=extras,
+                               run=lambda s, on_step: _run_with_progress(s, sc, show, on_step, note=not quiet))
     if as_json:
         sys.stdout.write(result.summary_json())
         if not quiet:
@@ -565,6 +338,15 @@ def _run_and_write(sim: Any, sc: Scenario, out_dir: Path, extras: list[Any], fig
         again = [t.name for t in targets if t in existed]
         _err.print(f"{extra.what}: {', '.join(map(str, targets))}"
                    + (f" (replaced the earlier {', '.join(again)})" if again else ""), highlight=False, soft_wrap=True)
+
+
+def _short_length(metres: float) -> str:
+    """A small length in cm, or in mm below 1 cm (a clearance of 1.1 mm is no "0 cm").
+
+    >>> _short_length(0.234), _short_length(0.0011), _short_length(0.0)
+    ('23 cm', '1.1 mm', '0 mm')
+    """
+    return f"{100 * metres:.0f} cm" if metres >= 0.01 else f"{1000 * metres:.1f} mm".replace("0.0 mm", "0 mm")
 
 
 @contextmanager
@@ -619,7 +401,7 @@ def compare_cmd(
     if workers is not None and workers < 1:
         raise _UsageError(f"--workers {workers}: must be >= 1")
     if out is not None:
-        _check_writable(out)
+        check_folder(out)
     build_simulation(base).reset(0)  # validate the scenario (map, starts, parameters) before any work
     with _compile_notice(quiet), _progress_bar(not quiet and _err.is_terminal) as bar, _workers_may_die():
         task = bar.add_task(f"compare on {Path(base.map).stem}", total=len(names) * seeds, info="") if bar else None
@@ -653,7 +435,7 @@ def compare_cmd(
 
                 save_comparison_figure(result, Path(tmp) / "coverage.png",
                                        f"{Path(base.map).stem}: explored over time, {seeds} seeds")
-            _publish(Path(tmp), out_dir)
+            publish(Path(tmp), out_dir)
     except OSError as exc:
         raise _UsageError(f"cannot write to {out_dir}: {exc.strerror or exc}") from None
     if not quiet:
@@ -670,17 +452,17 @@ def animate_cmd(
     quiet: Annotated[bool, typer.Option("--quiet", "-q", help="Print nothing but errors.", show_default="off")] = False,
 ) -> None:
     """Replay a run from its manifest and animate it: the map growing, robots, trajectories, clock."""
-    _need_matplotlib("troopers animate")
+    need_matplotlib("troopers animate")
     if not (math.isfinite(fps) and fps > 0):
         raise _UsageError(f"--fps {fps}: must be a number > 0")
     if frames < 2:
         raise _UsageError(f"--frames {frames}: must be >= 2")
     if run_dir.exists() and not run_dir.is_dir():
         raise _UsageError(f"{run_dir}: not a folder (give the output folder of `troopers run`)")
-    gif, mp4 = _animation_targets(out or run_dir / "animation.gif")
+    gif, mp4 = animation_targets(out or run_dir / "animation.gif")
     for target in (gif, mp4):
         if target is not None:
-            _check_writable(target, "file")
+            check_folder(target, "file")
     target_dir = (gif or mp4).parent
     from .snapshots import replay_run
     from .viz.animate import write_animation
@@ -726,7 +508,7 @@ def replay_cmd(
     target = out or run_dir / "replay.html"
     if target.suffix.lower() not in (".html", ".htm"):
         raise _UsageError(f"--out {target}: must end in .html")
-    _check_writable(target, "file")
+    check_folder(target, "file")
     replaced = target.exists()
     try:
         with _compile_notice(quiet):
@@ -766,11 +548,11 @@ def maps_show(
 ) -> None:
     """Draw a map, in metres, to a PNG, with the start a run on it uses by default (a 3-D scene:
     its top view with the buildings' heights)."""
-    _need_matplotlib("troopers maps show")
+    need_matplotlib("troopers maps show")
     if out is not None:
         if out.suffix.lower() != ".png":
             raise _UsageError(f"--out {out}: must end in .png")
-        _check_writable(out, "file")
+        check_folder(out, "file")
     if _is_scene(spec):
         from .space import load_scene
         from .viz.space import plot_city_top
@@ -826,7 +608,7 @@ def _save_city(out: Path, seed: int, width: float | None, height: float | None, 
 
     if out.suffix.lower() != ".npz":
         raise _UsageError(f"--out {out}: a city is a voxel file and must end in .npz")
-    _check_writable(out, "file")
+    check_folder(out, "file")
     res = 0.5 if resolution is None else resolution
     if not (math.isfinite(res) and res > 0):
         raise _UsageError(f"--resolution {resolution}: must be a number > 0 (metres per voxel)")
@@ -869,7 +651,7 @@ def reproduce_cmd(
     from .reproduce import SCENES, STRATEGIES, reproduce, write_report
     from .scenario import DEFAULT_SCENARIO
 
-    _need_matplotlib("troopers reproduce")
+    need_matplotlib("troopers reproduce")
     if seeds < 1:
         raise _UsageError(f"--seeds {seeds}: must be >= 1")
     if workers is not None and workers < 1:
@@ -877,7 +659,7 @@ def reproduce_cmd(
     if t_max is not None and not (math.isfinite(t_max) and t_max > 0):
         raise _UsageError(f"--t-max {t_max}: must be a number > 0 (seconds)")
     if out is not None:
-        _check_writable(out)
+        check_folder(out)
     plugins = tuple(_plugin_path(p) for p in plugin or ())
     for p in plugins:
         load_plugin(p)
@@ -898,7 +680,7 @@ def reproduce_cmd(
         out_dir.parent.mkdir(parents=True, exist_ok=True)
         with tempfile.TemporaryDirectory(prefix=".troopers-", dir=out_dir.parent) as tmp:
             write_report(scenes, Path(tmp), seeds=seeds, wall_s=time.perf_counter() - start)
-            _publish(Path(tmp), out_dir)
+            publish(Path(tmp), out_dir)
     except OSError as exc:
         raise _UsageError(f"cannot write to {out_dir}: {exc.strerror or exc}") from None
     if not quiet:
@@ -921,7 +703,7 @@ def sweep_cmd(
 
     sweep = load_sweep(sweep_file)
     out_dir = out or Path("runs") / f"sweep-{sweep.name}"
-    _check_writable(out_dir)
+    check_folder(out_dir)
     show = not quiet and _err.is_terminal
     start = time.perf_counter()
     with _compile_notice(quiet), open_executor(workers, scheduler) as (executor, in_flight), _progress_bar(show) as bar:
@@ -966,7 +748,7 @@ def tune_cmd(
         raise _UsageError(f"--trials {trials}: must be >= 1")
     study = load_study(study_file)
     out_dir = out or Path("runs") / f"tune-{study.name}"
-    _check_writable(out_dir)
+    check_folder(out_dir)
     show = not quiet and _err.is_terminal
     start = time.perf_counter()
     n_trials = trials or study.trials
