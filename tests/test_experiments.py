@@ -22,6 +22,8 @@ from troopers.errors import ScenarioError, TroopersError
 from troopers.experiments import RUN_METRICS, load_sweep, parse_sweep, read_runs, run_sweep, trial_seeds
 from troopers.stats import mean_ci
 
+pytestmark = pytest.mark.slow  # the fast tier (pytest -m "not slow") leaves these out: CONTRIBUTING.md
+
 ROOT = Path(__file__).resolve().parents[1]
 
 #: 2 strategies x 2 team sizes x 2 seeds of 12 s on a small scene: 8 quick trials.

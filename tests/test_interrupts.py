@@ -19,6 +19,8 @@ from troopers._files import output_lock
 from troopers.cli import main
 from troopers.experiments import parse_sweep, run_sweep
 
+pytestmark = pytest.mark.slow  # the fast tier (pytest -m "not slow") leaves these out: CONTRIBUTING.md
+
 TINY = {"name": "tiny", "seeds": 2, "root_seed": 7, "set": {"t_max": 8.0, "map": {"source": "cup"}},
         "vary": {"strategy": {"name": ["nearest"]}, "team": {"robots": [1, 2]}}}
 SWEEP_TOML = ('name = "tiny"\nseeds = 2\nroot_seed = 7\n\n[set]\nt_max = 8.0\n"map.source" = "cup"\n\n'

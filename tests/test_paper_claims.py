@@ -13,6 +13,8 @@ import pytest
 from troopers import load_scenario, run_scenario
 from troopers.claims import baseline_rows, scene_claims
 
+pytestmark = pytest.mark.slow  # the fast tier (pytest -m "not slow") leaves these out: CONTRIBUTING.md
+
 SCENARIOS = Path(__file__).resolve().parents[1] / "scenarios"
 SEEDS = range(20)
 

@@ -16,6 +16,8 @@ from troopers.cli import main
 from troopers.errors import ScenarioError
 from troopers.policies import make_policy, registry, strategy_names
 
+pytestmark = pytest.mark.slow  # the fast tier (pytest -m "not slow") leaves these out: CONTRIBUTING.md
+
 ROOT = Path(__file__).resolve().parents[1]
 EXAMPLE = ROOT / "examples" / "gain_frontier.py"
 SCENARIO = ROOT / "examples" / "gain.toml"

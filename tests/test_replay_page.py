@@ -26,6 +26,8 @@ from troopers.snapshots import replay_run
 from troopers.viz.animate import radio_links, view_window
 from troopers.viz.replay_page import replay_page_for_run, write_replay_page
 
+pytestmark = pytest.mark.slow  # the fast tier (pytest -m "not slow") leaves these out: CONTRIBUTING.md
+
 DOCS = Path(__file__).resolve().parents[1] / "docs"
 LAYERS = ("truth", "explored", "frontier", "sensors", "trajectories", "links", "paths")
 FRAMES = 60

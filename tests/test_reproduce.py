@@ -15,6 +15,7 @@ pytest.importorskip("matplotlib")
 from troopers.cli import main  # noqa: E402
 from troopers.reproduce import SCENES, STRATEGIES, reproduce, write_report  # noqa: E402
 
+pytestmark = pytest.mark.slow  # the fast tier (pytest -m "not slow") leaves these out: CONTRIBUTING.md
 
 class Serial(Executor):
     def map(self, fn, *iterables, **kwargs):  # type: ignore[override]

@@ -8,6 +8,8 @@ from pathlib import Path
 
 import pytest
 
+pytestmark = pytest.mark.slow  # the fast tier (pytest -m "not slow") leaves these out: CONTRIBUTING.md
+
 optuna = pytest.importorskip("optuna")
 
 from troopers.cli import main  # noqa: E402
