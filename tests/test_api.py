@@ -35,7 +35,9 @@ def test_result_save_and_plot(tmp_path):
     import matplotlib
 
     matplotlib.use("Agg")
-    assert len(r.plot()) >= 4
+    from troopers.viz import plot_result
+
+    assert len(plot_result(r)) >= 4
 
 
 def test_to_frame():

@@ -23,6 +23,7 @@ from ._files import atomic_write_text
 from .belief import union_known
 from .fields import wall_clearance
 from .grid import Grid
+from .manifest import run_manifest
 from .params import sensor_spec
 
 if TYPE_CHECKING:
@@ -231,16 +232,6 @@ class Result:
 
         return pd.DataFrame({"t": self.t, "explored_fraction": self.explored})
 
-    def plot(self, axes: Any = None) -> list[Any]:
-        """The final map and the explored fraction over time side by side (needs matplotlib)."""
-        from .viz import plot_coverage, plot_map
-
-        if axes is None:
-            import matplotlib.pyplot as plt
-
-            _, axes = plt.subplots(1, 2, figsize=(11, 5))
-        return plot_map(self, ax=axes[0]) + plot_coverage(self, ax=axes[1])
-
     def summary_json(self) -> str:
         return json.dumps(self.summary, indent=2, allow_nan=False) + "\n"
 
@@ -292,8 +283,6 @@ class Result:
         atomic_write_text(out / "trajectories.csv", self._trajectory_rows())
         atomic_write_text(out / "events.csv", self.events_csv())
         if self.scenario is not None:
-            from .scenario import run_manifest
-
             ran = self.scenario.replace(seed=self.summary["seed"])  # the seed the run was given
             atomic_write_text(out / "manifest.json", json.dumps(run_manifest(ran), indent=2) + "\n")
         return out

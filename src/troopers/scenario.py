@@ -52,6 +52,7 @@ from scipy import ndimage
 
 from .errors import MapFormatError, ScenarioError, TroopersError, cut, cut_text
 from .grid import Grid
+from .manifest import run_manifest, scenario_to_dict
 from .maps import load_map
 from .metrics import Result
 from .params import SimConfig, parse_sensor
@@ -384,51 +385,8 @@ def run_scenario(scenario: Scenario) -> Result:
     return build_simulation(scenario).run(seed=scenario.seed)
 
 
-def run_manifest(scenario: Scenario) -> dict[str, Any]:
-    """What it takes to reproduce a run of ``scenario`` (``manifest.json``): the resolved
-    scenario, its seed, the software versions and the command line."""
-    import platform
-    import sys
-    from importlib import metadata
-
-    versions = {}
-    for pkg in ("troopers", "numpy", "numba", "scipy", "pyyaml", "pillow", "typer", "rich", "matplotlib"):
-        try:
-            versions[pkg] = metadata.version(pkg)
-        except metadata.PackageNotFoundError:
-            versions[pkg] = None
-    return {"scenario": scenario_to_dict(scenario), "seed": scenario.seed, "python": platform.python_version(),
-            "platform": platform.platform(), "versions": versions, "command": sys.argv}
-
-
 _NONFINITE = {"inf": math.inf, "-inf": -math.inf, "nan": math.nan}
 _RENAMED = {"map_resolution": "resolution"}  # old manifest key -> the setting's name
-
-
-def scenario_to_dict(scenario: Scenario) -> dict[str, Any]:
-    """The scenario as JSON values: tuples as lists, infinities as ``"inf"``, a map file as an
-    absolute path (so that the record still works from another folder).
-    :func:`scenario_from_dict` reads it back.
-
-    >>> d = scenario_to_dict(Scenario(map="cup", comm_range=float("inf"), losses=((1, 20.0),)))
-    >>> d["map"], d["comm_range"], d["losses"]
-    ('cup', 'inf', [[1, 20.0]])
-    >>> scenario_from_dict(d, "example") == Scenario(map="cup", losses=((1, 20.0),))
-    True
-    """
-    def plain(v: Any) -> Any:
-        if isinstance(v, float) and not math.isfinite(v):
-            return str(v)
-        if isinstance(v, tuple):
-            return [plain(x) for x in v]
-        return v
-
-    data = {f.name: plain(getattr(scenario, f.name)) for f in dataclasses.fields(scenario)}
-    path = Path(scenario.map)
-    if path.suffix and path.is_file():
-        data["map"] = str(path.resolve())
-    data["plugins"] = [str(Path(p).resolve()) if Path(p).is_file() else p for p in scenario.plugins]
-    return data
 
 
 def scenario_from_dict(data: Any, where: str) -> Scenario:

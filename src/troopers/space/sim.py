@@ -161,12 +161,6 @@ class SpaceResult(Result):
                                  f"{names[int(self.roles[k, i])]},{int(self.teams[k, i])}\n")
             yield "".join(lines)
 
-    def plot(self, axes: Any = None) -> list[Any]:
-        """The explored fraction over time (needs matplotlib)."""
-        from ..viz import plot_coverage
-
-        return plot_coverage(self, ax=axes)
-
     def save(self, out_dir: str | Path) -> Path:
         """Write ``summary.json``, ``coverage.csv``, ``trajectories.csv`` (with ``z``, yaw and
         pitch), ``events.csv`` and, for a run of a scenario, ``manifest.json`` into ``out_dir``,

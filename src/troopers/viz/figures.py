@@ -297,6 +297,21 @@ def save_map_preview(grid: "Grid", start_xy: tuple[float, float] | None, path: s
     return save_png(fig, path, dpi=dpi)
 
 
+def plot_result(result: "Result", axes: Any = None) -> list[Any]:
+    """The final map and the explored fraction over time side by side (``axes``: two axes, or
+    None for a new figure); returns the artists.
+
+    >>> import troopers
+    >>> from troopers.viz import plot_result
+    >>> len(plot_result(troopers.run(map="open", robots=2, t_max=5.0))) >= 4
+    True
+    """
+    if axes is None:
+        fig = new_figure((11, 5))
+        axes = fig.subplots(1, 2)
+    return plot_map(result, ax=axes[0]) + plot_coverage(result, ax=axes[1])
+
+
 def save_comparison_figure(result: "Comparison", path: str | Path, title: str, dpi: int = 120) -> Path:
     """Write :meth:`~troopers.compare.Comparison.plot` (mean and min-max band per strategy) to ``path``."""
     fig = new_figure((7, 4))
