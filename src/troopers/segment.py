@@ -49,8 +49,10 @@ def _blocks(grid: np.ndarray, cx: int, cy: int) -> bool:
 
 
 @njit(cache=True)
-def _axis_start(p0: float, c: int, d: float) -> tuple[int, float, float]:
-    """Step sign, parameter per cell and parameter of the first boundary crossing on one axis."""
+def axis_start(p0: float, c: int, d: float) -> tuple[int, float, float]:
+    """Step sign, parameter per cell and parameter of the first boundary crossing on one axis of
+    a grid or voxel traversal (Amanatides & Woo 1987; :func:`troopers.space.planning.segment_hit3`
+    walks three axes with it)."""
     if d > 0:
         return 1, 1.0 / d, (c + 1 - p0) / d
     if d < 0:
@@ -92,8 +94,8 @@ def segment_hit(
         return 0.0, -1, cx, cy
     dx = x1 - x0
     dy = y1 - y0
-    sx, tdx, tmx = _axis_start(x0, cx, dx)
-    sy, tdy, tmy = _axis_start(y0, cy, dy)
+    sx, tdx, tmx = axis_start(x0, cx, dx)
+    sy, tdy, tmy = axis_start(y0, cy, dy)
     length = math.hypot(dx, dy)
     teps = corner_eps / length if length > 0 else 0.0
     # boundary crossings left on each axis: the traversal ends in the end cell. An axis without
@@ -164,8 +166,8 @@ def sight_blocker(
     h, w = grid.shape
     dx = x1 - x0
     dy = y1 - y0
-    sx, tdx, tmx = _axis_start(x0, cx, dx)
-    sy, tdy, tmy = _axis_start(y0, cy, dy)
+    sx, tdx, tmx = axis_start(x0, cx, dx)
+    sy, tdy, tmy = axis_start(y0, cy, dy)
     ub = 4.0 * corner_eps * min(tdx, tdy)
     teps = -1.0  # not computed yet
     kx = abs(ex - cx) if sx != 0 else 0  # (bounded, as in segment_hit)

@@ -37,6 +37,8 @@ from typing import TYPE_CHECKING
 import numpy as np
 from numba import njit
 
+from ..segment import axis_start
+
 if TYPE_CHECKING:
     from scipy.sparse import csr_matrix
 
@@ -83,16 +85,6 @@ def _blocks3(grid: np.ndarray, k_lo: int, k_hi: int, x: int, y: int, z: int) -> 
     if x < 0 or y < 0 or z < 0 or x >= nx or y >= ny or z >= nz or z < k_lo or z > k_hi:
         return True
     return grid[z, y, x] != 0
-
-
-@njit(cache=True)
-def _axis_start(p0: float, c: int, d: float) -> tuple[int, float, float]:
-    """Step sign, parameter per voxel and parameter of the first boundary crossing on one axis."""
-    if d > 0:
-        return 1, 1.0 / d, (c + 1 - p0) / d
-    if d < 0:
-        return -1, -1.0 / d, (c - p0) / d
-    return 0, np.inf, np.inf
 
 
 @njit(cache=True)
@@ -148,9 +140,9 @@ def segment_hit3(
     dx = x1 - x0
     dy = y1 - y0
     dz = z1 - z0
-    sx, tdx, tmx = _axis_start(x0, cx, dx)
-    sy, tdy, tmy = _axis_start(y0, cy, dy)
-    sz, tdz, tmz = _axis_start(z0, cz, dz)
+    sx, tdx, tmx = axis_start(x0, cx, dx)
+    sy, tdy, tmy = axis_start(y0, cy, dy)
+    sz, tdz, tmz = axis_start(z0, cz, dz)
     length = math.sqrt(dx * dx + dy * dy + dz * dz)
     teps = corner_eps / length if length > 0 else 0.0
     kx = abs(int(np.floor(x1)) - cx) if sx != 0 else 0  # (bounded, as in troopers.segment.segment_hit)
