@@ -282,15 +282,18 @@ def test_an_absurd_mission_length_gets_a_short_memory_figure(bad, capsys):
     assert "this run would need about" in err and "e+" in err and len(err) < 400
 
 
-@pytest.mark.parametrize("command", [["replay"], ["animate", "--frames", "5"]])
-def test_replaying_a_3d_run_folder_says_it_cannot_yet(tmp_path, capsys, command):
+def test_a_3d_run_folder_is_animated_but_has_no_replay_page_yet(tmp_path, capsys):
     run = tmp_path / "d3"
     assert main(["run", "--map", "gen:city:2:nx=40:ny=40:nz=12", "--robots", "2", "--t-max", "2", "--out", str(run),
                  "--quiet", "--no-figures"]) == 0
     before = sorted(p.name for p in run.iterdir())
-    if command[0] == "animate":
-        pytest.importorskip("matplotlib")
-    assert main([command[0], str(run), *command[1:], "--quiet"]) == 2
+    assert main(["replay", str(run), "--quiet"]) == 2
     err = capsys.readouterr().err.strip()
-    assert "a 3-D run; replaying a run folder" in err and "\n" not in err and "Traceback" not in err
+    assert "a 3-D run; its replay page does not exist yet" in err and "\n" not in err and "Traceback" not in err
     assert sorted(p.name for p in run.iterdir()) == before
+    pytest.importorskip("matplotlib")
+    from PIL import Image
+
+    assert main(["animate", str(run), "--frames", "5", "--quiet"]) == 0  # replayed, checked, drawn
+    with Image.open(run / "animation.gif") as im:
+        assert 3 <= im.n_frames <= 6  # t = 0, frames up to 5 in all, the end

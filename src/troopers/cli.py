@@ -443,6 +443,17 @@ def compare_cmd(
         Console().print(f"written to {out_dir}", highlight=False, soft_wrap=True)
 
 
+def _summary_dimension(run_dir: Path) -> int:
+    """The dimension a run folder's summary.json records (2 when it says none or cannot be read:
+    the replay then says what is wrong)."""
+    import json
+
+    try:
+        return int(json.loads((run_dir / "summary.json").read_text(encoding="utf-8")).get("dimension", 2))
+    except (OSError, ValueError, TypeError, AttributeError):
+        return 2
+
+
 @app.command("animate")
 def animate_cmd(
     run_dir: Annotated[Path, typer.Argument(help="Output folder of `troopers run` (with manifest.json and summary.json).")],
@@ -478,11 +489,22 @@ def animate_cmd(
             if bar is not None:
                 bar.update(task, description="drawing frames", completed=k, total=n, info=f"{k}/{n}")
 
-        result, snapshots = replay_run(run_dir, max_frames=frames, on_step=tick)
+        space = _summary_dimension(run_dir) == 3
+        if space and gif is None:
+            raise _UsageError(f"--out {out}: a 3-D run's animation is a GIF (FILE.gif)")
+        mp4 = None if space else mp4
+        if space:
+            from .snapshots import replay_space_run
+            from .viz.space import animate_space
+
+            result, snapshots = replay_space_run(run_dir, max_frames=frames, on_step=tick)
+        else:
+            result, snapshots = replay_run(run_dir, max_frames=frames, on_step=tick)
         replaced = [t.name for t in (gif, mp4) if t is not None and t.exists()]
         try:
             target_dir.mkdir(parents=True, exist_ok=True)
-            written = write_animation(result, snapshots, gif, mp4, fps=fps, on_frame=drawn)
+            written = [animate_space(snapshots, gif, fps=fps)] if space else \
+                write_animation(result, snapshots, gif, mp4, fps=fps, on_frame=drawn)
         except OSError as exc:
             raise _UsageError(f"cannot write to {target_dir}: {exc.strerror or exc}") from None
     if not quiet:

@@ -19,7 +19,7 @@ from __future__ import annotations
 import json
 from dataclasses import dataclass
 from pathlib import Path
-from typing import TYPE_CHECKING, Callable
+from typing import TYPE_CHECKING, Any, Callable
 
 import numpy as np
 
@@ -31,7 +31,7 @@ if TYPE_CHECKING:
     from .metrics import Result
     from .sim import Simulation
 
-__all__ = ["Snapshots", "Recorder", "planned_paths", "replay_run", "ReplayError", "CHECKED_KEYS", "ANIMATION_FRAMES"]
+__all__ = ["Snapshots", "Recorder", "planned_paths", "replay_run", "replay_space_run", "ReplayError", "CHECKED_KEYS", "ANIMATION_FRAMES"]
 
 #: Summary fields a replay must reproduce exactly.
 CHECKED_KEYS = ("termination", "steps", "sim_time", "explored_fraction", "path_length_total", "role_changes")
@@ -208,27 +208,15 @@ def _version_changes(manifest: dict) -> list[str]:
     return changes
 
 
-def replay_run(run_dir: str | Path, max_frames: int = 150,
-               on_step: Callable[["Simulation"], None] | None = None) -> tuple["Result", Snapshots]:
-    """Re-simulate the run in ``run_dir`` from its ``manifest.json``, recording snapshots.
-
-    Raises :class:`ReplayError` when the folder is not a run folder or when the replay differs
-    from ``summary.json`` in any of :data:`CHECKED_KEYS` (naming the versions that changed).
-    """
+def _replayed(run_dir: str | Path, recorder: Callable[[Any], None],
+              on_step: Callable[[Any], None] | None) -> "Result":
+    """Re-simulate the run in ``run_dir`` from its ``manifest.json`` with ``recorder`` (and
+    ``on_step``) called at t = 0 and after every step; checked against its ``summary.json``."""
     run_dir = Path(run_dir)
-    if not run_dir.is_dir():
-        raise ReplayError(f"{run_dir}: not a folder; give the output folder of `troopers run`")
     scenario, manifest = read_manifest(run_dir / "manifest.json")
     recorded = _summary_of(run_dir)
-    if recorded.get("dimension") == 3:
-        raise ReplayError(f"{run_dir}: a 3-D run; replaying a run folder (the replay page, `troopers animate`) works "
-                          "for planar runs only so far: draw a 3-D run's animation with `troopers run --animate`")
-    steps = recorded.get("steps")
-    # frames at t = 0, every ``every`` steps and at the end: at most max_frames with no merging
-    every = -(-steps // max(1, max_frames - 2)) if isinstance(steps, int) and steps > 0 else 1
-    recorder = Recorder(max_frames, every=every)
 
-    def step(sim: "Simulation") -> None:
+    def step(sim: Any) -> None:
         recorder(sim)
         if on_step is not None:
             on_step(sim)
@@ -241,4 +229,49 @@ def replay_run(run_dir: str | Path, max_frames: int = 150,
         why = ("versions changed since the run: " + ", ".join(changes)) if changes else \
             "the map file or the code changed since the run"
         raise ReplayError(f"{run_dir}: the replay does not reproduce the recorded run ({'; '.join(diff)}); {why}")
+    return result
+
+
+def _checked_folder(run_dir: str | Path) -> tuple[Path, dict]:
+    run_dir = Path(run_dir)
+    if not run_dir.is_dir():
+        raise ReplayError(f"{run_dir}: not a folder; give the output folder of `troopers run`")
+    read_manifest(run_dir / "manifest.json")  # a clear error before anything runs
+    return run_dir, _summary_of(run_dir)
+
+
+def _interval(recorded: dict, max_frames: int) -> int:
+    """Steps between frames so that t = 0, the evenly spaced frames and the end fit ``max_frames``."""
+    steps = recorded.get("steps")
+    return -(-steps // max(1, max_frames - 2)) if isinstance(steps, int) and steps > 0 else 1
+
+
+def replay_run(run_dir: str | Path, max_frames: int = 150,
+               on_step: Callable[["Simulation"], None] | None = None) -> tuple["Result", Snapshots]:
+    """Re-simulate the planar run in ``run_dir`` from its ``manifest.json``, recording snapshots.
+
+    Raises :class:`ReplayError` when the folder is not a run folder, holds a 3-D run
+    (:func:`replay_space_run`) or when the replay differs from ``summary.json`` in any of
+    :data:`CHECKED_KEYS` (naming the versions that changed).
+    """
+    run_dir, recorded = _checked_folder(run_dir)
+    if recorded.get("dimension") == 3:
+        raise ReplayError(f"{run_dir}: a 3-D run; its replay page does not exist yet (`troopers animate` draws "
+                          "its animation)")
+    recorder = Recorder(max_frames, every=_interval(recorded, max_frames))
+    result = _replayed(run_dir, recorder, on_step)
+    return result, recorder.finish(result)
+
+
+def replay_space_run(run_dir: str | Path, max_frames: int = 150,
+                     on_step: Callable[[Any], None] | None = None) -> tuple["Result", Any]:
+    """:func:`replay_run` of a 3-D run: the result and its
+    :class:`~troopers.viz.space.SpaceFrames` (needs matplotlib's extra only to draw them)."""
+    from .viz.space import SpaceRecorder
+
+    run_dir, recorded = _checked_folder(run_dir)
+    if recorded.get("dimension") != 3:
+        raise ReplayError(f"{run_dir}: a planar run; replay it with replay_run")
+    recorder = SpaceRecorder(max_frames=max_frames, every=_interval(recorded, max_frames))
+    result = _replayed(run_dir, recorder, on_step)
     return result, recorder.finish(result)
