@@ -1,6 +1,6 @@
 """A sub-team's belief map with an incrementally maintained frontier set.
 
-Cells are unknown / free / occupied (``int8`` -1 / 0 / 1, DESIGN section 2). A *frontier cell* is
+Cells are unknown / free / occupied (``int8`` -1 / 0 / 1, docs/model.md). A *frontier cell* is
 a known-free cell with at least one unknown 8-neighbour (Yamauchi 1997; Renzaglia & Martinelli
 2010, section II) through which a robot could pass: a diagonal unknown neighbour whose two side
 cells are both known occupied does not count. Robots never cut corners, so such a cell (the inside

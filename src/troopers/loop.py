@@ -1,8 +1,8 @@
-"""The team's bookkeeping that the planar and the 3-D loops share (DESIGN section 5).
+"""The team's bookkeeping that the planar and the 3-D loops share (docs/architecture.md).
 
 :class:`TeamLoop` holds what does not depend on the world's dimension: sub-teams formed by the
 radio and the merging and copying of their maps, faults, the record of roles, stalls, the
-way points of the robots on planned paths, and the termination rule (DESIGN section 2). The
+way points of the robots on planned paths, and the termination rule (docs/model.md). The
 planar :class:`~troopers.sim.Simulation` and the MAVs' :class:`~troopers.space.sim.SpaceSimulation`
 inherit it (with :meth:`TeamLoop.run` and the end of each step) and add their world: how positions are read (:meth:`TeamLoop._cells`, in cells or
 voxels; :meth:`TeamLoop._metres`), which pairs of robots see each other (:meth:`TeamLoop._sight_pairs`),
@@ -247,7 +247,7 @@ class TeamLoop:
         return self._stall_total + float(np.sum(self.t - self._stall_started[self.stalled]))
 
     def _check_end(self, idle: np.ndarray | None) -> None:
-        """The termination rule (DESIGN section 2); ``idle``: the robots the strategy found no
+        """The termination rule (docs/model.md); ``idle``: the robots the strategy found no
         reachable frontier for, or None."""
         cfg = self.config
         if not self.active.any():

@@ -1,6 +1,6 @@
 """The result of a run: time series and the summary metrics, all in simulated time.
 
-Metrics follow DESIGN section 2 (and Explore-Bench's T_90 / T_total): the explored fraction of the
+Metrics follow docs/model.md (and Explore-Bench's T_90 / T_total): the explored fraction of the
 free area reachable from the starts over time; the times to 50, 90 and 99 % and to completion;
 path length per robot; the overlap rate (each robot's own sensed area summed over the area sensed
 by anyone, minus 1) and the coverage spread across robots (coefficient of variation of the own

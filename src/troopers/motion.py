@@ -276,7 +276,7 @@ def stalled_robots(
     xy: np.ndarray, past: np.ndarray, active: np.ndarray, team: np.ndarray, team_has_frontier: np.ndarray,
     resolution: float, stall_distance: float, before: np.ndarray, now: np.ndarray,
 ) -> bool:
-    """Write into ``now`` which robots are stalled (DESIGN section 2): active, with a frontier left
+    """Write into ``now`` which robots are stalled (docs/model.md): active, with a frontier left
     in their sub-team's map, and closer than ``stall_distance`` [m] to where they were at ``past``
     (positions ``(n, d)`` in cells, or voxels). Returns whether that differs from ``before``."""
     changed = False

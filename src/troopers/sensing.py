@@ -1,4 +1,4 @@
-"""Line-of-sight range sensor (DESIGN section 2; Renzaglia & Martinelli 2010, section II).
+"""Line-of-sight range sensor (docs/model.md; Renzaglia & Martinelli 2010, section II).
 
 A cell is sensed by a robot when its centre lies within the sensor radius and the segment from the
 robot to that centre crosses no occupied cell (the exact test of :mod:`troopers.segment`). An

@@ -1,7 +1,7 @@
 """The episode loop: ``reset(seed)`` -> ``step()`` ... -> :class:`~troopers.metrics.Result`.
 
-Each step runs decide -> move -> sense -> share -> measure (DESIGN section 5). Only this module
-changes the state; policies read a :class:`~troopers.view.TeamView` of it. Termination reasons (DESIGN section 2):
+Each step runs decide -> move -> sense -> share -> measure (docs/architecture.md). Only this module
+changes the state; policies read a :class:`~troopers.view.TeamView` of it. Termination reasons (docs/model.md):
 
 ``complete``
     no reachable frontier is left in any sub-team's map;

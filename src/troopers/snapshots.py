@@ -2,8 +2,8 @@
 
 A :class:`Recorder` is an ``on_step`` callback of :meth:`~troopers.sim.Simulation.run`. It keeps
 at most ``max_frames`` snapshots of what the team knows (the union of the sub-teams' maps), each
-stored as the cells that became known since the previous one. Knowledge only grows (DESIGN
-section 2), so every cell enters one delta and the memory is bounded by the map size, whatever
+stored as the cells that became known since the previous one. Knowledge only grows
+(docs/model.md), so every cell enters one delta and the memory is bounded by the map size, whatever
 the length of the mission. It starts with a snapshot at t = 0 and after every step; whenever more than
 ``max_frames`` are kept, neighbours are merged pairwise and the interval doubles, so the frames
 stay evenly spaced in simulated time. With each snapshot it keeps the way points left to every

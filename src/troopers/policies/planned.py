@@ -2,7 +2,7 @@
 
 A planned robot travels along a shortest path to a frontier target and replans only when it has
 no target, its target stops being a frontier, or it has reached the end of its path; so it never
-waits on a frontier (DESIGN section 2). The paper's leaders (Renzaglia & Martinelli 2010, section
+waits on a frontier (docs/model.md). The paper's leaders (Renzaglia & Martinelli 2010, section
 III-A) and the ``nearest`` baseline take the closest frontier cell; ``random`` and ``utility``
 choose among frontier *targets*, one representative cell per piece of frontier
 (:func:`frontier_targets`), by overriding :meth:`FrontierChaser.choose`.

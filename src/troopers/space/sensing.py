@@ -1,6 +1,6 @@
 """The MAV's cone sensor in 3-D: a range, a yaw and a pitch, and lines of sight through voxels.
 
-The model (DESIGN section 2, carried to 3-D; Renzaglia & Martinelli 2010, section V: "a cone of
+The model (docs/model.md, carried to 3-D; Renzaglia & Martinelli 2010, section V: "a cone of
 visibility for each robot"). A MAV at ``p`` (voxel coordinates) with yaw ``psi`` (radians, from
 +x towards +y) and pitch ``theta`` (radians, up positive) senses the voxel ``v`` when
 
