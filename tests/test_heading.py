@@ -75,8 +75,8 @@ def test_the_team_knows_exactly_what_the_cone_oracle_sees_from_every_recorded_po
     radius = cfg.sensor_range / grid.resolution
     for k in range(s._n):  # the scans happen at the recorded poses (after each step's motion)
         for i in range(sim.n_robots):
-            x, y = s._xy[k, i]
-            seen |= visible_cells_oracle(truth, x, y, radius, s.headings[k, i], math.radians(fov) / 2)
+            x, y = s.cells[k, i]
+            seen |= visible_cells_oracle(truth, x, y, radius, s.yaw[k, i], math.radians(fov) / 2)
     assert np.array_equal(sim.beliefs[0].known >= 0, seen)
 
 

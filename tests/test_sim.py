@@ -69,6 +69,6 @@ def test_the_per_step_history_costs_a_fixed_number_of_bytes_per_step():
     sim = build_simulation(Scenario(map="paper-fig6", robots=3, strategy="field", t_max=300.0, stall_time=1000.0, seed=2))
     r = sim.run(seed=2)
     s = sim.series
-    held = sum(a.nbytes for a in (s._t, s._explored, s._xy, s._roles, s._driven))
+    held = sum(a.nbytes for a in (s._t, s._explored, s._pos, s._roles, s._driven))
     assert r.steps + 1 == len(s.t) == 3001 and held <= 2 * len(s.t) * (25 * 3 + 16)  # arrays that double
-    assert (r.trajectories == s.xy).all() and (r.t == s.t).all()
+    assert (r.trajectories == s.positions).all() and (r.t == s.t).all()

@@ -37,44 +37,55 @@ CLEARANCE_CAP = 0.5
 
 
 class Series:
-    """Per-step records: time, explored fraction, positions (metres), headings (radians), roles,
-    sub-teams (-1 for a lost robot) and which robots the potential field moved in the step that
-    led there; kept in arrays that double when full, so a step costs ``37 n + 16`` bytes (``n`` robots) however
-    long the mission. Positions are kept in cell coordinates and given in metres by
-    ``to_world`` (a grid's :meth:`~troopers.grid.Grid.to_world`) when read."""
+    """Per-step records of a run, planar or 3-D: time, explored fraction, positions, the heading
+    (yaw, radians; with ``pitch`` the MAVs' pitch too), roles, sub-teams (-1 for a lost robot) and
+    which robots the potential field moved in the step that led there. Arrays double when full, so
+    a planar step costs ``37 n + 16`` bytes (``n`` robots) however long the mission. Positions are
+    kept in cell (voxel) coordinates, :attr:`cells`, and given in metres by ``to_world`` when
+    read, :attr:`positions`. Row 0 is t = 0, with the roles of the first decision."""
 
-    def __init__(self, robots: int, to_world: Callable[[np.ndarray], np.ndarray], capacity: int = 1024) -> None:
+    def __init__(self, robots: int, dims: int, to_world: Callable[[np.ndarray], np.ndarray], pitch: bool = False,
+                 capacity: int = 1024) -> None:
         self._n = 0
         self._to_world = to_world
         self._t = np.empty(capacity)
         self._explored = np.empty(capacity)
-        self._xy = np.empty((capacity, robots, 2))
-        self._heading = np.empty((capacity, robots))
+        self._pos = np.empty((capacity, robots, dims))
+        self._yaw = np.empty((capacity, robots))
+        self._pitch = np.empty((capacity, robots)) if pitch else None
         self._roles = np.empty((capacity, robots), dtype=np.int64)
         self._driven = np.empty((capacity, robots), dtype=bool)
         self._teams = np.empty((capacity, robots), dtype=np.int32)
 
-    def record(self, sim: "Simulation") -> None:
+    def record(self, sim: Any) -> None:
+        """Append the state of ``sim`` now (it has ``t``, ``explored_fraction``, its positions in
+        cells, ``yaw`` (and ``pitch``), ``roles``, ``field_driven`` and ``labels``)."""
         if self._n == len(self._t):
-            for name in ("_t", "_explored", "_xy", "_heading", "_roles", "_driven", "_teams"):
+            for name in ("_t", "_explored", "_pos", "_yaw", "_pitch", "_roles", "_driven", "_teams"):
                 old = getattr(self, name)
-                grown = np.empty((2 * len(old), *old.shape[1:]), dtype=old.dtype)
-                grown[: len(old)] = old
-                setattr(self, name, grown)
+                if old is not None:
+                    grown = np.empty((2 * len(old), *old.shape[1:]), dtype=old.dtype)
+                    grown[: len(old)] = old
+                    setattr(self, name, grown)
         k = self._n
         self._t[k] = sim.t
-        self._explored[k] = sim.n_explored / sim._n_reach_free
-        self._xy[k] = sim.xy
-        self._heading[k] = sim.heading
+        self._explored[k] = sim.explored_fraction
+        self._pos[k] = sim._cells()
+        self._yaw[k] = sim.yaw
+        if self._pitch is not None:
+            self._pitch[k] = sim.pitch
         self._roles[k] = sim.roles
         self._driven[k] = sim.field_driven
         self._teams[k] = sim.labels
         self._n += 1
 
-    def amend_start(self, sim: "Simulation") -> None:
+    def amend_start(self, sim: Any) -> None:
         """Row 0 (t = 0, recorded before any decision) takes the roles and drive of the first one."""
         self._roles[0] = sim.roles
         self._driven[0] = sim.field_driven
+
+    def __len__(self) -> int:
+        return self._n
 
     @property
     def t(self) -> np.ndarray:
@@ -85,12 +96,22 @@ class Series:
         return self._explored[: self._n]
 
     @property
-    def xy(self) -> np.ndarray:
-        return self._to_world(self._xy[: self._n])
+    def cells(self) -> np.ndarray:
+        """``(steps + 1, n, d)`` positions in cell (voxel) coordinates."""
+        return self._pos[: self._n]
 
     @property
-    def headings(self) -> np.ndarray:
-        return self._heading[: self._n]
+    def positions(self) -> np.ndarray:
+        """``(steps + 1, n, d)`` positions in metres (a new array)."""
+        return self._to_world(self._pos[: self._n])
+
+    @property
+    def yaw(self) -> np.ndarray:
+        return self._yaw[: self._n]
+
+    @property
+    def pitch(self) -> np.ndarray | None:
+        return None if self._pitch is None else self._pitch[: self._n]
 
     @property
     def roles(self) -> np.ndarray:
@@ -212,7 +233,7 @@ class Result:
     def from_sim(cls, sim: "Simulation", wall_clock_s: float) -> "Result":
         s = sim.series
         t = s.t.copy()
-        xy = s.xy  # metres (converted once)
+        xy = s.positions  # metres (converted once)
         ex = s.explored.copy()
         head = {"strategy": sim.policy.name, "map": sim.grid.name, "seed": sim.seed, "robots": sim.n_robots,
                 "sensor_range": sim.config.sensor_range, "sensor": sensor_spec(sim.config.sensor_fov),
@@ -221,7 +242,7 @@ class Result:
         belief = union_known(sim.beliefs) if sim.beliefs else None
         return cls(summary=summary, t=t, explored=ex, trajectories=xy, roles=s.roles.copy(),
                    teams=s.teams.copy(), belief=belief, grid=sim.grid, events=list(sim.events),
-                   scenario=sim.scenario, headings=s.headings.copy())
+                   scenario=sim.scenario, headings=s.yaw.copy())
 
     def to_frame(self) -> Any:
         """The coverage series as a ``pandas.DataFrame`` (``t``, ``explored_fraction``).

@@ -148,6 +148,11 @@ class Simulation(TeamLoop):
         return self.n_explored / self._n_reach_free
 
     @property
+    def yaw(self) -> np.ndarray:
+        """The headings [rad] (a planar robot's heading is its yaw; its pitch is 0)."""
+        return self.heading
+
+    @property
     def xy_world(self) -> np.ndarray:
         """Robot positions in world metres."""
         return self.grid.to_world(self.xy)
@@ -178,7 +183,7 @@ class Simulation(TeamLoop):
         self._reset_counters()
         self._sense()
         self._share()
-        self.series = Series(n, self.grid.to_world)
+        self.series = Series(n, 2, self.grid.to_world)
         self.series.record(self)
         self.view = TeamView(self)
         rng = np.random.default_rng(policy_ss)

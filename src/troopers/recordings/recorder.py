@@ -301,9 +301,9 @@ class RunRecorder:
             s.start(meta)
 
     def _rows_from(self, series, final: bool = False) -> None:
-        t_all, xy_all = series.t, series.xy
+        t_all, xy_all = series.t, series.positions
         roles_all, teams_all, explored = series.roles, series.teams, series.explored
-        headings = series.headings
+        headings = series.yaw
         n = len(t_all)
         every = self.rates.pose_every
         spacing = self.rates.path_spacing

@@ -246,7 +246,7 @@ class SpaceMcapRecorder:
                                     "seed": sim.seed})
             # the state at t = 0 from the series: its row 0 holds the roles of the first decision
             s = sim.series
-            self._state(sim.world, 0, float(s.t[0]), s.pos[0] * sim.resolution, s.yaw[0], s.pitch[0], s.roles[0],
+            self._state(sim.world, 0, float(s.t[0]), s.positions[0], s.yaw[0], s.pitch[0], s.roles[0],
                         s.teams[0], float(s.explored[0]), None, poses=True)
         due = sim.t >= min(self._next_cloud, self._next_full) - 1e-9
         beliefs = [(team, b.known) for team, b in enumerate(sim.beliefs) if len(sim._members[team])] if due else None

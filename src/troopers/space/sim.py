@@ -35,7 +35,7 @@ import numpy as np
 from ..belief import union_known
 from ..errors import ScenarioError, StartPositionError, cut
 from ..loop import TeamLoop
-from ..metrics import CLEARANCE_CAP, Result, mission_summary
+from ..metrics import CLEARANCE_CAP, Result, Series, mission_summary
 from ..params import SimConfig
 from ..strategy_boundary import ask_strategy
 from .belief import VoxelBelief
@@ -45,7 +45,7 @@ from .planning import EPS_MOVE, PLANNER_BYTES_PER_VOXEL, Planner3D, segment_free
 from .strategies import Action3, SpaceStrategy, make_strategy
 from .world import VoxelWorld, deploy3d, reachable_flyable
 
-__all__ = ["SpaceSimulation", "SpaceResult", "SpaceSeries", "check_fov", "space_memory_estimate"]
+__all__ = ["SpaceSimulation", "SpaceResult", "check_fov", "space_memory_estimate"]
 
 
 def space_memory_estimate(shape: tuple[int, int, int], robots: int, scan: int, steps: int) -> dict[str, int]:
@@ -81,52 +81,6 @@ def check_fov(sensor: tuple[float, float]) -> tuple[float, float]:
             raise ScenarioError(f"sensor {key} field of view = {cut(value)}: must be a number of degrees "
                                 f"in (0, {top:g}]")
     return float(h), float(v)
-
-
-class SpaceSeries:
-    """Per-step records (time, explored fraction, positions in voxel coordinates, yaw, pitch,
-    roles, sub-teams, field-driven MAVs), kept in arrays that double when full."""
-
-    _NAMES = ("_t", "_explored", "_pos", "_yaw", "_pitch", "_roles", "_teams", "_driven")
-
-    def __init__(self, robots: int, capacity: int = 1024) -> None:
-        self._n = 0
-        self._t = np.empty(capacity)
-        self._explored = np.empty(capacity)
-        self._pos = np.empty((capacity, robots, 3))
-        self._yaw = np.empty((capacity, robots))
-        self._pitch = np.empty((capacity, robots))
-        self._roles = np.empty((capacity, robots), dtype=np.int64)
-        self._teams = np.empty((capacity, robots), dtype=np.int32)
-        self._driven = np.empty((capacity, robots), dtype=bool)
-
-    def record(self, sim: "SpaceSimulation") -> None:
-        if self._n == len(self._t):
-            for name in self._NAMES:
-                old = getattr(self, name)
-                grown = np.empty((2 * len(old), *old.shape[1:]), dtype=old.dtype)
-                grown[: len(old)] = old
-                setattr(self, name, grown)
-        k = self._n
-        self._t[k] = sim.t
-        self._explored[k] = sim.explored_fraction
-        self._pos[k] = sim.pos
-        self._yaw[k] = sim.yaw
-        self._pitch[k] = sim.pitch
-        self._roles[k] = sim.roles
-        self._teams[k] = sim.labels
-        self._driven[k] = sim.field_driven
-        self._n += 1
-
-    def amend_start(self, sim: "SpaceSimulation") -> None:
-        """Row 0 (t = 0, recorded before any decision) takes the roles and drive of the first one."""
-        self._roles[0] = sim.roles
-        self._driven[0] = sim.field_driven
-
-    def __getattr__(self, name: str) -> np.ndarray:
-        if "_" + name in self._NAMES:
-            return self.__dict__["_" + name][: self.__dict__["_n"]]
-        raise AttributeError(name)
 
 
 @dataclass
@@ -357,7 +311,7 @@ class SpaceSimulation(TeamLoop):
         self._nan = np.full(n, math.nan)
         self._sense()
         self._share()
-        self.series = SpaceSeries(n)
+        self.series = Series(n, 3, lambda voxels: voxels * self.resolution, pitch=True)
         self.series.record(self)
         rng = np.random.default_rng(policy_ss)
         ask_strategy(self.strategy, lambda: self.strategy.reset(self, rng), lambda: "reset")
@@ -453,14 +407,14 @@ class SpaceSimulation(TeamLoop):
         return True
 
     # ---------------------------------------------------------------------------- the result
-    def _min_clearance(self, s: SpaceSeries) -> float | None:
+    def _min_clearance(self, s: Series) -> float | None:
         """Smallest distance [m] from a field-driven MAV, where it arrived, to an occupied voxel or
         the band's limits (up to :data:`~troopers.metrics.CLEARANCE_CAP`); None when the field
         moved no MAV."""
-        driven = np.asarray(s.driven)
+        driven = np.asarray(s.field_driven)
         if not driven.any():
             return None
-        pts = s.pos[driven]
+        pts = s.cells[driven]
         win = int(math.ceil(CLEARANCE_CAP / self.resolution)) + 1
         k_lo, k_hi = self.band
         best = CLEARANCE_CAP ** 2
@@ -483,6 +437,6 @@ class SpaceSimulation(TeamLoop):
         summary["explored_volume_m3"] = round(self.n_explored * voxel_m3, 3)
         summary["reachable_volume_m3"] = round(self._n_reach * voxel_m3, 3)
         belief = union_known(self.beliefs)
-        return SpaceResult(summary=summary, t=t, explored=ex, trajectories=s.pos * self.resolution,
+        return SpaceResult(summary=summary, t=t, explored=ex, trajectories=s.positions,
                            roles=s.roles.copy(), teams=s.teams.copy(), belief=belief, grid=self.world,
                            events=list(self.events), scenario=self.scenario, yaw=s.yaw.copy(), pitch=s.pitch.copy())
