@@ -42,7 +42,7 @@ def test_every_strategy_runs_with_headings_and_keeps_the_invariants(strategy, se
     assert not grid.occupied[cells[:, 1], cells[:, 0]].any()  # no robot ever in a wall
     assert np.all(np.diff(r.explored) >= 0) and 0 < r.explored[-1] <= 1
     assert r.summary["sensor"] == sensor and r.summary["kinematics"] == kinematics
-    heading = r.headings
+    heading = r.yaw
     assert heading.shape == r.roles.shape and np.all(np.abs(heading) <= math.pi + 1e-12)
     turn = np.abs(_wrap(np.diff(heading, axis=0)))
     assert turn.max() <= math.radians(SimConfig.turn_rate) * sc.dt + 1e-9  # the turn-rate limit
@@ -126,4 +126,4 @@ def test_trajectories_carry_the_headings_in_degrees(tmp_path):
     rows = r.trajectories_csv().splitlines()
     assert rows[0].endswith(",heading_deg")
     last = rows[-1].split(",")
-    assert float(last[-1]) == pytest.approx(math.degrees(r.headings[-1, 1]), abs=0.01)
+    assert float(last[-1]) == pytest.approx(math.degrees(r.yaw[-1, 1]), abs=0.01)

@@ -136,7 +136,7 @@ def test_mcap_counts_and_series_match_the_run(recorded, mcap_data):
     xy = np.array([[(p.position.x, p.position.y) for p in m.poses] for _, _, m in msgs["/robots/poses"]])
     assert np.allclose(xy, result.trajectories)
     yaw = np.array([[2 * np.arctan2(p.orientation.z, p.orientation.w) for p in m.poses] for _, _, m in msgs["/robots/poses"]])
-    assert np.allclose(np.cos(yaw), np.cos(result.headings)) and np.allclose(np.sin(yaw), np.sin(result.headings))
+    assert np.allclose(np.cos(yaw), np.cos(result.yaw)) and np.allclose(np.sin(yaw), np.sin(result.yaw))
     # grids and frontier clouds: at t = 0 (the first scan), on whole seconds, and at the end
     grid_times = sorted({lt for topic in msgs if topic.startswith("/belief/") for lt, _, _ in msgs[topic]})
     assert grid_times[0] == 0 and grid_times[-1] == ns(result.summary["sim_time"])

@@ -10,10 +10,11 @@ import numpy as np
 import pytest
 
 from troopers.errors import ScenarioError, StartPositionError
+from troopers.metrics import Result
 from troopers.params import SimConfig
 from troopers.space import VoxelWorld, city, frontier_oracle
 from troopers.space.planning import Planner3D
-from troopers.space.sim import SpaceResult, SpaceSimulation
+from troopers.space.sim import SpaceSimulation
 from troopers.space.strategies import STRATEGIES, make_strategy
 
 
@@ -122,7 +123,7 @@ def test_one_mav_on_a_closed_box_completes():
 
 def test_result_files(small_city, tmp_path):
     r = SpaceSimulation(small_city, 2, "leader", _cfg(t_max=4.0)).run(seed=0)
-    assert isinstance(r, SpaceResult) and r.t_90 is None and r.summary["dimension"] == 3
+    assert isinstance(r, Result) and r.trajectories.shape[2] == 3 and r.t_90 is None and r.summary["dimension"] == 3
     for key in ("termination", "sim_time", "explored_fraction", "t_50", "t_90",
                 "t_99", "path_length_total", "path_length", "overlap_rate", "wall_contacts", "role_changes",
                 "leaders_max", "wall_clock_s", "steps"):

@@ -192,18 +192,23 @@ class Result:
     t, explored
         Simulated time [s] and explored fraction at every step.
     trajectories
-        ``(steps + 1, robots, 2)`` positions in world metres.
+        ``(steps + 1, robots, d)`` positions in world metres (``d`` = 2, or 3 for MAVs).
     roles
         ``(steps + 1, robots)`` role per step (1 leader, 0 trooper).
     teams
         ``(steps + 1, robots)`` sub-team per step (robots that can reach each other over the
         radio share one map); -1 once a robot is lost.
     belief
-        The union of the sub-teams' final maps (``int8`` -1 / 0 / 1).
+        The union of the sub-teams' final maps (``int8`` -1 / 0 / 1; voxels in 3-D).
     grid
-        The ground truth.
-    headings
-        ``(steps + 1, robots)`` heading per step [rad, from +x towards +y], or None.
+        The ground truth (a :class:`~troopers.grid.Grid`, or the
+        :class:`~troopers.space.world.VoxelWorld` of a 3-D run).
+    yaw, pitch
+        ``(steps + 1, robots)`` heading per step [rad, from +x towards +y] (None: not
+        recorded), and the MAVs' pitch [rad] in 3-D (None in the plane).
+
+    A 3-D run's summary carries the planar keys plus ``dimension`` (3), ``sensor_fov_deg`` and
+    the volumes.
     """
 
     summary: dict[str, Any]
@@ -216,7 +221,8 @@ class Result:
     grid: Grid
     events: list[dict] = field(default_factory=list)
     scenario: Any = None  # the Scenario that was run, if any (its manifest.json reproduces the run)
-    headings: np.ndarray | None = None
+    yaw: np.ndarray | None = None
+    pitch: np.ndarray | None = None
 
     def __getattr__(self, name: str) -> Any:
         summary = self.__dict__.get("summary", {})
@@ -242,7 +248,7 @@ class Result:
         belief = union_known(sim.beliefs) if sim.beliefs else None
         return cls(summary=summary, t=t, explored=ex, trajectories=xy, roles=s.roles.copy(),
                    teams=s.teams.copy(), belief=belief, grid=sim.grid, events=list(sim.events),
-                   scenario=sim.scenario, headings=s.yaw.copy())
+                   scenario=sim.scenario, yaw=s.yaw.copy())
 
     def to_frame(self) -> Any:
         """The coverage series as a ``pandas.DataFrame`` (``t``, ``explored_fraction``).
@@ -264,15 +270,18 @@ class Result:
     def trajectories_csv(self) -> str:
         """One row per step and robot: ``t, robot, x, y, role, team, heading_deg`` (metres; role
         ``leader`` or ``trooper``; the sub-team, -1 once the robot is lost; the heading in degrees
-        from +x towards +y, empty when not recorded)."""
+        from +x towards +y, empty when not recorded); in 3-D ``t, robot, x, y, z, yaw_deg,
+        pitch_deg, role, team``."""
         return "".join(self._trajectory_rows())
 
     def _trajectory_rows(self, rows_per_chunk: int = 65536) -> Iterator[str]:
         """:meth:`trajectories_csv` in chunks of about ``rows_per_chunk`` rows (a whole store
         mission of 200 robots is millions of rows)."""
-        yield "t,robot,x,y,role,team,heading_deg\n"
+        space = self.trajectories.shape[2] == 3
+        yield "t,robot,x,y,z,yaw_deg,pitch_deg,role,team\n" if space else "t,robot,x,y,role,team,heading_deg\n"
         names = ("trooper", "leader")
-        degrees = None if self.headings is None else np.degrees(self.headings)
+        yaw = None if self.yaw is None else np.degrees(self.yaw)
+        pitch = None if self.pitch is None else np.degrees(self.pitch)
         n = self.trajectories.shape[1]
         steps = max(1, rows_per_chunk // max(n, 1))
         for k0 in range(0, len(self.t), steps):
@@ -280,10 +289,15 @@ class Result:
             for k in range(k0, min(k0 + steps, len(self.t))):
                 t = self.t[k]
                 for i in range(n):
-                    x, y = self.trajectories[k, i]
-                    heading = "" if degrees is None else f"{degrees[k, i]:.2f}"
-                    lines.append(f"{t:.6g},{i},{x:.4f},{y:.4f},{names[int(self.roles[k, i])]},{int(self.teams[k, i])},"
-                                 f"{heading}\n")
+                    role, team = names[int(self.roles[k, i])], int(self.teams[k, i])
+                    if space:
+                        x, y, z = self.trajectories[k, i]
+                        lines.append(f"{t:.6g},{i},{x:.4f},{y:.4f},{z:.4f},{yaw[k, i]:.2f},{pitch[k, i]:.2f},"
+                                     f"{role},{team}\n")
+                    else:
+                        x, y = self.trajectories[k, i]
+                        heading = "" if yaw is None else f"{yaw[k, i]:.2f}"
+                        lines.append(f"{t:.6g},{i},{x:.4f},{y:.4f},{role},{team},{heading}\n")
             yield "".join(lines)
 
     def events_csv(self) -> str:

@@ -48,7 +48,8 @@ from .mcap_sink import FRAME, McapSink
 from .recorder import ns, role_names
 
 if TYPE_CHECKING:
-    from ..space.sim import SpaceResult, SpaceSimulation
+    from ..metrics import Result
+    from ..space.sim import SpaceSimulation
     from ..space.world import VoxelWorld
 
 __all__ = ["SpaceMcapRecorder", "SPACE_TOPICS", "attitude_quaternion", "surface_voxels", "voxel_cloud"]
@@ -261,7 +262,7 @@ class SpaceMcapRecorder:
         self._closed = self._aborted = True
         self._sink.discard()
 
-    def finish(self, result: "SpaceResult") -> Path:
+    def finish(self, result: "Result") -> Path:
         """Write the final state of ``result`` (poses; the occupied voxels known at the end, new
         and all, as team 0; the summary as metadata), close the file and rename it over
         :attr:`path`; returns the path."""

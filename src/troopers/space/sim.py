@@ -1,4 +1,4 @@
-"""The MAV team's episode loop in 3-D: ``reset(seed)`` -> ``step()`` ... -> :class:`SpaceResult`.
+"""The MAV team's episode loop in 3-D: ``reset(seed)`` -> ``step()`` ... -> :class:`~troopers.metrics.Result`.
 
 The loop of the plane (:mod:`troopers.sim`) over a voxel scene: each step runs decide -> move ->
 turn -> sense -> share -> measure; sub-teams and their maps, faults, roles, stalls, way points and
@@ -26,8 +26,6 @@ from __future__ import annotations
 
 import math
 import time
-from dataclasses import dataclass
-from pathlib import Path
 from typing import Any
 
 import numpy as np
@@ -45,7 +43,7 @@ from .planning import EPS_MOVE, PLANNER_BYTES_PER_VOXEL, Planner3D, segment_free
 from .strategies import Action3, SpaceStrategy, make_strategy
 from .world import VoxelWorld, deploy3d, reachable_flyable
 
-__all__ = ["SpaceSimulation", "SpaceResult", "check_fov", "space_memory_estimate"]
+__all__ = ["SpaceSimulation", "check_fov", "space_memory_estimate"]
 
 
 def space_memory_estimate(shape: tuple[int, int, int], robots: int, scan: int, steps: int) -> dict[str, int]:
@@ -81,45 +79,6 @@ def check_fov(sensor: tuple[float, float]) -> tuple[float, float]:
             raise ScenarioError(f"sensor {key} field of view = {cut(value)}: must be a number of degrees "
                                 f"in (0, {top:g}]")
     return float(h), float(v)
-
-
-@dataclass
-class SpaceResult(Result):
-    """The result of a 3-D run: :class:`~troopers.metrics.Result` with 3-D trajectories.
-
-    ``trajectories`` is ``(steps + 1, robots, 3)`` in metres; ``yaw`` and ``pitch`` are
-    ``(steps + 1, robots)`` in radians; ``belief`` is the union of the sub-teams' final voxel
-    maps; ``grid`` holds the :class:`~troopers.space.world.VoxelWorld`. The summary carries the
-    planar keys (``termination``, ``t_50``, ``t_90``, ``t_99``, ``explored_fraction``,
-    ``path_length_total``, ``overlap_rate``, ...) plus ``sensor_fov_deg`` and the volumes.
-    """
-
-    yaw: np.ndarray | None = None
-    pitch: np.ndarray | None = None
-
-    def _trajectory_rows(self, rows_per_chunk: int = 65536):  # type: ignore[override]
-        """``t, robot, x, y, z, yaw_deg, pitch_deg, role, team`` (metres, degrees)."""
-        yield "t,robot,x,y,z,yaw_deg,pitch_deg,role,team\n"
-        names = ("trooper", "leader")
-        n = self.trajectories.shape[1]
-        yaw = np.degrees(self.yaw)
-        pitch = np.degrees(self.pitch)
-        steps = max(1, rows_per_chunk // max(n, 1))
-        for k0 in range(0, len(self.t), steps):
-            lines = []
-            for k in range(k0, min(k0 + steps, len(self.t))):
-                t = self.t[k]
-                for i in range(n):
-                    x, y, z = self.trajectories[k, i]
-                    lines.append(f"{t:.6g},{i},{x:.4f},{y:.4f},{z:.4f},{yaw[k, i]:.2f},{pitch[k, i]:.2f},"
-                                 f"{names[int(self.roles[k, i])]},{int(self.teams[k, i])}\n")
-            yield "".join(lines)
-
-    def save(self, out_dir: str | Path) -> Path:
-        """Write ``summary.json``, ``coverage.csv``, ``trajectories.csv`` (with ``z``, yaw and
-        pitch), ``events.csv`` and, for a run of a scenario, ``manifest.json`` into ``out_dir``,
-        each atomically."""
-        return super().save(out_dir)
 
 
 class SpaceSimulation(TeamLoop):
@@ -423,7 +382,7 @@ class SpaceSimulation(TeamLoop):
                                                      self.resolution)[0])
         return round(math.sqrt(best), 4)
 
-    def result(self) -> SpaceResult:
+    def result(self) -> Result:
         """The result of the episode so far."""
         wall = time.perf_counter() - self._wall_start
         s = self.series
@@ -437,6 +396,6 @@ class SpaceSimulation(TeamLoop):
         summary["explored_volume_m3"] = round(self.n_explored * voxel_m3, 3)
         summary["reachable_volume_m3"] = round(self._n_reach * voxel_m3, 3)
         belief = union_known(self.beliefs)
-        return SpaceResult(summary=summary, t=t, explored=ex, trajectories=s.positions,
+        return Result(summary=summary, t=t, explored=ex, trajectories=s.positions,
                            roles=s.roles.copy(), teams=s.teams.copy(), belief=belief, grid=self.world,
                            events=list(self.events), scenario=self.scenario, yaw=s.yaw.copy(), pitch=s.pitch.copy())

@@ -42,7 +42,8 @@ from .figures import LEADER_STYLE, PLAIN_STYLE, ROBOT_ENTRIES, TROOPER_STYLE, lo
 from .style import chars_across, line_handle, map_layout, marker_handle, new_figure, range_text, robot_colours, save_png, sensor_text, wrap
 
 if TYPE_CHECKING:
-    from ..space.sim import SpaceResult, SpaceSimulation
+    from ..metrics import Result
+    from ..space.sim import SpaceSimulation
     from ..space.world import VoxelWorld
 
 __all__ = ["plot_city_top", "plot_trajectories_3d", "save_space_figures", "column_known_fraction",
@@ -73,7 +74,7 @@ def _world_of(result_or_world: Any) -> tuple["VoxelWorld", Any]:
         return result_or_world, None
     grid = getattr(result_or_world, "grid", None)
     if not isinstance(grid, VoxelWorld):
-        raise TypeError(f"expected a VoxelWorld or a 3-D result (SpaceResult), got {type(result_or_world).__name__}")
+        raise TypeError(f"expected a VoxelWorld or a 3-D result, got {type(result_or_world).__name__}")
     return grid, result_or_world
 
 
@@ -141,7 +142,7 @@ def _unseen_rgba(fraction: np.ndarray) -> np.ndarray:
     return rgba
 
 
-def _title(result: "SpaceResult", width: int) -> str:
+def _title(result: "Result", width: int) -> str:
     return wrap(map_title(result.summary, width=10_000), width)
 
 
@@ -170,14 +171,14 @@ def _axes2d(ax: Any, size: tuple[float, float]) -> Any:
 
 
 # ------------------------------------------------------------------------------------ top view
-def plot_city_top(result_or_world: "SpaceResult | VoxelWorld", ax: Any = None, legend: str | None = "outside",
+def plot_city_top(result_or_world: "Result | VoxelWorld", ax: Any = None, legend: str | None = "outside",
                   colorbar: bool = True) -> list[Any]:
     """Top view of a 3-D scene or run: building heights, what is unexplored, the trajectories.
 
     Parameters
     ----------
     result_or_world
-        A :class:`~troopers.space.sim.SpaceResult` (its scene, final belief and trajectories),
+        A 3-D :class:`~troopers.metrics.Result` (its scene, final belief and trajectories),
         or a bare :class:`~troopers.space.world.VoxelWorld` (the heights only).
     ax
         The axes to draw on (None: a new pyplot figure).
@@ -260,7 +261,7 @@ def plot_city_top(result_or_world: "SpaceResult | VoxelWorld", ax: Any = None, l
     return artists
 
 
-def _trajectory_handles(result: "SpaceResult") -> list[Any]:
+def _trajectory_handles(result: "Result") -> list[Any]:
     n = result.trajectories.shape[1]
     roles = np.asarray(result.roles)
     handles = []
@@ -319,7 +320,7 @@ def _draw_buildings(ax: Any, world: "VoxelWorld", per_side: int, alpha: float = 
                            edgecolor="none", antialiased=True, shade=True)
 
 
-def plot_trajectories_3d(result: "SpaceResult", ax: Any = None, buildings: bool = True,
+def plot_trajectories_3d(result: "Result", ax: Any = None, buildings: bool = True,
                          per_side: int = BARS_PER_SIDE) -> list[Any]:
     """The MAVs' trajectories in 3-D over the buildings.
 
@@ -332,7 +333,7 @@ def plot_trajectories_3d(result: "SpaceResult", ax: Any = None, buildings: bool 
     Parameters
     ----------
     result
-        A :class:`~troopers.space.sim.SpaceResult`.
+        A 3-D :class:`~troopers.metrics.Result`.
     ax
         A 3-D axes (``projection="3d"``), or None: a new pyplot figure.
     buildings
@@ -348,7 +349,7 @@ def plot_trajectories_3d(result: "SpaceResult", ax: Any = None, buildings: bool 
     """
     world, result = _world_of(result)
     if result is None:
-        raise TypeError("plot_trajectories_3d needs a 3-D result (SpaceResult), not a bare scene")
+        raise TypeError("plot_trajectories_3d needs a 3-D result, not a bare scene")
     if ax is None:
         import matplotlib.pyplot as plt
 
@@ -390,7 +391,7 @@ def plot_trajectories_3d(result: "SpaceResult", ax: Any = None, buildings: bool 
 
 
 # ----------------------------------------------------------------------------------- the files
-def save_space_figures(result: "SpaceResult", out_dir: str | Path) -> list[Path]:
+def save_space_figures(result: "Result", out_dir: str | Path) -> list[Path]:
     """Write ``map.png`` (the top view, shaped like the scene), ``map3d.png`` (the 3-D view) and
     ``coverage.png`` (the explored fraction over time) into ``out_dir``; returns their paths.
 
@@ -544,7 +545,7 @@ class SpaceRecorder:
                 setattr(f, name, [values[k] for k in keep])
             self.every *= 2
 
-    def finish(self, result: "SpaceResult") -> SpaceFrames:
+    def finish(self, result: "Result") -> SpaceFrames:
         """The frames, ending with the final state of ``result``."""
         world, _ = _world_of(result)
         k = len(result.t) - 1
