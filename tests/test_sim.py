@@ -72,3 +72,39 @@ def test_the_per_step_history_costs_a_fixed_number_of_bytes_per_step():
     held = sum(a.nbytes for a in (s._t, s._explored, s._pos, s._roles, s._driven))
     assert r.steps + 1 == len(s.t) == 3001 and held <= 2 * len(s.t) * (25 * 3 + 16)  # arrays that double
     assert (r.trajectories == s.positions).all() and (r.t == s.t).all()
+
+
+def test_walls_are_counted_along_a_segment():
+    from troopers.team import pairwise_walls, walls_crossed
+
+    truth = np.zeros((10, 20), np.int8)
+    truth[:, 5:7] = 1  # one wall two cells thick
+    truth[:, 12] = 1
+    assert walls_crossed(truth, 1.5, 1.5, 18.5, 1.5) == 2 and walls_crossed(truth, 1.5, 1.5, 4.5, 8.5) == 0
+    assert walls_crossed(truth, 18.5, 1.5, 1.5, 9.5) == 2  # either way
+    assert pairwise_walls(truth, np.array([[1.5, 1.5], [9.5, 5.5], [18.5, 2.5]])).tolist() == [[0, 1, 2], [1, 0, 1],
+                                                                                              [2, 1, 0]]
+
+
+def test_the_multiwall_radio_links_by_received_power():
+    """Two robots 8 m apart in the open are linked (0 dBm - 40 dB - 18.1 dB = -58 dBm); a
+    sensitivity above that cuts the link, and the team splits into two sub-teams."""
+    from troopers.team import received_power
+
+    starts = ((1.0, 1.0), (9.0, 1.0))
+    linked = build_simulation(Scenario(map="open", robots=2, starts=starts, radio="multiwall", t_max=1.0))
+    linked.reset(0)
+    linked.step()
+    assert received_power(np.array([8.0]), np.array([0]), linked.config)[0] == pytest.approx(-58.06, abs=0.01)
+    assert len(linked.beliefs) == 1
+    cut = build_simulation(Scenario(map="open", robots=2, starts=starts, radio="multiwall",
+                                    radio_sensitivity=-55.0, t_max=1.0))
+    cut.reset(0)
+    cut.step()
+    assert len(cut.beliefs) == 2 and cut.team_of.tolist() == [0, 1]
+
+
+def test_the_disc_radio_is_the_default_and_3d_refuses_multiwall():
+    assert Scenario().radio == "disc"
+    with pytest.raises(ScenarioError, match="team.radio = 'multiwall': 3-D runs have the disc radio only"):
+        Scenario(map="gen:city:1:nx=40:ny=40:nz=12", radio="multiwall")

@@ -42,6 +42,10 @@ class TeamLoop:
         """``bool (n, n)``: which robots have a clear line of sight to each other."""
         raise NotImplementedError
 
+    def _radio_pairs(self) -> np.ndarray:
+        """``bool (n, n)``: which robots receive each other above the radio model's sensitivity."""
+        raise NotImplementedError
+
     def _path_points(self, path: Any) -> np.ndarray:
         """A strategy's path as way points ``(k, d)`` in cells (voxels)."""
         raise NotImplementedError
@@ -96,7 +100,7 @@ class TeamLoop:
         cfg = self.config
         if not self.active.any():
             return
-        if math.isinf(cfg.comm_range) and cfg.link_loss == 0.0 and not cfg.walls_block_links and len(self.beliefs) == 1:
+        if math.isinf(cfg.comm_range) and self._every_link_works() and len(self.beliefs) == 1:
             return  # an unlimited radio keeps one team one (what the regrouping below would find)
         labels = components(self._metres(), self.active, cfg.comm_range, self._usable_links())
         live = labels >= 0
@@ -120,13 +124,20 @@ class TeamLoop:
         self._maps_regrouped()
         self._regrouped()
 
-    def _usable_links(self) -> np.ndarray | None:
-        """The links that work this step (walls, random loss), or None: every one."""
+    def _every_link_works(self) -> bool:
+        """Whether range alone decides the links (no wall, random loss or radio model cuts one)."""
         cfg = self.config
-        if cfg.link_loss == 0.0 and not cfg.walls_block_links:
+        return cfg.link_loss == 0.0 and not cfg.walls_block_links and cfg.radio == "disc"
+
+    def _usable_links(self) -> np.ndarray | None:
+        """The links that work this step (walls, the radio model, random loss), or None: every one."""
+        cfg = self.config
+        if self._every_link_works():
             return None
         n = self.n_robots
         usable = self._sight_pairs() if cfg.walls_block_links else np.ones((n, n), bool)
+        if cfg.radio == "multiwall":
+            usable &= self._radio_pairs()
         if cfg.link_loss > 0.0:
             lost = np.triu(self._link_rng.random((n, n)) < cfg.link_loss, 1)
             usable &= ~(lost | lost.T)

@@ -27,6 +27,7 @@ __all__ = ["Setting", "SETTINGS", "BY_NAME", "SIM_SETTINGS", "check_value", "par
            "markdown_table", "TABLES", "page_with_table"]
 
 KINEMATICS = ("holonomic", "unicycle")
+RADIO_MODELS = ("disc", "multiwall")
 
 
 @dataclass(frozen=True)
@@ -205,6 +206,27 @@ SETTINGS: tuple[Setting, ...] = (
     Setting("walls_block_links", "team.walls_block_links", "bool", False, "-", "Radio only with a clear line "
             "of sight between two robots.", "the paper's radio passes walls", sim=True,
             flag="--walls-block-links", panel="Team"),
+    Setting("radio", "team.radio", "str", "disc", "-", "Radio model: disc (a link within comm_range, the paper's) "
+            "or multiwall (log-distance path loss plus a loss per wall crossed, COST 231; a link when the received "
+            "power reaches radio_sensitivity).", "the paper's radio: range alone decides",
+            choices=RADIO_MODELS, sim=True, flag="--radio", panel="Team"),
+    Setting("radio_tx_power", "team.radio_tx_power", "float", 0.0, "dBm", "Transmit power (multiwall).",
+            "1 mW, an IEEE 802.15.4 / low-power 2.4 GHz radio", low=-40, high=40, sim=True, panel="Team"),
+    Setting("radio_sensitivity", "team.radio_sensitivity", "float", -90.0, "dBm", "Weakest received power a "
+            "link works at (multiwall).", "a typical 2.4 GHz low-power receiver (-90 to -100 dBm)", low=-140, high=0,
+            sim=True, panel="Team"),
+    Setting("radio_ref_loss", "team.radio_ref_loss", "float", 40.0, "dB", "Path loss at 1 m (multiwall).",
+            "free space at 1 m and 2.4 GHz: 20 log10(4 pi / 0.125 m) = 40 dB", low=0, high=120, sim=True,
+            panel="Team"),
+    Setting("radio_exponent", "team.radio_exponent", "float", 2.0, "-", "Path-loss exponent beyond 1 m "
+            "(multiwall).", "free-space spreading: the multi-wall model counts the walls apart", low=1, high=6,
+            sim=True, panel="Team"),
+    Setting("radio_wall_loss", "team.radio_wall_loss", "float", 3.4, "dB", "Loss per wall crossed (multiwall).",
+            "COST 231's light internal wall at 2.4 GHz (a heavy one: 6.9 dB)", low=0, high=60, sim=True,
+            panel="Team"),
+    Setting("radio_shadowing", "team.radio_shadowing", "float", 0.0, "dB", "Standard deviation of log-normal "
+            "shadowing, drawn once per pair of robots from the seed (multiwall).", "none: the mean loss",
+            low=0, high=30, sim=True, panel="Team"),
     Setting("losses", "faults.losses", "losses", (), "-, s", "Faults: robot ROBOT stops, stops sensing and goes "
             "silent at T seconds (ROBOT@T on the command line, repeatable).", "none", sim=True,
             flag="--losses", panel="Team"),

@@ -34,7 +34,7 @@ from .planning import Planner
 from .policies.base import Action, Policy
 from .sensing import disc_cell_count, sense
 from .strategy_boundary import ask_strategy
-from .team import Deployment, deploy, pairwise_line_of_sight, reachable_free
+from .team import Deployment, deploy, pairwise_line_of_sight, pairwise_walls, radio_shadowing, reachable_free, received_power
 from .view import Route, TeamView
 
 __all__ = ["SimConfig", "Simulation", "memory_estimate", "check_memory", "gib"]
@@ -161,9 +161,10 @@ class Simulation(TeamLoop):
     def reset(self, seed: int = 0) -> None:
         """Deploy the team (with ``seed``), make the first scan and reset every counter."""
         self.seed = int(seed)
-        deploy_ss, policy_ss, link_ss = np.random.SeedSequence(self.seed).spawn(3)
+        deploy_ss, policy_ss, link_ss, shadow_ss = np.random.SeedSequence(self.seed).spawn(4)
         self._link_rng = np.random.default_rng(link_ss)
         n = self.n_robots
+        self._shadowing = radio_shadowing(self.config, n, shadow_ss)
         starts = deploy(self.grid, self.deployment, np.random.default_rng(deploy_ss))
         self.xy = self.grid.to_cell_coords(starts)
         self.vel = np.zeros((n, 2))
@@ -256,6 +257,12 @@ class Simulation(TeamLoop):
 
     def _sight_pairs(self) -> np.ndarray:
         return pairwise_line_of_sight(self.truth, self.xy)
+
+    def _radio_pairs(self) -> np.ndarray:
+        walls = pairwise_walls(self.truth, self.xy)
+        metres = self.xy_world
+        distance = np.hypot.reduce(metres[:, None, :] - metres[None, :, :], axis=-1)
+        return received_power(distance, walls, self.config, self._shadowing) >= self.config.radio_sensitivity
 
     def _path_points(self, path: "Route | np.ndarray") -> np.ndarray:
         """Way points in cell coordinates: a route's own, or an array of world metres converted."""

@@ -10,6 +10,7 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass
+from typing import Any
 
 import numpy as np
 from numba import njit
@@ -17,9 +18,10 @@ from scipy import ndimage
 
 from .errors import StartPositionError
 from .grid import Grid
-from .segment import EPS_MOVE, NO_HIT, segment_hit
+from .segment import EPS_MOVE, NO_HIT, axis_start, segment_hit
 
-__all__ = ["Deployment", "deploy", "reachable_free", "components", "radio_links", "pairwise_line_of_sight", "by_team"]
+__all__ = ["Deployment", "deploy", "reachable_free", "components", "radio_links", "pairwise_line_of_sight", "by_team",
+           "walls_crossed", "pairwise_walls", "received_power", "radio_shadowing"]
 
 
 @dataclass(frozen=True)
@@ -112,6 +114,70 @@ def pairwise_line_of_sight(truth: np.ndarray, xy: np.ndarray) -> np.ndarray:
             out[i, j] = free
             out[j, i] = free
     return out
+
+
+@njit(cache=True)
+def walls_crossed(truth: np.ndarray, x0: float, y0: float, x1: float, y1: float) -> int:
+    """Walls (runs of occupied cells, entered from a free one) the segment between two points in
+    cell coordinates crosses: the cells it passes through, in order (Amanatides & Woo)."""
+    cx, cy = int(math.floor(x0)), int(math.floor(y0))
+    ex, ey = int(math.floor(x1)), int(math.floor(y1))
+    sx, tdx, tmx = axis_start(x0, cx, x1 - x0)
+    sy, tdy, tmy = axis_start(y0, cy, y1 - y0)
+    h, w = truth.shape
+    walls = 0
+    inside = False
+    for _ in range(abs(ex - cx) + abs(ey - cy) + 1):
+        occupied = cx < 0 or cy < 0 or cx >= w or cy >= h or truth[cy, cx] != 0
+        if occupied and not inside:
+            walls += 1
+        inside = occupied
+        if cx == ex and cy == ey:
+            break
+        if tmx < tmy:
+            cx += sx
+            tmx += tdx
+        else:
+            cy += sy
+            tmy += tdy
+    return walls
+
+
+@njit(cache=True)
+def pairwise_walls(truth: np.ndarray, xy: np.ndarray) -> np.ndarray:
+    """``(n, n)`` walls crossed between every pair of robots (cell coordinates ``xy``)."""
+    n = xy.shape[0]
+    out = np.zeros((n, n), dtype=np.int64)
+    for i in range(n):
+        for j in range(i + 1, n):
+            k = walls_crossed(truth, xy[i, 0], xy[i, 1], xy[j, 0], xy[j, 1])
+            out[i, j] = k
+            out[j, i] = k
+    return out
+
+
+def received_power(distance_m: np.ndarray, walls: np.ndarray, config: Any, shadowing_db: np.ndarray | float = 0.0
+                   ) -> np.ndarray:
+    """Received power [dBm] by the multi-wall model (COST 231, Damosso 1999, ch. 4.7): transmit
+    power minus the log-distance path loss ``L0 + 10 n log10(d / 1 m)`` (``d`` at least 1 m), the
+    wall losses and the shadowing, with ``config``'s ``radio_*`` settings.
+
+    >>> from troopers.params import SimConfig
+    >>> received_power(np.array([1.0, 10.0, 10.0]), np.array([0, 0, 2]), SimConfig(radio="multiwall")).tolist()
+    [-40.0, -60.0, -66.8]
+    """
+    d = np.maximum(np.asarray(distance_m, dtype=np.float64), 1.0)
+    loss = config.radio_ref_loss + 10.0 * config.radio_exponent * np.log10(d) + config.radio_wall_loss * walls
+    return config.radio_tx_power - loss - shadowing_db
+
+
+def radio_shadowing(config: Any, n: int, seed: np.random.SeedSequence) -> np.ndarray | float:
+    """The shadowing [dB] of each pair of robots for a run: symmetric, drawn once from ``seed``
+    (log-normal: normal in dB, standard deviation ``radio_shadowing``); 0 without it."""
+    if config.radio != "multiwall" or config.radio_shadowing == 0.0:
+        return 0.0
+    draw = np.triu(np.random.default_rng(seed).normal(0.0, config.radio_shadowing, (n, n)), 1)
+    return draw + draw.T
 
 
 def radio_links(xy: np.ndarray, teams: np.ndarray, comm_range: float, usable: np.ndarray | None = None) -> np.ndarray:

@@ -135,6 +135,8 @@ class SpaceSimulation(TeamLoop):
         self.world = world
         self.n_robots = int(n_robots)
         self.config = config or SimConfig()
+        if self.config.radio != "disc":
+            raise ScenarioError(f"radio = {self.config.radio!r}: 3-D runs have the disc radio only so far")
         self.h_fov, self.v_fov = check_fov(sensor)
         if isinstance(yaw_rate_deg, bool) or not isinstance(yaw_rate_deg, (int, float)) \
                 or not math.isfinite(yaw_rate_deg) or yaw_rate_deg <= 0:
