@@ -494,8 +494,7 @@ def animate_cmd(
             raise _UsageError(f"--out {out}: a 3-D run's animation is a GIF (FILE.gif)")
         mp4 = None if space else mp4
         if space:
-            from .snapshots import replay_space_run
-            from .viz.space import animate_space
+            from .viz.space import animate_space, replay_space_run
 
             result, snapshots = replay_space_run(run_dir, max_frames=frames, on_step=tick)
         else:

@@ -31,7 +31,8 @@ if TYPE_CHECKING:
     from .metrics import Result
     from .sim import Simulation
 
-__all__ = ["Snapshots", "Recorder", "planned_paths", "replay_run", "replay_space_run", "ReplayError", "CHECKED_KEYS", "ANIMATION_FRAMES"]
+__all__ = ["Snapshots", "Recorder", "planned_paths", "replay_run", "replay_checked", "run_folder_summary",
+           "frame_interval", "ReplayError", "CHECKED_KEYS", "ANIMATION_FRAMES"]
 
 #: Summary fields a replay must reproduce exactly.
 CHECKED_KEYS = ("termination", "steps", "sim_time", "explored_fraction", "path_length_total", "role_changes")
@@ -208,7 +209,7 @@ def _version_changes(manifest: dict) -> list[str]:
     return changes
 
 
-def _replayed(run_dir: str | Path, recorder: Callable[[Any], None],
+def replay_checked(run_dir: str | Path, recorder: Callable[[Any], None],
               on_step: Callable[[Any], None] | None) -> "Result":
     """Re-simulate the run in ``run_dir`` from its ``manifest.json`` with ``recorder`` (and
     ``on_step``) called at t = 0 and after every step; checked against its ``summary.json``."""
@@ -232,7 +233,9 @@ def _replayed(run_dir: str | Path, recorder: Callable[[Any], None],
     return result
 
 
-def _checked_folder(run_dir: str | Path) -> tuple[Path, dict]:
+def run_folder_summary(run_dir: str | Path) -> tuple[Path, dict]:
+    """The run folder and its ``summary.json``, once its ``manifest.json`` reads (a clear
+    :class:`ReplayError` or :class:`~troopers.errors.ScenarioError` before anything runs)."""
     run_dir = Path(run_dir)
     if not run_dir.is_dir():
         raise ReplayError(f"{run_dir}: not a folder; give the output folder of `troopers run`")
@@ -240,7 +243,7 @@ def _checked_folder(run_dir: str | Path) -> tuple[Path, dict]:
     return run_dir, _summary_of(run_dir)
 
 
-def _interval(recorded: dict, max_frames: int) -> int:
+def frame_interval(recorded: dict, max_frames: int) -> int:
     """Steps between frames so that t = 0, the evenly spaced frames and the end fit ``max_frames``."""
     steps = recorded.get("steps")
     return -(-steps // max(1, max_frames - 2)) if isinstance(steps, int) and steps > 0 else 1
@@ -251,27 +254,13 @@ def replay_run(run_dir: str | Path, max_frames: int = 150,
     """Re-simulate the planar run in ``run_dir`` from its ``manifest.json``, recording snapshots.
 
     Raises :class:`ReplayError` when the folder is not a run folder, holds a 3-D run
-    (:func:`replay_space_run`) or when the replay differs from ``summary.json`` in any of
+    (:func:`troopers.viz.space.replay_space_run`) or when the replay differs from ``summary.json`` in any of
     :data:`CHECKED_KEYS` (naming the versions that changed).
     """
-    run_dir, recorded = _checked_folder(run_dir)
+    run_dir, recorded = run_folder_summary(run_dir)
     if recorded.get("dimension") == 3:
         raise ReplayError(f"{run_dir}: a 3-D run; its replay page does not exist yet (`troopers animate` draws "
                           "its animation)")
-    recorder = Recorder(max_frames, every=_interval(recorded, max_frames))
-    result = _replayed(run_dir, recorder, on_step)
-    return result, recorder.finish(result)
-
-
-def replay_space_run(run_dir: str | Path, max_frames: int = 150,
-                     on_step: Callable[[Any], None] | None = None) -> tuple["Result", Any]:
-    """:func:`replay_run` of a 3-D run: the result and its
-    :class:`~troopers.viz.space.SpaceFrames` (needs matplotlib's extra only to draw them)."""
-    from .viz.space import SpaceRecorder
-
-    run_dir, recorded = _checked_folder(run_dir)
-    if recorded.get("dimension") != 3:
-        raise ReplayError(f"{run_dir}: a planar run; replay it with replay_run")
-    recorder = SpaceRecorder(max_frames=max_frames, every=_interval(recorded, max_frames))
-    result = _replayed(run_dir, recorder, on_step)
+    recorder = Recorder(max_frames, every=frame_interval(recorded, max_frames))
+    result = replay_checked(run_dir, recorder, on_step)
     return result, recorder.finish(result)

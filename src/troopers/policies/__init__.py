@@ -16,6 +16,7 @@ from .nearest import NearestFrontier
 from .planned import FrontierChaser, PlannedTeam, frontier_targets
 from .random_frontier import RandomFrontier
 from .registry import broken, factories, load_plugin, register_strategy
+from .team import CoordinatedLeaders
 from .utility import CoordinatedUtility
 
 __all__ = ["Action", "Policy", "LEADER", "TROOPER", "BUILTIN_STRATEGIES", "FrontierChaser", "PlannedTeam", "frontier_targets",
@@ -23,7 +24,7 @@ __all__ = ["Action", "Policy", "LEADER", "TROOPER", "BUILTIN_STRATEGIES", "Front
 
 #: The strategies that ship with troopers.
 BUILTIN_STRATEGIES = {"leader": LeaderTroopers, "field": PotentialField, "nearest": NearestFrontier,
-                      "utility": CoordinatedUtility, "random": RandomFrontier}
+                      "utility": CoordinatedUtility, "random": RandomFrontier, "troopers": CoordinatedLeaders}
 for _name, _factory in BUILTIN_STRATEGIES.items():
     register_strategy(_name)(_factory)
 

@@ -34,7 +34,7 @@ import io
 import math
 from dataclasses import dataclass, field
 from pathlib import Path
-from typing import TYPE_CHECKING, Any
+from typing import TYPE_CHECKING, Any, Callable
 
 import numpy as np
 
@@ -46,7 +46,7 @@ if TYPE_CHECKING:
     from ..space.sim import SpaceSimulation
     from ..space.world import VoxelWorld
 
-__all__ = ["plot_city_top", "plot_trajectories_3d", "save_space_figures", "column_known_fraction",
+__all__ = ["replay_space_run", "plot_city_top", "plot_trajectories_3d", "save_space_figures", "column_known_fraction",
            "SpaceRecorder", "SpaceFrames", "animate_space", "sensor_text", "height_cmap", "step_surface",
            "HEIGHT_CMAP", "UNSEEN_COLOUR", "BARS_PER_SIDE", "TOP_MAX_PIXELS"]
 
@@ -740,3 +740,17 @@ def animate_space(source: "SpaceFrames | SpaceRecorder | SpaceSimulation", path:
                    duration=[ms] * (len(images) - 1) + [max(ms, 2000)])
     atomic_write_bytes(path, buf.getvalue())
     return Path(path)
+
+
+def replay_space_run(run_dir: str | Path, max_frames: int = 150,
+                     on_step: Callable[[Any], None] | None = None) -> tuple["Result", Any]:
+    """:func:`troopers.snapshots.replay_run` of a 3-D run: the result and its
+    :class:`SpaceFrames`, for :func:`animate_space`."""
+    from ..snapshots import ReplayError, frame_interval, replay_checked, run_folder_summary
+
+    run_dir, recorded = run_folder_summary(run_dir)
+    if recorded.get("dimension") != 3:
+        raise ReplayError(f"{run_dir}: a planar run; replay it with replay_run")
+    recorder = SpaceRecorder(max_frames=max_frames, every=frame_interval(recorded, max_frames))
+    result = replay_checked(run_dir, recorder, on_step)
+    return result, recorder.finish(result)
