@@ -42,14 +42,15 @@ def _source(name: str) -> str:
     return name if name.startswith("gen:") else str(MAPS_DIR / f"{name}.yaml")
 
 
-def one_run(job: tuple[str, str, int, int, float, float]) -> dict:
-    """Run one job ``(strategy, map, robots, seed, sensor_range, t_max)``; its summary's numbers."""
+def one_run(job: tuple[str, str, int, int, float, float, dict]) -> dict:
+    """Run one job ``(strategy, map, robots, seed, sensor_range, t_max, troopers' parameters)``;
+    its summary's numbers."""
     from troopers import Scenario
     from troopers.scenario import build_simulation
 
-    strategy, name, robots, seed, sensor, t_max = job
+    strategy, name, robots, seed, sensor, t_max, params = job
     sc = Scenario().with_overrides({"map": _source(name), "robots": robots, "strategy": strategy, "seed": seed,
-                                    "sensor_range": sensor, "t_max": t_max})
+                                    "sensor_range": sensor, "t_max": t_max, **(params if strategy == "troopers" else {})})
     s = build_simulation(sc).run(seed=seed).summary
     return {"strategy": strategy, "map": name, "robots": robots, "seed": seed, "t_99": s["t_99"],
             "t_90": s["t_90"], "termination": s["termination"], "path": s["path_length_total"]}
@@ -64,6 +65,8 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--sensor", type=float, default=2.0, help="sensor range [m]")
     ap.add_argument("--t-max", type=float, default=600.0)
     ap.add_argument("--workers", type=int, default=os.cpu_count())
+    ap.add_argument("--set", dest="params", action="append", default=[], metavar="NAME=VALUE",
+                    help="a parameter of the troopers strategy (repeatable), e.g. --set r_lead=2")
     args = ap.parse_args(argv)
     if not MAPS_DIR.is_dir():
         print(f"{MAPS_DIR} not found: the DungeonMaps are read from there", file=sys.stderr)
@@ -71,14 +74,15 @@ def main(argv: list[str] | None = None) -> int:
     maps = QUICK if args.quick else SPLITS[args.split]
     sizes = args.robots or ([3] if args.quick else [3, 5])
     seeds = range(args.seeds or (3 if args.quick else 5))
-    jobs = [(s, m, n, k, args.sensor, args.t_max) for m in maps for n in sizes for k in seeds for s in STRATEGIES]
-    one_run((STRATEGIES[0], maps[0], sizes[0], 0, args.sensor, 5.0))  # compile once before the pool
+    params = {k: float(v) for k, _, v in (p.partition("=") for p in args.params)}
+    jobs = [(s, m, n, k, args.sensor, args.t_max, params) for m in maps for n in sizes for k in seeds for s in STRATEGIES]
+    one_run((STRATEGIES[0], maps[0], sizes[0], 0, args.sensor, 5.0, params))  # compile once before the pool
     t0 = time.perf_counter()
     with ProcessPoolExecutor(args.workers) as pool:
         rows = list(pool.map(one_run, jobs, chunksize=2))
     wall = time.perf_counter() - t0
     print(f"{len(rows)} runs in {wall:.0f} s wall ({args.workers} workers); split {'quick' if args.quick else args.split}, "
-          f"sensor {args.sensor:g} m, t_max {args.t_max:g} s\n")
+          f"sensor {args.sensor:g} m, t_max {args.t_max:g} s; troopers {params or 'defaults'}\n")
     head = " | ".join(f"{s} t_99 (reached)" for s in STRATEGIES)
     print(f"| map | robots | {head} | troopers / best other | seeds troopers is fastest |")
     print("|---|---|" + "---|" * (len(STRATEGIES) + 2))

@@ -24,8 +24,8 @@ from troopers.sim import Simulation
 from troopers.team import Deployment
 from troopers.view import TeamView
 
-ALL = ["leader", "field", "nearest", "utility", "random"]
-PLANNED = ["leader", "nearest", "utility", "random"]  # a robot on shortest paths never stalls
+ALL = ["leader", "field", "nearest", "utility", "random", "troopers"]
+PLANNED = ["leader", "nearest", "utility", "random", "troopers"]  # a robot on shortest paths never stalls
 SCENARIOS = Path(__file__).resolve().parents[1] / "scenarios"
 strip = lambda s: {k: v for k, v in s.items() if k != "wall_clock_s"}  # noqa: E731
 
