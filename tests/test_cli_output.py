@@ -10,7 +10,7 @@ import json
 import pytest
 
 import troopers
-from troopers.cli import _DEFAULT, _command, main
+from troopers.cli import _command, main
 from troopers.params import R_LEAD
 
 RUN = ["run", "--map", "open", "--robots", "2", "--start", "1,1", "--no-figures"]
@@ -86,9 +86,8 @@ def test_every_option_shows_its_default_and_no_flag_a_placeholder():
 
 def test_the_help_defaults_are_the_default_scenarios():
     """``--help`` shows the declared defaults; they are the built-in default scenario's (its file
-    included), and the strategy options' are the strategy's own."""
+    included; the strategies' own defaults are held to their declarations in test_schema)."""
     from troopers.cli import _shown_default
-    from troopers.fields import FieldParams
     from troopers.policies.leader import LeaderTroopers
     from troopers.scenario import DEFAULT_SCENARIO, load_scenario
     from troopers.schema import SETTINGS
@@ -98,10 +97,7 @@ def test_the_help_defaults_are_the_default_scenarios():
     assert shown["map"] == DEFAULT_SCENARIO.map and shown["robots"] == str(DEFAULT_SCENARIO.robots)
     assert shown["starts"] == ",".join(f"{v:g}" for v in DEFAULT_SCENARIO.starts[0])
     assert shown["comm_range"] == "unlimited" and shown["t_max"] == f"{DEFAULT_SCENARIO.t_max:g}"
-    field = FieldParams()
-    for key in ("k_att", "k_rep_rob", "rho0_rob", "k_rep_obs", "rho0_obs", "nu"):
-        assert _DEFAULT[key] == f"{getattr(field, key):g}", key
-    assert _DEFAULT["r_lead"] == f"{LeaderTroopers().r_lead:g}" and R_LEAD == LeaderTroopers().r_lead
+    assert R_LEAD == LeaderTroopers().r_lead
 
 
 def test_help_is_rendered_for_every_command(capsys):

@@ -123,3 +123,33 @@ def test_reading_a_scenario_runs_no_plugin_code(tmp_path):
     assert Scenario(**{f.name: getattr(sc, f.name) for f in dataclasses.fields(sc)}) == sc
     with pytest.raises(ScenarioError, match="boom.py"):
         sc.load_plugins()
+
+
+def test_every_strategy_parameter_is_declared_with_the_code_default():
+    """Each built-in strategy's parameters are in ``STRATEGY_PARAMETERS`` with the strategy listed
+    and its default there; a bad value is refused naming it."""
+    import inspect
+
+    from troopers.fields import FieldParams
+    from troopers.policies import BUILTIN_STRATEGIES, make_policy, strategy_parameters
+    from troopers.schema import PARAMETER_BY_NAME
+
+    field_defaults = {f.name: f.default for f in dataclasses.fields(FieldParams)}
+    for name, factory in BUILTIN_STRATEGIES.items():
+        own: dict = {}
+        for cls in reversed(factory.__mro__):  # a subclass's default wins over its base's
+            if "__init__" in vars(cls) and cls is not object:
+                own.update({p.name: p.default for p in inspect.signature(cls.__init__).parameters.values()
+                            if p.default is not inspect.Parameter.empty})
+        for key in strategy_parameters(name):
+            declared = PARAMETER_BY_NAME.get(key)
+            assert declared is not None, f"{name}: parameter {key} is not declared"
+            assert name in declared.used_by, f"{key}: {name} is not listed among its strategies"
+            default = own.get(key, field_defaults.get(key))
+            if not (name == "troopers" and key == "r_lead"):  # (troopers' own r_lead: its why says 3 m)
+                assert default == declared.default, (name, key, default, declared.default)
+    for declared in PARAMETER_BY_NAME.values():
+        for name in declared.used_by:
+            assert declared.name in strategy_parameters(name), (declared.name, name)
+    with pytest.raises(ScenarioError, match="k_att"):
+        make_policy("leader", k_att=-1.0)

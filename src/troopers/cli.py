@@ -24,7 +24,7 @@ from rich.table import Table
 from ._files import atomic_write_text, output_lock
 from .errors import TroopersError, interruption_behind
 from .run_folder import animation_targets, check_folder, need_matplotlib, publish
-from .schema import BY_NAME, SETTINGS, Setting, parse_cli_value
+from .schema import BY_NAME, PARAMETER_BY_NAME, SETTINGS, STRATEGY_PARAMETERS, Setting, parse_cli_value
 
 if TYPE_CHECKING:  # the simulator (numpy, numba, scipy) is imported by the commands that run it
     from .metrics import Result
@@ -39,20 +39,6 @@ _err = Console(stderr=True, soft_wrap=True)  # one message, one line: never wrap
 
 class _UsageError(TroopersError):
     pass
-
-
-def _help_defaults() -> dict[str, str]:
-    """The defaults ``--help`` shows for the strategy's options (:mod:`troopers.params`), read
-    without loading the simulator, so that ``--help`` stays instant."""
-    from dataclasses import asdict
-
-    from .params import R_LEAD, FieldParams
-
-    values: dict[str, Any] = {**asdict(FieldParams()), "r_lead": R_LEAD}
-    return {k: f"{v:g}" if isinstance(v, float) else str(v) for k, v in values.items()}
-
-
-_DEFAULT = _help_defaults()
 
 
 def _shown_default(s: Setting) -> str:
@@ -83,7 +69,7 @@ def _setting_options(command: Any) -> Any:
 
     kinds = {"int": Optional[int], "float": Optional[float], "str": Optional[str], "bool": Optional[bool]}
     added = []
-    for st in SETTINGS:
+    for st in (*SETTINGS, *STRATEGY_PARAMETERS):
         if st.flag is None:
             continue
         decls = [f"{st.flag}/--no-{st.flag[2:]}"] if st.kind == "bool" else [st.flag]
@@ -102,14 +88,16 @@ def _setting_options(command: Any) -> Any:
 
     @functools.wraps(command)
     def with_settings(*args: Any, **kw: Any) -> Any:
-        overrides = {st.name: _from_flag(st, kw.pop(st.name)) for st in SETTINGS if st.flag and kw.get(st.name) is not None}
-        for st in SETTINGS:
+        flagged = [st for st in (*SETTINGS, *STRATEGY_PARAMETERS) if st.flag]
+        overrides = {st.name: _from_flag(st, kw.pop(st.name)) for st in flagged if kw.get(st.name) is not None}
+        for st in flagged:
             kw.pop(st.name, None)
         for text in kw.pop("set_") or ():
             name, eq, value = text.partition("=")
             if not eq or not name.strip():
                 raise _UsageError(f"--set {text!r}: expected NAME=VALUE, e.g. --set spread=0.5")
-            overrides[name.strip()] = parse_cli_value(BY_NAME.get(name.strip()), value.strip())
+            overrides[name.strip()] = parse_cli_value(BY_NAME.get(name.strip(), PARAMETER_BY_NAME.get(name.strip())),
+                                                      value.strip())
         return command(*args, overrides=overrides, **kw)
 
     with_settings.__signature__ = signature.replace(parameters=kept + added)  # type: ignore[attr-defined]
@@ -278,14 +266,6 @@ def _print_summary(result: Result, out: Path, console: Console) -> None:
 @_setting_options
 def run(
     scenario: Annotated[Optional[Path], typer.Argument(help="Scenario file (TOML) or a ready scenario (default, paper-fig2, paper-fig3, paper-fig4, paper-fig6); default: the default one.")] = None,
-    k_att: Annotated[Optional[float], typer.Option(help="Attraction gain k_att (eq. 6).", rich_help_panel="Potential field", show_default=_DEFAULT["k_att"])] = None,
-    k_rep_rob: Annotated[Optional[float], typer.Option(help="Robot repulsion gain (eq. 2).", rich_help_panel="Potential field", show_default=_DEFAULT["k_rep_rob"])] = None,
-    rho0_rob: Annotated[Optional[float], typer.Option(help="Robot repulsion range (m).", rich_help_panel="Potential field", show_default=_DEFAULT["rho0_rob"])] = None,
-    k_rep_obs: Annotated[Optional[float], typer.Option(help="Obstacle repulsion gain (eq. 2).", rich_help_panel="Potential field", show_default=_DEFAULT["k_rep_obs"])] = None,
-    rho0_obs: Annotated[Optional[float], typer.Option(help="Obstacle repulsion range (m).", rich_help_panel="Potential field", show_default=_DEFAULT["rho0_obs"])] = None,
-    nu: Annotated[Optional[float], typer.Option(help="Viscous coefficient (1/s, eq. 7).", rich_help_panel="Potential field", show_default=_DEFAULT["nu"])] = None,
-    r_lead: Annotated[Optional[float], typer.Option(help="Leader detection radius (m).", rich_help_panel="Leaders", show_default=_DEFAULT["r_lead"])] = None,
-    single_leader: Annotated[Optional[bool], typer.Option("--single-leader/--local-leaders", help="One leader only, or local leaders by the paper's hierarchy.", rich_help_panel="Leaders", show_default="local leaders")] = None,
     out: Annotated[Optional[Path], typer.Option(help="Output folder.", show_default="runs/<timestamp>")] = None,
     figures: Annotated[bool, typer.Option(help="Write map.png and coverage.png (needs matplotlib).", show_default="figures")] = True,
     animate: Annotated[bool, typer.Option("--animate", help="Also write animation.gif (and .mp4 with imageio-ffmpeg).", show_default="off")] = False,
@@ -308,9 +288,6 @@ def run(
     changes = dict(overrides or {})
     if "plugins" in changes:  # plugins given on the command line come beside the scenario's
         changes["plugins"] = base.plugins + tuple(changes["plugins"])
-    strategy_options = {"k_att": k_att, "k_rep_rob": k_rep_rob, "rho0_rob": rho0_rob, "k_rep_obs": k_rep_obs,
-                        "rho0_obs": rho0_obs, "nu": nu, "r_lead": r_lead, "single_leader": single_leader}
-    changes.update({k: v for k, v in strategy_options.items() if v is not None})
     sc = base.with_overrides(changes)
     from .run_folder import output_extras, write_run
 

@@ -19,12 +19,12 @@ from __future__ import annotations
 import json
 import math
 from dataclasses import dataclass
-from typing import Any, Iterable
+from typing import Any
 
 from .errors import ScenarioError, cut
 
-__all__ = ["Setting", "SETTINGS", "BY_NAME", "SIM_SETTINGS", "check_value", "parse_cli_value", "toml_value",
-           "markdown_table", "TABLES", "page_with_table"]
+__all__ = ["Setting", "SETTINGS", "BY_NAME", "SIM_SETTINGS", "STRATEGY_PARAMETERS", "PARAMETER_BY_NAME", "check_value",
+           "parse_cli_value", "toml_value", "markdown_table", "TABLES", "page_with_table"]
 
 KINEMATICS = ("holonomic", "unicycle")
 RADIO_MODELS = ("disc", "multiwall")
@@ -60,6 +60,8 @@ class Setting:
     flag: str | None = None
     panel: str = "Scenario"
     accepts: str = ""  # what a text setting takes, in words
+    used_by: tuple[str, ...] = ()  # a strategy parameter: the built-in strategies that take it
+    group: str = "settings"  # the table of docs/parameters.md it is listed in
 
     @property
     def table(self) -> str:
@@ -237,7 +239,82 @@ SETTINGS: tuple[Setting, ...] = (
             "modules that register strategies (docs/strategies.md).", "none", flag="--plugin"),
 )
 
+_FIELD = ("leader", "field", "troopers")
+_LEAD = ("leader", "troopers")
+_PLANNED = ("leader", "nearest", "utility", "random", "troopers")
+
+
+def _p(name: str, kind: str, default: Any, unit: str, help: str, why: str, group: str, used_by: tuple[str, ...],
+       **kw: Any) -> Setting:
+    return Setting(name, f"strategy.{name}", kind, default, unit, help, why, group=group, used_by=used_by, **kw)
+
+
+#: The built-in strategies' parameters (a scenario's ``[strategy]`` table, ``--set NAME=VALUE``,
+#: ``make_policy(name, **params)``); each strategy checks its own, and a test holds their
+#: defaults to these. Forces are accelerations of a unit mass (eqs. 2, 6, 7 of the paper).
+STRATEGY_PARAMETERS: tuple[Setting, ...] = (
+    _p("k_att", "float", 1.0, "1/(m^2 s^2)", "Attraction gain k_att (eq. 6).",
+       "`F_att = k_att (q_goal - q) rho^2`: a frontier 1 m away pulls with 1 m/s^2", "field", _FIELD, low=0,
+       flag="--k-att", panel="Potential field"),
+    _p("k_rep_rob", "float", 1.0, "m^3/s^2", "Robot repulsion gain (eq. 2).",
+       "robot repulsion balances attraction at about half of `rho0_rob`", "field", _FIELD, low=0,
+       flag="--k-rep-rob", panel="Potential field"),
+    _p("rho0_rob", "float", 1.5, "m", "Robot repulsion range.", "spreads a team whose sensors see 1.5 - 2.5 m",
+       "field", _FIELD, low=0, open_low=True, flag="--rho0-rob", panel="Potential field"),
+    _p("k_rep_obs", "float", 0.3, "m^3/s^2", "Obstacle repulsion gain (eq. 2).",
+       "keeps troopers off walls without closing 0.8 m doors", "field", _FIELD, low=0, flag="--k-rep-obs",
+       panel="Potential field"),
+    _p("rho0_obs", "float", 0.4, "m", "Obstacle repulsion range.", "well below `rho0_rob`, the paper's condition (4)",
+       "field", _FIELD, low=0, open_low=True, flag="--rho0-obs", panel="Potential field"),
+    _p("nu", "float", 2.0, "1/s", "Viscous coefficient (eq. 7).", "damps oscillations within about a second",
+       "field", _FIELD, low=0, flag="--nu", panel="Potential field"),
+    _p("f_max", "float", 100.0, "m/s^2", "Cap on each repulsive term.", "the guard of the singularity at `rho -> 0`",
+       "field", _FIELD, low=0, open_low=True),
+    _p("f_att_max", "float", 10.0, "m/s^2", "Cap on the attraction.",
+       "any force above `nu v_max` = 2 already saturates the speed, and a bounded pull lets the obstacle repulsion "
+       "win about 0.2 m from a wall however far the frontier is; `inf`: eq. (6) uncapped, as in the paper",
+       "field", _FIELD, low=0, open_low=True, inf_ok=True),
+    _p("sensed_robots_only", "bool", False, "-", "Repel only the robots the trooper's sensor sees.",
+       "off: every robot within `rho0_rob` repels, through walls too; on: only those within `sensor_range` in line "
+       "of sight, as the paper's sensor measures robot distances", "field", _FIELD),
+    _p("damping_as_printed", "bool", False, "-", "Eq. (7) with its printed sign.",
+       "off: the viscous term `-nu v` the text describes; on: `dv/dt = F + nu v` as printed (an anti-damping)",
+       "field", _FIELD),
+    _p("guarded_move", "bool", True, "-", "Stop a trooper's step 2 cm short of a cell its map does not know free.",
+       "a low-level controller's guard; off: only the ground truth clips the move, and each touch of a wall counts "
+       "in `wall_contacts`", "field", _FIELD),
+    _p("r_lead", "float", 6.0, "m", "Leader detection radius.",
+       "well above `rho0_rob` (condition (8)); within a 10 m scene, so a spread-out team forms sub-teams "
+       "(`troopers`: 3 m, twice `rho0_rob`)", "leaders", _LEAD, low=0, open_low=True, flag="--r-lead",
+       panel="Leaders"),
+    _p("single_leader", "bool", False, "-", "One leader only (robot 0, or its successor once lost), no local leaders.",
+       "the paper's local leaders (section III-C)", "leaders", _LEAD, flag="--single-leader", panel="Leaders"),
+    _p("always_closest", "bool", False, "-", "Re-select every leader's closest frontier at every step.",
+       "off: a leader keeps its target until it stops being a frontier or its path ends; on: the paper's words "
+       "taken literally", "leaders", _LEAD),
+    _p("detection", "str", "sub-team", "-", "How a robot detects a leader within `r_lead`.",
+       "through its sub-team (`sub-team`), or by distance alone (`range`); the two agree unless walls or link "
+       "losses cut links", "leaders", _LEAD, choices=("sub-team", "range")),
+    _p("beta", "float", 0.2, "1/m", "Weight of the path length against the utility (Burgard et al. 2005).",
+       "a robot takes a target no other robot will see over one another robot's target fully covers if it is at "
+       "most `1 / beta` = 5 m farther, half a 10 m paper scene; of 0.05, 0.1, 0.2, 0.5 and 1.0 over 10 seeds of "
+       "the four paper scenes, 0.2 had the lowest mean `t_99` or one within 1 s of it on every scene",
+       "baselines", ("utility", "troopers"), low=0, open_low=True),
+    _p("target_spacing", "float", 1.0, "m", "Size of the squares that split the frontier into pieces, one target each.",
+       "a few targets along a 10 m wall, below the paper's sensor ranges, so that a scan at a target resolves its piece",
+       "baselines", ("utility", "random", "troopers"), low=0, open_low=True),
+    _p("clearance", "float", 0.0, "m", "Inflation radius of the path cost: a cell closer to a known wall costs extra.",
+       "0: the paper's plain shortest paths", "paths", _PLANNED, low=0, high=2),
+    _p("clearance_weight", "float", 10.0, "-", "Extra cost per metre of path at a wall, falling to 0 at `clearance`.",
+       "with `clearance` 0.4 m, paths keep to the middle of a 1 m corridor", "paths", _PLANNED, low=0, high=100),
+    _p("view_poses", "bool", False, "-", "A path ends at the closest cell that sees the target's unknown neighbours.",
+       "off: a path ends at its target, as the paper's leaders' do", "paths", _PLANNED),
+    _p("view_margin", "float", 0.25, "m", "Metres kept off the sensor range for view poses.",
+       "five cells: the pose sees its target from just inside the range", "paths", _PLANNED, low=0),
+)
+
 BY_NAME: dict[str, Setting] = {s.name: s for s in SETTINGS}
+PARAMETER_BY_NAME: dict[str, Setting] = {s.name: s for s in STRATEGY_PARAMETERS}
 SIM_SETTINGS: tuple[Setting, ...] = tuple(s for s in SETTINGS if s.sim)
 #: The scenario file's tables and the keys each allows ("" : the top level).
 TABLES: dict[str, tuple[str, ...]] = {}
@@ -293,27 +370,35 @@ def _cell(v: Any) -> str:
     return f"`{toml_value(v)}`"
 
 
-def markdown_table(settings: Iterable[Setting] = SETTINGS) -> str:
-    """The table of ``docs/parameters.md`` for ``settings`` (a test keeps the page equal to it)."""
-    rows = ["| key | in a scenario file | command line | default | unit | allowed | why this default |",
+def markdown_table(group: str = "settings") -> str:
+    """The table of ``docs/parameters.md`` for one group of :data:`SETTINGS` and
+    :data:`STRATEGY_PARAMETERS` (``settings``, ``field``, ``leaders``, ``baselines``, ``paths``)."""
+    params = group != "settings"
+    rows = ["| key | " + ("strategies" if params else "in a scenario file") + " | command line | default | unit | allowed | why this default |",
             "|---|---|---|---|---|---|---|"]
-    for s in settings:
-        rows.append(f"| `{s.name}` | `{s.path}` | `{s.option}` | {_cell(s.default)} | {s.unit} | {s.allowed(unit=False)} | {s.why} |")
+    for s in (STRATEGY_PARAMETERS if params else SETTINGS):
+        if s.group == group:
+            where = ", ".join(f"`{u}`" for u in s.used_by) if params else f"`{s.path}`"
+            rows.append(f"| `{s.name}` | {where} | `{s.option}` | {_cell(s.default)} | {s.unit} | {s.allowed(unit=False)} | {s.why} |")
     return "\n".join(rows) + "\n"
 
 
-TABLE_BEGIN = "<!-- the settings table, generated from troopers.schema.SETTINGS: python -m troopers.schema docs/parameters.md -->"
+TABLE_BEGIN = "<!-- the {group} table, generated from troopers.schema: python -m troopers.schema docs/parameters.md -->"
 TABLE_END = "<!-- end of the generated table -->"
+GROUPS = ("settings", "field", "leaders", "baselines", "paths")
 
 
 def page_with_table(page: str) -> str:
-    """``page`` (markdown) with the text between :data:`TABLE_BEGIN` and :data:`TABLE_END`
-    replaced by :func:`markdown_table`."""
-    head, begin, rest = page.partition(TABLE_BEGIN)
-    _, end, tail = rest.partition(TABLE_END)
-    if not begin or not end:
-        raise ValueError("the page has no generated settings table (its begin and end markers)")
-    return f"{head}{TABLE_BEGIN}\n{markdown_table()}{TABLE_END}{tail}"
+    """``page`` (markdown) with the text between each group's :data:`TABLE_BEGIN` and the next
+    :data:`TABLE_END` replaced by :func:`markdown_table` of that group."""
+    for group in GROUPS:
+        begin = TABLE_BEGIN.format(group=group)
+        head, found, rest = page.partition(begin)
+        _, end, tail = rest.partition(TABLE_END)
+        if not found or not end:
+            raise ValueError(f"the page has no generated {group} table (its begin and end markers)")
+        page = f"{head}{begin}\n{markdown_table(group)}{TABLE_END}{tail}"
+    return page
 
 
 if __name__ == "__main__":  # rewrite the table of the page given

@@ -66,11 +66,16 @@ def make_policy(name: str, **params: Any) -> Policy:
 
 
 def strategy_parameters(name: str) -> list[str]:
-    """The parameter names a strategy accepts: its factory's keyword parameters and, if it takes
-    ``**kwargs``, the potential field's (:class:`~troopers.fields.FieldParams`)."""
-    signature = inspect.signature(_factory(name))
-    names = [p.name for p in signature.parameters.values()
-             if p.name not in ("self", "params", "field") and p.kind in (p.POSITIONAL_OR_KEYWORD, p.KEYWORD_ONLY)]
-    if any(p.kind is inspect.Parameter.VAR_KEYWORD for p in signature.parameters.values()):
-        names += [f.name for f in dataclasses.fields(FieldParams)]
-    return names
+    """The parameter names a strategy accepts: its factory's keyword parameters; where it takes
+    ``**kwargs``, those of the class it extends (it passes them on), and at the end of that chain
+    the potential field's (:class:`~troopers.fields.FieldParams`)."""
+    factory = _factory(name)
+    chain = [c.__init__ for c in factory.__mro__ if "__init__" in vars(c)] if inspect.isclass(factory) else [factory]
+    names: list[str] = []
+    for function in chain:
+        params = inspect.signature(function).parameters.values()
+        names += [p.name for p in params if p.name not in ("self", "params", "field") and p.name not in names
+                  and p.kind in (p.POSITIONAL_OR_KEYWORD, p.KEYWORD_ONLY)]
+        if not any(p.kind is inspect.Parameter.VAR_KEYWORD for p in params):
+            return names
+    return names + [f.name for f in dataclasses.fields(FieldParams) if f.name not in names]
