@@ -6,12 +6,13 @@ default in its help at once.
 
 from __future__ import annotations
 
-import math
-from dataclasses import dataclass, field, fields, make_dataclass
+from dataclasses import field, make_dataclass
 from typing import Any
 
 from .errors import ScenarioError
-from .schema import KINEMATICS, SIM_SETTINGS, check_value
+from .schema import KINEMATICS, SIM_SETTINGS, STRATEGY_PARAMETERS, check_value
+
+FIELD_PARAMETERS = tuple(p for p in STRATEGY_PARAMETERS if p.group == "field")
 
 __all__ = ["SimConfig", "FieldParams", "R_LEAD", "KINEMATICS", "V_FOV_DEFAULT", "parse_sensor", "sensor_spec"]
 
@@ -92,72 +93,13 @@ SimConfig = make_dataclass(
                "every value is checked when built."})
 
 
-@dataclass(frozen=True)
-class FieldParams:
-    """Parameters of the troopers' potential field (the paper gives no values; these defaults
-    explore the paper's 10 m x 10 m scenes collision-free, see ``docs/parameters.md``).
-
-    Attributes
-    ----------
-    k_att
-        Attraction gain [1/(m^2 s^2)]: ``F_att = k_att (q_goal - q) rho^2``. 1 makes a frontier
-        1 m away pull with 1 m/s^2 and one 3 m away saturate the speed cap.
-    k_rep_rob
-        Robot repulsion gain [m^3/s^2]; 1 balances the attraction at about half of ``rho0_rob``.
-    rho0_rob
-        Robot repulsion range [m]; 1.5 m spreads a team of sensors of 1.5-2.5 m radius.
-    k_rep_obs
-        Obstacle repulsion gain [m^3/s^2]; 0.3 keeps troopers off walls without blocking doors.
-    rho0_obs
-        Obstacle repulsion range [m]; 0.4 m, well below ``rho0_rob`` (eq. 4).
-    nu
-        Viscous coefficient [1/s] of eq. (7); 2 damps oscillations within about a second.
-    f_max
-        Cap on each repulsive term [m/s^2] (the singularity guard).
-    f_att_max
-        Cap on the attraction [m/s^2]; 10 is five times ``nu v_max`` (the speed saturates anyway)
-        and is met by the obstacle repulsion about 0.2 m from a wall. ``inf``: eq. (6) uncapped,
-        as in the paper.
-    sensed_robots_only
-        Repel only the robots the trooper's sensor sees (within ``sensor_range``, in line of
-        sight), as the paper's sensor measures robot distances. Off by default: every robot
-        within ``rho0_rob`` repels, through walls too (``docs/deviations.md``).
-    damping_as_printed
-        Use eq. (7) with the sign as printed, ``F = m dv/dt - nu v``, i.e. ``dv/dt = F + nu v``
-        (an anti-damping). Off by default: the viscous term the text describes, ``-nu v``.
-    guarded_move
-        Stop a trooper's step 2 cm short of a cell its map does not know free (see
-        :mod:`troopers.motion`). On by default; off, only the ground truth clips the move and
-        every touch of a wall is counted in ``wall_contacts``.
-    """
-
-    k_att: float = 1.0
-    k_rep_rob: float = 1.0
-    rho0_rob: float = 1.5
-    k_rep_obs: float = 0.3
-    rho0_obs: float = 0.4
-    nu: float = 2.0
-    f_max: float = 100.0
-    f_att_max: float = 10.0
-    sensed_robots_only: bool = False
-    damping_as_printed: bool = False
-    guarded_move: bool = True
+class _FieldChecks:
+    """The check of :class:`FieldParams` that spans parameters; each alone is checked against its
+    declaration in :data:`troopers.schema.STRATEGY_PARAMETERS`."""
 
     def __post_init__(self) -> None:
-        for f in fields(self):
-            v = getattr(self, f.name)
-            if isinstance(f.default, bool):
-                if not isinstance(v, bool):
-                    raise ScenarioError(f"{f.name} = {v!r}: must be true or false")
-                continue
-            if not isinstance(v, (int, float)) or isinstance(v, bool) or math.isnan(v) or v < 0 \
-                    or (math.isinf(v) and f.name != "f_att_max"):
-                raise ScenarioError(f"{f.name} = {v!r}: must be a finite number >= 0"
-                                    + (" (or inf: uncapped)" if f.name == "f_att_max" else ""))
-        for name in ("rho0_rob", "rho0_obs", "f_max", "f_att_max"):
-            if getattr(self, name) <= 0:
-                unit = "metres" if name.startswith("rho") else "m/s^2"
-                raise ScenarioError(f"{name} = {getattr(self, name)!r}: must be > 0 ({unit})")
+        for p in FIELD_PARAMETERS:
+            object.__setattr__(self, p.name, check_value(p, getattr(self, p.name)))
         if self.rho0_obs >= self.rho0_rob:
             raise ScenarioError(
                 f"rho0_obs = {self.rho0_obs} m must be smaller than rho0_rob = {self.rho0_rob} m "
@@ -168,3 +110,13 @@ class FieldParams:
     def damping(self) -> float:
         """The coefficient ``c`` of ``dv/dt = F - c v``: ``nu``, or ``-nu`` as eq. (7) is printed."""
         return -self.nu if self.damping_as_printed else self.nu
+
+
+#: The troopers' potential field (Renzaglia & Martinelli, SSRR 2010, eqs. (1)-(7)): the
+#: parameters of :data:`troopers.schema.STRATEGY_PARAMETERS` in its ``field`` group (the paper
+#: gives no values; the defaults explore its 10 m x 10 m scenes collision-free, and each one's
+#: unit and reason are in ``docs/parameters.md``), checked when built.
+FieldParams = make_dataclass(
+    "FieldParams", [(p.name, Any, field(default=p.default)) for p in FIELD_PARAMETERS], bases=(_FieldChecks,),
+    frozen=True, namespace={"__module__": __name__, "__doc__": "The potential field's parameters (eqs. (1)-(7); "
+                            "see :data:`troopers.schema.STRATEGY_PARAMETERS`), checked when built."})
