@@ -108,3 +108,20 @@ def test_the_disc_radio_is_the_default_and_3d_refuses_multiwall():
     assert Scenario().radio == "disc"
     with pytest.raises(ScenarioError, match="team.radio = 'multiwall': 3-D runs have the disc radio only"):
         Scenario(map="gen:city:1:nx=40:ny=40:nz=12", radio="multiwall")
+
+
+def test_the_links_of_a_step_are_those_the_radio_drew():
+    """``sim.links()`` is the step's record: links within range that worked, so with random link
+    loss some steps have fewer than the pairs within range, and each link joins one sub-team."""
+    from troopers.team import radio_links
+
+    sim = build_simulation(Scenario(map="open", robots=4, comm_range=6.0, link_loss=0.5, t_max=3.0))
+    sim.reset(0)
+    fewer = 0
+    while not sim.step():
+        links = sim.links()
+        in_range = radio_links(sim.xy_world, np.zeros(4, np.int64), 6.0)
+        assert {tuple(p) for p in links.tolist()} <= {tuple(p) for p in in_range.tolist()}
+        assert all(sim.labels[i] == sim.labels[j] for i, j in links)
+        fewer += len(links) < len(in_range)
+    assert fewer > 0

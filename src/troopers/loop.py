@@ -20,7 +20,7 @@ import numpy as np
 from .errors import StrategyError
 from .motion import stalled_robots
 from .strategy_boundary import ask_strategy, check_action, strategy_label
-from .team import components
+from .team import components, radio_links
 
 __all__ = ["TeamLoop"]
 
@@ -98,11 +98,13 @@ class TeamLoop:
         """Regroup into sub-teams; merged sub-teams unite their maps, split ones copy them. A team
         whose every robot is lost keeps its maps as they were."""
         cfg = self.config
+        self._link_mask = None  # every link within range works, unless drawn below
         if not self.active.any():
             return
         if math.isinf(cfg.comm_range) and self._every_link_works() and len(self.beliefs) == 1:
             return  # an unlimited radio keeps one team one (what the regrouping below would find)
-        labels = components(self._metres(), self.active, cfg.comm_range, self._usable_links())
+        self._link_mask = self._usable_links()
+        labels = components(self._metres(), self.active, cfg.comm_range, self._link_mask)
         live = labels >= 0
         if np.array_equal(labels[live], self.team_of[live]) and len(self.beliefs) == int(labels.max(initial=-1)) + 1:
             return
@@ -123,6 +125,12 @@ class TeamLoop:
         self.team_of = np.where(live, labels, 0)
         self._maps_regrouped()
         self._regrouped()
+
+    def links(self) -> np.ndarray:
+        """The radio links of the step: ``(k, 2)`` pairs ``i < j`` of active robots within
+        ``comm_range`` whose link worked (walls, the radio model and random loss as the step drew
+        them), the one record that sub-teams, recordings and views read."""
+        return radio_links(self._metres(), self.labels, self.config.comm_range, getattr(self, "_link_mask", None))
 
     def _every_link_works(self) -> bool:
         """Whether range alone decides the links (no wall, random loss or radio model cuts one)."""

@@ -281,6 +281,11 @@ class TeamView:
     def n_teams(self) -> int:
         return len(self._sim.beliefs)
 
+    def links(self) -> np.ndarray:
+        """``(k, 2)`` pairs ``i < j`` of robots whose radio link worked in the last step (the
+        simulator's record: range, walls, the radio model and random loss)."""
+        return read_only(self._sim.links())
+
     def belief(self, team: int) -> BeliefView:
         """The map of sub-team ``team``."""
         return BeliefView(self._sim.beliefs[team])

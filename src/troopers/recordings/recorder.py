@@ -32,7 +32,6 @@ from typing import TYPE_CHECKING, Any, Callable, Protocol
 import numpy as np
 
 from ..snapshots import planned_paths
-from ..team import pairwise_line_of_sight, radio_links
 
 if TYPE_CHECKING:
     from ..metrics import Result
@@ -409,8 +408,7 @@ class RunRecorder:
         self._t_marker = sim.t
         xy = sim.xy_world
         teams = np.where(sim.active, sim.team_of, -1)
-        usable = pairwise_line_of_sight(sim.truth, sim.xy) if sim.config.walls_block_links else None
-        i, j = radio_links(xy, teams, sim.config.comm_range, usable).T
+        i, j = sim.links().T  # as the step drew them (walls, the radio model, random loss)
         segments = np.stack([xy[i], xy[j]], axis=1)
         paths = {r: np.vstack([xy[r], wp]) for r, wp in planned_paths(sim).items()}
         for s in self.sinks:
