@@ -8,8 +8,11 @@ writer (:func:`troopers.scenario.scenario_toml`, which :func:`~troopers.scenario
 tests. A setting has one name everywhere: the scenario's attribute, the key of a ``manifest.json``,
 the leaf of its path in a file (``team.sensor_range``), its flag (``--sensor-range``) and the key
 of ``--set``; the two exceptions are the keys a table is named after (``map.source`` is ``map``,
-``strategy.name`` is ``strategy``). The strategy's own parameters (``[strategy]`` table) are
-declared by each strategy (``docs/parameters.md``).
+``strategy.name`` is ``strategy``). The built-in strategies' parameters (a file's ``[strategy]``
+table) are declared the same way in :data:`STRATEGY_PARAMETERS`: the potential field's
+(:class:`~troopers.params.FieldParams` is made from them), the leaders', the frontier targets' and
+the path options'; the command line's strategy flags and their tables in ``docs/parameters.md``
+come from there, and a test holds each strategy's code defaults to them.
 
 Light to import (no numeric stack), so that the command line can show every default at once.
 """
