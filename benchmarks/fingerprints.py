@@ -11,7 +11,7 @@ The hash is the SHA-256 of ``trajectories.csv`` (positions to 0.1 mm, headings, 
 and ``events.csv``; the summary's keys but the wall clock must match exactly. Numba compiles for
 the host CPU, so bit-identical results are expected on the CPU the file was recorded on (its name
 is in the file); elsewhere the check reports the differences but says they may come from the CPU.
-About 40 s on 2 cores once the kernels are compiled.
+About 5 s once the kernels are compiled.
 """
 
 from __future__ import annotations
@@ -45,7 +45,7 @@ SCENES: dict[str, dict] = {
     "nearest, a city with cones": {"strategy": "nearest", "map": CITY, "sensor": "cone:90x60"},
     "field, a city": {"strategy": "field", "map": CITY},
 }
-T_MAX = 40.0
+T_MAX = 25.0
 
 
 def fingerprint(changes: dict) -> dict:

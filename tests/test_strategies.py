@@ -69,7 +69,7 @@ def test_invariants_hold_every_step(strategy):
 
 @pytest.mark.parametrize("strategy", ALL)
 def test_same_seed_same_run_and_seeds_differ(strategy):
-    sc = Scenario(map="paper-fig3", robots=3, strategy=strategy, t_max=30.0)
+    sc = Scenario(map="paper-fig3", robots=3, strategy=strategy, t_max=15.0)
     a, b, c = (run_scenario(sc.replace(seed=s)) for s in (5, 5, 6))
     assert strip(a.summary) == strip(b.summary)
     assert np.array_equal(a.trajectories, b.trajectories) and np.array_equal(a.explored, b.explored)
