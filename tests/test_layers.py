@@ -25,3 +25,24 @@ def test_no_import_cycle_between_the_top_level_modules():
     for top in tops:
         if top not in done:
             visit(top, [top])
+
+
+def test_no_module_imports_a_private_name_from_another_package():
+    """A name with a leading underscore is its package's own: ``from ..other import _name`` (or
+    from a sub-package) is a private import across packages."""
+    import ast
+    from pathlib import Path
+
+    root = Path(__file__).resolve().parents[1] / "src" / "troopers"
+    found = []
+    for path in root.rglob("*.py"):
+        package = path.parent.relative_to(root).parts
+        for node in ast.walk(ast.parse(path.read_text(encoding="utf-8"))):
+            if isinstance(node, ast.ImportFrom) and node.level:
+                base = package[: len(package) - (node.level - 1)] if node.level > 1 else package
+                target = (*base, *(node.module or "").split(".")) if node.module else base
+                other = tuple(target[: len(package)]) != package or len(target) > len(package) + 1
+                for alias in node.names:
+                    if other and alias.name.startswith("_") and not alias.name.startswith("__"):
+                        found.append(f"{path.relative_to(root)}: from {'.' * node.level}{node.module or ''} import {alias.name}")
+    assert not found, found

@@ -739,9 +739,9 @@ def tune_cmd(
     """Tune a strategy's parameters with Optuna over training maps and seeds; write best.toml, trials.csv, figures and report.md (with a held-out test)."""
     from .experiments import open_executor
     from .tune import load_study, run_tune
-    from .tune.search import _optuna
+    from .tune.search import import_optuna
 
-    _optuna()
+    import_optuna()
     if trials is not None and trials < 1:
         raise _UsageError(f"--trials {trials}: must be >= 1")
     study = load_study(study_file)

@@ -112,11 +112,11 @@ class Sweep:
 
 
 # ------------------------------------------------------------------------------ sweep files
-def _flatten(table: dict, prefix: str = "") -> dict[str, Any]:
+def flatten_table(table: dict, prefix: str = "") -> dict[str, Any]:
     out: dict[str, Any] = {}
     for k, v in table.items():
         if isinstance(v, dict):
-            out.update(_flatten(v, f"{prefix}{k}."))
+            out.update(flatten_table(v, f"{prefix}{k}."))
         else:
             out[f"{prefix}{k}"] = v
     return out
@@ -163,8 +163,8 @@ def parse_sweep(data: dict, where: str = "sweep", base_dir: Path | None = None) 
     for key in ("set", "vary"):
         if not isinstance(data.get(key, {}), dict):
             raise ScenarioError(f"{where}: {key} must be a table ([{key}])")
-    fixed = _flatten(data.get("set", {}))
-    vary = _flatten(data.get("vary", {}))
+    fixed = flatten_table(data.get("set", {}))
+    vary = flatten_table(data.get("vary", {}))
     if "seed" in fixed or "seed" in vary:
         raise ScenarioError(f"{where}: seed cannot be set or varied: the seeds come from seeds and root_seed")
     if "scenario" in fixed:
@@ -191,7 +191,7 @@ def parse_sweep(data: dict, where: str = "sweep", base_dir: Path | None = None) 
     trials: list[Trial] = []
     for combo in itertools.product(*(v for _, v in factors)):
         params = tuple(zip((k for k, _ in factors), combo))
-        scenario = _trial_scenario(dict(params), fixed, bases, data.get("scenario"), where, base_dir)
+        scenario = trial_scenario(dict(params), fixed, bases, data.get("scenario"), where, base_dir)
         for k, seed in enumerate(seed_list):
             key = json.dumps({"params": params, "seed_index": k, "root_seed": root}, sort_keys=True)
             trials.append(Trial(index=len(trials), trial_id=hashlib.sha1(key.encode()).hexdigest()[:12],
@@ -208,7 +208,7 @@ def _resolved(value: Any, folder: Path | None) -> Any:
     return resolve_map_source(value, folder)
 
 
-def _trial_scenario(params: dict, fixed: dict, bases: dict, top: str | None, where: str, sweep_dir: Path) -> Scenario:
+def trial_scenario(params: dict, fixed: dict, bases: dict, top: str | None, where: str, sweep_dir: Path) -> Scenario:
     """The scenario of one combination: base file, then ``[set]``, then the varied values (map
     paths relative to the file that names them), by the one override rule
     (:meth:`~troopers.scenario.Scenario.with_overrides`)."""
@@ -275,7 +275,7 @@ STOP_GRACE_S = 2.0
 WORKER_RETRIES = 2
 
 
-def _finished(trials: Sequence[Trial], executor: Executor | None, in_flight: int) -> Iterator[dict[str, Any]]:
+def finished_trials(trials: Sequence[Trial], executor: Executor | None, in_flight: int) -> Iterator[dict[str, Any]]:
     """Outcomes of ``trials`` as they finish, with at most ``in_flight`` submitted at a time.
 
     A trial whose worker died is submitted again (up to :data:`WORKER_RETRIES` times; a
@@ -330,7 +330,7 @@ def _exit_with_parent(parent: int) -> None:
 class RespawningProcessPool(Executor):
     """A process pool that replaces itself when a worker dies (the OOM killer, a crash), so that
     the next submissions run; the futures of the broken pool fail with ``BrokenProcessPool``, and
-    :func:`_finished` submits their trials again. Workers exit by themselves if this process dies."""
+    :func:`finished_trials` submits their trials again. Workers exit by themselves if this process dies."""
 
     def __init__(self, max_workers: int):
         self._workers = max_workers
@@ -483,7 +483,7 @@ def _run_sweep(sweep: Sweep, out: Path, executor: Executor | None, resume: bool,
         progress(skipped, len(sweep.trials))
     warm_up([t.scenario for t in todo], builtin_only=True)  # compiled here once, the workers load the cache
     try:
-        for outcome in _finished(todo, executor, in_flight or 2 * (os.cpu_count() or 1)):
+        for outcome in finished_trials(todo, executor, in_flight or 2 * (os.cpu_count() or 1)):
             store.add(outcome)
             ran += 1
             errors += outcome["row"]["status"] == "error"

@@ -487,9 +487,9 @@ def write_ros_map(grid: Grid, yaml_path: str | os.PathLike[str], image_name: str
 # --------------------------------------------------------------------------- dispatcher
 
 
-def _parse_value(text: str) -> Any:
+def parse_spec_value(text: str) -> Any:
     if "," in text:
-        return tuple(_parse_value(t) for t in text.split(",") if t.strip())
+        return tuple(parse_spec_value(t) for t in text.split(",") if t.strip())
     try:
         return int(text)
     except ValueError:
@@ -515,7 +515,7 @@ def _load_generated(spec: str) -> Grid:
         key, sep, value = item.partition("=")
         if not sep or not key:
             raise MapFormatError(f"map spec {cut(spec)}: parameter {cut(item)} is not key=value; {usage}")
-        params[key.strip()] = _parse_value(value.strip())
+        params[key.strip()] = parse_spec_value(value.strip())
     return generate(kind, seed, **params)
 
 

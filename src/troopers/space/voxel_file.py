@@ -29,7 +29,7 @@ import numpy as np
 
 from .._files import atomic_write_bytes
 from ..errors import MapFormatError, ScenarioError, cut, cut_text
-from ..maps.io import _parse_value
+from ..maps.io import parse_spec_value
 from .city import city
 from .world import MAX_VOXELS, VoxelWorld
 
@@ -223,7 +223,7 @@ def load_scene(spec: str | os.PathLike[str]) -> VoxelWorld:
             key, sep, value = item.partition("=")
             if not sep or not key.strip():
                 raise MapFormatError(f"scene spec {cut(text)}: parameter {cut(item)} is not key=value; {usage}")
-            params[key.strip()] = _parse_value(value.strip())
+            params[key.strip()] = parse_spec_value(value.strip())
         return SCENE_KINDS[kind](seed, **params)
     path = Path(text)
     if path.suffix.lower() in SCENE_SUFFIXES:

@@ -12,7 +12,7 @@ import numpy as np
 
 from .._files import atomic_write_text, output_lock
 from ..errors import ScenarioError, TroopersError, cut_text
-from ..experiments import Trial, _finished
+from ..experiments import Trial, finished_trials
 from ..scenario import Scenario, load_scenario, scenario_toml
 from ..warmup import warm_up
 from .objective import _row, score
@@ -28,7 +28,7 @@ def _evaluate(runs: list[Trial], executor: Executor | None, in_flight: int, labe
     results: dict[int, dict[str, Any]] = {}
     stages = len(runs) // stage_size if stage_size else 0
     stage = 0
-    gen = _finished(runs, executor, in_flight)
+    gen = finished_trials(runs, executor, in_flight)
     try:
         for outcome in gen:
             row = outcome["row"]
@@ -60,7 +60,7 @@ class TuneRun:
     evaluation: dict[str, Any] = field(default_factory=dict)
 
 
-def _optuna() -> Any:
+def import_optuna() -> Any:
     try:
         import optuna
     except ImportError:
@@ -147,7 +147,7 @@ def _storage_errors() -> tuple[type[BaseException], ...]:
     """The exceptions of a failing storage (any other is no storage error)."""
     import sqlite3
 
-    optuna = _optuna()
+    optuna = import_optuna()
     errors: list[type[BaseException]] = [sqlite3.Error, optuna.exceptions.StorageInternalError]
     try:
         from sqlalchemy.exc import SQLAlchemyError
@@ -227,7 +227,7 @@ def open_study(study: Study, storage: Any, resume: bool, where: str, single: boo
     the same definition under the name of a renamed study file (a study file without ``name``),
     which continues under the name it was written with. Returns the Optuna study and the study
     (renamed so)."""
-    optuna = _optuna()
+    optuna = import_optuna()
     try:
         summaries = optuna.study.get_all_study_summaries(storage, include_best_trial=False)
     except Exception as exc:  # noqa: BLE001 - any storage error is the user's URL or file
@@ -305,7 +305,7 @@ def _run_tune(study: Study, out: Path, executor: Executor | None, in_flight: int
 def _tune(study: Study, out: Path, executor: Executor | None, in_flight: int, url: str, own_db: bool,
           resume: bool, n_trials: int, progress: Callable[[int, int, str], None] | None, figures: bool,
           start: float) -> TuneRun:
-    optuna = _optuna()
+    optuna = import_optuna()
     ostudy, study = open_study(study, _storage(optuna, url), resume, str(out) if own_db else _storage_where(url),
                                single=own_db)
     before = len(_finished_trials(ostudy, optuna))
@@ -384,7 +384,7 @@ def _best(study: Study, ostudy: Any, optuna: Any) -> Any:
 
 def _finish(study: Study, ostudy: Any, out: Path, executor: Executor | None, in_flight: int, before: int, ran: int,
             figures: bool, start: float, n_trials: int) -> TuneRun:
-    optuna = _optuna()
+    optuna = import_optuna()
     states = optuna.trial.TrialState
     trials = ostudy.get_trials(deepcopy=False)  # the storage is read before any file is written
     best = _best(study, ostudy, optuna)

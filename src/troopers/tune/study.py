@@ -11,7 +11,7 @@ from pathlib import Path
 from typing import Any
 
 from ..errors import ScenarioError, TroopersError, cut, cut_text
-from ..experiments import Trial, _flatten, _trial_scenario, check_trial_count, trial_seeds
+from ..experiments import Trial, check_trial_count, flatten_table, trial_scenario, trial_seeds
 from ..maps import load_map
 from ..scenario import Scenario, read_toml
 
@@ -134,7 +134,7 @@ class Study:
             if m.start is not None:
                 changes["team.start"] = list(m.start)
         params = {"scenario": self.top_scenario} if self.top_scenario else {}
-        return _trial_scenario({**params, **changes}, self.fixed, self.bases, self.top_scenario, self.source,
+        return trial_scenario({**params, **changes}, self.fixed, self.bases, self.top_scenario, self.source,
                                self.base_dir)
 
     def runs(self, values: dict[str, Any], which: EvalSet, tag: str) -> list[Trial]:
@@ -308,7 +308,7 @@ def parse_study(data: dict, where: str = "study", base_dir: Path | None = None) 
     pruner_warmup = _int(pruner_t, "warmup_steps", 0, 0, f"{where}: pruner")
     sampler_startup = _int(sampler_t, "startup_trials", min(10, max(2, trials // 4)), 0, f"{where}: sampler")
 
-    fixed = _flatten(data.get("set", {}))
+    fixed = flatten_table(data.get("set", {}))
     for key in ("seed", "map.source", "scenario"):
         if key in fixed:
             raise ScenarioError(f"{where}: set.{key}: cannot be set here "
