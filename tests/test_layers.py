@@ -46,3 +46,13 @@ def test_no_module_imports_a_private_name_from_another_package():
                     if other and alias.name.startswith("_") and not alias.name.startswith("__"):
                         found.append(f"{path.relative_to(root)}: from {'.' * node.level}{node.module or ''} import {alias.name}")
     assert not found, found
+
+
+def test_a_planar_scenario_loads_nothing_of_the_3d_simulator():
+    import subprocess
+    import sys
+
+    code = ("import sys; from troopers import Scenario; Scenario().with_overrides({'map': 'open'}); "
+            "print(sorted(m for m in sys.modules if m.startswith('troopers.space')))")
+    out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True).stdout
+    assert out.strip() == "[]"

@@ -130,7 +130,7 @@ def _parse_point(text: str) -> tuple[float, ...]:
 
 
 def _is_scene(spec: str) -> bool:
-    from .space.voxel_file import is_scene_spec
+    from .scene_names import is_scene_spec
 
     return is_scene_spec(spec)
 

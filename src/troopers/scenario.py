@@ -57,9 +57,9 @@ from .maps import load_map
 from .metrics import Result
 from .params import SimConfig, parse_sensor
 from .policies import load_plugin, make_policy, strategy_names
-from .schema import BY_NAME, SETTINGS, SIM_SETTINGS, TABLES, check_value, toml_value
+from .scene_names import is_scene_spec
+from .schema import BY_NAME, SENSOR_RANGE_3D, SETTINGS, SIM_SETTINGS, TABLES, check_value, toml_value
 from .sim import Simulation
-from .space.scenarios import build_space_simulation, check_space_scenario, is_space_scenario
 from .team import Deployment
 
 if TYPE_CHECKING:
@@ -91,6 +91,8 @@ class _ScenarioRules:
                 "give one point (the team deploys around it) or one per robot"
             )
         if self.is_3d:
+            from .space.scenarios import check_space_scenario
+
             check_space_scenario(self, where)
         for p in () if self.is_3d else self.starts:
             if len(p) != 2:
@@ -105,7 +107,7 @@ class _ScenarioRules:
     @property
     def is_3d(self) -> bool:
         """Whether the map names a voxel scene: a MAV run (:mod:`troopers.space.scenarios`)."""
-        return is_space_scenario(self)
+        return isinstance(self.map, str) and is_scene_spec(self.map)
 
     def sim_config(self) -> SimConfig:
         """The simulator's settings of this scenario."""
@@ -134,8 +136,6 @@ class _ScenarioRules:
         >>> Scenario(strategy="leader", params=(("r_lead", 5.0),)).with_overrides({"strategy": "nearest"}).params
         ()
         """
-        from .space.scenarios import SENSOR_RANGE_3D
-
         settings = {k: v for k, v in changes.items() if k in BY_NAME}
         params = {k: v for k, v in changes.items() if k not in BY_NAME}
         if "map" in settings and settings["map"] != self.map:
@@ -365,6 +365,8 @@ def build_simulation(scenario: Scenario) -> "Simulation | SpaceSimulation":
                             "read a scenario file with load_scenario(path)")
     scenario.check_strategy()  # loads its plugins: only now, never when a scenario is read
     if scenario.is_3d:
+        from .space.scenarios import build_space_simulation
+
         return build_space_simulation(scenario)
     try:
         grid = load_map(scenario.map, resolution=scenario.resolution)

@@ -30,6 +30,7 @@ __all__ = ["Setting", "SETTINGS", "BY_NAME", "SIM_SETTINGS", "STRATEGY_PARAMETER
            "parse_cli_value", "toml_value", "markdown_table", "TABLES", "page_with_table"]
 
 KINEMATICS = ("holonomic", "unicycle")
+SENSOR_RANGE_3D = 10.0  # m: a 3-D scene's sensor range when a change to it gives none (Scenario.with_overrides)
 RADIO_MODELS = ("disc", "multiwall")
 
 

@@ -24,20 +24,14 @@ import numpy as np
 from ..errors import MapFormatError, ScenarioError, cut
 from ..params import parse_sensor
 from .strategies import STRATEGIES, make_strategy
-from .voxel_file import is_scene_spec, load_scene
+from .voxel_file import load_scene
 
 if TYPE_CHECKING:
     from ..scenario import Scenario
     from .sim import SpaceSimulation
 
-__all__ = ["is_space_scenario", "check_space_scenario", "build_space_simulation", "SENSOR_RANGE_3D"]
+__all__ = ["check_space_scenario", "build_space_simulation"]
 
-SENSOR_RANGE_3D = 10.0  # m: the command line's sensor range for a 3-D scene when none is given
-
-
-def is_space_scenario(scenario: "Scenario") -> bool:
-    """Whether ``scenario`` runs in 3-D (its map names a voxel scene)."""
-    return isinstance(scenario.map, str) and is_scene_spec(scenario.map)
 
 
 def check_space_scenario(scenario: "Scenario", where: str = "") -> None:

@@ -30,16 +30,15 @@ import numpy as np
 from .._files import atomic_write_bytes
 from ..errors import MapFormatError, ScenarioError, cut, cut_text
 from ..maps.io import parse_spec_value
+from ..scene_names import SCENE_KIND_NAMES, SCENE_SUFFIXES, is_scene_spec
 from .city import city
 from .world import MAX_VOXELS, VoxelWorld
 
 __all__ = ["load_voxels", "save_voxels", "load_scene", "is_scene_spec", "SCENE_SUFFIXES", "SCENE_KINDS"]
 
-#: File suffixes of voxel scenes.
-SCENE_SUFFIXES = (".npz",)
-
-#: Generator kinds of 3-D scenes (``gen:KIND:SEED``).
+#: The generators of the 3-D scene kinds (``gen:KIND:SEED``, :data:`troopers.scene_names.SCENE_KIND_NAMES`).
 SCENE_KINDS = {"city": city}
+assert tuple(SCENE_KINDS) == SCENE_KIND_NAMES
 
 _KEYS = ("occupied", "resolution", "floor", "ceiling", "name")
 
@@ -170,21 +169,6 @@ def save_voxels(world: VoxelWorld, path: str | os.PathLike[str]) -> Path:
     np.savez_compressed(buf, **arrays)
     atomic_write_bytes(path, buf.getvalue())
     return path
-
-
-def is_scene_spec(spec: str | os.PathLike[str]) -> bool:
-    """Whether ``spec`` names a 3-D scene: ``gen:KIND...`` of a 3-D kind (:data:`SCENE_KINDS`),
-    or a path with a voxel-file suffix (:data:`SCENE_SUFFIXES`); it need not be valid.
-
-    >>> is_scene_spec("gen:city:3"), is_scene_spec("gen:rooms:3"), is_scene_spec("town.npz")
-    (True, False, True)
-    """
-    text = os.fspath(spec)
-    if not isinstance(text, str):
-        return False
-    if not isinstance(spec, os.PathLike) and text.startswith("gen:"):
-        return text.split(":")[1] in SCENE_KINDS
-    return Path(text).suffix.lower() in SCENE_SUFFIXES
 
 
 def load_scene(spec: str | os.PathLike[str]) -> VoxelWorld:
