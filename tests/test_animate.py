@@ -16,6 +16,7 @@ from troopers.snapshots import Recorder  # noqa: E402
 from troopers.viz.animate import FrameCanvas, write_animation  # noqa: E402
 from troopers.viz.figures import MAP_COLOURS  # noqa: E402
 
+pytestmark = pytest.mark.slow  # the fast tier (pytest -m "not slow") leaves these out: CONTRIBUTING.md
 
 @pytest.fixture(scope="module")
 def run():

@@ -13,6 +13,7 @@ from troopers import Scenario
 from troopers.cli import main
 from troopers.compare import COLUMNS, compare, mean_ci
 
+pytestmark = pytest.mark.slow  # the fast tier (pytest -m "not slow") leaves these out: CONTRIBUTING.md
 
 class Serial(Executor):
     def map(self, fn, *iterables, **kwargs):  # type: ignore[override]

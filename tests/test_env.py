@@ -11,6 +11,8 @@ from pathlib import Path
 import numpy as np
 import pytest
 
+pytestmark = pytest.mark.slow  # the fast tier (pytest -m "not slow") leaves these out: CONTRIBUTING.md
+
 gymnasium = pytest.importorskip("gymnasium")
 pytest.importorskip("pettingzoo")
 

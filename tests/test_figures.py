@@ -18,6 +18,7 @@ from troopers.scenario import build_simulation  # noqa: E402
 from troopers.viz import figures  # noqa: E402
 from troopers.viz.style import MAP_LABELS, MAP_LAYERS, map_layout, new_figure  # noqa: E402
 
+pytestmark = pytest.mark.slow  # the fast tier (pytest -m "not slow") leaves these out: CONTRIBUTING.md
 
 @pytest.fixture(scope="module")
 def run():

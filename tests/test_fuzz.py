@@ -18,6 +18,7 @@ import tomllib
 from pathlib import Path
 
 import numpy as np
+import pytest
 import yaml
 from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
@@ -28,6 +29,8 @@ from troopers.errors import StrategyError, TroopersError
 from troopers.maps import load_map
 from troopers.scenario import parse_scenario
 from troopers.schema import SETTINGS, TABLES
+
+pytestmark = pytest.mark.slow  # the fast tier (pytest -m "not slow") leaves these out: CONTRIBUTING.md
 
 ROOT = Path(__file__).resolve().parents[1]
 SCALARS = st.one_of(st.none(), st.booleans(), st.integers(-10**12, 10**12),

@@ -26,6 +26,8 @@ from troopers.recordings import MissingExtraError, Rates, chain, ns, open_record
 from troopers.scenario import build_simulation
 from troopers.snapshots import Recorder
 
+pytestmark = pytest.mark.slow  # the fast tier (pytest -m "not slow") leaves these out: CONTRIBUTING.md
+
 mcap_reader = pytest.importorskip("mcap.reader")
 mcap_decoder = pytest.importorskip("mcap_ros2.decoder")
 

@@ -54,6 +54,7 @@ def test_overlap_rate_counts_redundant_sensing():
 REAL = {"dungeon-easy-1": (26.03, 20.38), "dungeon-medium-2": (25.23, 20.38), "dungeon-complex-1": (3.62, 8.38)}
 
 
+@pytest.mark.slow  # real maps
 @pytest.mark.parametrize("name", sorted(REAL))
 def test_nearest_completes_real_maps(shared_maps, name):
     grid = load_map(str(shared_maps / f"{name}.yaml"))

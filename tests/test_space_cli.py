@@ -13,6 +13,8 @@ from troopers.scenario import Scenario, build_simulation, load_scenario
 from troopers.space import city, save_voxels
 from troopers.space.sim import SpaceSimulation
 
+pytestmark = pytest.mark.slow  # the fast tier (pytest -m "not slow") leaves these out: CONTRIBUTING.md
+
 SMALL = "gen:city:2:nx=40:ny=40:nz=12"
 
 

@@ -11,6 +11,8 @@ import textwrap
 import numpy as np
 import pytest
 
+pytestmark = pytest.mark.slow  # the fast tier (pytest -m "not slow") leaves these out: CONTRIBUTING.md
+
 matplotlib = pytest.importorskip("matplotlib")
 matplotlib.use("Agg")
 
