@@ -7,7 +7,7 @@ import pytest
 
 
 def test_no_import_cycle_between_the_top_level_modules():
-    grimp = pytest.importorskip("grimp", reason="grimp comes with the lint extra (pip install -e '.[lint]')")
+    grimp = pytest.importorskip("grimp", reason="grimp comes with the test extra (pip install -e '.[test]')")
     graph = grimp.build_graph("troopers", exclude_type_checking_imports=True)
     tops = sorted({".".join(m.split(".")[:2]) for m in graph.modules if m.count(".") >= 1})
     edges = {a: {b for b in tops if b != a and graph.direct_import_exists(importer=a, imported=b, as_packages=True)}
