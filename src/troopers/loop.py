@@ -71,6 +71,7 @@ class TeamLoop:
         self._wp_next = np.zeros(n, dtype=np.int64)
         self._wp_end = np.zeros(n, dtype=np.int64)
         self.roles = np.zeros(n, dtype=np.int64)
+        self._link_mask: np.ndarray | None = None  # the links the last share drew (None: all within range)
         self.assigns_roles = False  # whether the strategy gives roles (leaders, troopers) at all
         self.stalled = np.zeros(n, dtype=bool)
         self._stalled_next = np.zeros(n, dtype=bool)
@@ -130,7 +131,7 @@ class TeamLoop:
         """The radio links of the step: ``(k, 2)`` pairs ``i < j`` of active robots within
         ``comm_range`` whose link worked (walls, the radio model and random loss as the step drew
         them), the one record that sub-teams, recordings and views read."""
-        return radio_links(self._metres(), self.labels, self.config.comm_range, getattr(self, "_link_mask", None))
+        return radio_links(self._metres(), self.labels, self.config.comm_range, self._link_mask)
 
     def _every_link_works(self) -> bool:
         """Whether range alone decides the links (no wall, random loss or radio model cuts one)."""

@@ -20,15 +20,13 @@ IEEE Transactions on Robotics 21(3), pp. 376-386, 2005.
 
 from __future__ import annotations
 
-import math
 from typing import TYPE_CHECKING, Any
 
 import numpy as np
 
-from ..errors import ScenarioError
 from .leader import LeaderTroopers
 from .random_frontier import check_spacing
-from .utility import UtilityChaser
+from .utility import UtilityChaser, check_beta
 
 if TYPE_CHECKING:
     from ..view import TeamView
@@ -57,10 +55,7 @@ class CoordinatedLeaders(LeaderTroopers):
 
     def __init__(self, r_lead: float = 3.0, beta: float = 0.2, target_spacing: float = 1.0, **rest: Any):
         super().__init__(r_lead=r_lead, **rest)
-        if (not isinstance(beta, (int, float)) or isinstance(beta, bool) or not math.isfinite(beta)
-                or beta <= 0):
-            raise ScenarioError(f"beta = {beta!r}: must be a finite number > 0 (1/m)")
-        self.beta = float(beta)
+        self.beta = check_beta(beta)
         self.target_spacing = check_spacing(target_spacing)
 
     def reset(self, view: "TeamView", rng: np.random.Generator) -> None:

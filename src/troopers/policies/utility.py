@@ -47,7 +47,7 @@ from .random_frontier import check_spacing
 if TYPE_CHECKING:
     from ..view import TeamView
 
-__all__ = ["CoordinatedUtility", "UtilityChaser", "discount"]
+__all__ = ["CoordinatedUtility", "UtilityChaser", "discount", "check_beta"]
 
 
 @njit(cache=True)
@@ -63,6 +63,13 @@ def discount(known: np.ndarray, targets: np.ndarray, utility: np.ndarray, assign
         d = math.hypot(x - ax, y - ay)
         if d < r and utility[k] > 0.0 and segment_free(known, ax, ay, x, y, EPS_PLAN):
             utility[k] = max(0.0, utility[k] - (1.0 - d / r))
+
+
+def check_beta(beta: float) -> float:
+    """``beta`` [1/m] validated: a finite number > 0."""
+    if not isinstance(beta, (int, float)) or isinstance(beta, bool) or not math.isfinite(beta) or beta <= 0:
+        raise ScenarioError(f"beta = {beta!r}: must be a finite number > 0 (1/m)")
+    return float(beta)
 
 
 class UtilityChaser(FrontierChaser):
@@ -135,10 +142,7 @@ class CoordinatedUtility(PlannedTeam):
 
     def __init__(self, beta: float = 0.2, target_spacing: float = 1.0, clearance: float = 0.0,
                  clearance_weight: float = 10.0, view_poses: bool = False, view_margin: float = 0.25):
-        if (not isinstance(beta, (int, float)) or isinstance(beta, bool) or not math.isfinite(beta)
-                or beta <= 0):
-            raise ScenarioError(f"beta = {beta!r}: must be a finite number > 0 (1/m)")
-        self.beta = float(beta)
+        self.beta = check_beta(beta)
         self.target_spacing = check_spacing(target_spacing)
         self.paths = PathOptions(clearance, clearance_weight, view_poses, view_margin)
 
