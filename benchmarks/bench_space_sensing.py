@@ -35,7 +35,7 @@ N = 10
 def poses(world, steps: int, seed: int):
     """Random-walk poses ``(pos [voxels], yaw, pitch)`` per step."""
     rng = np.random.default_rng(seed)
-    pos = world.to_voxel_coords(deploy3d(world, N, rng))
+    pos = world.to_cell_coords(deploy3d(world, N, rng))
     yaw = rng.uniform(0, 2 * math.pi, N)
     climb = np.zeros(N)
     step = 0.1 / world.resolution

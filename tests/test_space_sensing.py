@@ -103,7 +103,7 @@ def test_scans_sense_exactly_the_union_of_the_oracle(seed, nz, ny, nx, density, 
 def test_a_walk_over_a_small_city():
     w = city(7, nx=48, ny=40, nz=14, street_m=(4, 6), block_m=(6, 9), height_m=(2, 5), tall_m=(6, 7))
     rng = np.random.default_rng(3)
-    start = w.to_voxel_coords(deploy3d(w, 2, rng))
+    start = w.to_cell_coords(deploy3d(w, 2, rng))
     reach = reachable_flyable(w, start)
     team = Team(w.truth, 2, 9.0, math.radians(50), math.radians(35), reach)
     pos = start.copy()
@@ -313,7 +313,7 @@ def test_arrays_the_kernel_would_overrun_are_refused():
 def test_sub_teams_share_seen_and_keep_their_beliefs():
     w = city(4, nx=40, ny=40, nz=12, street_m=(4, 6), block_m=(6, 9), height_m=(2, 5), tall=0.0)
     truth = w.truth
-    pos = w.to_voxel_coords(deploy3d(w, 2, np.random.default_rng(0)))
+    pos = w.to_cell_coords(deploy3d(w, 2, np.random.default_rng(0)))
     seen = np.zeros(w.shape, np.uint8)
     reach = reachable_flyable(w, pos)
     own = own_bits3d(2, w.shape)

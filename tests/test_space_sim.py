@@ -12,10 +12,11 @@ import pytest
 from troopers.errors import ScenarioError, StartPositionError
 from troopers.metrics import Result
 from troopers.params import SimConfig
+from troopers.policies import make_policy
 from troopers.space import VoxelWorld, city, frontier_oracle
 from troopers.space.planning import Planner3D
 from troopers.space.sim import SpaceSimulation
-from troopers.space.strategies import STRATEGIES, make_strategy
+from troopers.space.strategies import STRATEGIES
 
 
 @pytest.fixture(scope="module")
@@ -70,7 +71,7 @@ def test_invariants_hold_every_step(small_city, strategy):
     known = b.known
     seen = known >= 0
     assert np.array_equal(known[seen], small_city.truth[seen])  # what is known is the truth
-    np.testing.assert_array_equal(b.is_frontier, frontier_oracle(known, small_city.band))
+    np.testing.assert_array_equal(b.frontier_map(), frontier_oracle(known, small_city.band))
     assert sim.n_explored == int((seen & sim._reach).sum())  # the explored count, recounted
     r = sim.result()
     assert r.is_finite() and r.summary["wall_contacts"] == 0
@@ -99,7 +100,7 @@ def test_same_seed_same_run(small_city):
 
 def test_sub_teams_split_and_merge_and_losses(small_city):
     cfg = _cfg(t_max=30.0, comm_range=25.0, losses=((2, 5.0),))
-    sim = SpaceSimulation(small_city, 3, make_strategy("nearest"), cfg, spread=3.0)
+    sim = SpaceSimulation(small_city, 3, make_policy("nearest", 3), cfg, spread=3.0)
     sim.reset(1)
     teams_seen = set()
     while not sim.step():
@@ -159,12 +160,12 @@ def test_bad_input(small_city):
         SpaceSimulation(small_city, 3, "leader", _cfg(), starts=np.zeros((2, 3)))
     with pytest.raises(StartPositionError, match=">= 1"):
         SpaceSimulation(small_city, 0, "leader", _cfg())
-    with pytest.raises(ScenarioError, match="not a 3-D strategy"):
+    with pytest.raises(ScenarioError, match="planar maps only"):
         SpaceSimulation(small_city, 2, "utility", _cfg())
     with pytest.raises(ScenarioError, match="rho0_obs"):
-        make_strategy("leader", rho0_obs=7.0)
+        make_policy("leader", 3, rho0_obs=7.0)
     with pytest.raises(ScenarioError, match="condition \\(8\\)"):
-        make_strategy("leader", r_lead=5.0)
+        make_policy("leader", 3, r_lead=5.0)
     with pytest.raises(ScenarioError, match="yaw_rate_deg"):
         SpaceSimulation(small_city, 2, "leader", _cfg(), yaw_rate_deg=-5)
     sim = SpaceSimulation(small_city, 2, "leader", _cfg(comm_range=5.0))

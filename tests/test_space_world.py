@@ -31,7 +31,7 @@ def test_world_geometry_and_band():
     assert fly[2:6].all() and not fly[:2].any() and not fly[6:].any()
     assert not fly.flags.writeable and w.flyable is fly  # cached
     p = np.array([[1.0, 2.0, 3.0]])
-    assert np.allclose(w.to_world(p), p * 0.5) and np.allclose(w.to_voxel_coords(w.to_world(p)), p)
+    assert np.allclose(w.to_world(p), p * 0.5) and np.allclose(w.to_cell_coords(w.to_world(p)), p)
     assert w.truth.dtype == np.int8 and w.truth.sum() == 60
     assert box().band == (0, 7)
 
@@ -264,7 +264,7 @@ def test_deploy3d_clusters_the_team():
     assert p.shape == (10, 3) and np.array_equal(p, q)
     start = np.array(default_start(w))
     assert (np.linalg.norm(p - start, axis=1) <= 2.0).all()
-    v = np.floor(w.to_voxel_coords(p)).astype(int)
+    v = np.floor(w.to_cell_coords(p)).astype(int)
     assert len({tuple(x) for x in v}) == 10 and w.flyable[v[:, 2], v[:, 1], v[:, 0]].all()
     assert start[2] == 1.75  # one voxel above the band's floor (1 m), at a voxel centre
     near = deploy3d(w, 3, np.random.default_rng(0), near=(10.2, 3.3, 5.1), spread=1.0)
@@ -298,7 +298,7 @@ def _reveal(belief, truth, flat):
 
 def _check(belief):
     oracle = frontier_oracle(belief.known, belief.band)
-    assert np.array_equal(belief.is_frontier, oracle)
+    assert np.array_equal(belief.frontier_map(), oracle)
     assert belief.n_frontier == oracle.sum()
     flat = belief.frontier_flat()
     assert len(set(flat.tolist())) == len(flat) and np.array_equal(np.sort(flat), np.flatnonzero(oracle))
@@ -371,7 +371,7 @@ def test_any_valid_city_parameters_give_a_valid_scene(seed, nx, ny, nz, resoluti
     k = min(w.band[0] + 1, w.band[1])
     if w.flyable[k].any():
         p = deploy3d(w, 1, np.random.default_rng(0))
-        v = np.floor(w.to_voxel_coords(p)).astype(int)[0]
+        v = np.floor(w.to_cell_coords(p)).astype(int)[0]
         assert w.flyable[v[2], v[1], v[0]]
 
 

@@ -22,7 +22,7 @@ from troopers.policies.utility import UtilityChaser
 from troopers.scenario import build_simulation
 from troopers.sim import Simulation
 from troopers.team import Deployment
-from troopers.view import TeamView
+from troopers.view import Planning, TeamView
 
 ALL = ["leader", "field", "nearest", "utility", "random", "troopers"]
 PLANNED = ["leader", "nearest", "utility", "random", "troopers"]  # a robot on shortest paths never stalls
@@ -144,7 +144,9 @@ def team(belief: BeliefMap, xy) -> TeamView:
     grid = Grid(np.zeros(belief.shape, bool), 0.05)
     state = SimpleNamespace(n_robots=n, xy=np.asarray(xy, float), team_of=np.zeros(n, np.int64),
                             active=np.ones(n, bool), beliefs=[belief], planner=Planner(belief.shape),
-                            resolution=0.05, grid=grid, config=SimpleNamespace(sensor_range=2.0))
+                            resolution=0.05, grid=grid, world=grid, config=SimpleNamespace(sensor_range=2.0),
+                            _frontier_kernel_form=lambda team: None)
+    state._planning_service = lambda: Planning(state)
     return TeamView(state)
 
 

@@ -226,6 +226,11 @@ class BeliefMap:
         """Frontier status of the given cells (vectorised look-up)."""
         return bits_at(self._fr_bits, rows, cols)
 
+    def frontier_at(self, flat: np.ndarray) -> np.ndarray:
+        """Frontier status of the flat cells ``flat`` (``row * cols + col``)."""
+        flat = np.asarray(flat, dtype=np.int64)
+        return bits_at(self._fr_bits, flat // self.shape[1], flat % self.shape[1])
+
     @property
     def frontier_bits(self) -> np.ndarray:
         """``uint8 [row, col // 8]``: bit ``col % 8`` set for frontier cells (:mod:`troopers.bitmap`)."""

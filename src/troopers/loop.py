@@ -19,8 +19,10 @@ import numpy as np
 
 from .errors import StrategyError
 from .motion import stalled_robots
+from .policies.base import Action
 from .strategy_boundary import ask_strategy, check_action, strategy_label
 from .team import components, radio_links
+from .view import TeamView
 
 __all__ = ["TeamLoop"]
 
@@ -53,6 +55,16 @@ class TeamLoop:
     def _no_reachable_frontier(self) -> bool:
         """Whether no sub-team's robots can reach a frontier of its map."""
         raise NotImplementedError
+
+    def _planning_service(self) -> Any:
+        """The planner service of :class:`~troopers.view.TeamView` (:class:`~troopers.view.Planning`
+        or its 3-D form)."""
+        raise NotImplementedError
+
+    def _frontier_kernel_form(self, team: int) -> Any:
+        """A callable giving sub-team ``team``'s frontier in the form the force kernel reads, or
+        None: the belief's own ``frontier_set``."""
+        return None
 
     def _maps_regrouped(self) -> None:
         """After the sub-teams' maps changed (merged, copied): a hook for what is kept per map."""
@@ -153,11 +165,26 @@ class TeamLoop:
         return usable
 
     # ------------------------------------------------------------------- paths, faults, roles
-    def _act(self, strategy: Any, arg: Any, kind: type) -> Any:
-        """``strategy.act(arg)``, checked at the boundary (:mod:`troopers.strategy_boundary`)."""
-        action = ask_strategy(strategy, lambda: strategy.act(arg), self._when)
-        check_action(action, kind, strategy, self.n_robots, self._wp.shape[1], self._when)
+    def _act(self) -> Action:
+        """The strategy's action for this step, checked at the boundary (:mod:`troopers.strategy_boundary`)."""
+        strategy = self.policy
+        action = ask_strategy(strategy, lambda: strategy.act(self.view), self._when)
+        check_action(action, Action, strategy, self.n_robots, self._wp.shape[1], self._when)
         return action
+
+    def _start_strategy(self, rng: np.random.Generator) -> None:
+        """The view of the run, and the strategy's ``reset`` with the episode's ``rng``."""
+        self.view = TeamView(self)
+        ask_strategy(self.policy, lambda: self.policy.reset(self.view, rng), lambda: "reset")
+
+    def _hold(self, action: Action) -> np.ndarray:
+        """The active robots not on their way points, less those the action holds in place
+        (``hover``: stopped); the mask of the robots a force may move."""
+        others = self.active & ~action.follow
+        if action.hover is not None:
+            self.vel[others & action.hover] = 0.0
+            others &= ~action.hover
+        return others
 
     def _when(self) -> str:
         """The step being decided, as messages name it."""

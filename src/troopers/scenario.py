@@ -165,14 +165,12 @@ class _ScenarioRules:
         """Build the strategy once, so that an unknown strategy parameter or value is an error
         now (a plugin's strategy: loading its plugins first)."""
         where = f"{self.source}: " if self.source else ""
-        if self.is_3d:
-            return  # (a 3-D scenario's strategy was checked as it was built)
         self.load_plugins()
         if self.strategy not in strategy_names():
             raise ScenarioError(
                 f"{where}strategy.name = {cut(self.strategy)}: unknown; choose one of {', '.join(strategy_names())}")
         try:
-            make_policy(self.strategy, **dict(self.params))
+            make_policy(self.strategy, 3 if self.is_3d else 2, **dict(self.params))
         except ScenarioError as exc:
             raise ScenarioError(f"{where}{exc}") from None
 

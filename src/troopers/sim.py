@@ -31,11 +31,10 @@ from .metrics import Result, Series
 from .motion import follow_paths, integrate_forces, turn_headings
 from .params import SimConfig
 from .planning import Planner
-from .policies.base import Action, Policy
+from .policies.base import Policy
 from .sensing import disc_cell_count, sense
-from .strategy_boundary import ask_strategy
 from .team import Deployment, deploy, pairwise_line_of_sight, pairwise_walls, radio_shadowing, reachable_free, received_power
-from .view import Route, TeamView
+from .view import Planning, Route
 
 __all__ = ["SimConfig", "Simulation", "memory_estimate", "check_memory", "gib"]
 
@@ -153,6 +152,16 @@ class Simulation(TeamLoop):
         return self.heading
 
     @property
+    def pitch(self) -> np.ndarray:
+        """The pitches [rad]: 0 in the plane."""
+        return np.zeros(self.n_robots)
+
+    @property
+    def world(self) -> Grid:
+        """The ground truth (the world of :class:`~troopers.view.TeamView`)."""
+        return self.grid
+
+    @property
     def xy_world(self) -> np.ndarray:
         """Robot positions in world metres."""
         return self.grid.to_world(self.xy)
@@ -186,9 +195,7 @@ class Simulation(TeamLoop):
         self._share()
         self.series = Series(n, 2, self.grid.to_world)
         self.series.record(self)
-        self.view = TeamView(self)
-        rng = np.random.default_rng(policy_ss)
-        ask_strategy(self.policy, lambda: self.policy.reset(self.view, rng), lambda: "reset")
+        self._start_strategy(np.random.default_rng(policy_ss))
         self._wall_start = time.perf_counter()
 
     def step(self) -> bool:
@@ -198,7 +205,7 @@ class Simulation(TeamLoop):
         cfg = self.config
         if cfg.losses:
             self._apply_losses()
-        action = self._act(self.policy, self.view, Action)
+        action = self._act()
         self._apply_roles(action.roles)
         self._set_paths(action.paths, self.policy)
         follow = np.flatnonzero(action.follow & self.active)
@@ -206,7 +213,7 @@ class Simulation(TeamLoop):
             follow_paths(self.truth, self.xy, self.vel, self._wp, self._wp_next, self._wp_end, follow,
                          cfg.v_max, cfg.dt, self.resolution, self.contacts, self.travelled, self.heading,
                          self.unicycle, self.turn_rate)
-        others = self.active & ~action.follow
+        others = self._hold(action)
         if action.force is not None:
             self.field_driven = others
             force = np.asarray(action.force, dtype=np.float64)
@@ -257,6 +264,9 @@ class Simulation(TeamLoop):
 
     def _sight_pairs(self) -> np.ndarray:
         return pairwise_line_of_sight(self.truth, self.xy)
+
+    def _planning_service(self) -> Planning:
+        return Planning(self)
 
     def _radio_pairs(self) -> np.ndarray:
         walls = pairwise_walls(self.truth, self.xy)

@@ -49,8 +49,8 @@ def ask_strategy(strategy: Any, call: Callable[[], Any], where: Callable[[], str
 
 def check_action(action: Any, kind: type, strategy: Any, n: int, dims: int, where: Callable[[], str]) -> None:
     """Raise :class:`StrategyError` unless ``action`` is a well-formed ``kind`` for ``n`` robots
-    in ``dims`` dimensions (the attributes of :class:`troopers.Action`; a 3-D action's
-    ``face_yaw``, ``face_pitch`` and ``hover`` too)."""
+    in ``dims`` dimensions (the attributes of :class:`troopers.Action`; ``face_yaw`` and
+    ``face_pitch`` only in 3-D)."""
 
     def fail(problem: str) -> None:
         raise StrategyError(f"{strategy_label(strategy)} at {where()}: {problem}")
@@ -76,6 +76,8 @@ def check_action(action: Any, kind: type, strategy: Any, n: int, dims: int, wher
     for name in ("face_yaw", "face_pitch"):
         angles = getattr(action, name, None)
         if angles is not None:
+            if dims != 3:
+                fail(f"{name} steers a MAV's sensor in 3-D; in the plane the heading follows the motion (leave it None)")
             if not (isinstance(angles, np.ndarray) and angles.shape == (n,) and angles.dtype.kind == "f"):
                 fail(f"{name} must be a float array of shape ({n},) [rad] or None, got {_describe(angles)}")
             if np.isinf(angles).any():

@@ -5,11 +5,16 @@ A policy (:mod:`troopers.policies`) receives a :class:`TeamView` and nothing els
 read-only view of the simulator's (``flags.writeable`` is False), so a policy cannot change the
 world by accident, and costs no copy.
 
+One view serves the plane and space: :attr:`TeamView.dimension` is 2 on a planar map and 3 on
+a voxel scene, and every array of positions, velocities, forces and way points has that many
+columns, ``(x, y)`` or ``(x, y, z)``.
+
 Units, once for all: positions, way points and distances are in **world metres**
 (``xy``, :attr:`Route.waypoints`, :meth:`Planning.distances`), velocities in m/s; maps are
-``(rows, cols)`` arrays, row 0 at the bottom, and cells are named by their flat index
-``row * cols + col`` (:attr:`TeamView.shape`). ``xy_cells`` gives the positions in continuous cell
-coordinates (x = column, y = row) for code that works on the maps.
+``(rows, cols)`` arrays, row 0 at the bottom (in space ``(layers, rows, cols)``, layer 0 at the
+bottom), and cells are named by their flat index ``row * cols + col`` (in space ``(layer * rows +
+row) * cols + col``; :attr:`TeamView.shape`). ``xy_cells`` gives the positions in continuous cell
+coordinates (x = column, y = row, z = layer) for code that works on the maps.
 
 The planner service (:attr:`TeamView.planning`) answers with values: each query runs its own
 searches, and none reads what an earlier query left behind.
@@ -19,16 +24,17 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass, field
-from typing import TYPE_CHECKING
+from typing import TYPE_CHECKING, Any
 
 import numpy as np
 
 from .planning import PathCost
 from .segment import EPS_PLAN, segment_free
-from .team import by_team, pairwise_line_of_sight
+from .team import by_team
 
 if TYPE_CHECKING:
     from .belief import BeliefMap
+    from .loop import TeamLoop
     from .planning import Planner
     from .sim import Simulation
 
@@ -51,7 +57,7 @@ class Route:
     target
         The flat cell index it leads to.
     waypoints
-        ``(k, 2)`` way points in world metres, from the robot's position (excluded) to the
+        ``(k, d)`` way points in world metres, from the robot's position (excluded) to the
         target cell's centre, shortened by line of sight.
     distance
         The length [m] of the shortest grid path the search found to ``target``, when the query
@@ -72,22 +78,24 @@ class Route:
     @property
     def length(self) -> float:
         """Length [m] along the way points, from the first one to the target."""
-        return float(np.hypot(*np.diff(self.waypoints, axis=0).T).sum()) if len(self.waypoints) > 1 else 0.0
+        return float(np.linalg.norm(np.diff(self.waypoints, axis=0), axis=1).sum()) if len(self.waypoints) > 1 else 0.0
 
 
 class BeliefView:
     """A sub-team's map, read-only: ``known`` (``int8``: -1 unknown, 0 free, 1 occupied) and its
-    frontier (known-free cells with an unknown 8-neighbour)."""
+    frontier (known-free cells with an unknown 8-neighbour; in space, known-free voxels of the
+    flight band with an unknown face neighbour)."""
 
-    def __init__(self, belief: "BeliefMap"):
+    def __init__(self, belief: "BeliefMap", kernel_form: Any = None):
         self._b = belief
+        self._kernel_form = kernel_form
 
     @property
     def known(self) -> np.ndarray:
         return read_only(self._b.known)
 
     @property
-    def shape(self) -> tuple[int, int]:
+    def shape(self) -> tuple[int, ...]:
         return self._b.shape
 
     @property
@@ -99,15 +107,22 @@ class BeliefView:
         """Flat indices of the frontier cells (a new array)."""
         return self._b.frontier_flat()
 
-    def is_frontier(self, rows: np.ndarray, cols: np.ndarray) -> np.ndarray:
-        """Whether each cell ``(rows[k], cols[k])`` is a frontier cell."""
-        return self._b.is_frontier(rows, cols)
+    def is_frontier(self, *index: np.ndarray) -> np.ndarray:
+        """Whether each cell ``(rows[k], cols[k])`` (in space ``(layers[k], rows[k], cols[k])``)
+        is a frontier cell."""
+        return self._b.is_frontier(*index)
+
+    def frontier_at(self, flat: np.ndarray) -> np.ndarray:
+        """Whether each of the flat cells ``flat`` is a frontier cell."""
+        return self._b.frontier_at(flat)
 
     @property
-    def frontier_set(self) -> tuple[np.ndarray, np.ndarray, int, np.ndarray]:
-        """The frontier's compiled-kernel form (:attr:`~troopers.belief.BeliefMap.frontier_set`), read-only."""
-        bits, cells, n, counts = self._b.frontier_set
-        return read_only(bits), read_only(cells), n, read_only(counts)
+    def frontier_set(self) -> tuple:
+        """The frontier's compiled-kernel form, read-only: in the plane
+        :attr:`~troopers.belief.BeliefMap.frontier_set`, in space the arrays of the bucket index
+        the 3-D field reads (:class:`~troopers.space.field.FrontierIndex`)."""
+        form = self._b.frontier_set if self._kernel_form is None else self._kernel_form()
+        return tuple(read_only(a) if isinstance(a, np.ndarray) else a for a in form)
 
 
 class Planning:
@@ -211,9 +226,9 @@ class TeamView:
     Attributes are read at every access, so a view stays current for the whole run.
     """
 
-    def __init__(self, sim: "Simulation"):
+    def __init__(self, sim: "TeamLoop"):
         self._sim = sim
-        self.planning = Planning(sim)
+        self.planning = sim._planning_service()
         self._sight_step = -1
         self._sight = np.zeros((0, 0), dtype=bool)
         self._views: dict[str, tuple[object, np.ndarray]] = {}
@@ -244,22 +259,39 @@ class TeamView:
         return self._sim.steps
 
     @property
+    def dimension(self) -> int:
+        """2 on a planar map, 3 in a voxel scene: the columns of every position, velocity, force
+        and way point."""
+        return len(self.shape)
+
+    @property
     def xy(self) -> np.ndarray:
-        """``(n, 2)`` positions [m]."""
+        """``(n, d)`` positions [m]: ``(x, y)``, in space ``(x, y, z)``."""
         sim = self._sim
-        if self._xy_at != sim.steps or self._xy_of is not sim.xy:  # positions change only in a step
-            self._xy, self._xy_at, self._xy_of = read_only(sim.xy_world), sim.steps, sim.xy
+        cells = sim._cells()
+        if self._xy_at != sim.steps or self._xy_of is not cells:  # positions change only in a step
+            self._xy, self._xy_at, self._xy_of = read_only(sim._metres()), sim.steps, cells
         return self._xy
 
     @property
     def xy_cells(self) -> np.ndarray:
-        """``(n, 2)`` positions in continuous cell coordinates (x = column, y = row)."""
-        return self._read_only("xy_cells", self._sim.xy)
+        """``(n, d)`` positions in continuous cell coordinates (x = column, y = row, z = layer)."""
+        return self._read_only("xy_cells", self._sim._cells())
 
     @property
     def vel(self) -> np.ndarray:
-        """``(n, 2)`` velocities [m/s]."""
+        """``(n, d)`` velocities [m/s]."""
         return self._read_only("vel", self._sim.vel)
+
+    @property
+    def yaw(self) -> np.ndarray:
+        """``(n,)`` headings [rad] about the vertical, from +x towards +y."""
+        return read_only(self._sim.yaw)
+
+    @property
+    def pitch(self) -> np.ndarray:
+        """``(n,)`` pitches [rad], up positive (0 in the plane)."""
+        return read_only(self._sim.pitch)
 
     @property
     def active(self) -> np.ndarray:
@@ -288,7 +320,7 @@ class TeamView:
 
     def belief(self, team: int) -> BeliefView:
         """The map of sub-team ``team``."""
-        return BeliefView(self._sim.beliefs[team])
+        return BeliefView(self._sim.beliefs[team], self._sim._frontier_kernel_form(team))
 
     def belief_of(self, robot: int) -> BeliefView:
         """The map of ``robot``'s sub-team."""
@@ -304,8 +336,9 @@ class TeamView:
         range and in line of sight (what the paper's sensor measures)."""
         sim = self._sim
         if self._sight_step != sim.steps:
-            near = np.hypot(*(sim.xy[:, None] - sim.xy[None]).transpose(2, 0, 1)) <= self.sensor_range / self.resolution
-            seen = near & pairwise_line_of_sight(sim.truth, sim.xy) & sim.active[:, None] & sim.active[None]
+            cells = sim._cells()
+            near = np.linalg.norm(cells[:, None] - cells[None], axis=-1) <= self.sensor_range / self.resolution
+            seen = near & sim._sight_pairs() & sim.active[:, None] & sim.active[None]
             np.fill_diagonal(seen, False)
             self._sight, self._sight_step = seen, sim.steps
         return read_only(self._sight)
@@ -335,21 +368,26 @@ class TeamView:
         return self._sim.resolution
 
     @property
-    def shape(self) -> tuple[int, int]:
-        """``(rows, cols)`` of the maps."""
-        return self._sim.grid.shape
+    def shape(self) -> tuple[int, ...]:
+        """``(rows, cols)`` of the maps; in space ``(layers, rows, cols)``."""
+        return self._sim.world.shape
 
     @property
-    def origin(self) -> tuple[float, float]:
+    def band(self) -> tuple[int, int] | None:
+        """In space, the flight band's layers ``(lowest, highest)`` (the MAVs fly only there);
+        None in the plane."""
+        return getattr(self._sim.world, "band", None)
+
+    @property
+    def origin(self) -> tuple[float, ...]:
         """World position [m] of the lower-left corner of cell ``(0, 0)``."""
-        return self._sim.grid.origin
+        return self._sim.world.origin
 
     def to_world(self, cells_xy: np.ndarray) -> np.ndarray:
         """Continuous cell coordinates -> metres."""
-        return self._sim.grid.to_world(cells_xy)
+        return self._sim.world.to_world(cells_xy)
 
     def cell_centres(self, flat: np.ndarray) -> np.ndarray:
-        """``(k, 2)`` world positions [m] of the centres of the flat cells ``flat``."""
-        flat = np.asarray(flat, dtype=np.int64)
-        w = self.shape[1]
-        return self._sim.grid.to_world(np.stack([flat % w + 0.5, flat // w + 0.5], axis=-1))
+        """``(k, d)`` world positions [m] of the centres of the flat cells ``flat``."""
+        index = np.unravel_index(np.asarray(flat, dtype=np.int64), self.shape)
+        return self._sim.world.to_world(np.stack(index[::-1], axis=-1) + 0.5)

@@ -15,7 +15,7 @@ from .leader import LeaderTroopers
 from .nearest import NearestFrontier
 from .planned import FrontierChaser, PlannedTeam, frontier_targets
 from .random_frontier import RandomFrontier
-from .registry import broken, factories, load_plugin, register_strategy
+from .registry import broken, factories, factory_for, load_plugin, register_strategy
 from .team import CoordinatedLeaders
 from .utility import CoordinatedUtility
 
@@ -34,8 +34,8 @@ def strategy_names() -> list[str]:
     return sorted(factories())
 
 
-def _factory(name: str) -> Any:
-    found = factories().get(name)
+def _factory(name: str, dimension: int = 2) -> Any:
+    found = factory_for(name, dimension)
     if found is None:
         why = broken(name)
         raise ScenarioError(f"strategy = {name!r}: " + (why if why else
@@ -43,10 +43,12 @@ def _factory(name: str) -> Any:
     return found
 
 
-def make_policy(name: str, **params: Any) -> Policy:
-    """Build a strategy by name; unknown names and parameters raise :class:`ScenarioError`."""
-    factory = _factory(name)
-    allowed = strategy_parameters(name)
+def make_policy(name: str, dimension: int = 2, **params: Any) -> Policy:
+    """Build a strategy by name for runs in ``dimension`` (2: planar maps, 3: voxel scenes;
+    :func:`~troopers.policies.registry.factory_for`); unknown names and parameters raise
+    :class:`ScenarioError`."""
+    factory = _factory(name, dimension)
+    allowed = strategy_parameters(name, dimension)
     for key in params:
         if key not in allowed:
             raise ScenarioError(
@@ -65,11 +67,11 @@ def make_policy(name: str, **params: Any) -> Policy:
     return policy
 
 
-def strategy_parameters(name: str) -> list[str]:
-    """The parameter names a strategy accepts: its factory's keyword parameters; where it takes
-    ``**kwargs``, those of the class it extends (it passes them on), and at the end of that chain
-    the potential field's (:class:`~troopers.fields.FieldParams`)."""
-    factory = _factory(name)
+def strategy_parameters(name: str, dimension: int = 2) -> list[str]:
+    """The parameter names a strategy accepts in ``dimension``: its factory's keyword parameters;
+    where it takes ``**kwargs``, those of the class it extends (it passes them on), and at the end
+    of that chain the potential field's (:class:`~troopers.fields.FieldParams`)."""
+    factory = _factory(name, dimension)
     chain = [c.__init__ for c in factory.__mro__ if "__init__" in vars(c)] if inspect.isclass(factory) else [factory]
     names: list[str] = []
     for function in chain:

@@ -31,11 +31,12 @@ class Action:
     follow
         ``bool (n,)``: robots that travel along their way points this step.
     force
-        ``float (n, 2)`` in m/s^2, or None: the force on each robot not in ``follow`` (robots with
-        a zero force still coast and are damped). None: robots not in ``follow`` stand still.
+        ``float (n, d)`` in m/s^2 (``d`` = :attr:`~troopers.view.TeamView.dimension`), or None:
+        the force on each robot not in ``follow`` (robots with a zero force still coast and are
+        damped). None: robots not in ``follow`` stand still.
     paths
         New way points replacing a robot's current ones: a :class:`~troopers.view.Route` of the
-        planner service, or a ``(k, 2)`` array in world metres (empty: stop).
+        planner service, or a ``(k, d)`` array in world metres (empty: stop).
     idle
         ``bool (n,)``: robots that found no reachable frontier. When every active robot of the
         team is idle the simulator checks, by its own search, whether a reachable frontier is
@@ -47,6 +48,13 @@ class Action:
     guarded
         Whether the force-driven robots' moves stop short of cells their map does not know free
         (:func:`troopers.motion.integrate_forces`).
+    hover
+        ``bool (n,)``, or None: robots that hold their position this step whatever ``force``
+        says (turning on the spot, or idle).
+    face_yaw, face_pitch
+        ``float (n,)`` [rad], or None: in 3-D, a heading for each MAV's sensor to turn to (NaN:
+        the direction of flight, and a level pitch); a hovering MAV may tilt its sensor up to
+        straight up or down. A planar run refuses them (its heading follows the motion).
     """
 
     follow: np.ndarray
@@ -56,6 +64,9 @@ class Action:
     roles: np.ndarray | None = None
     damping: float = 0.0
     guarded: bool = True
+    hover: np.ndarray | None = None
+    face_yaw: np.ndarray | None = None
+    face_pitch: np.ndarray | None = None
 
 
 @runtime_checkable

@@ -159,11 +159,98 @@ def _frontier_targets(cells: np.ndarray, h: int, w: int, spacing: int) -> np.nda
     return np.sort(out[:m])
 
 
+@njit(cache=True)
+def _frontier_targets_nd(cells: np.ndarray, shape: np.ndarray, spacing: int) -> np.ndarray:
+    """:func:`_frontier_targets` for a map of any dimension (``shape`` its sizes, C order): the
+    pieces are those of the full neighbourhood (8 in the plane, 26 in space) cut by cubes of
+    ``spacing`` cells."""
+    n = cells.shape[0]
+    d = shape.shape[0]
+    fr_list = np.sort(cells)
+    parent = np.arange(n)
+    stride = np.ones(d, dtype=np.int64)
+    for a in range(d - 2, -1, -1):
+        stride[a] = stride[a + 1] * shape[a + 1]
+    n_off = 3 ** d
+    coord = np.empty(d, dtype=np.int64)
+    for k in range(n):
+        u = fr_list[k]
+        rem = u
+        for a in range(d):
+            coord[a] = rem // stride[a]
+            rem -= coord[a] * stride[a]
+        for m in range(n_off // 2 + 1, n_off):  # the neighbours after u in flat order
+            code = m
+            off = 0
+            ok = True
+            for a in range(d - 1, -1, -1):
+                step = code % 3 - 1
+                code //= 3
+                c = coord[a] + step
+                if c < 0 or c >= shape[a]:
+                    ok = False
+                    break
+                off += step * stride[a]
+            if ok:
+                j = np.searchsorted(fr_list, u + off)
+                if j < n and fr_list[j] == u + off:
+                    _union_roots(parent, k, j)
+    blocks = np.empty(d, dtype=np.int64)
+    for a in range(d):
+        blocks[a] = (shape[a] + spacing - 1) // spacing
+    n_blocks = 1
+    for a in range(d):
+        n_blocks *= blocks[a]
+    key = np.empty(n, dtype=np.int64)
+    for k in range(n):
+        rem = fr_list[k]
+        b = 0
+        for a in range(d):
+            c = rem // stride[a]
+            rem -= c * stride[a]
+            b = b * blocks[a] + c // spacing
+        key[k] = _find(parent, k) * n_blocks + b
+    order = np.argsort(key, kind="mergesort")
+    out = np.empty(n, dtype=np.int64)
+    centre = np.empty(d)
+    m = 0
+    lo = 0
+    while lo < n:
+        hi = lo
+        centre[:] = 0.0
+        while hi < n and key[order[hi]] == key[order[lo]]:
+            rem = fr_list[order[hi]]
+            for a in range(d):
+                c = rem // stride[a]
+                rem -= c * stride[a]
+                centre[a] += c
+            hi += 1
+        for a in range(d):
+            centre[a] /= hi - lo
+        best = -1
+        best_d = np.inf
+        for j in range(lo, hi):  # the member closest to the piece's centroid (ties: lowest cell)
+            v = fr_list[order[j]]
+            rem = v
+            dist = 0.0
+            for a in range(d):
+                c = rem // stride[a]
+                rem -= c * stride[a]
+                dist += (c - centre[a]) ** 2
+            if dist < best_d or (dist == best_d and v < best):
+                best = v
+                best_d = dist
+        out[m] = best
+        m += 1
+        lo = hi
+    return np.sort(out[:m])
+
+
 def frontier_targets(belief: "BeliefView | BeliefMap", spacing: int) -> np.ndarray:
     """Frontier targets: one representative cell per piece of frontier (flat indices, sorted).
 
-    The frontier cells are split into their 8-connected components, and each component into the
-    squares of a fixed grid of ``spacing`` cells; a piece's representative is its cell closest
+    The frontier cells are split into their 8-connected components (26-connected in space), and
+    each component into the squares (cubes) of a fixed grid of ``spacing`` cells; a piece's representative is its cell closest
     to the piece's centroid. The cost is that of sorting the frontier list, whatever the map's
     size, and the targets do not depend on the order of that list.
 
@@ -175,9 +262,11 @@ def frontier_targets(belief: "BeliefView | BeliefMap", spacing: int) -> np.ndarr
     >>> (frontier_targets(b, 4) - 8).tolist()  # one row of frontier, two squares of 4 cells
     [1, 5]
     """
-    h, w = belief.shape
-    return _frontier_targets(np.asarray(belief.frontier_cells() if isinstance(belief, BeliefView)
-                                        else belief.frontier_flat()), h, w, max(1, int(spacing)))
+    cells = np.asarray(belief.frontier_cells() if isinstance(belief, BeliefView) else belief.frontier_flat())
+    if len(belief.shape) == 2:  # (the planar kernel: a forward scan instead of a search per neighbour)
+        h, w = belief.shape
+        return _frontier_targets(cells, h, w, max(1, int(spacing)))
+    return _frontier_targets_nd(cells.astype(np.int64), np.array(belief.shape, dtype=np.int64), max(1, int(spacing)))
 
 
 def nearest_plan(view: "TeamView", robot: int, cost: PathCost | None = None) -> Choice:

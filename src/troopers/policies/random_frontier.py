@@ -83,6 +83,7 @@ class RandomFrontier(PlannedTeam):
     """
 
     name = "random"
+    dimensions = (2,)  # planar only so far (its frontier targets and discount are planar)
 
     def __init__(self, target_spacing: float = 1.0, clearance: float = 0.0, clearance_weight: float = 10.0,
                  view_poses: bool = False, view_margin: float = 0.25):

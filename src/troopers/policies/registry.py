@@ -10,6 +10,12 @@ registered, in one of three ways:
   or a scenario's ``[strategy] plugin = "file.py"``; importing it runs its decorators;
 - an installed package's entry point in the group ``troopers.strategies``
   (``name = "package.module:Factory"``), loaded the first time a name is looked up.
+
+A strategy written against :class:`~troopers.view.TeamView` alone runs on a planar map and in a
+voxel scene alike. Where one name needs its own implementation in 3-D (the built-in ``leader``,
+``field`` and ``nearest``), ``@register_strategy("name", dimension=3)`` registers it; a 3-D run
+takes that one, and every other run the general one. A factory whose ``dimensions`` attribute
+does not hold a run's dimension is refused for it (:func:`factory_for`).
 """
 
 from __future__ import annotations
@@ -26,11 +32,13 @@ from typing import Any, Callable, TypeVar
 
 from ..errors import ScenarioError, cut_text
 
-__all__ = ["register_strategy", "load_plugin", "factories", "ENTRY_POINT_GROUP"]
+__all__ = ["register_strategy", "load_plugin", "factories", "factory_for", "ENTRY_POINT_GROUP"]
 
 ENTRY_POINT_GROUP = "troopers.strategies"
 _NAME = re.compile(r"^[a-z][a-z0-9_-]*$")
 _FACTORIES: dict[str, Callable[..., Any]] = {}
+_IN_SPACE: dict[str, Callable[..., Any]] = {}  # name -> its own 3-D implementation
+_SPACE_BUILTINS = "troopers.space.strategies"  # registers the 3-D built-ins when imported
 _BROKEN: dict[str, str] = {}  # entry points that failed to load: name -> why
 _entry_points_loaded = False
 _plugins: dict[str, str] = {}  # plugin spec -> module name
@@ -42,10 +50,11 @@ def _where(factory: Callable[..., Any]) -> str:
     return f"{getattr(factory, '__module__', '?')}.{getattr(factory, '__qualname__', repr(factory))}"
 
 
-def register_strategy(name: str) -> Callable[[F], F]:
+def register_strategy(name: str, dimension: int | None = None) -> Callable[[F], F]:
     """Register the decorated factory as the strategy ``name`` (lower case letters, digits, ``-``
-    and ``_``). Registering a factory of another name under a taken name is an error; one of the
-    same name again (a plugin imported again, or from a copy of its file) replaces it.
+    and ``_``); with ``dimension=3``, as that strategy's own implementation in voxel scenes.
+    Registering a factory of another name under a taken name is an error; one of the same name
+    again (a plugin imported again, or from a copy of its file) replaces it.
 
     Examples
     --------
@@ -59,15 +68,19 @@ def register_strategy(name: str) -> Callable[[F], F]:
     if not isinstance(name, str) or not _NAME.match(name):
         raise ScenarioError(f"strategy name {name!r}: use lower case letters, digits, '-' and '_', "
                             "starting with a letter")
+    if dimension not in (None, 3):
+        raise ScenarioError(f"strategy {name!r}: dimension = {dimension!r}; give 3 for a 3-D implementation, "
+                            "or leave it out")
+    table = _FACTORIES if dimension is None else _IN_SPACE
 
     def register(factory: F) -> F:
         if not callable(factory):
             raise ScenarioError(f"strategy {name!r}: {factory!r} is not a class or function")
-        old = _FACTORIES.get(name)
+        old = table.get(name)
         if old is not None and getattr(old, "__qualname__", None) != getattr(factory, "__qualname__", None):
             raise ScenarioError(f"strategy {name!r} is already registered by {_where(old)}; "
                                 f"{_where(factory)} needs another name")
-        _FACTORIES[name] = factory
+        table[name] = factory
         return factory
 
     return register
@@ -94,6 +107,28 @@ def factories() -> dict[str, Callable[..., Any]]:
     """Every registered strategy: name -> factory (entry points included)."""
     _load_entry_points()
     return dict(_FACTORIES)
+
+
+def factory_for(name: str, dimension: int) -> Callable[..., Any] | None:
+    """The factory of strategy ``name`` for runs in ``dimension`` (2 or 3): its own 3-D
+    implementation where one is registered, otherwise the general one; None when ``name`` is
+    not registered.
+
+    Raises
+    ------
+    ScenarioError
+        When the strategy does not run in that dimension (its ``dimensions`` attribute).
+    """
+    _load_entry_points()
+    if dimension == 3:
+        importlib.import_module(_SPACE_BUILTINS)
+        if name in _IN_SPACE:
+            return _IN_SPACE[name]
+    factory = _FACTORIES.get(name)
+    if factory is not None and dimension not in getattr(factory, "dimensions", (2, 3)):
+        where = "planar maps" if dimension == 3 else "voxel scenes"
+        raise ScenarioError(f"strategy {name!r} runs on {where} only so far")
+    return factory
 
 
 def broken(name: str) -> str | None:

@@ -139,6 +139,7 @@ class CoordinatedUtility(PlannedTeam):
     """
 
     name = "utility"
+    dimensions = (2,)  # planar only so far (its frontier targets and discount are planar)
 
     def __init__(self, beta: float = 0.2, target_spacing: float = 1.0, clearance: float = 0.0,
                  clearance_weight: float = 10.0, view_poses: bool = False, view_margin: float = 0.25):

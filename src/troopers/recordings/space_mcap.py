@@ -242,7 +242,7 @@ class SpaceMcapRecorder:
             return
         self._assigns_roles = sim.assigns_roles
         if not self._started:
-            self._start(sim.world, {"strategy": sim.strategy.name, "robots": sim.n_robots,
+            self._start(sim.world, {"strategy": sim.policy.name, "robots": sim.n_robots,
                                     "sensor_range": sim.config.sensor_range, "sensor_fov_deg": [sim.h_fov, sim.v_fov],
                                     "seed": sim.seed})
             # the state at t = 0 from the series: its row 0 holds the roles of the first decision

@@ -161,11 +161,20 @@ class VoxelBelief:
         voxels (a view, for kernels; do not modify)."""
         return self._bits
 
-    @property
-    def is_frontier(self) -> np.ndarray:
+    def frontier_map(self) -> np.ndarray:
         """``bool [z, y, x]``: the frontier voxels (a new array)."""
         n = self.known.size
         return np.unpackbits(self._bits, count=n, bitorder="little").astype(bool).reshape(self.shape)
+
+    def frontier_at(self, flat: np.ndarray) -> np.ndarray:
+        """Whether each of the voxels ``flat`` (flat indices) is a frontier voxel."""
+        flat = np.asarray(flat, dtype=np.int64)
+        return ((self._bits[flat >> 3] >> (flat & 7)) & 1).astype(bool)
+
+    def is_frontier(self, layers: np.ndarray, rows: np.ndarray, cols: np.ndarray) -> np.ndarray:
+        """Whether each voxel ``(layers[k], rows[k], cols[k])`` (z, y, x) is a frontier voxel."""
+        nz, ny, nx = self.shape
+        return self.frontier_at((np.asarray(layers) * ny + np.asarray(rows)) * nx + np.asarray(cols))
 
     def frontier_flat(self) -> np.ndarray:
         """Flat indices ``(z * ny + y) * nx + x`` of the frontier voxels, in the order they became

@@ -32,23 +32,23 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass
-from typing import TYPE_CHECKING
+from typing import TYPE_CHECKING, Any
 
 import numpy as np
 from numba import njit
 
-from ..segment import axis_start
+from ..errors import ScenarioError
+from ..segment import EPS_MOVE, EPS_PLAN, axis_start
+from ..view import Route, read_only
 
 if TYPE_CHECKING:
     from scipy.sparse import csr_matrix
 
 __all__ = ["segment_hit3", "segment_free3", "shorten3", "is_frontier3", "Planner3D", "Route3",
            "any_reachable_frontier", "neighbour_graph", "NO_HIT", "EPS_MOVE", "EPS_PLAN",
-           "PLANNER_BYTES_PER_VOXEL"]
+           "PLANNER_BYTES_PER_VOXEL", "VoxelPlanning"]
 
 NO_HIT = 2.0  # returned as the hit parameter when nothing blocks
-EPS_MOVE = 1e-9  # voxels: corner tolerance of motion
-EPS_PLAN = 1e-6  # voxels: corner tolerance of path validation (stricter than any motion along it)
 
 # The 26 steps ordered by their number of non-zero components (faces, edges, corners), so that the
 # voxels a diagonal step sweeps are decided before the step itself.
@@ -259,14 +259,15 @@ def _in_sorted(a: np.ndarray, v: int) -> bool:
 
 @njit(cache=True)
 def _search(known: np.ndarray, k_lo: int, k_hi: int, starts: np.ndarray, stop_at_frontier: bool,
-            skip: np.ndarray, resolution: float, dist: np.ndarray, parent: np.ndarray, stamp: np.ndarray,
-            gen: int, hk: np.ndarray, hv: np.ndarray, steps: np.ndarray, step_len: np.ndarray,
-            subs: np.ndarray) -> tuple[int, int, np.ndarray, np.ndarray]:
-    """Dijkstra over known-free band voxels from ``starts`` (flat indices, distance 0); with
-    ``stop_at_frontier`` it stops at the first frontier voxel it settles that is not in ``skip``
-    (sorted flat indices). ``stamp[v] == 2 gen`` marks a reached voxel (``dist``, ``parent``
-    valid), ``2 gen + 1`` a settled one. Returns the frontier found (-1: none), the number of
-    voxels settled and the heap arrays (grown when they had to be)."""
+            skip: np.ndarray, goals: np.ndarray, radius: float, resolution: float, dist: np.ndarray,
+            parent: np.ndarray, stamp: np.ndarray, gen: int, hk: np.ndarray, hv: np.ndarray, steps: np.ndarray,
+            step_len: np.ndarray, subs: np.ndarray) -> tuple[int, int, np.ndarray, np.ndarray]:
+    """Dijkstra over known-free band voxels from ``starts`` (flat indices, distance 0), settling
+    voxels up to ``radius`` [m]. With ``stop_at_frontier`` it stops at the first frontier voxel it
+    settles that is not in ``skip`` (sorted flat indices), or, when ``goals`` (sorted flat
+    indices) is not empty, at the first of them it settles. ``stamp[v] == 2 gen`` marks a reached
+    voxel (``dist``, ``parent`` valid), ``2 gen + 1`` a settled one. Returns the voxel it stopped
+    at (-1: none), the number of voxels settled and the heap arrays (grown when they had to be)."""
     nz, ny, nx = known.shape
     plane = nx * ny
     reached = 2 * gen
@@ -285,14 +286,19 @@ def _search(known: np.ndarray, k_lo: int, k_hi: int, starts: np.ndarray, stop_at
         d, u, size = _heap_pop(hk, hv, size)
         if stamp[u] != reached or d > dist[u]:
             continue  # settled already, or a stale entry
+        if d > radius:
+            break
         stamp[u] = settled
         n_settled += 1
         z = u // plane
         y = (u - z * plane) // nx
         x = u - z * plane - y * nx
-        if stop_at_frontier and is_frontier3(known, k_lo, k_hi, x, y, z) \
-                and (skip.shape[0] == 0 or not _in_sorted(skip, u)):
-            return u, n_settled, hk, hv
+        if stop_at_frontier:
+            if goals.shape[0] > 0:
+                if _in_sorted(goals, u):
+                    return u, n_settled, hk, hv
+            elif is_frontier3(known, k_lo, k_hi, x, y, z) and (skip.shape[0] == 0 or not _in_sorted(skip, u)):
+                return u, n_settled, hk, hv
         if size + 26 > hk.shape[0]:  # room for every neighbour's push
             grown_k = np.empty(2 * hk.shape[0] + 26)
             grown_v = np.empty(2 * hk.shape[0] + 26, dtype=np.int64)
@@ -464,17 +470,39 @@ class Planner3D:
         return (p[:, 2] * ny + p[:, 1]) * nx + p[:, 0]
 
     def search(self, known: np.ndarray, band: tuple[int, int], positions: np.ndarray, stop_at_frontier: bool = True,
-               skip: np.ndarray | None = None) -> int:
-        """Run one search from the voxels of ``positions`` (``(k, 3)`` voxel coordinates); returns
-        the frontier voxel found (-1: none, or ``stop_at_frontier`` False). The distances and
-        parents of the voxels it reached stay readable until the next search."""
+               skip: np.ndarray | None = None, goals: np.ndarray | None = None, radius: float = math.inf) -> int:
+        """Run one search from the voxels of ``positions`` (``(k, 3)`` voxel coordinates), up to
+        ``radius`` [m]; returns the frontier voxel found, or with ``goals`` (flat indices) the
+        closest of them (-1: none, or ``stop_at_frontier`` False). The distances and parents of
+        the voxels it reached stay readable until the next search (:meth:`settled`)."""
         gen = self._next_gen()
         skip_arr = _NO_SKIP if skip is None or len(skip) == 0 else np.sort(np.asarray(skip, dtype=np.int64))
+        goal_arr = _NO_SKIP if goals is None else np.unique(np.asarray(goals, dtype=np.int64))
         found, settled, self._hk, self._hv = _search(
-            known, int(band[0]), int(band[1]), self._starts(positions), stop_at_frontier, skip_arr,
-            self.resolution, self.dist, self.parent, self.stamp, gen, self._hk, self._hv, _STEPS, _STEP_LEN, _SUBS)
+            known, int(band[0]), int(band[1]), self._starts(positions), stop_at_frontier, skip_arr, goal_arr,
+            float(radius), self.resolution, self.dist, self.parent, self.stamp, gen, self._hk, self._hv, _STEPS,
+            _STEP_LEN, _SUBS)
         self.settled_last = int(settled)
         return int(found)
+
+    def settled(self, voxels: np.ndarray) -> np.ndarray:
+        """The last search's path lengths [m] to the flat ``voxels`` (``inf`` where it did not settle them)."""
+        voxels = np.asarray(voxels, dtype=np.int64)
+        return np.where(self.stamp[voxels] == 2 * self.gen + 1, self.dist[voxels], np.inf)
+
+    def route(self, known: np.ndarray, band: tuple[int, int], position: np.ndarray, found: int,
+              shorten: bool = True) -> Route3:
+        """The last search's route from ``position`` to the voxel ``found`` it reached."""
+        cells = _trace(self.parent, found, self.shape, _STEPS)
+        if shorten:
+            wp = shorten3(known, int(band[0]), int(band[1]), position, cells)
+        else:
+            nz, ny, nx = self.shape
+            z, rem = np.divmod(cells[1:], nx * ny)
+            y, x = np.divmod(rem, nx)
+            wp = np.stack([x + 0.5, y + 0.5, z + 0.5], axis=1) if len(cells) > 1 else \
+                np.array([[found % nx + 0.5, (found // nx) % ny + 0.5, found // (nx * ny) + 0.5]])
+        return Route3(int(found), float(self.dist[found]), cells, wp)
 
     def closest_frontier(self, known: np.ndarray, band: tuple[int, int], position: np.ndarray,
                          skip: np.ndarray | None = None, shorten: bool = True) -> Route3 | None:
@@ -488,18 +516,7 @@ class Planner3D:
         """
         position = np.asarray(position, dtype=np.float64).reshape(3)
         found = self.search(known, band, position, True, skip)
-        if found < 0:
-            return None
-        cells = _trace(self.parent, found, self.shape, _STEPS)
-        if shorten:
-            wp = shorten3(known, int(band[0]), int(band[1]), position, cells)
-        else:
-            nz, ny, nx = self.shape
-            z, rem = np.divmod(cells[1:], nx * ny)
-            y, x = np.divmod(rem, nx)
-            wp = np.stack([x + 0.5, y + 0.5, z + 0.5], axis=1) if len(cells) > 1 else \
-                np.array([[found % nx + 0.5, (found // nx) % ny + 0.5, found // (nx * ny) + 0.5]])
-        return Route3(int(found), float(self.dist[found]), cells, wp)
+        return None if found < 0 else self.route(known, band, position, found, shorten)
 
     def any_reachable_frontier(self, known: np.ndarray, band: tuple[int, int], positions: np.ndarray) -> bool:
         """Whether a frontier voxel is reachable from any of ``positions`` (the termination test)."""
@@ -509,8 +526,7 @@ class Planner3D:
         """Path lengths [m] from ``positions`` to every voxel (``inf``: unreachable), shaped like
         ``known``: a full search, for tests and figures (it costs the whole reachable volume)."""
         self.search(known, band, positions, False)
-        out = np.where(self.stamp == 2 * self.gen + 1, self.dist, np.inf)
-        return out.reshape(self.shape)
+        return self.settled(np.arange(self.dist.size)).reshape(self.shape)
 
 
 def any_reachable_frontier(planner: Planner3D, known: np.ndarray, band: tuple[int, int], positions: np.ndarray) -> bool:
@@ -547,3 +563,86 @@ def neighbour_graph(known: np.ndarray, band: tuple[int, int], resolution: float 
         vals.append(np.full(int(mask.sum()), _STEP_LEN[k] * resolution))
     n = nz * ny * nx
     return coo_matrix((np.concatenate(vals), (np.concatenate(rows), np.concatenate(cols))), shape=(n, n)).tocsr()
+
+
+class VoxelPlanning:
+    """The planner service of :class:`~troopers.view.TeamView` in a voxel scene: the queries of
+    the planar :class:`~troopers.view.Planning`, answered by :class:`Planner3D` over a sub-team's
+    known-free voxels of the flight band (26-connected, no corner cutting). Routes carry their way
+    points in metres and, for the simulator, in voxel coordinates.
+
+    Clearance costs and view poses are planar so far: :meth:`cost` refuses them.
+    """
+
+    def __init__(self, sim: Any):
+        self._sim = sim
+        self._planner: Planner3D = sim.planner
+
+    def _known(self, robot: int) -> np.ndarray:
+        return self._sim.beliefs[self._sim.team_of[robot]].known
+
+    def _route(self, r: Route3, distance: float | None = None, index: int = -1) -> Route:
+        return Route(r.target, read_only(self._sim.world.to_world(r.waypoints)), distance, index,
+                     read_only(r.waypoints))
+
+    def cost(self, clearance: float = 0.0, clearance_weight: float = 0.0, view_margin: float | None = None) -> None:
+        """None (plain path lengths); clearance costs and view poses raise :class:`ScenarioError`."""
+        if (clearance > 0 and clearance_weight > 0) or view_margin is not None:
+            raise ScenarioError("clearance and view_poses: 3-D runs plan plain shortest paths so far "
+                                "(leave clearance at 0 and view_poses off)")
+        return None
+
+    @staticmethod
+    def _plain(cost: Any) -> None:
+        if cost is not None:
+            raise ScenarioError("a path cost: 3-D runs plan plain shortest paths so far")
+
+    def closest_frontier(self, robot: int, cost: Any = None, skip: np.ndarray | None = None) -> Route | None:
+        """The route to ``robot``'s closest frontier voxel by path length, passing over the flat
+        voxels ``skip``; None when its map has no reachable frontier."""
+        self._plain(cost)
+        sim = self._sim
+        r = self._planner.closest_frontier(self._known(robot), sim.band, sim.pos[robot], skip)
+        return None if r is None else self._route(r)
+
+    def closest_frontiers(self, robots: np.ndarray, cost: Any = None) -> dict[int, Route | None]:
+        """:meth:`closest_frontier` for each of ``robots``."""
+        return {int(i): self.closest_frontier(int(i), cost) for i in np.asarray(robots)}
+
+    def closest_of(self, robot: int, targets: np.ndarray, cost: Any = None) -> Route | None:
+        """The route to whichever of ``targets`` (flat voxels) is closest to ``robot`` by path
+        length (:attr:`~troopers.view.Route.index` says which); None when none is reachable."""
+        self._plain(cost)
+        targets = np.asarray(targets, dtype=np.int64)
+        if len(targets) == 0:
+            return None
+        sim, known = self._sim, self._known(robot)
+        found = self._planner.search(known, sim.band, sim.pos[robot], True, goals=targets)
+        if found < 0:
+            return None
+        r = self._planner.route(known, sim.band, sim.pos[robot], found)
+        return self._route(r, r.cost, int(np.flatnonzero(targets == found)[0]))
+
+    def route_to(self, robot: int, target: int, cost: Any = None) -> Route | None:
+        """The route from ``robot`` to the flat voxel ``target``; None when it is unreachable."""
+        return self.closest_of(robot, np.array([target]), cost)
+
+    def distances(self, robot: int, targets: np.ndarray, radius: float = math.inf, cost: Any = None) -> np.ndarray:
+        """Path lengths [m] from ``robot`` to each of ``targets`` (flat voxels); ``inf`` for the
+        unreachable ones and those farther than ``radius`` [m], where the search stops."""
+        self._plain(cost)
+        sim = self._sim
+        self._planner.search(self._known(robot), sim.band, sim.pos[robot], False, radius=radius)
+        return self._planner.settled(targets)
+
+    def distance_field(self, robot: int) -> np.ndarray:
+        """Path lengths [m] from ``robot`` to every voxel (``inf`` where unreachable), ``[z, y, x]``."""
+        sim = self._sim
+        return self._planner.distances(self._known(robot), sim.band, sim.pos[robot])
+
+    def line_of_sight(self, robot: int, a: np.ndarray, b: np.ndarray) -> bool:
+        """Whether the segment between the points ``a`` and ``b`` (metres) crosses only band voxels
+        that ``robot``'s map knows free."""
+        sim = self._sim
+        (ax, ay, az), (bx, by, bz) = sim.world.to_cell_coords(np.array([a, b], dtype=np.float64))
+        return bool(segment_free3(self._known(robot), *sim.band, ax, ay, az, bx, by, bz, EPS_PLAN))

@@ -10,8 +10,8 @@ makes the run a :class:`~troopers.space.sim.SpaceSimulation`. What changes:
   altitude (one voxel above the flight band's floor); none: the scene's default start
   (:func:`~troopers.space.world.default_start`);
 - ``team.kinematics`` must be ``holonomic`` (MAVs are points), ``team.turn_rate`` limits the yaw and
-  the pitch, and ``strategy.name`` is one of the 3-D strategies (``leader``, ``field``,
-  ``nearest``), with their parameters.
+  the pitch, and ``strategy.name`` names a strategy that runs in 3-D (the built-in ``leader``,
+  ``field`` and ``nearest``, or a plugin's), with its parameters.
 """
 
 from __future__ import annotations
@@ -23,7 +23,7 @@ import numpy as np
 
 from ..errors import MapFormatError, ScenarioError, cut
 from ..params import parse_sensor
-from .strategies import STRATEGIES, make_strategy
+from ..policies import make_policy
 from .voxel_file import load_scene
 
 if TYPE_CHECKING:
@@ -47,11 +47,9 @@ def check_space_scenario(scenario: "Scenario", where: str = "") -> None:
         parse_sensor(scenario.sensor, vertical=True)
     except ScenarioError as exc:
         raise ScenarioError(f"{where}team.{exc}") from None
-    if scenario.strategy not in STRATEGIES:
-        raise ScenarioError(f"{where}strategy.name = {cut(scenario.strategy)}: not a 3-D strategy; choose one of "
-                            f"{', '.join(STRATEGIES)}")
     try:
-        make_strategy(scenario.strategy, **dict(scenario.params))
+        if not scenario.plugins:  # (a plugin's strategy: checked once its plugins load, Scenario.check_strategy)
+            make_policy(scenario.strategy, 3, **dict(scenario.params))
     except ScenarioError as exc:
         raise ScenarioError(f"{where}{exc}") from None
     for p in scenario.starts:

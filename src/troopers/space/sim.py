@@ -35,12 +35,12 @@ from ..errors import ScenarioError, StartPositionError, cut
 from ..loop import TeamLoop
 from ..metrics import CLEARANCE_CAP, Result, Series, mission_summary
 from ..params import SimConfig
-from ..strategy_boundary import ask_strategy
+from ..policies import Policy, make_policy
+from ..view import Route
 from .belief import VoxelBelief
 from .field import FrontierIndex, closest_obstacle_point3
 from .motion import PITCH_MAX_DEG, YAW_RATE_DEG, follow_paths3, integrate_forces3, turn_heading
-from .planning import EPS_MOVE, PLANNER_BYTES_PER_VOXEL, Planner3D, segment_free3
-from .strategies import Action3, SpaceStrategy, make_strategy
+from .planning import EPS_MOVE, PLANNER_BYTES_PER_VOXEL, Planner3D, VoxelPlanning, segment_free3
 from .world import VoxelWorld, deploy3d, reachable_flyable
 
 __all__ = ["SpaceSimulation", "check_fov", "space_memory_estimate"]
@@ -91,8 +91,10 @@ class SpaceSimulation(TeamLoop):
     n_robots
         Team size (>= 1).
     strategy
-        A strategy name of :data:`~troopers.space.strategies.STRATEGIES` (``"leader"``,
-        ``"field"``, ``"nearest"``), or a strategy object.
+        A strategy name (the built-in ``"leader"``, ``"field"`` and ``"nearest"`` have their own
+        3-D implementations, :mod:`troopers.space.strategies`; a plugin strategy written against
+        :class:`~troopers.view.TeamView` runs as it is), or a strategy object (its ``act`` gets
+        the run's :class:`~troopers.view.TeamView`).
     config
         Simulator settings (:class:`~troopers.params.SimConfig`; ``sensor_range`` is the cone's
         radius [m]; ``walls_block_links`` tests the line of sight between MAVs in 3-D).
@@ -123,7 +125,7 @@ class SpaceSimulation(TeamLoop):
     ('complete', True)
     """
 
-    def __init__(self, world: VoxelWorld, n_robots: int, strategy: str | SpaceStrategy = "leader",
+    def __init__(self, world: VoxelWorld, n_robots: int, strategy: str | Policy = "leader",
                  config: SimConfig | None = None, sensor: tuple[float, float] = (90.0, 60.0),
                  starts: np.ndarray | None = None, *, start: tuple[float, float, float] | None = None,
                  spread: float = 2.0, yaw_rate_deg: float = YAW_RATE_DEG, track_pitch: bool = True,
@@ -146,10 +148,10 @@ class SpaceSimulation(TeamLoop):
         self.yaw_rate = math.radians(yaw_rate_deg)
         self.track_pitch = track_pitch
         if isinstance(strategy, str):
-            strategy = make_strategy(strategy, **(strategy_params or {}))
+            strategy = make_policy(strategy, 3, **(strategy_params or {}))
         elif strategy_params:
             raise ScenarioError("strategy_params go with a strategy name, not a strategy object")
-        self.strategy = strategy
+        self.policy = strategy
         for robot, _ in self.config.losses:
             if robot >= self.n_robots:
                 raise ScenarioError(f"lose {robot}@...: there are only {self.n_robots} MAVs (0-{self.n_robots - 1})")
@@ -218,11 +220,6 @@ class SpaceSimulation(TeamLoop):
         """The belief of ``robot``'s sub-team."""
         return self.beliefs[self.team_of[robot]]
 
-    @staticmethod
-    def is_frontier(belief: VoxelBelief, v: int) -> bool:
-        """Whether the flat voxel ``v`` is a frontier voxel of ``belief``."""
-        return bool((belief.frontier_bits[v >> 3] >> (v & 7)) & 1)
-
     def frontier_index(self, team: int) -> FrontierIndex:
         """The bucket index of sub-team ``team``'s frontier, rebuilt when its belief changed."""
         if self._fi_dirty[team]:
@@ -242,7 +239,7 @@ class SpaceSimulation(TeamLoop):
         w = self.world
         starts = self.starts if self.starts is not None else \
             deploy3d(w, n, np.random.default_rng(deploy_ss), near=self.start, spread=self.spread)
-        self.pos = w.to_voxel_coords(starts).copy()
+        self.pos = w.to_cell_coords(starts).copy()
         self.vel = np.zeros((n, 3))
         nz, ny, nx = w.shape
         centre = np.array([nx / 2.0, ny / 2.0])
@@ -274,8 +271,7 @@ class SpaceSimulation(TeamLoop):
         self._share()
         self.series = Series(n, 3, lambda voxels: voxels * self.resolution, pitch=True)
         self.series.record(self)
-        rng = np.random.default_rng(policy_ss)
-        ask_strategy(self.strategy, lambda: self.strategy.reset(self, rng), lambda: "reset")
+        self._start_strategy(np.random.default_rng(policy_ss))
         self._wall_start = time.perf_counter()
 
     def step(self) -> bool:
@@ -286,17 +282,14 @@ class SpaceSimulation(TeamLoop):
         k_lo, k_hi = self.band
         if cfg.losses:
             self._apply_losses()
-        action = self._act(self.strategy, self, Action3)
+        action = self._act()
         self._apply_roles(action.roles)
-        self._set_paths(action.paths, self.strategy)
+        self._set_paths(action.paths, self.policy)
         follow = np.flatnonzero(action.follow & self.active)
         if len(follow):
             follow_paths3(self.truth, k_lo, k_hi, self.pos, self.vel, self._wp, self._wp_next, self._wp_end, follow,
                           cfg.v_max, cfg.dt, self.resolution, self.contacts, self.travelled)
-        others = self.active & ~action.follow
-        if action.hover is not None:
-            self.vel[others & action.hover] = 0.0
-            others &= ~action.hover
+        others = self._hold(action)
         if action.force is not None:
             self.field_driven = others
             driven = np.flatnonzero(others)
@@ -352,8 +345,20 @@ class SpaceSimulation(TeamLoop):
                 usable[i, j] = usable[j, i] = segment_free3(self.truth, 0, top, *self.pos[i], *self.pos[j], EPS_MOVE)
         return usable
 
-    def _path_points(self, path: np.ndarray) -> np.ndarray:
-        return np.asarray(path, dtype=np.float64).reshape(-1, 3)
+    def _path_points(self, path: "Route | np.ndarray") -> np.ndarray:
+        if isinstance(path, Route) and path._cells is not None:
+            return np.asarray(path._cells, dtype=np.float64).reshape(-1, 3)
+        metres = path.waypoints if isinstance(path, Route) else path
+        return self.world.to_cell_coords(np.asarray(metres, dtype=np.float64).reshape(-1, 3))
+
+    def _planning_service(self) -> VoxelPlanning:
+        return VoxelPlanning(self)
+
+    def _frontier_kernel_form(self, team: int) -> Any:
+        def form() -> tuple:
+            idx = self.frontier_index(team)
+            return idx.items, idx.n, idx.starts, idx.bshape
+        return form
 
     def _maps_regrouped(self) -> None:
         self._fi = [FrontierIndex(self.world.shape) for _ in self.beliefs]
@@ -390,7 +395,7 @@ class SpaceSimulation(TeamLoop):
         s = self.series
         t = s.t.copy()
         ex = s.explored.copy()
-        head = {"strategy": self.strategy.name, "map": self.world.name, "dimension": 3, "seed": self.seed,
+        head = {"strategy": self.policy.name, "map": self.world.name, "dimension": 3, "seed": self.seed,
                 "robots": self.n_robots, "sensor_range": self.config.sensor_range,
                 "sensor_fov_deg": [self.h_fov, self.v_fov]}
         summary = mission_summary(self, t, ex, head, self._min_clearance(s), wall)

@@ -163,11 +163,16 @@ class VoxelWorld:
             self._cache["truth"] = t
         return self._cache["truth"]
 
+    @property
+    def origin(self) -> tuple[float, float, float]:
+        """World position [m] of the scene's corner: voxel ``(0, 0, 0)``'s lower corner is the origin."""
+        return (0.0, 0.0, 0.0)
+
     def to_world(self, p: np.ndarray) -> np.ndarray:
         """Voxel coordinates ``(n, 3)`` (or ``(3,)``) ``(x, y, z)`` to metres."""
         return np.asarray(p, dtype=np.float64) * self.resolution
 
-    def to_voxel_coords(self, p: np.ndarray) -> np.ndarray:
+    def to_cell_coords(self, p: np.ndarray) -> np.ndarray:
         """Metres ``(n, 3)`` (or ``(3,)``) ``(x, y, z)`` to voxel coordinates."""
         return np.asarray(p, dtype=np.float64) / self.resolution
 

@@ -521,7 +521,7 @@ class SpaceRecorder:
             self._capture(sim.world, sim.steps, sim.t, sim.explored_fraction, [b.known for b in sim.beliefs],
                           sim.pos_m, sim.yaw, sim.pitch, sim.roles, sim.labels)
             if self.frames is not None and not self.frames.summary:
-                self.frames.summary = {"strategy": sim.strategy.name, "map": sim.world.name,
+                self.frames.summary = {"strategy": sim.policy.name, "map": sim.world.name,
                                        "robots": sim.n_robots, "sensor_range": sim.config.sensor_range,
                                        "sensor_fov_deg": [sim.h_fov, sim.v_fov]}
 

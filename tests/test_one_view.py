@@ -1,0 +1,192 @@
+"""One strategy protocol for the plane and for space: the same :class:`TeamView`, :class:`Action`
+and registry on a planar map and in a voxel scene (the 3-D answers checked against full searches)."""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import numpy as np
+import pytest
+from hypothesis import given
+from hypothesis import strategies as st
+
+import troopers
+from troopers import Scenario
+from troopers.errors import ScenarioError, StrategyError
+from troopers.params import SimConfig
+from troopers.policies import Action, make_policy, register_strategy
+from troopers.policies.planned import _frontier_targets, _frontier_targets_nd, frontier_targets
+from troopers.scenario import build_simulation, run_scenario
+from troopers.space import VoxelWorld
+from troopers.space.belief import VoxelBelief
+from troopers.space.sim import SpaceSimulation
+
+EXAMPLE = Path(__file__).resolve().parents[1] / "examples" / "gain_frontier.py"
+CITY = "gen:city:2:nx=40:ny=40:nz=12"
+
+
+def _view(dimension: int):
+    """A run of 3 robots after its first steps: on the open room, or on a small city."""
+    sim = build_simulation(Scenario(map="open" if dimension == 2 else CITY, robots=3, strategy="nearest",
+                                    t_max=30.0, seed=2))
+    sim.reset(2)
+    for _ in range(15):
+        sim.step()
+    return sim, sim.view
+
+
+@pytest.mark.parametrize("dimension", [2, 3])
+def test_a_plugin_written_once_runs_on_a_map_and_on_a_city(dimension):
+    sc = Scenario(map="paper-fig3" if dimension == 2 else CITY, robots=3, strategy="gain", plugins=(str(EXAMPLE),),
+                  t_max=20.0, seed=1)
+    r = run_scenario(sc)
+    assert r.summary["strategy"] == "gain" and r.trajectories.shape[1:] == (3, dimension)
+    assert r.summary["explored_fraction"] > 0.2 and r.summary["wall_contacts"] == 0
+
+
+@pytest.mark.parametrize("dimension", [2, 3])
+def test_the_view_answers_in_the_same_shapes(dimension):
+    sim, view = _view(dimension)
+    n = view.n_robots
+    assert view.dimension == dimension == len(view.shape)
+    for a in (view.xy, view.xy_cells, view.vel):
+        assert a.shape == (n, dimension) and not a.flags.writeable
+    assert view.yaw.shape == view.pitch.shape == (n,)
+    np.testing.assert_allclose(view.to_world(view.xy_cells), view.xy)
+    belief = view.belief(0)
+    cells = belief.frontier_cells()
+    assert len(cells) == belief.n_frontier > 0 and belief.frontier_at(cells).all()
+    index = np.unravel_index(cells, view.shape)
+    assert belief.is_frontier(*index).all()
+    assert not belief.frontier_at(np.flatnonzero(belief.known.ravel() != 0)).any()  # only known-free cells
+    centres = view.to_world(np.stack(index[::-1], axis=-1) + 0.5)
+    np.testing.assert_allclose(view.cell_centres(cells), centres)
+    seen = view.sensed_robots()
+    assert seen.shape == (n, n) and (seen == seen.T).all() and not seen.diagonal().any()
+    assert (view.band is None) == (dimension == 2)
+
+
+def test_voxel_planning_answers_match_a_full_search():
+    sim, view = _view(3)
+    planning = view.planning
+    for robot in range(view.n_robots):
+        field = planning.distance_field(robot).ravel()
+        reachable = np.flatnonzero(np.isfinite(field))
+        rng = np.random.default_rng(robot)
+        targets = rng.choice(field.size, 40, replace=False)
+        targets[:5] = rng.choice(reachable, 5, replace=False)
+        np.testing.assert_allclose(planning.distances(robot, targets), field[targets])
+        radius = float(np.median(field[reachable]))
+        within = planning.distances(robot, targets, radius)
+        np.testing.assert_allclose(within, np.where(field[targets] <= radius, field[targets], np.inf))
+        route = planning.closest_of(robot, targets)
+        assert route.target == targets[route.index] and route.distance == pytest.approx(field[targets].min())
+        np.testing.assert_allclose(route.waypoints[-1], view.cell_centres(np.array([route.target]))[0])
+        frontier = planning.closest_frontier(robot)
+        on_frontier = view.belief_of(robot).frontier_cells()
+        assert frontier.target in on_frontier
+        assert field[frontier.target] == pytest.approx(field[on_frontier].min())
+    walls = np.flatnonzero(sim.world.truth.ravel() == 1)[:3]
+    assert planning.route_to(0, int(walls[0])) is None and planning.closest_of(0, walls) is None
+    with pytest.raises(ScenarioError, match="plain shortest paths"):
+        planning.cost(clearance=0.4, clearance_weight=10.0)
+
+
+def test_a_3d_implementation_registered_for_dimension_3_is_taken_in_space():
+    class Everywhere:
+        name = "dim-test"
+
+        def __init__(self, speed: float = 1.0):
+            self.speed = speed
+
+        def reset(self, view, rng):
+            pass
+
+        def act(self, view):
+            return Action(follow=np.zeros(view.n_robots, bool))
+
+    class InSpace(Everywhere):
+        def __init__(self, height: float = 2.0):
+            self.height = height
+
+    register_strategy("dim-test")(Everywhere)
+    assert type(make_policy("dim-test", 3)) is Everywhere  # a general strategy runs in 3-D as it is
+    register_strategy("dim-test", dimension=3)(InSpace)
+    assert type(make_policy("dim-test")) is Everywhere and type(make_policy("dim-test", 3)) is InSpace
+    assert make_policy("dim-test", 3, height=4.0).height == 4.0
+    with pytest.raises(ScenarioError, match="no parameter 'speed'"):
+        make_policy("dim-test", 3, speed=2.0)
+    with pytest.raises(ScenarioError, match="planar maps only"):
+        make_policy("utility", 3)
+    with pytest.raises(ScenarioError, match="dimension"):
+        register_strategy("dim-test", dimension=4)
+
+
+class _Steer:
+    """Holds robot 0 in place and, optionally, asks for a sensor heading."""
+
+    name = "steer"
+
+    def __init__(self, face: bool):
+        self.face = face
+
+    def reset(self, view, rng):
+        pass
+
+    def act(self, view):
+        n, d = view.n_robots, view.dimension
+        hover = np.zeros(n, bool)
+        hover[0] = True
+        force = np.tile(np.eye(d)[0], (n, 1))  # everyone pushed along +x
+        return Action(follow=np.zeros(n, bool), force=force, damping=1.0, hover=hover,
+                      face_yaw=np.full(n, 0.5) if self.face else None)
+
+
+def test_hover_holds_robots_and_headings_are_refused_in_the_plane():
+    sc = Scenario(map="open", robots=2, t_max=3.0)
+    sim = build_simulation(sc)
+    sim.policy = _Steer(face=False)
+    r = sim.run(seed=0)
+    np.testing.assert_array_equal(r.trajectories[:, 0], np.repeat(r.trajectories[:1, 0], len(r.t), axis=0))
+    assert r.trajectories[-1, 1, 0] > r.trajectories[0, 1, 0]  # the other one moved along +x
+    sim.policy = _Steer(face=True)
+    with pytest.raises(StrategyError, match="face_yaw steers a MAV's sensor in 3-D"):
+        sim.run(seed=0)
+    occ = np.zeros((6, 12, 12), bool)
+    occ[0] = True
+    space = SpaceSimulation(VoxelWorld(occ, 0.5, "box", floor=0.5), 2, _Steer(face=True), SimConfig(t_max=2.0))
+    r = space.run(seed=0)
+    np.testing.assert_array_equal(r.trajectories[:, 0], np.repeat(r.trajectories[:1, 0], len(r.t), axis=0))
+    assert abs(r.yaw[-1, 0] - 0.5) < 1e-9  # turned to the heading asked for (90 deg/s: well within 2 s)
+
+
+@given(st.integers(1, 30), st.integers(1, 30), st.integers(1, 6), st.integers(0, 2**32 - 1))
+def test_the_general_frontier_targets_kernel_is_the_planar_one_in_the_plane(h, w, spacing, seed):
+    rng = np.random.default_rng(seed)
+    cells = np.flatnonzero(rng.random(h * w) < rng.random()).astype(np.int32)
+    rng.shuffle(cells)
+    np.testing.assert_array_equal(_frontier_targets(cells, h, w, spacing),
+                                  _frontier_targets_nd(cells.astype(np.int64), np.array([h, w]), spacing))
+
+
+def test_frontier_targets_in_space_split_by_pieces_and_cubes():
+    b = VoxelBelief((6, 8, 8), band=(0, 5))
+    b.known[:] = 1
+    b.known[1:5, 1:7, 1:7] = -1
+    b.known[2, 2:6, 2:6] = 0  # a floor of 4 x 4 free voxels, all frontier (unknown above and below)
+    b.known[4, 6, 6] = 0      # and a lone free voxel apart from it (not touching the floor)
+    b.mark_changed(np.arange(b.known.size))
+    assert b.n_frontier == 17
+    t = frontier_targets(b, 2)  # the floor cut into 4 squares of 2 x 2, and the lone voxel
+    assert len(t) == 5 and b.frontier_at(t).all()
+    assert len(frontier_targets(b, 8)) == 2  # one piece each
+
+
+def test_a_planar_only_strategy_is_refused_for_a_city_in_one_line(tmp_path, capsys):
+    from troopers.cli import main
+
+    assert main(["run", "--map", CITY, "--strategy", "random", "--t-max", "5", "--out", str(tmp_path / "r")]) == 2
+    err = capsys.readouterr().err
+    assert "strategy 'random' runs on planar maps only" in err and "Traceback" not in err
+    assert not (tmp_path / "r").exists()
+    assert troopers.policies.strategy_parameters("leader", 3)[:2] == ["r_lead", "single_leader"]
