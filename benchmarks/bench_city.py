@@ -89,7 +89,7 @@ class FullRecomputeSimulation(SpaceSimulation):
             new_any = False
             for r in self._members[team]:
                 n = traced_voxels3d(self.truth, *self.pos[r], self.yaw[r], self.pitch[r], self.radius,
-                                    self._h_half, self._v_half, self._scan)
+                                    self.sensor.h_half, self.sensor.v_half, self._scan)
                 f = self._scan[:n]
                 new = f[known[f] < 0]
                 known[new] = truth[new]

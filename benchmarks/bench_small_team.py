@@ -14,7 +14,7 @@ kernels it calls, in the same process:
 ``policy``   the strategy's decision (roles, targets, planning, the potential field)
 ``sensing``  the line-of-sight scans and the frontier update (``Simulation._sense``)
 ``sharing``  sub-teams and map sharing (``Simulation._share``)
-``motion``   path following and force integration (the two motion kernels)
+``motion``   path following and force integration (the two motion kernels, called by ``PlanarMotion``)
 ``metrics``  per-step records, stalls and the end test
 ``other``    the rest of ``Simulation.step``: Python dispatch between the phases
 
@@ -41,7 +41,7 @@ from collections import defaultdict
 
 from bench_step import STRATEGY_NAMES, FullRecomputeSimulation, time_steps
 
-from troopers import sim as sim_module
+from troopers import motion as motion_module
 from troopers.scenario import DEFAULT_SCENARIO, build_simulation
 
 MAP = "gen:rooms:1:width_m=25:height_m=25:resolution=0.1"
@@ -88,9 +88,9 @@ def measure(strategy: str, robots: int, steps: int, ref_steps: int) -> dict[str,
         out["ref/inc"] = ref.median / statistics.median(clean[: len(ref.ms)])
     sim = build_simulation(sc)
     clock = PhaseClock()
-    originals = {name: getattr(sim_module, name) for name in ("follow_paths", "integrate_forces")}
+    originals = {name: getattr(motion_module, name) for name in ("follow_paths", "integrate_forces")}
     for name, fn in originals.items():
-        setattr(sim_module, name, clock.wrap("motion", fn))
+        setattr(motion_module, name, clock.wrap("motion", fn))
     try:
         sim.reset(0)
         sim.policy.act = clock.wrap("policy", sim.policy.act)
@@ -112,7 +112,7 @@ def measure(strategy: str, robots: int, steps: int, ref_steps: int) -> dict[str,
                 break
     finally:
         for name, fn in originals.items():
-            setattr(sim_module, name, fn)
+            setattr(motion_module, name, fn)
     out.update({p: 1e6 * statistics.median(v) for p, v in per_phase.items()})
     return out
 

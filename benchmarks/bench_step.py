@@ -217,7 +217,7 @@ class FullRecomputeSimulation(Simulation):
                 continue
             for i in robots:
                 self._clear_own_window(int(i))
-            n_new, n_seen, n_expl = sense(self.truth, belief.known, self._seen, self._reach_free,
+            n_new, n_seen, n_expl = sense(self.truth, belief.known, self._seen, self._reach,
                                           self._own_bits, self.own_count, self.xy, robots,
                                           self.sensor_cells, self._new_cells)
             belief.rebuild_frontiers()

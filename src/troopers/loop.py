@@ -253,6 +253,61 @@ class TeamLoop:
                 on_step(self)
         return self.result()
 
+    def step(self) -> bool:
+        """Advance one time step; returns True when the episode has ended. The step is one for
+        every world (docs/architecture.md): faults, the strategy's checked action, roles and
+        paths, then the run's kinematics (:attr:`motion`) moves the robots on paths, integrates
+        the forces of the others map by map and turns the headings; then :meth:`_end_step`."""
+        if self.termination is not None:
+            return True
+        if self.config.losses:
+            self._apply_losses()
+        action = self._act()
+        self._apply_roles(action.roles)
+        self._set_paths(action.paths, self.policy)
+        motion = self.motion
+        follow = np.flatnonzero(action.follow & self.active)
+        if len(follow):
+            motion.follow(self, follow)
+        others = self._hold(action)
+        force = None
+        if action.force is not None:
+            self.field_driven = others
+            force = np.asarray(action.force, dtype=np.float64)
+            driven = np.flatnonzero(others)
+            for team, belief in enumerate(self.beliefs):
+                robots = driven if len(self.beliefs) == 1 else driven[self.team_of[driven] == team]
+                if len(robots):
+                    motion.push(self, belief.known, force, robots, float(action.damping), bool(action.guarded))
+        else:
+            self.field_driven = self._none_driven
+            self.vel[others] = 0.0
+        motion.turn(self, action, force)
+        return self._end_step(action.idle)
+
+    def _sense(self) -> int:
+        """Every sub-team's scan with the run's sensor (:attr:`sensor`) into its map; returns the
+        number of cells that became known."""
+        total = 0
+        cells, yaw, pitch = self._cells(), self.yaw, self.pitch
+        for team, belief in enumerate(self.beliefs):
+            robots = self._members[team]
+            if len(robots) == 0:
+                continue
+            n_new, n_seen, n_expl = self.sensor.scan(self.truth, belief.known, self._seen, self._reach,
+                                                     self._own_bits, self.own_count, cells, yaw, pitch, robots,
+                                                     self._new_cells)
+            if n_new:
+                belief.mark_changed(self._new_cells, n_new)
+                self._map_changed(team)
+            self.n_seen += n_seen
+            self.n_explored += n_expl
+            total += n_new
+        return total
+
+    def _map_changed(self, team: int) -> None:
+        """After sub-team ``team``'s map learnt new cells: a hook for what is kept per map."""
+
     def _end_step(self, idle: np.ndarray | None) -> bool:
         """A step's end, once the robots moved: the clock, the scan, the radio, stalls, the
         records and the termination test (``idle``: see :meth:`_check_end`); True when it ended."""

@@ -26,14 +26,15 @@ stays on its planned, collision-free polyline.
 from __future__ import annotations
 
 import math
+from typing import Any
 
 import numpy as np
 from numba import njit
 
 from .segment import EPS_MOVE, NO_HIT, segment_hit
 
-__all__ = ["integrate_forces", "follow_paths", "move_clipped", "stalled_robots", "turn_headings", "GUARD_M",
-           "LOOK_SPEED"]
+__all__ = ["integrate_forces", "follow_paths", "move_clipped", "stalled_robots", "turn_headings", "PlanarMotion",
+           "GUARD_M", "LOOK_SPEED"]
 
 _EPS = 1e-6  # how far inside its last free cell a clipped robot stops (cells)
 GUARD_M = 0.02  # m: how far short of a cell not known free a guarded move stops
@@ -288,3 +289,40 @@ def stalled_robots(
         now[i] = active[i] and team_has_frontier[team[i]] and moved < stall_distance
         changed |= now[i] != before[i]
     return changed
+
+
+class PlanarMotion:
+    """How the robots of a planar run move, chosen once per run: holonomic (the paper's) or a
+    unicycle, with the heading's turn-rate limit ``turn_rate`` [rad/s]. The step of
+    :class:`~troopers.loop.TeamLoop` calls it with the simulation (positions ``xy`` in cells,
+    ``heading``, the way points, the counters) for the kernels above."""
+
+    def __init__(self, unicycle: bool, turn_rate: float):
+        self.unicycle = bool(unicycle)
+        self.turn_rate = float(turn_rate)
+
+    def follow(self, sim: Any, robots: np.ndarray) -> None:
+        """Move ``robots`` along their way points."""
+        cfg = sim.config
+        follow_paths(sim.truth, sim.xy, sim.vel, sim._wp, sim._wp_next, sim._wp_end, robots, cfg.v_max, cfg.dt,
+                     sim.resolution, sim.contacts, sim.travelled, sim.heading, self.unicycle, self.turn_rate)
+
+    def push(self, sim: Any, known: np.ndarray, force: np.ndarray, robots: np.ndarray, damping: float,
+             guarded: bool) -> None:
+        """Integrate ``force`` for ``robots`` of the map ``known``."""
+        cfg = sim.config
+        integrate_forces(sim.truth, known, sim.xy, sim.vel, force, robots, damping, guarded, cfg.v_max, cfg.dt,
+                         sim.resolution, sim.contacts, sim.travelled, sim.heading, self.unicycle,
+                         self.turn_rate * cfg.dt)
+
+    def turn(self, sim: Any, action: Any, force: np.ndarray | None) -> None:
+        """Turn the headings towards the motion asked for (``action``'s ``face_*`` are refused in
+        the plane by the step's check)."""
+        force = _NO_FORCE if force is None else force
+        for team, belief in enumerate(sim.beliefs):
+            if len(sim._members[team]):
+                turn_headings(belief.known, sim.xy, sim.vel, sim.heading, action.follow, force, sim._wp_next,
+                              sim._wp_end, sim._members[team], self.unicycle, self.turn_rate * sim.config.dt)
+
+
+_NO_FORCE = np.zeros((0, 2))  # no robot is force-driven this step

@@ -45,7 +45,7 @@ from numba.extending import intrinsic
 
 from .segment import EPS_MOVE, INSIDE_MARGIN, crosses_inside, sight_blocker
 
-__all__ = ["sense", "scan_counts", "visible_cells_oracle", "traced_cells", "disc_cell_count", "in_cone",
+__all__ = ["sense", "PlanarSensor", "scan_counts", "visible_cells_oracle", "traced_cells", "disc_cell_count", "in_cone",
            "FACE_INSET", "SHADOW_MARGIN"]
 
 
@@ -901,3 +901,20 @@ def visible_cells_oracle(truth: np.ndarray, x: float, y: float, radius: float, h
     mask = np.zeros(truth.shape, dtype=bool)
     mask.ravel()[out[:n]] = True
     return mask
+
+
+class PlanarSensor:
+    """The sensor of a planar run, chosen once per run: a disc of ``radius`` cells, or a cone of
+    half-angle ``half_fov`` [rad] about each robot's heading (``pi``: omnidirectional, the
+    paper's). :meth:`scan` is :func:`sense` with the run's buffers."""
+
+    def __init__(self, radius: float, half_fov: float):
+        self.radius = float(radius)
+        self.half_fov = float(half_fov)
+
+    def scan(self, truth: np.ndarray, known: np.ndarray, seen: np.ndarray, reach: np.ndarray, own_bits: np.ndarray,
+             own_count: np.ndarray, cells: np.ndarray, yaw: np.ndarray, pitch: np.ndarray, robots: np.ndarray,
+             new_cells: np.ndarray) -> tuple[int, int, int]:
+        """Scan for ``robots`` of one sub-team (``pitch`` is unused in the plane); see :func:`sense`."""
+        return sense(truth, known, seen, reach, own_bits, own_count, cells, robots, self.radius, new_cells, yaw,
+                     self.half_fov)

@@ -28,17 +28,16 @@ from .errors import ScenarioError
 from .grid import Grid
 from .loop import TeamLoop
 from .metrics import Result, Series
-from .motion import follow_paths, integrate_forces, turn_headings
+from .motion import PlanarMotion
 from .params import SimConfig
 from .planning import Planner
 from .policies.base import Policy
-from .sensing import disc_cell_count, sense
+from .sensing import PlanarSensor, disc_cell_count
 from .team import Deployment, deploy, pairwise_line_of_sight, pairwise_walls, radio_shadowing, reachable_free, received_power
 from .view import Planning, Route
 
 __all__ = ["SimConfig", "Simulation", "memory_estimate", "check_memory", "gib"]
 
-_NO_FORCE = np.zeros((0, 2))  # no robot is force-driven this step
 
 
 def memory_estimate(shape: tuple[int, int], robots: int, sensor_cells: float, steps: int) -> dict[str, int]:
@@ -114,9 +113,8 @@ class Simulation(TeamLoop):
         self.sensor_cells = min(self.config.sensor_range / grid.resolution, math.hypot(*grid.shape) + 2.0)
         self.truth = grid.occupied.astype(np.int8)
         self.planner = Planner(grid.shape)
-        self.half_fov = math.radians(self.config.sensor_fov) / 2  # pi: omnidirectional
-        self.unicycle = self.config.kinematics == "unicycle"
-        self.turn_rate = math.radians(self.config.turn_rate)  # rad/s
+        self.sensor = PlanarSensor(self.sensor_cells, math.radians(self.config.sensor_fov) / 2)  # pi: omnidirectional
+        self.motion = PlanarMotion(self.config.kinematics == "unicycle", math.radians(self.config.turn_rate))
         for robot, _ in self.config.losses:
             if robot >= self.n_robots:
                 raise ScenarioError(f"lose {robot}@...: there are only {self.n_robots} robots (0-{self.n_robots - 1})")
@@ -144,7 +142,7 @@ class Simulation(TeamLoop):
     @property
     def explored_fraction(self) -> float:
         """The explored fraction of the free cells reachable from the starts, now."""
-        return self.n_explored / self._n_reach_free
+        return self.n_explored / self._n_reach
 
     @property
     def yaw(self) -> np.ndarray:
@@ -183,8 +181,8 @@ class Simulation(TeamLoop):
         self.beliefs = [BeliefMap(self.grid.shape)]
         self._regrouped()
         start_rc = np.floor(self.xy[:, ::-1]).astype(np.int64)
-        self._reach_free = reachable_free(self.grid, start_rc)
-        self._n_reach_free = int(self._reach_free.sum())
+        self._reach = reachable_free(self.grid, start_rc)
+        self._n_reach = int(self._reach.sum())
         self._seen = np.zeros(self.grid.shape, dtype=np.uint8)
         self._own_bits = np.zeros((n, self.grid.shape[0], (self.grid.shape[1] + 7) // 8), dtype=np.uint8)
         self._new_cells = np.empty(n * disc_cell_count(self.sensor_cells, self.grid.shape), dtype=np.int64)
@@ -198,63 +196,11 @@ class Simulation(TeamLoop):
         self._start_strategy(np.random.default_rng(policy_ss))
         self._wall_start = time.perf_counter()
 
-    def step(self) -> bool:
-        """Advance one time step; returns True when the episode has ended."""
-        if self.termination is not None:
-            return True
-        cfg = self.config
-        if cfg.losses:
-            self._apply_losses()
-        action = self._act()
-        self._apply_roles(action.roles)
-        self._set_paths(action.paths, self.policy)
-        follow = np.flatnonzero(action.follow & self.active)
-        if len(follow):
-            follow_paths(self.truth, self.xy, self.vel, self._wp, self._wp_next, self._wp_end, follow,
-                         cfg.v_max, cfg.dt, self.resolution, self.contacts, self.travelled, self.heading,
-                         self.unicycle, self.turn_rate)
-        others = self._hold(action)
-        if action.force is not None:
-            self.field_driven = others
-            force = np.asarray(action.force, dtype=np.float64)
-            driven = np.flatnonzero(others)
-            for team, belief in enumerate(self.beliefs):
-                robots = driven if len(self.beliefs) == 1 else driven[self.team_of[driven] == team]
-                if len(robots):
-                    integrate_forces(self.truth, belief.known, self.xy, self.vel, force, robots,
-                                     float(action.damping), bool(action.guarded), cfg.v_max, cfg.dt,
-                                     self.resolution, self.contacts, self.travelled, self.heading,
-                                     self.unicycle, self.turn_rate * cfg.dt)
-        else:
-            force = _NO_FORCE
-            self.field_driven = self._none_driven
-            self.vel[others] = 0.0
-        for team, belief in enumerate(self.beliefs):
-            if len(self._members[team]):
-                turn_headings(belief.known, self.xy, self.vel, self.heading, action.follow, force, self._wp_next,
-                              self._wp_end, self._members[team], self.unicycle, self.turn_rate * cfg.dt)
-        return self._end_step(action.idle)
-
     def result(self) -> Result:
         """The result of the episode so far."""
         return Result.from_sim(self, wall_clock_s=time.perf_counter() - self._wall_start)
 
     # ------------------------------------------------------------------------ the pieces
-    def _sense(self) -> int:
-        total_new = 0
-        for team, belief in enumerate(self.beliefs):
-            robots = self._members[team]
-            if len(robots) == 0:
-                continue
-            n_new, n_seen, n_expl = sense(self.truth, belief.known, self._seen, self._reach_free,
-                                          self._own_bits, self.own_count, self.xy, robots,
-                                          self.sensor_cells, self._new_cells, self.heading, self.half_fov)
-            belief.mark_changed(self._new_cells, n_new)
-            self.n_seen += n_seen
-            self.n_explored += n_expl
-            total_new += n_new
-        return total_new
-
     # ------------------------------------------------------------- what the plane gives the loop
     def _cells(self) -> np.ndarray:
         return self.xy

@@ -24,6 +24,7 @@ streets a MAV flies along; with ``track_pitch`` the pitch follows the climb angl
 from __future__ import annotations
 
 import math
+from typing import Any
 
 import numpy as np
 from numba import njit
@@ -31,7 +32,7 @@ from numba import njit
 from ..motion import GUARD_M
 from .planning import EPS_MOVE, NO_HIT, segment_hit3
 
-__all__ = ["move_clipped3", "integrate_forces3", "follow_paths3", "turn_heading",
+__all__ = ["move_clipped3", "integrate_forces3", "follow_paths3", "turn_heading", "MAVMotion",
            "YAW_RATE_DEG", "PITCH_MAX_DEG"]
 
 YAW_RATE_DEG = 90.0  # deg/s: default turn-rate limit of the heading
@@ -210,3 +211,35 @@ def turn_heading(
         d = goal_pitch - pitch[i]
         step = pitch_rate * dt
         pitch[i] = pitch[i] + min(max(d, -step), step)
+
+
+class MAVMotion:
+    """How the MAVs of a 3-D run move, chosen once per run: points in the flight band with a
+    heading (yaw and pitch) that turns at most ``yaw_rate`` [rad/s] and a pitch that follows the
+    climb when ``track_pitch``. The step of :class:`~troopers.loop.TeamLoop` calls it with the
+    simulation (positions ``pos`` in voxels, ``yaw``, ``pitch``, the way points, the counters)."""
+
+    def __init__(self, yaw_rate: float, track_pitch: bool):
+        self.yaw_rate = float(yaw_rate)
+        self.track_pitch = bool(track_pitch)
+
+    def follow(self, sim: Any, robots: np.ndarray) -> None:
+        """Fly ``robots`` along their way points."""
+        cfg = sim.config
+        follow_paths3(sim.truth, *sim.band, sim.pos, sim.vel, sim._wp, sim._wp_next, sim._wp_end, robots, cfg.v_max,
+                      cfg.dt, sim.resolution, sim.contacts, sim.travelled)
+
+    def push(self, sim: Any, known: np.ndarray, force: np.ndarray, robots: np.ndarray, damping: float,
+             guarded: bool) -> None:
+        """Integrate ``force`` for ``robots`` of the map ``known``."""
+        cfg = sim.config
+        integrate_forces3(sim.truth, known, *sim.band, sim.pos, sim.vel, force, robots, damping, guarded, cfg.v_max,
+                          cfg.dt, sim.resolution, sim.contacts, sim.travelled)
+
+    def turn(self, sim: Any, action: Any, force: np.ndarray | None) -> None:
+        """Turn every active MAV's heading towards what ``action`` asks it to face, or its flight."""
+        nan = np.full(sim.n_robots, math.nan)
+        face = nan if action.face_yaw is None else np.asarray(action.face_yaw, dtype=np.float64)
+        face_pitch = nan if action.face_pitch is None else np.asarray(action.face_pitch, dtype=np.float64)
+        turn_heading(sim.yaw, sim.pitch, sim.vel, face, face_pitch, np.flatnonzero(sim.active), self.yaw_rate,
+                     self.yaw_rate, sim.config.dt, self.track_pitch, math.radians(PITCH_MAX_DEG))

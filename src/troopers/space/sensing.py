@@ -57,7 +57,7 @@ from numba import njit
 
 from .planning import EPS_MOVE, NO_HIT, segment_hit3
 
-__all__ = ["sense3d", "scan_counts3d", "scan_capacity", "own_bits3d", "visible_voxels_oracle", "traced_voxels3d",
+__all__ = ["sense3d", "ConeSensor3", "scan_counts3d", "scan_capacity", "own_bits3d", "visible_voxels_oracle", "traced_voxels3d",
            "sight3", "in_view", "cone_params", "cone_box", "FACE_INSET", "EPS_MOVE"]
 
 FACE_INSET = 0.05  # voxels: how far inside a face the sensor aims at it (no grazing hits)
@@ -502,3 +502,21 @@ def visible_voxels_oracle(truth: np.ndarray, p: np.ndarray, yaw: float, pitch: f
     q = np.asarray(p, dtype=np.float64).reshape(3)
     _oracle_mask(truth, q[0], q[1], q[2], float(yaw), float(pitch), float(radius), h, v, out, bool(touching))
     return out
+
+
+class ConeSensor3:
+    """The sensor of a 3-D run, chosen once per run: a cone (a frustum of the sphere) of
+    ``radius`` voxels, ``h_half`` and ``v_half`` [rad] either side of each MAV's yaw and pitch.
+    :meth:`scan` is :func:`sense3d` with the run's buffers."""
+
+    def __init__(self, radius: float, h_half: float, v_half: float):
+        self.radius = float(radius)
+        self.h_half = float(h_half)
+        self.v_half = float(v_half)
+
+    def scan(self, truth: np.ndarray, known: np.ndarray, seen: np.ndarray, reach: np.ndarray, own_bits: np.ndarray,
+             own_count: np.ndarray, cells: np.ndarray, yaw: np.ndarray, pitch: np.ndarray, robots: np.ndarray,
+             new_cells: np.ndarray) -> tuple[int, int, int]:
+        """Scan for ``robots`` of one sub-team; see :func:`sense3d`."""
+        return sense3d(truth, known, seen, reach, own_bits, own_count, cells, yaw, pitch, robots, self.radius,
+                       self.h_half, self.v_half, new_cells)

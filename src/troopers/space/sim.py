@@ -39,7 +39,7 @@ from ..policies import Policy, make_policy
 from ..view import Route
 from .belief import VoxelBelief
 from .field import FrontierIndex, closest_obstacle_point3
-from .motion import PITCH_MAX_DEG, YAW_RATE_DEG, follow_paths3, integrate_forces3, turn_heading
+from .motion import YAW_RATE_DEG, MAVMotion
 from .planning import EPS_MOVE, PLANNER_BYTES_PER_VOXEL, Planner3D, VoxelPlanning, segment_free3
 from .world import VoxelWorld, deploy3d, reachable_flyable
 
@@ -145,8 +145,7 @@ class SpaceSimulation(TeamLoop):
             raise ScenarioError(f"yaw_rate_deg = {cut(yaw_rate_deg)}: must be a number > 0 (degrees per second)")
         if not isinstance(track_pitch, bool):
             raise ScenarioError(f"track_pitch = {cut(track_pitch)}: must be true or false")
-        self.yaw_rate = math.radians(yaw_rate_deg)
-        self.track_pitch = track_pitch
+        self.motion = MAVMotion(math.radians(yaw_rate_deg), track_pitch)
         if isinstance(strategy, str):
             strategy = make_policy(strategy, 3, **(strategy_params or {}))
         elif strategy_params:
@@ -164,7 +163,9 @@ class SpaceSimulation(TeamLoop):
         nz, ny, nx = world.shape
         self.radius = min(self.config.sensor_range / world.resolution, math.sqrt(nx * nx + ny * ny + nz * nz) + 2.0)
         from ..sim import check_memory
-        from .sensing import scan_capacity
+        from .sensing import ConeSensor3, scan_capacity
+
+        self.sensor = ConeSensor3(self.radius, math.radians(self.h_fov) / 2.0, math.radians(self.v_fov) / 2.0)
 
         check_memory(space_memory_estimate(world.shape, self.n_robots, scan_capacity(self.radius, world.shape),
                                            self.max_steps))
@@ -262,72 +263,15 @@ class SpaceSimulation(TeamLoop):
         for buf in (self._seen, self._own_bits, self.beliefs[0].frontier_bits):
             buf.fill(0)
         self._new_cells = np.empty(n * scan_capacity(self.radius, w.shape), dtype=np.int64)
-        self._h_half = math.radians(self.h_fov) / 2.0
-        self._v_half = math.radians(self.v_fov) / 2.0
-        self.field_driven = np.zeros(n, dtype=bool)
+        self._none_driven = np.zeros(n, dtype=bool)
+        self.field_driven = self._none_driven
         self._reset_counters()
-        self._nan = np.full(n, math.nan)
         self._sense()
         self._share()
         self.series = Series(n, 3, lambda voxels: voxels * self.resolution, pitch=True)
         self.series.record(self)
         self._start_strategy(np.random.default_rng(policy_ss))
         self._wall_start = time.perf_counter()
-
-    def step(self) -> bool:
-        """Advance one time step; returns True when the episode has ended."""
-        if self.termination is not None:
-            return True
-        cfg = self.config
-        k_lo, k_hi = self.band
-        if cfg.losses:
-            self._apply_losses()
-        action = self._act()
-        self._apply_roles(action.roles)
-        self._set_paths(action.paths, self.policy)
-        follow = np.flatnonzero(action.follow & self.active)
-        if len(follow):
-            follow_paths3(self.truth, k_lo, k_hi, self.pos, self.vel, self._wp, self._wp_next, self._wp_end, follow,
-                          cfg.v_max, cfg.dt, self.resolution, self.contacts, self.travelled)
-        others = self._hold(action)
-        if action.force is not None:
-            self.field_driven = others
-            driven = np.flatnonzero(others)
-            for team, belief in enumerate(self.beliefs):
-                robots = driven if len(self.beliefs) == 1 else driven[self.team_of[driven] == team]
-                if len(robots):
-                    integrate_forces3(self.truth, belief.known, k_lo, k_hi, self.pos, self.vel,
-                                      np.asarray(action.force, dtype=np.float64), robots, float(action.damping),
-                                      bool(action.guarded), cfg.v_max, cfg.dt, self.resolution, self.contacts,
-                                      self.travelled)
-        else:
-            self.field_driven = np.zeros(self.n_robots, dtype=bool)
-            self.vel[others] = 0.0
-        face = self._nan if action.face_yaw is None else np.asarray(action.face_yaw, dtype=np.float64)
-        face_pitch = self._nan if action.face_pitch is None else np.asarray(action.face_pitch, dtype=np.float64)
-        turn_heading(self.yaw, self.pitch, self.vel, face, face_pitch, np.flatnonzero(self.active), self.yaw_rate,
-                     self.yaw_rate, cfg.dt, self.track_pitch, math.radians(PITCH_MAX_DEG))
-        return self._end_step(action.idle)
-
-    # ---------------------------------------------------------------------------- the pieces
-    def _sense(self) -> int:
-        from .sensing import sense3d
-
-        total = 0
-        for team, belief in enumerate(self.beliefs):
-            robots = self._members[team]
-            if len(robots) == 0:
-                continue
-            n_new, n_seen, n_expl = sense3d(self.truth, belief.known, self._seen, self._reach, self._own_bits,
-                                            self.own_count, self.pos, self.yaw, self.pitch, robots, self.radius,
-                                            self._h_half, self._v_half, self._new_cells)
-            if n_new:
-                belief.mark_changed(self._new_cells, n_new)
-                self._fi_dirty[team] = True
-            self.n_seen += n_seen
-            self.n_explored += n_expl
-            total += n_new
-        return total
 
     # -------------------------------------------------------------- what 3-D gives the loop
     def _cells(self) -> np.ndarray:
@@ -359,6 +303,9 @@ class SpaceSimulation(TeamLoop):
             idx = self.frontier_index(team)
             return idx.items, idx.n, idx.starts, idx.bshape
         return form
+
+    def _map_changed(self, team: int) -> None:
+        self._fi_dirty[team] = True
 
     def _maps_regrouped(self) -> None:
         self._fi = [FrontierIndex(self.world.shape) for _ in self.beliefs]
