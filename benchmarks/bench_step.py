@@ -77,8 +77,8 @@ from troopers.grid import Grid
 from troopers.maps.generate import START_POINT, obstacles
 from troopers.planning import shorten
 from troopers.policies import make_policy
-from troopers.policies.base import Action
 from troopers.policies.leader import LeaderTroopers
+from troopers.protocol import Action
 from troopers.sensing import sense
 from troopers.sim import SimConfig, Simulation
 from troopers.team import Deployment

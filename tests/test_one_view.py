@@ -117,7 +117,7 @@ def test_a_3d_implementation_registered_for_dimension_3_is_taken_in_space():
     with pytest.raises(ScenarioError, match="no parameter 'speed'"):
         make_policy("dim-test", 3, speed=2.0)
     with pytest.raises(ScenarioError, match="planar maps only"):
-        make_policy("utility", 3)
+        make_policy("troopers", 3)
     with pytest.raises(ScenarioError, match="dimension"):
         register_strategy("dim-test", dimension=4)
 
@@ -185,8 +185,29 @@ def test_frontier_targets_in_space_split_by_pieces_and_cubes():
 def test_a_planar_only_strategy_is_refused_for_a_city_in_one_line(tmp_path, capsys):
     from troopers.cli import main
 
-    assert main(["run", "--map", CITY, "--strategy", "random", "--t-max", "5", "--out", str(tmp_path / "r")]) == 2
+    assert main(["run", "--map", CITY, "--strategy", "troopers", "--t-max", "5", "--out", str(tmp_path / "r")]) == 2
     err = capsys.readouterr().err
-    assert "strategy 'random' runs on planar maps only" in err and "Traceback" not in err
+    assert "strategy 'troopers' runs on planar maps only" in err and "Traceback" not in err
     assert not (tmp_path / "r").exists()
     assert troopers.policies.strategy_parameters("leader", 3)[:2] == ["r_lead", "single_leader"]
+
+
+@pytest.mark.parametrize("strategy", ["utility", "random", "nearest"])
+def test_the_planned_strategies_explore_a_city_with_cones(strategy):
+    """The planar planned strategies in 3-D: their MAVs turn their cones to a target not yet
+    resolved and pass it over if it stays unresolved, so the run completes."""
+    sc = Scenario(t_max=400.0, seed=3).with_overrides({"map": "gen:city:1:nx=32:ny=32:nz=10", "strategy": strategy,
+                                                       "robots": 3, "sensor": "cone:90x60"})
+    r = run_scenario(sc)
+    assert r.termination == "complete" and r.summary["explored_fraction"] == 1.0
+    assert r.summary["wall_contacts"] == 0
+
+
+def test_clearance_is_refused_in_3d_before_the_run(tmp_path, capsys):
+    from troopers.cli import main
+
+    assert main(["run", "--map", CITY, "--strategy", "nearest", "--set", "clearance=0.4", "--t-max", "5",
+                 "--out", str(tmp_path / "r")]) == 2
+    err = capsys.readouterr().err
+    assert "plain shortest paths" in err and "Traceback" not in err
+    assert not (tmp_path / "r").exists()

@@ -19,7 +19,7 @@ import numpy as np
 
 from .errors import StrategyError
 from .motion import stalled_robots
-from .policies.base import Action
+from .protocol import Action
 from .strategy_boundary import ask_strategy, check_action, strategy_label
 from .team import components, radio_links
 from .view import TeamView

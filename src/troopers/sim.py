@@ -31,7 +31,7 @@ from .metrics import Result, Series
 from .motion import PlanarMotion
 from .params import SimConfig
 from .planning import Planner
-from .policies.base import Policy
+from .protocol import Policy
 from .sensing import PlanarSensor, disc_cell_count
 from .team import Deployment, deploy, pairwise_line_of_sight, pairwise_walls, radio_shadowing, reachable_free, received_power
 from .view import Planning, Route

@@ -28,6 +28,7 @@ from typing import TYPE_CHECKING, Any
 
 import numpy as np
 
+from .errors import ScenarioError
 from .planning import PathCost
 from .segment import EPS_PLAN, segment_free
 from .team import by_team
@@ -160,14 +161,19 @@ class Planning:
         return None if cost.plain else cost
 
     # ------------------------------------------------------------------ queries
-    def closest_frontier(self, robot: int, cost: PathCost | None = None) -> Route | None:
+    def closest_frontier(self, robot: int, cost: PathCost | None = None, skip: np.ndarray | None = None
+                         ) -> Route | None:
         """The route to ``robot``'s closest frontier cell by path length (or least ``cost``);
-        None when its map has no reachable frontier."""
-        return self.closest_frontiers(np.array([robot]), cost)[int(robot)]
+        None when its map has no reachable frontier. (``skip``, frontier cells to pass over, is
+        for voxel scenes: the planar planner refuses it.)"""
+        return self.closest_frontiers(np.array([robot]), cost, None if skip is None else {int(robot): skip})[int(robot)]
 
-    def closest_frontiers(self, robots: np.ndarray, cost: PathCost | None = None) -> dict[int, Route | None]:
+    def closest_frontiers(self, robots: np.ndarray, cost: PathCost | None = None,
+                          skip: dict[int, np.ndarray] | None = None) -> dict[int, Route | None]:
         """:meth:`closest_frontier` for several robots; robots of one map that ask together
         share one search where that is cheaper (:meth:`~troopers.planning.Planner.plan_many`)."""
+        if skip and any(len(v) for v in skip.values()):
+            raise ScenarioError("skip: the planar planner does not pass over frontier cells (a voxel scene's does)")
         sim = self._sim
         robots = np.asarray(robots, dtype=np.int64)
         out: dict[int, Route | None] = {}

@@ -27,7 +27,7 @@ from typing import TYPE_CHECKING
 import numpy as np
 
 from ..policies import frontier_targets
-from ..policies.base import Action
+from ..protocol import Action
 
 if TYPE_CHECKING:
     from ..belief import BeliefMap

@@ -1,4 +1,4 @@
-"""Exploration strategies behind one protocol (:class:`~troopers.policies.base.Policy`), and the
+"""Exploration strategies behind one protocol (:class:`~troopers.protocol.Policy`), and the
 registry that names them (:mod:`troopers.policies.registry`)."""
 
 from __future__ import annotations
@@ -9,7 +9,7 @@ from typing import Any
 
 from ..errors import ScenarioError
 from ..fields import FieldParams
-from .base import LEADER, TROOPER, Action, Policy
+from ..protocol import LEADER, TROOPER, Action, Policy
 from .field import PotentialField
 from .leader import LeaderTroopers
 from .nearest import NearestFrontier

@@ -12,8 +12,8 @@ from typing import TYPE_CHECKING
 import numpy as np
 
 from ..fields import FieldParams, trooper_forces
+from ..protocol import Action
 from ..team import by_team
-from .base import Action
 
 if TYPE_CHECKING:
     from ..view import TeamView

@@ -21,8 +21,8 @@ from numba import njit
 
 from ..errors import ScenarioError
 from ..params import R_LEAD, FieldParams
+from ..protocol import LEADER, TROOPER, Action
 from ..team import by_team
-from .base import LEADER, TROOPER, Action
 from .field import field_forces
 from .planned import FrontierChaser, PathOptions
 

@@ -26,9 +26,9 @@ from numba import njit
 from ..belief import BeliefMap
 from ..errors import ScenarioError
 from ..planning import PathCost
+from ..protocol import Action
 from ..team import by_team
 from ..view import BeliefView
-from .base import Action
 
 if TYPE_CHECKING:
     from ..view import Route, TeamView
@@ -36,6 +36,7 @@ if TYPE_CHECKING:
 __all__ = ["FrontierChaser", "PlannedTeam", "PathOptions", "frontier_targets", "nearest_plan"]
 
 CLEARANCE_MAX = 2.0  # m: largest inflation radius (a cell's clearance scans a disc of this radius)
+_FACED = math.radians(2.0)  # a heading within this of the direction to face has turned
 WEIGHT_MAX = 100.0  # largest clearance weight
 
 
@@ -269,11 +270,27 @@ def frontier_targets(belief: "BeliefView | BeliefMap", spacing: int) -> np.ndarr
     return _frontier_targets_nd(cells.astype(np.int64), np.array(belief.shape, dtype=np.int64), max(1, int(spacing)))
 
 
-def nearest_plan(view: "TeamView", robot: int, cost: PathCost | None = None) -> Choice:
-    """The closest frontier cell of ``robot`` by path length (or least ``cost``) and the route to
-    it (Yamauchi 1998; the paper's leader): ``(-1, None)`` when its map has no reachable frontier."""
-    route = view.planning.closest_frontier(robot, cost)
+def nearest_plan(view: "TeamView", robot: int, cost: PathCost | None = None, skip: np.ndarray | None = None
+                 ) -> Choice:
+    """The closest frontier cell of ``robot`` by path length (or least ``cost``; passing over
+    ``skip``) and the route to it (Yamauchi 1998; the paper's leader): ``(-1, None)`` when its map
+    has no reachable frontier."""
+    route = view.planning.closest_frontier(robot, cost, skip)
     return (-1, None) if route is None else (route.target, route)
+
+
+def _unknown_directions(known: np.ndarray, v: int) -> list[tuple[float, float]]:
+    """Yaw and pitch [rad] from the centre of voxel ``v`` towards each of its unknown face
+    neighbours (the yaw NaN for one straight above or below)."""
+    nz, ny, nx = known.shape
+    z, rem = divmod(int(v), nx * ny)
+    y, x = divmod(rem, nx)
+    out = []
+    for dx, dy, dz in ((1, 0, 0), (-1, 0, 0), (0, 1, 0), (0, -1, 0), (0, 0, 1), (0, 0, -1)):
+        i, j, k = x + dx, y + dy, z + dz
+        if 0 <= i < nx and 0 <= j < ny and 0 <= k < nz and known[k, j, i] < 0:
+            out.append((math.atan2(dy, dx) if dz == 0 else math.nan, 0.5 * math.pi * dz))
+    return out
 
 
 class FrontierChaser:
@@ -291,18 +308,28 @@ class FrontierChaser:
         self._cost_set = False
         self._posed = np.zeros(n_robots, dtype=bool)  # the route to target ends at a view pose
         self._direct: list[set[int]] = [set() for _ in range(n_robots)]  # targets to approach directly
+        self.skip: list[set[int]] = [set() for _ in range(n_robots)]  # in space: targets passed over
+        self.facing = np.full((n_robots, 2), math.nan)  # in space: the yaw and pitch turned to at the target
+        self.faced = np.zeros(n_robots, dtype=np.int64)  # in space: unknown neighbours of the target faced so far
+        self.face = np.full((n_robots, 2), math.nan)  # the headings to turn to this step (NaN: none)
+        self.turning = np.zeros(n_robots, dtype=bool)  # the robots turning on the spot this step
 
     def forget(self, robots: np.ndarray) -> None:
         """Drop the targets of ``robots`` (their next update replans)."""
         self.target[robots] = -1
+        self.facing[robots] = math.nan
+        self.faced[robots] = 0
 
     def update(self, view: "TeamView", robots: np.ndarray) -> tuple[dict[int, "Route | np.ndarray"], np.ndarray]:
-        """Replan where needed for ``robots``; return new routes and the idle mask."""
+        """Replan where needed for ``robots``; return new routes and the idle mask (and, in
+        space, set :attr:`turning` and :attr:`face` for the robots facing an unresolved target)."""
         if not self._cost_set:
             self.cost, self._cost_set = self.options.cost(view), True
         idle = np.zeros(view.n_robots, dtype=bool)
         paths: dict[int, "Route | np.ndarray"] = {}
         need = robots[self._needs_plan(view, robots)]
+        if view.dimension == 3:
+            need = self._turn_at_unresolved(view, need)
         if self.cost is not None and self.cost.view > 0:
             self._arrived_at_poses(view, need)
         self.target[need] = -1
@@ -312,18 +339,68 @@ class FrontierChaser:
             self.target[i] = target
             if target < 0 or route is None:
                 idle[i] = True
-                paths[i] = np.empty((0, 2))
+                paths[i] = np.empty((0, view.dimension))
             else:
                 paths[i] = route
         return paths, idle
 
+    def _turn_at_unresolved(self, view: "TeamView", need: np.ndarray) -> np.ndarray:
+        """In space a cone may arrive at its target and not see the unknown beyond it: a robot of
+        ``need`` whose target is still a frontier turns on the spot to face each unknown face
+        neighbour of the target in turn (:attr:`face`, :attr:`turning`), and a target still a
+        frontier after that is passed over by its later searches (:attr:`skip`), so no robot
+        waits on a frontier forever. Returns the robots of ``need`` that replan."""
+        self.face[:] = math.nan
+        self.turning[:] = False
+        yaw, pitch = view.yaw, view.pitch
+        replan = []
+        for i in need.tolist():
+            t = int(self.target[i])
+            belief = view.belief_of(i)
+            if t >= 0 and bool(belief.frontier_at(t)):  # arrived (its path is done): face the unknown
+                if math.isnan(self.facing[i, 1]):
+                    where = _unknown_directions(belief.known, t)
+                    if where and self.faced[i] < 6:
+                        to_yaw, to_pitch = where[self.faced[i] % len(where)]
+                        self.facing[i] = (yaw[i] if math.isnan(to_yaw) else to_yaw), to_pitch
+                if not math.isnan(self.facing[i, 1]):
+                    off = abs((yaw[i] - self.facing[i, 0] + math.pi) % (2 * math.pi) - math.pi)
+                    if max(off, abs(pitch[i] - self.facing[i, 1])) > _FACED:
+                        self.face[i] = self.facing[i]
+                    else:  # turned: sensed this way; the next unknown neighbour, if any
+                        self.facing[i] = math.nan
+                        self.faced[i] += 1
+                    self.turning[i] = True
+                    continue
+                self.skip[i].add(t)  # faced every unknown neighbour: pass the target over
+            self.facing[i] = math.nan
+            self.faced[i] = 0
+            replan.append(i)
+        return np.array(replan, dtype=np.int64)
+
+    def skip_of(self, robot: int) -> np.ndarray | None:
+        """The targets ``robot`` passes over (:attr:`skip`) as flat cells; None: none."""
+        skip = self.skip[robot]
+        return np.fromiter(skip, dtype=np.int64, count=len(skip)) if skip else None
+
+    def skipped(self, robots: np.ndarray) -> dict[int, np.ndarray] | None:
+        """:meth:`skip_of` for each of ``robots``, for the planner; None: none passes over any."""
+        out = {i: self.skip_of(i) for i in np.asarray(robots).tolist() if self.skip[i]}
+        return out or None
+
+    def heading(self, view: "TeamView", idle: np.ndarray) -> dict[str, np.ndarray]:
+        """The :class:`~troopers.policies.Action` fields that turn the robots in space (the
+        headings to face; the robots turning or idle hover); none in the plane."""
+        if view.dimension != 3:
+            return {}
+        return {"face_yaw": self.face[:, 0].copy(), "face_pitch": self.face[:, 1].copy(),
+                "hover": self.turning | idle}
+
     def _arrived_at_poses(self, view: "TeamView", robots: np.ndarray) -> None:
         """Remember the targets that are still frontiers though the robot reached their view pose."""
-        w = view.shape[1]
         for i in robots.tolist():
             t = int(self.target[i])
-            if t >= 0 and self._posed[i] and view.path_remaining[i] == 0 \
-                    and view.belief_of(i).is_frontier(np.array([t // w]), np.array([t % w]))[0]:
+            if t >= 0 and self._posed[i] and view.path_remaining[i] == 0 and view.belief_of(i).frontier_at(t):
                 self._direct[i].add(t)
 
     def _direct_if_seen(self, view: "TeamView", i: int, target: int, route: "Route") -> "Route | None":
@@ -341,15 +418,14 @@ class FrontierChaser:
     def choose(self, view: "TeamView", robots: np.ndarray) -> dict[int, Choice]:
         """New ``(target, route)`` for each of ``robots`` (which have no target now); target -1
         means: no reachable frontier. Other robots keep ``self.target``."""
-        routes = view.planning.closest_frontiers(robots, self.cost)
+        routes = view.planning.closest_frontiers(robots, self.cost, self.skipped(robots))
         return {i: (-1, None) if r is None else (r.target, r) for i, r in routes.items()}
 
     def _needs_plan(self, view: "TeamView", robots: np.ndarray) -> np.ndarray:
         tgt = self.target[robots]
-        w = view.shape[1]
         still = np.zeros(len(robots), dtype=bool)
         for t, at in by_team(view.team[robots], np.flatnonzero(tgt >= 0), view.n_teams):
-            still[at] = view.belief(t).is_frontier(tgt[at] // w, tgt[at] % w)
+            still[at] = view.belief(t).frontier_at(tgt[at])
         return ~still | (view.path_remaining[robots] == 0)
 
 
@@ -373,5 +449,6 @@ class PlannedTeam:
 
     def act(self, view: "TeamView") -> Action:
         follow = view.active.copy()
-        paths, idle = self._chaser.update(view, np.flatnonzero(follow))
-        return Action(follow=follow & ~idle, paths=paths, idle=idle)
+        chaser = self._chaser
+        paths, idle = chaser.update(view, np.flatnonzero(follow))
+        return Action(follow=follow & ~idle & ~chaser.turning, paths=paths, idle=idle, **chaser.heading(view, idle))

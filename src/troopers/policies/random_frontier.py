@@ -54,15 +54,17 @@ class RandomChaser(FrontierChaser):
             team = int(view.team[i])
             if team not in targets:
                 targets[team] = frontier_targets(view.belief(team), self.spacing)
-            cands = targets[team]
+            cands, skip = targets[team], self.skip_of(i)
+            if skip is not None:
+                cands = cands[~np.isin(cands, skip)]
             if len(cands) == 0:
-                out[i] = nearest_plan(view, i, self.cost)
+                out[i] = nearest_plan(view, i, self.cost, skip)
                 continue
             route = planning.route_to(i, int(cands[int(self.rng.integers(len(cands)))]), self.cost)
             if route is None:
                 reachable = cands[np.isfinite(planning.distances(i, cands, cost=self.cost))]
                 if len(reachable) == 0:  # a frontier cell may still be reachable: take the nearest
-                    out[i] = nearest_plan(view, i, self.cost)
+                    out[i] = nearest_plan(view, i, self.cost, skip)
                     continue
                 route = planning.route_to(i, int(reachable[int(self.rng.integers(len(reachable)))]), self.cost)
             out[i] = (route.target, route)
@@ -83,7 +85,6 @@ class RandomFrontier(PlannedTeam):
     """
 
     name = "random"
-    dimensions = (2,)  # planar only so far (its frontier targets and discount are planar)
 
     def __init__(self, target_spacing: float = 1.0, clearance: float = 0.0, clearance_weight: float = 10.0,
                  view_poses: bool = False, view_margin: float = 0.25):

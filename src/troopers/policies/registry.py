@@ -1,7 +1,7 @@
 """The strategy registry: built-in strategies, ``@register_strategy``, plugins and entry points.
 
 A strategy is a factory (usually a class) that takes its parameters as keyword arguments and
-returns a :class:`~troopers.policies.base.Policy`. It becomes usable everywhere a strategy name
+returns a :class:`~troopers.protocol.Policy`. It becomes usable everywhere a strategy name
 is accepted (scenario files, ``troopers run --strategy``, ``compare``, ``sweep``) once it is
 registered, in one of three ways:
 

@@ -80,6 +80,11 @@ class UtilityChaser(FrontierChaser):
         self.beta = beta
         self.spacing = spacing_cells
 
+    def discount(self, view: "TeamView", known: np.ndarray, targets: np.ndarray, utility: np.ndarray, assigned: int,
+                 r: float) -> None:
+        """:func:`discount` (a voxel scene's chaser has its own, :mod:`troopers.space.strategies`)."""
+        discount(known, targets, utility, assigned, r)
+
     def choose(self, view: "TeamView", robots: np.ndarray) -> dict[int, Choice]:
         out: dict[int, Choice] = {}
         for team in np.unique(view.team[robots]):
@@ -95,16 +100,21 @@ class UtilityChaser(FrontierChaser):
         sensor_cells = view.sensor_range / view.resolution
         held = self.target[view.active & (view.team == team) & (self.target >= 0)]
         for t in held:  # what the other robots of the sub-team are already heading for
-            discount(known, cands, utility, int(t), sensor_cells)
+            self.discount(view, known, cands, utility, int(t), sensor_cells)
         out: dict[int, Choice] = {}
         cost: dict[int, np.ndarray] = {}  # metres, inf beyond the robot's search radius
         slack = 1.0 / self.beta  # metres: the farthest detour U can pay for
         for i in (int(i) for i in robots):
-            nearest = planning.closest_of(i, cands, self.cost)
+            skip = self.skip_of(i)
+            banned = None if skip is None else np.isin(cands, skip)
+            pool = cands if banned is None else cands[~banned]
+            nearest = planning.closest_of(i, pool, self.cost) if len(pool) else None
             if nearest is None:  # no target reachable (a frontier cell may still be): take the nearest
-                out[i] = nearest_plan(view, i, self.cost)
+                out[i] = nearest_plan(view, i, self.cost, skip)
                 continue
             cost[i] = planning.distances(i, cands, nearest.distance + slack, self.cost)
+            if banned is not None:
+                cost[i][banned] = math.inf
         while cost:
             best = (-math.inf, 0, 0)
             for i, v in cost.items():  # robots in index order: ties go to the lower index
@@ -115,7 +125,7 @@ class UtilityChaser(FrontierChaser):
             _, i, k = best
             del cost[i]
             target = int(cands[k])
-            discount(known, cands, utility, target, sensor_cells)
+            self.discount(view, known, cands, utility, target, sensor_cells)
             out[i] = (target, planning.route_to(i, target, self.cost))
         return out
 
@@ -139,7 +149,6 @@ class CoordinatedUtility(PlannedTeam):
     """
 
     name = "utility"
-    dimensions = (2,)  # planar only so far (its frontier targets and discount are planar)
 
     def __init__(self, beta: float = 0.2, target_spacing: float = 1.0, clearance: float = 0.0,
                  clearance_weight: float = 10.0, view_poses: bool = False, view_margin: float = 0.25):

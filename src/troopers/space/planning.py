@@ -46,7 +46,7 @@ if TYPE_CHECKING:
 
 __all__ = ["segment_hit3", "segment_free3", "shorten3", "is_frontier3", "Planner3D", "Route3",
            "any_reachable_frontier", "neighbour_graph", "NO_HIT", "EPS_MOVE", "EPS_PLAN",
-           "PLANNER_BYTES_PER_VOXEL", "VoxelPlanning"]
+           "PLANNER_BYTES_PER_VOXEL", "VoxelPlanning", "discount3"]
 
 NO_HIT = 2.0  # returned as the hit parameter when nothing blocks
 
@@ -605,9 +605,11 @@ class VoxelPlanning:
         r = self._planner.closest_frontier(self._known(robot), sim.band, sim.pos[robot], skip)
         return None if r is None else self._route(r)
 
-    def closest_frontiers(self, robots: np.ndarray, cost: Any = None) -> dict[int, Route | None]:
-        """:meth:`closest_frontier` for each of ``robots``."""
-        return {int(i): self.closest_frontier(int(i), cost) for i in np.asarray(robots)}
+    def closest_frontiers(self, robots: np.ndarray, cost: Any = None, skip: dict[int, np.ndarray] | None = None
+                          ) -> dict[int, Route | None]:
+        """:meth:`closest_frontier` for each of ``robots`` (``skip``: robot -> the voxels it passes over)."""
+        skip = skip or {}
+        return {int(i): self.closest_frontier(int(i), cost, skip.get(int(i))) for i in np.asarray(robots)}
 
     def closest_of(self, robot: int, targets: np.ndarray, cost: Any = None) -> Route | None:
         """The route to whichever of ``targets`` (flat voxels) is closest to ``robot`` by path
@@ -646,3 +648,26 @@ class VoxelPlanning:
         sim = self._sim
         (ax, ay, az), (bx, by, bz) = sim.world.to_cell_coords(np.array([a, b], dtype=np.float64))
         return bool(segment_free3(self._known(robot), *sim.band, ax, ay, az, bx, by, bz, EPS_PLAN))
+
+
+@njit(cache=True)
+def discount3(known: np.ndarray, k_lo: int, k_hi: int, targets: np.ndarray, utility: np.ndarray, assigned: int,
+              r: float) -> None:
+    """The discount of Burgard et al. (2005) in a voxel scene: ``utility[k] -= 1 - d / r`` (floored
+    at 0) for each of ``targets`` (flat voxels) whose centre the centre of voxel ``assigned`` sees
+    through band voxels known free within ``r`` voxels (:func:`troopers.policies.utility.discount`
+    in the plane)."""
+    nz, ny, nx = known.shape
+    plane = nx * ny
+    az = assigned // plane
+    ay = (assigned - az * plane) // nx
+    ax = assigned - az * plane - ay * nx
+    for k in range(targets.shape[0]):
+        v = targets[k]
+        z = v // plane
+        y = (v - z * plane) // nx
+        x = v - z * plane - y * nx
+        d = math.sqrt((x - ax) ** 2 + (y - ay) ** 2 + (z - az) ** 2)
+        if d < r and utility[k] > 0.0 and segment_free3(known, k_lo, k_hi, ax + 0.5, ay + 0.5, az + 0.5, x + 0.5,
+                                                         y + 0.5, z + 0.5, EPS_PLAN):
+            utility[k] = max(0.0, utility[k] - (1.0 - d / r))

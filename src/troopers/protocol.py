@@ -1,4 +1,4 @@
-"""The small protocol every strategy implements.
+"""The small protocol every strategy implements, in the plane and in space.
 
 A policy reads a read-only :class:`~troopers.view.TeamView` of the run and returns an
 :class:`Action` for the step; only :mod:`troopers.sim` changes the state. A robot is either driven
@@ -14,7 +14,7 @@ from typing import TYPE_CHECKING, Protocol, runtime_checkable
 import numpy as np
 
 if TYPE_CHECKING:
-    from ..view import Route, TeamView
+    from .view import Route, TeamView
 
 __all__ = ["Action", "Policy", "TROOPER", "LEADER"]
 
