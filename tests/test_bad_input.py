@@ -282,15 +282,15 @@ def test_an_absurd_mission_length_gets_a_short_memory_figure(bad, capsys):
     assert "this run would need about" in err and "e+" in err and len(err) < 400
 
 
-def test_a_3d_run_folder_is_animated_but_has_no_replay_page_yet(tmp_path, capsys):
+def test_a_3d_run_folder_is_replayed_into_its_page_and_animated(tmp_path, capsys):
     run = tmp_path / "d3"
     assert main(["run", "--map", "gen:city:2:nx=40:ny=40:nz=12", "--robots", "2", "--t-max", "2", "--out", str(run),
                  "--quiet", "--no-figures"]) == 0
     before = sorted(p.name for p in run.iterdir())
-    assert main(["replay", str(run), "--quiet"]) == 2
-    err = capsys.readouterr().err.strip()
-    assert "a 3-D run; its replay page does not exist yet" in err and "\n" not in err and "Traceback" not in err
-    assert sorted(p.name for p in run.iterdir()) == before
+    assert main(["replay", str(run), "--quiet"]) == 0  # replayed, checked, written
+    assert sorted(p.name for p in run.iterdir()) == sorted(before + ["replay.html"])
+    assert main(["replay", str(run), "--out", str(run / "page.txt"), "--quiet"]) == 2
+    assert "must end in .html" in capsys.readouterr().err
     pytest.importorskip("matplotlib")
     from PIL import Image
 

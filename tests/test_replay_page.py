@@ -259,3 +259,58 @@ def test_the_page_of_a_run_folder_is_that_of_its_replay(run, tmp_path):
     result, snaps, page_path = run
     again = write_replay_page(result, snaps, tmp_path / "again.html")
     assert again.read_bytes() == page_path.read_bytes()
+
+
+# ------------------------------------------------------------------------- a 3-D run's page
+SPACE_MAP = "gen:city:3:nx=96:ny=96:nz=32"
+
+
+@pytest.fixture(scope="module")
+def space_run(tmp_path_factory):
+    """A short MAV mission over a city with buildings (90-degree cones), saved as a run folder,
+    its replay (result, frames) and its page."""
+    from troopers.viz.space import replay_space_run
+
+    out = tmp_path_factory.mktemp("space")
+    sc = Scenario(t_max=40.0, seed=1).with_overrides({"map": SPACE_MAP, "robots": 4, "sensor": "cone:90"})
+    build_simulation(sc).run(seed=sc.seed).save(out)
+    result, frames = replay_space_run(out, max_frames=FRAMES)
+    return result, frames, replay_page_for_run(out, out / "replay.html", max_frames=FRAMES)
+
+
+def test_a_3d_run_has_a_page_with_its_top_view_cones_altitudes_and_side_view(browser, space_run):
+    from troopers.viz.replay_page import EXPLORED_SHARE
+
+    result, frames, path = space_run
+    p = Page(browser, path)
+    try:
+        assert not p.errors, p.errors
+        assert all(u.startswith(("file:", "data:", "blob:")) for u in p.requests), p.requests
+        meta = p.js("replay.meta")
+        assert meta["dimension"] == 3 and meta["fov_deg"] == [90.0, 60.0] and p.js("replay.frames") == len(frames)
+        quantum, alt_q = meta["quantum"], meta["alt_quantum"]
+        known = []
+        for f in (0, len(frames) // 2, len(frames) - 1):
+            assert p.js(f"replay.seek({f})") == f
+            step = frames.steps[f]
+            assert p.js("replay.explored()") == pytest.approx(result.explored[step], abs=1e-12)
+            for i in range(4):
+                r = p.js(f"replay.robot({i})")
+                x, y, z = result.trajectories[step, i]
+                assert abs(r["x"] - x) <= quantum and abs(r["y"] - y) <= quantum and abs(r["z"] - z) <= alt_q
+            known.append(p.js("replay.knownCells()"))
+        shares = np.stack(frames.known)
+        assert known == sorted(known) and known[-1] == int((shares >= EXPLORED_SHARE).any(axis=0).sum())
+        assert p.js("replay.sideDraws") >= 3
+        side = p.js("document.getElementById('side').toDataURL('image/png')")
+        from PIL import Image
+
+        img = np.asarray(Image.open(io.BytesIO(base64.b64decode(side.split(",", 1)[1]))).convert("RGBA"))
+        assert (img[..., 3] > 0).sum() > 500  # the roofs, the band and the MAVs are drawn
+        with_cones = p.pixels()
+        p.js("replay.toggle('sensors', false)")
+        assert (p.pixels() != with_cones).any(axis=-1).sum() > 100  # the cones were drawn
+        p.js("replay.toggle('sensors', true)")
+        assert not p.errors, p.errors
+    finally:
+        p.close()

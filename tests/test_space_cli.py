@@ -45,7 +45,7 @@ def test_a_scenario_file_names_a_voxel_file_relative_to_itself(tmp_path):
 
 
 @pytest.mark.parametrize("change, says", [
-    (dict(kinematics="unicycle"), "holonomic"), (dict(strategy="utility"), "planar maps only"),
+    (dict(kinematics="unicycle"), "holonomic"), (dict(strategy="troopers"), "planar maps only"),
     (dict(sensor="cone:90x0"), "team.sensor"), (dict(starts=((1.0, 2.0, 3.0, 4.0),)), "team.start"),
     (dict(params=(("r_lead", -1.0),)), "r_lead")])
 def test_what_a_3d_scenario_cannot_take_is_named(change, says):
@@ -53,7 +53,7 @@ def test_what_a_3d_scenario_cannot_take_is_named(change, says):
         Scenario(map=SMALL, **change)
 
 
-@pytest.mark.parametrize("args, says", [(["--map", "gen:city:1:nx=3"], "nx"), (["--map", SMALL, "--html"], "--html"),
+@pytest.mark.parametrize("args, says", [(["--map", "gen:city:1:nx=3"], "nx"), (["--map", SMALL, "--rerun", "r.rrd"], "--rerun"),
                                         (["--map", SMALL, "--start", "1,1,500"], "outside the scene"),
                                         (["--map", "paper-fig3", "--start", "1,1,1"], "two numbers")])
 def test_bad_3d_input_exits_2_with_nothing_written(tmp_path, capsys, args, says):

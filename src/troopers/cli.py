@@ -493,11 +493,11 @@ def animate_cmd(
 def replay_cmd(
     run_dir: Annotated[Path, typer.Argument(help="Output folder of `troopers run` (with manifest.json and summary.json).")],
     out: Annotated[Optional[Path], typer.Option(help="HTML file to write.", show_default="RUN_DIR/replay.html")] = None,
-    frames: Annotated[Optional[int], typer.Option(help="Most frames to keep (evenly spaced in simulated time).", show_default="2000")] = None,
+    frames: Annotated[Optional[int], typer.Option(help="Most frames to keep (evenly spaced in simulated time).", show_default="2000; a 3-D run 400")] = None,
     quiet: Annotated[bool, typer.Option("--quiet", "-q", help="Print nothing but errors.", show_default="off")] = False,
 ) -> None:
     """Replay a run from its manifest into replay.html: play, scrub, toggle layers, follow a robot."""
-    from .viz.replay_page import REPLAY_FRAMES, replay_page_for_run
+    from .viz.replay_page import replay_page_for_run
 
     if frames is not None and frames < 2:
         raise _UsageError(f"--frames {frames}: must be >= 2")
@@ -510,7 +510,7 @@ def replay_cmd(
     replaced = target.exists()
     try:
         with _compile_notice(quiet):
-            written = replay_page_for_run(run_dir, target, max_frames=frames or REPLAY_FRAMES)
+            written = replay_page_for_run(run_dir, target, max_frames=frames)
     except OSError as exc:
         raise _UsageError(f"cannot write to {target}: {exc.strerror or exc}") from None
     if not quiet:

@@ -105,7 +105,7 @@ class _Animation:
 
 
 class _ReplayPage:
-    """replay.html: frames recorded during the run, embedded in one self-contained page."""
+    """replay.html: frames recorded during the run (planar or 3-D), embedded in one self-contained page."""
 
     what = "replay page"
     own_file = False
@@ -189,16 +189,19 @@ class _Recording:
 def output_extras(space: bool, animate: bool = False, html: bool = False, record: str | Path | None = None,
                   rerun: str | Path | None = None) -> list[Any]:
     """What a run writes beside its basic files, checked before the run: an animation, a replay
-    page (planar runs), an MCAP recording (``record``, ``.mcap``) and a Rerun one (``.rrd``,
-    planar runs)."""
+    page, an MCAP recording (``record``, ``.mcap``) and a Rerun one (``.rrd``, planar runs)."""
     if animate:
         need_matplotlib("an animation")
     if space:
-        for what, given in (("a replay page (--html)", html), ("a Rerun recording (--rerun)", rerun)):
-            if given:
-                raise ScenarioError(f"{what}: not for 3-D scenes yet (they write map.png, map3d.png, coverage.png, "
-                                    "an animation and an MCAP recording)")
+        if rerun:
+            raise ScenarioError("a Rerun recording (--rerun): not for 3-D scenes yet (they write map.png, map3d.png, "
+                                "coverage.png, an animation, a replay page and an MCAP recording)")
         extras: list[Any] = [_SpaceAnimation()] if animate else []
+        if html:
+            from .viz.replay_page import SPACE_REPLAY_FRAMES
+            from .viz.space import SpaceRecorder
+
+            extras.append(_ReplayPage(SpaceRecorder(max_frames=SPACE_REPLAY_FRAMES)))
     else:
         frames = None
         if animate or html:

@@ -259,8 +259,7 @@ def replay_run(run_dir: str | Path, max_frames: int = 150,
     """
     run_dir, recorded = run_folder_summary(run_dir)
     if recorded.get("dimension") == 3:
-        raise ReplayError(f"{run_dir}: a 3-D run; its replay page does not exist yet (`troopers animate` draws "
-                          "its animation)")
+        raise ReplayError(f"{run_dir}: a 3-D run; replay it with troopers.viz.space.replay_space_run")
     recorder = Recorder(max_frames, every=frame_interval(recorded, max_frames))
     result = replay_checked(run_dir, recorder, on_step)
     return result, recorder.finish(result)

@@ -1,4 +1,4 @@
-"""An interactive replay page of a run: one self-contained HTML file drawn on a canvas.
+"""An interactive replay page of a run, planar or 3-D: one self-contained HTML file drawn on a canvas.
 
 :func:`write_replay_page` writes ``replay.html`` from a :class:`~troopers.metrics.Result` and its
 :class:`~troopers.snapshots.Snapshots`; :func:`replay_page_for_run` re-simulates a run folder
@@ -33,6 +33,13 @@ Communication links are drawn between active robots of one sub-team within the c
 range: a run records its sub-teams (who shares a map), not the individual radio links, so a link
 the run lost (``link_loss``, walls) may be drawn; with an unlimited range no links are drawn.
 
+A 3-D run's page (:func:`replay_payload` of its :class:`~troopers.viz.space.SpaceFrames`) is the
+same player over a top view: blocks of columns, a block an obstacle where a building rises into
+the flight band and known from the frame at which :data:`EXPLORED_SHARE` of its flyable voxels
+are known; the buildings' heights (``uint8`` of the scene's top) shade the obstacles and draw a
+side view's roofs; the MAVs' altitudes (``uint16`` multiples of ``meta.alt_quantum``) place them in
+the side view; their headings (``uint16`` of a turn, also a planar cone run's) draw the cones.
+
 The page exposes a small test hook, ``window.replay``, documented at the top of the template.
 """
 
@@ -52,10 +59,13 @@ if TYPE_CHECKING:
     from ..metrics import Result
     from ..snapshots import Snapshots
 
-__all__ = ["write_replay_page", "replay_page_for_run", "replay_payload", "render_page", "REPLAY_FRAMES"]
+__all__ = ["write_replay_page", "replay_page_for_run", "replay_payload", "render_page", "REPLAY_FRAMES",
+           "SPACE_REPLAY_FRAMES"]
 
 #: Frames a replay page holds at most (animations hold 150).
 REPLAY_FRAMES = 2000
+#: Frames a 3-D run's replay page holds at most (each frame keeps an image of the top view).
+SPACE_REPLAY_FRAMES = 400
 #: Position samples per robot at most (every frame's step is always one of them).
 POSITION_SAMPLES = 8000
 #: Map cells of the drawn image at most: larger maps are drawn in blocks of cells, each block
@@ -95,46 +105,104 @@ def _sample_steps(steps: int, frame_steps: np.ndarray, cap: int = POSITION_SAMPL
     return np.union1d(np.arange(0, steps + 1, k), frame_steps).astype(np.int64)
 
 
-def replay_payload(result: "Result", snapshots: "Snapshots") -> dict[str, Any]:
-    """The data a replay page embeds (JSON-ready: metadata and base64 blobs)."""
+def _planar_map(result: "Result", snapshots: "Snapshots") -> dict[str, Any]:
+    """The top-view part of a planar run's payload: the window the run saw, its ground truth
+    (bits) and the frame each cell became known at (``uint16``: 0 never, else ``2 (frame + 1) + value``)."""
     from .animate import view_window
-    from .style import MAP_COLOURS, ROBOT_COLOURS
 
     g = result.grid
-    s = result.summary
     h_all, w_all = g.shape
     r0, r1, c0, c1 = view_window(result)
-    h, w = r1 - r0, c1 - c0
-    n_frames = len(snapshots)
-    if n_frames < 1:
-        raise ValueError("a replay page needs at least one frame")
-    if n_frames >= 32767:
-        raise ValueError(f"a replay page holds fewer than 32767 frames, got {n_frames}")
-    n_steps = len(result.t) - 1
-    frame_steps = np.minimum(np.asarray(snapshots.steps, dtype=np.int64), n_steps)
-
-    # the team's map: per cell of the window, the frame it became known at and its value
     code_all = np.zeros(h_all * w_all, dtype=np.uint16)
     for f, (cells, values) in enumerate(zip(snapshots.cells, snapshots.values)):
         cells = np.asarray(cells, dtype=np.int64)
         fresh = code_all[cells] == 0
         code_all[cells[fresh]] = 2 * (f + 1) + (np.asarray(values)[fresh] > 0)
-    code = code_all.reshape(h_all, w_all)[r0:r1, c0:c1]
-    truth = np.packbits(np.ascontiguousarray(g.occupied[r0:r1, c0:c1]).ravel(), bitorder="little")
+    return {"occupied": g.occupied[r0:r1, c0:c1], "code": code_all.reshape(h_all, w_all)[r0:r1, c0:c1],
+            "origin": (g.origin[0] + c0 * g.resolution, g.origin[1] + r0 * g.resolution), "resolution": g.resolution,
+            "window": [int(r0), int(r1), int(c0), int(c1)], "map_shape": [int(h_all), int(w_all)],
+            "factor": _block_factor(r1 - r0, c1 - c0), "blobs": {}, "meta": {"dimension": 2}}
+
+
+#: A column of a 3-D run counts as explored in the page's top view once this share of its flyable
+#: voxels is known (the frames hold the share as 0-255).
+EXPLORED_SHARE = 128
+
+
+def _space_map(result: "Result", frames: Any) -> dict[str, Any]:
+    """The top-view part of a 3-D run's payload, from its :class:`~troopers.viz.space.SpaceFrames`:
+    blocks of ``frames.factor`` columns; a block is an obstacle where a building rises into the
+    flight band, and known from the first frame at which :data:`EXPLORED_SHARE` of its flyable
+    voxels are known (a block with none, a building through the ceiling, from the first frame)."""
+    from .space import _block_reduce
+
+    world = frames.world
+    heights = _block_reduce(world.heights(), frames.factor, "max")  # metres
+    occupied = heights > world.floor + 1e-9
+    code = np.zeros(heights.shape, dtype=np.uint16)
+    for f, share in enumerate(frames.known):
+        fresh = (code == 0) & (share >= EXPLORED_SHARE)
+        code[fresh] = 2 * (f + 1) + occupied[fresh]
+    top = max(world.top, 1e-9)
+    edge = frames.factor * world.resolution
+    fov = result.summary.get("sensor_fov_deg") or [360.0, 180.0]
+    return {"occupied": occupied, "code": code, "origin": (0.0, 0.0), "resolution": edge,
+            "window": [0, int(heights.shape[0]), 0, int(heights.shape[1])], "map_shape": list(heights.shape),
+            "factor": 1,
+            "blobs": {"heights": np.rint(255 * np.clip(heights / top, 0, 1)).astype(np.uint8)},  # of the top
+            "meta": {"dimension": 3, "top": world.top,
+                     "band": [world.floor, world.top if world.ceiling is None else world.ceiling],
+                     "fov_deg": [float(v) for v in fov]}}
+
+
+def replay_payload(result: "Result", frames: Any) -> dict[str, Any]:
+    """The data a replay page embeds (JSON-ready: metadata and base64 blobs): of a planar run
+    with its :class:`~troopers.snapshots.Snapshots`, or of a 3-D run with its
+    :class:`~troopers.viz.space.SpaceFrames` (a top view with the buildings' heights, the MAVs'
+    cones and altitudes for the side view)."""
+    from .style import MAP_COLOURS, ROBOT_COLOURS
+
+    space = result.trajectories.shape[2] == 3
+    top_view = _space_map(result, frames) if space else _planar_map(result, frames)
+    s = result.summary
+    occupied, code = top_view["occupied"], top_view["code"]
+    h, w = code.shape
+    n_frames = len(frames)
+    if n_frames < 1:
+        raise ValueError("a replay page needs at least one frame")
+    if n_frames >= 32767:
+        raise ValueError(f"a replay page holds fewer than 32767 frames, got {n_frames}")
+    n_steps = len(result.t) - 1
+    frame_steps = np.minimum(np.asarray(frames.steps, dtype=np.int64), n_steps)
+    truth = np.packbits(np.ascontiguousarray(occupied).ravel(), bitorder="little")
 
     # positions: uint16 multiples of a quantum, from the window's lower-left corner
-    x0, y0 = g.origin[0] + c0 * g.resolution, g.origin[1] + r0 * g.resolution
-    extent = max(w, h) * g.resolution
+    x0, y0 = top_view["origin"]
+    res = top_view["resolution"]
+    extent = max(w, h) * res
     quantum = max(0.01, extent / 65000.0)
     samples = _sample_steps(n_steps, frame_steps)
-    traj = result.trajectories[samples]  # (S, n, 2)
+    traj = result.trajectories[samples]  # (S, n, d)
     n = traj.shape[1]
-    q = np.rint((traj - np.array([x0, y0])) / quantum)
+    q = np.rint((traj[..., :2] - np.array([x0, y0])) / quantum)
     q = np.clip(q, 0, 65535).astype(np.int64)
     q = np.transpose(q, (1, 2, 0))  # (n, 2, S): each robot's x series, then its y series
     dq = np.diff(q, axis=2, prepend=0).astype(np.uint16)  # wraps; the page sums modulo 2^16
     roles = np.ascontiguousarray(result.roles[samples].T, dtype=np.uint8)  # (n, S)
     frame_sample = np.searchsorted(samples, frame_steps).astype(np.uint32)
+    extra = dict(top_view["blobs"])
+    meta_extra = dict(top_view["meta"])
+    spec = str(s.get("sensor") or "omni")
+    if not space and spec.startswith("cone:"):
+        meta_extra["fov_deg"] = [float(spec.split(":")[1].split("x")[0]), 0.0]
+    yaw = getattr(result, "yaw", None)
+    if yaw is not None and meta_extra.get("fov_deg", [360.0])[0] < 360.0:  # cones: their headings
+        turn = np.rint(np.mod(yaw[samples].T, 2 * math.pi) / (2 * math.pi) * 65536).astype(np.int64) % 65536
+        extra["yaw"] = np.ascontiguousarray(turn, dtype=np.uint16)  # (n, S)
+    if space:
+        alt_q = max(1e-3, meta_extra["top"] / 65000.0)
+        meta_extra["alt_quantum"] = alt_q
+        extra["alt"] = np.ascontiguousarray(np.clip(np.rint(traj[..., 2].T / alt_q), 0, 65535), dtype=np.uint16)
 
     teams = getattr(result, "teams", None)
     if teams is None:
@@ -143,7 +211,7 @@ def replay_payload(result: "Result", snapshots: "Snapshots") -> dict[str, Any]:
     ft = np.where(ft < 0, 65535, ft).astype(np.uint16)  # (F, n); 65535: lost
 
     # planned paths per frame: robot ids, point counts, points
-    paths = snapshots.paths or [{}] * n_frames
+    paths = getattr(frames, "paths", None) or [{}] * n_frames
     path_frame = np.zeros(n_frames + 1, dtype=np.uint32)
     path_robot, path_len, points = [], [], []
     for f, planned in enumerate(paths):
@@ -158,7 +226,6 @@ def replay_payload(result: "Result", snapshots: "Snapshots") -> dict[str, Any]:
     pts = np.concatenate(points) if points else np.zeros((0, 2))
     pts_q = np.clip(np.rint((pts - np.array([x0, y0])) / quantum), 0, 65535).astype(np.uint16)
 
-    factor = _block_factor(h, w)
     events = [{k: (round(v, 4) if isinstance(v, float) else v) for k, v in e.items()} for e in result.events]
     meta = {
         "format": FORMAT,
@@ -167,13 +234,14 @@ def replay_payload(result: "Result", snapshots: "Snapshots") -> dict[str, Any]:
         "dt": s.get("dt"), "t_max": s.get("t_max"), "termination": s.get("termination"),
         "steps": int(n_steps), "sim_time": s.get("sim_time"), "explored_fraction": s.get("explored_fraction"),
         "t_complete": s.get("t_complete"),
-        "resolution": g.resolution, "origin": [x0, y0], "height": int(h), "width": int(w),
-        "window": [int(r0), int(r1), int(c0), int(c1)], "map_shape": [int(h_all), int(w_all)],
-        "factor": factor, "quantum": quantum, "frames": n_frames, "samples": int(len(samples)),
+        "resolution": res, "origin": [x0, y0], "height": int(h), "width": int(w),
+        "window": top_view["window"], "map_shape": top_view["map_shape"],
+        "factor": top_view["factor"], "quantum": quantum, "frames": n_frames, "samples": int(len(samples)),
         "paths": int(len(path_robot)),
         "colours": {k: "#%02x%02x%02x" % tuple(round(255 * c) for c in v) for k, v in MAP_COLOURS.items()},
         "robot_colours": list(ROBOT_COLOURS),
         "link_colour": "#333333",
+        **meta_extra,
     }
     return {
         "meta": meta,
@@ -192,6 +260,9 @@ def replay_payload(result: "Result", snapshots: "Snapshots") -> dict[str, Any]:
             "path_robot": _blob(np.asarray(path_robot, dtype="<u2")),
             "path_len": _blob(np.asarray(path_len, dtype="<u4")),
             "path_points": _blob(pts_q.astype("<u2")),               # (P, 2)
+            # optional: "yaw" (n, S) uint16 of a turn; in 3-D "heights" uint8 per cell (of meta.top) and
+            # "alt" (n, S) uint16 multiples of meta.alt_quantum
+            **{k: _blob(v.astype(v.dtype.newbyteorder("<"))) for k, v in extra.items()},
         },
     }
 
@@ -207,8 +278,10 @@ def render_page(payload: dict[str, Any], title: str | None = None) -> str:
     return template.replace("__REPLAY_TITLE__", html.escape(title)).replace('"__REPLAY_DATA__"', data, 1)
 
 
-def write_replay_page(result: "Result", snapshots: "Snapshots", path: str | Path, title: str | None = None) -> Path:
-    """Write the replay page of ``result`` with the frames of ``snapshots`` to ``path`` (atomically).
+def write_replay_page(result: "Result", snapshots: Any, path: str | Path, title: str | None = None) -> Path:
+    """Write the replay page of ``result`` with the frames of ``snapshots`` (a planar run's
+    :class:`~troopers.snapshots.Snapshots`, a 3-D run's :class:`~troopers.viz.space.SpaceFrames`)
+    to ``path`` (atomically).
 
     Examples
     --------
@@ -230,15 +303,21 @@ def write_replay_page(result: "Result", snapshots: "Snapshots", path: str | Path
     return path
 
 
-def replay_page_for_run(run_dir: str | Path, path: str | Path | None = None, max_frames: int = REPLAY_FRAMES) -> Path:
+def replay_page_for_run(run_dir: str | Path, path: str | Path | None = None, max_frames: int | None = None) -> Path:
     """Re-simulate the run in ``run_dir`` (checked against its ``summary.json``) and write its
-    replay page to ``path`` (default ``run_dir/replay.html``).
+    replay page to ``path`` (default ``run_dir/replay.html``), with at most ``max_frames`` frames
+    (default :data:`REPLAY_FRAMES`, a 3-D run's :data:`SPACE_REPLAY_FRAMES`).
 
     Raises :class:`~troopers.errors.ReplayError` when the folder is not a run folder or the replay
     differs from the recorded run.
     """
-    from ..snapshots import replay_run
+    from ..snapshots import replay_run, run_folder_summary
 
     run_dir = Path(run_dir)
-    result, snapshots = replay_run(run_dir, max_frames=max_frames)
-    return write_replay_page(result, snapshots, run_dir / "replay.html" if path is None else path)
+    if run_folder_summary(run_dir)[1].get("dimension") == 3:
+        from .space import replay_space_run
+
+        result, frames = replay_space_run(run_dir, max_frames=max_frames or SPACE_REPLAY_FRAMES)
+    else:
+        result, frames = replay_run(run_dir, max_frames=max_frames or REPLAY_FRAMES)
+    return write_replay_page(result, frames, run_dir / "replay.html" if path is None else path)
