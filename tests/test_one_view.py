@@ -116,8 +116,13 @@ def test_a_3d_implementation_registered_for_dimension_3_is_taken_in_space():
     assert make_policy("dim-test", 3, height=4.0).height == 4.0
     with pytest.raises(ScenarioError, match="no parameter 'speed'"):
         make_policy("dim-test", 3, speed=2.0)
-    with pytest.raises(ScenarioError, match="planar maps only"):
-        make_policy("troopers", 3)
+    class PlanarOnly(Everywhere):
+        dimensions = (2,)
+
+    register_strategy("dim-planar")(PlanarOnly)
+    with pytest.raises(ScenarioError, match="strategy 'dim-planar' runs on planar maps only"):
+        make_policy("dim-planar", 3)
+    assert type(make_policy("troopers", 3)).__name__ == "CoordinatedMAVs"
     with pytest.raises(ScenarioError, match="dimension"):
         register_strategy("dim-test", dimension=4)
 
@@ -182,17 +187,18 @@ def test_frontier_targets_in_space_split_by_pieces_and_cubes():
     assert len(frontier_targets(b, 8)) == 2  # one piece each
 
 
-def test_a_planar_only_strategy_is_refused_for_a_city_in_one_line(tmp_path, capsys):
+def test_an_unknown_3d_parameter_is_refused_in_one_line(tmp_path, capsys):
     from troopers.cli import main
 
-    assert main(["run", "--map", CITY, "--strategy", "troopers", "--t-max", "5", "--out", str(tmp_path / "r")]) == 2
+    assert main(["run", "--map", CITY, "--strategy", "troopers", "--set", "view_poses=true", "--t-max", "5",
+                 "--out", str(tmp_path / "r")]) == 2
     err = capsys.readouterr().err
-    assert "strategy 'troopers' runs on planar maps only" in err and "Traceback" not in err
+    assert "strategy 'troopers' has no parameter 'view_poses'" in err and "Traceback" not in err
     assert not (tmp_path / "r").exists()
     assert troopers.policies.strategy_parameters("leader", 3)[:2] == ["r_lead", "single_leader"]
 
 
-@pytest.mark.parametrize("strategy", ["utility", "random", "nearest"])
+@pytest.mark.parametrize("strategy", ["utility", "random", "nearest", "troopers"])
 def test_the_planned_strategies_explore_a_city_with_cones(strategy):
     """The planar planned strategies in 3-D: their MAVs turn their cones to a target not yet
     resolved and pass it over if it stays unresolved, so the run completes."""

@@ -160,8 +160,8 @@ def test_bad_input(small_city):
         SpaceSimulation(small_city, 3, "leader", _cfg(), starts=np.zeros((2, 3)))
     with pytest.raises(StartPositionError, match=">= 1"):
         SpaceSimulation(small_city, 0, "leader", _cfg())
-    with pytest.raises(ScenarioError, match="planar maps only"):
-        SpaceSimulation(small_city, 2, "troopers", _cfg())
+    with pytest.raises(ScenarioError, match="unknown"):
+        SpaceSimulation(small_city, 2, "nobody", _cfg())
     with pytest.raises(ScenarioError, match="rho0_obs"):
         make_policy("leader", 3, rho0_obs=7.0)
     with pytest.raises(ScenarioError, match="condition \\(8\\)"):

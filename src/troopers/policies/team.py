@@ -52,7 +52,6 @@ class CoordinatedLeaders(LeaderTroopers):
     """
 
     name = "troopers"
-    dimensions = (2,)  # planar only so far (its leaders and field are the planar ones: 3-D has its own `leader`)
 
     def __init__(self, r_lead: float = 3.0, beta: float = 0.2, target_spacing: float = 1.0, **rest: Any):
         super().__init__(r_lead=r_lead, **rest)

@@ -1,4 +1,4 @@
-"""The 3-D implementations of the built-in ``leader``, ``field`` and ``utility`` (registered with
+"""The 3-D implementations of the built-in ``leader``, ``field``, ``utility`` and ``troopers`` (registered with
 ``dimension=3``, :mod:`troopers.policies.registry`): the city's field defaults
 (:data:`~troopers.space.field.SPACE_FIELD_DEFAULTS`) and kernel, and the utility's discount with
 line of sight through the flight band. Like every strategy they read a
@@ -33,7 +33,8 @@ from ..params import FieldParams
 from ..policies.leader import assign_roles
 from ..policies.planned import FrontierChaser
 from ..policies.registry import register_strategy
-from ..policies.utility import CoordinatedUtility, UtilityChaser
+from ..policies.random_frontier import check_spacing
+from ..policies.utility import CoordinatedUtility, UtilityChaser, check_beta
 from ..protocol import LEADER, TROOPER, Action
 from ..team import by_team
 from .field import space_field_params, trooper_forces3
@@ -42,9 +43,11 @@ from .planning import discount3
 if TYPE_CHECKING:
     from ..view import TeamView
 
-__all__ = ["LeaderMAVs", "FieldMAVs", "UtilityMAVs", "STRATEGIES", "R_LEAD_3D"]
+__all__ = ["LeaderMAVs", "FieldMAVs", "UtilityMAVs", "CoordinatedMAVs", "STRATEGIES", "R_LEAD_3D",
+           "R_COORDINATED_3D"]
 
 R_LEAD_3D = 8.0  # m: default leader detection radius in a city (above rho0_rob = 6 m, eq. 8; docs/3d.md)
+R_COORDINATED_3D = 12.0  # m: the default of ``troopers`` in a city: twice rho0_rob
 
 
 def _field(view: "TeamView", params: FieldParams, troopers: np.ndarray, out: np.ndarray) -> None:
@@ -159,7 +162,37 @@ class UtilityMAVs(CoordinatedUtility):
         return _UtilityChaser3(view.n_robots, self.beta, int(round(self.target_spacing / view.resolution)), self.paths)
 
 
+class CoordinatedMAVs(LeaderMAVs):
+    """``troopers`` (:class:`~troopers.policies.team.CoordinatedLeaders`) in a voxel scene: the 3-D
+    leaders and troopers of :class:`LeaderMAVs`, whose leaders share out the frontier by cost and
+    discounted utility (:class:`UtilityMAVs`' discount).
+
+    Parameters
+    ----------
+    r_lead
+        Leader detection radius [m] (default :data:`R_COORDINATED_3D`: twice the city's
+        ``rho0_rob``, as the planar ``troopers`` takes twice the plane's).
+    beta, target_spacing
+        The assignment's weight of path length [1/m] and the size [m] of a piece of frontier.
+    single_leader, **field
+        As :class:`LeaderMAVs`.
+    """
+
+    name = "troopers"
+
+    def __init__(self, r_lead: float = R_COORDINATED_3D, beta: float = 0.2, target_spacing: float = 1.0,
+                 single_leader: bool = False, **field: float):
+        super().__init__(r_lead=r_lead, single_leader=single_leader, **field)
+        self.beta = check_beta(beta)
+        self.target_spacing = check_spacing(target_spacing)
+
+    def reset(self, view: "TeamView", rng: np.random.Generator) -> None:
+        super().reset(view, rng)
+        self._chaser = _UtilityChaser3(view.n_robots, self.beta, int(round(self.target_spacing / view.resolution)))
+
+
 #: The 3-D implementations of the built-in strategies: name -> class.
-STRATEGIES: dict[str, type] = {"leader": LeaderMAVs, "field": FieldMAVs, "utility": UtilityMAVs}
+STRATEGIES: dict[str, type] = {"leader": LeaderMAVs, "field": FieldMAVs, "utility": UtilityMAVs,
+                               "troopers": CoordinatedMAVs}
 for _name, _cls in STRATEGIES.items():
     register_strategy(_name, dimension=3)(_cls)
