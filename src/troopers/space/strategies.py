@@ -32,8 +32,8 @@ from ..errors import ScenarioError
 from ..params import FieldParams
 from ..policies.leader import assign_roles
 from ..policies.planned import FrontierChaser
-from ..policies.registry import register_strategy
 from ..policies.random_frontier import check_spacing
+from ..policies.registry import register_strategy
 from ..policies.utility import CoordinatedUtility, UtilityChaser, check_beta
 from ..protocol import LEADER, TROOPER, Action
 from ..team import by_team
