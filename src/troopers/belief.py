@@ -229,7 +229,8 @@ class BeliefMap:
     def frontier_at(self, flat: np.ndarray) -> np.ndarray:
         """Frontier status of the flat cells ``flat`` (``row * cols + col``)."""
         flat = np.asarray(flat, dtype=np.int64)
-        return bits_at(self._fr_bits, flat // self.shape[1], flat % self.shape[1])
+        w = self.known.shape[1]
+        return bits_at(self._fr_bits, flat // w, flat % w)
 
     @property
     def frontier_bits(self) -> np.ndarray:

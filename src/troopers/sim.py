@@ -152,7 +152,7 @@ class Simulation(TeamLoop):
     @property
     def pitch(self) -> np.ndarray:
         """The pitches [rad]: 0 in the plane."""
-        return np.zeros(self.n_robots)
+        return self._level
 
     @property
     def world(self) -> Grid:
@@ -176,6 +176,7 @@ class Simulation(TeamLoop):
         self.xy = self.grid.to_cell_coords(starts)
         self.vel = np.zeros((n, 2))
         self.heading = np.zeros(n)  # radians from +x: the team starts facing +x
+        self._level = np.zeros(n)  # (the pitches)
         self.active = np.ones(n, dtype=bool)
         self.team_of = np.zeros(n, dtype=np.int64)
         self.beliefs = [BeliefMap(self.grid.shape)]

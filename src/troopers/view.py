@@ -122,8 +122,10 @@ class BeliefView:
         """The frontier's compiled-kernel form, read-only: in the plane
         :attr:`~troopers.belief.BeliefMap.frontier_set`, in space the arrays of the bucket index
         the 3-D field reads (:class:`~troopers.space.field.FrontierIndex`)."""
-        form = self._b.frontier_set if self._kernel_form is None else self._kernel_form()
-        return tuple(read_only(a) if isinstance(a, np.ndarray) else a for a in form)
+        if self._kernel_form is None:
+            bits, cells, n, counts = self._b.frontier_set
+            return read_only(bits), read_only(cells), n, read_only(counts)
+        return tuple(read_only(a) if isinstance(a, np.ndarray) else a for a in self._kernel_form())
 
 
 class Planning:
@@ -238,6 +240,7 @@ class TeamView:
         self._sight_step = -1
         self._sight = np.zeros((0, 0), dtype=bool)
         self._views: dict[str, tuple[object, np.ndarray]] = {}
+        self._belief_views: dict[int, BeliefView] = {}
         self._xy_at, self._xy_of = -1, None
 
     def _read_only(self, name: str, a: np.ndarray) -> np.ndarray:
@@ -326,7 +329,11 @@ class TeamView:
 
     def belief(self, team: int) -> BeliefView:
         """The map of sub-team ``team``."""
-        return BeliefView(self._sim.beliefs[team], self._sim._frontier_kernel_form(team))
+        b = self._sim.beliefs[team]
+        held = self._belief_views.get(team)
+        if held is None or held._b is not b:  # (made again only when the sub-teams' maps changed)
+            held = self._belief_views[team] = BeliefView(b, self._sim._frontier_kernel_form(team))
+        return held
 
     def belief_of(self, robot: int) -> BeliefView:
         """The map of ``robot``'s sub-team."""
