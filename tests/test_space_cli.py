@@ -53,7 +53,7 @@ def test_what_a_3d_scenario_cannot_take_is_named(change, says):
         Scenario(map=SMALL, **change)
 
 
-@pytest.mark.parametrize("args, says", [(["--map", "gen:city:1:nx=3"], "nx"), (["--map", SMALL, "--rerun", "r.rrd"], "--rerun"),
+@pytest.mark.parametrize("args, says", [(["--map", "gen:city:1:nx=3"], "nx"), (["--map", SMALL, "--rerun", "r.txt"], "must end in .rrd"),
                                         (["--map", SMALL, "--start", "1,1,500"], "outside the scene"),
                                         (["--map", "paper-fig3", "--start", "1,1,1"], "two numbers")])
 def test_bad_3d_input_exits_2_with_nothing_written(tmp_path, capsys, args, says):

@@ -230,3 +230,41 @@ def test_a_3d_recording_path_that_is_a_folder_is_refused(tmp_path):
     with pytest.raises(ScenarioError, match="it is a folder"):
         SpaceMcapRecorder(tmp_path)
     assert list(tmp_path.iterdir()) == []
+
+
+def test_a_3d_rerun_recording_holds_the_same_poses_clouds_and_coverage(tmp_path, recorded):
+    """The Rerun file of the same run as the MCAP one: the MAVs at every step, the scene's surface
+    once, the same clouds at the same times, the coverage series."""
+    pytest.importorskip("rerun")
+    from rerun.chunk import RrdReader
+
+    from troopers.recordings.space_mcap import SpaceRerunRecorder
+
+    path = tmp_path / "run.rrd"
+    sim = SpaceSimulation(scene(), 3, "leader", SimConfig(sensor_range=3.0, t_max=8.0))
+    rec = SpaceRerunRecorder(path, cloud_period=1.0, full_period=3.0)
+    result = sim.run(seed=0, on_step=rec)
+    rec.finish(result)
+    assert np.array_equal(result.trajectories, recorded["result"].trajectories)
+    times, static, positions = defaultdict(list), set(), {}
+    for chunk in RrdReader(path).stream():
+        batch = chunk.to_record_batch()
+        names = batch.schema.names
+        if chunk.is_static:
+            static.add(chunk.entity_path)
+            continue
+        t = batch.column(names.index("sim_time")).cast("int64").to_numpy()
+        times[chunk.entity_path].extend(t.tolist())
+        if chunk.entity_path == "/world/mavs":
+            col = next(n for n in names if n.endswith(":positions"))
+            for k in range(chunk.num_rows):
+                positions[int(t[k])] = np.array(batch.column(names.index(col))[k].as_py())
+    assert {"/world/scene", "/run", "/summary"} <= static
+    msgs = recorded["msgs"]
+    for entity, topic in (("/world/belief/new", "/belief/occupied_new"), ("/world/belief/occupied", "/belief/occupied"),
+                          ("/coverage", "/coverage"), ("/roles", "/mavs/roles")):
+        assert sorted(times[entity]) == sorted(m[0] for m in msgs[topic]), entity
+    assert sorted(positions) == [ns(v) for v in result.t]
+    for k, tk in enumerate(result.t):
+        np.testing.assert_allclose(positions[ns(tk)], result.trajectories[k], atol=1e-5)
+    assert len(times["/world/mavs/heading"]) == len(result.t)

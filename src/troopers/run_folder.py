@@ -166,7 +166,7 @@ class _Recording:
         if self.space:
             from .recordings.space_mcap import SpaceMcapRecorder
 
-            self._files = SpaceMcapRecorder(self.path)
+            self._files = SpaceMcapRecorder(self.path, rerun=self.kind == "rerun")
             return
         from .recordings import open_recorder
 
@@ -189,13 +189,10 @@ class _Recording:
 def output_extras(space: bool, animate: bool = False, html: bool = False, record: str | Path | None = None,
                   rerun: str | Path | None = None) -> list[Any]:
     """What a run writes beside its basic files, checked before the run: an animation, a replay
-    page, an MCAP recording (``record``, ``.mcap``) and a Rerun one (``.rrd``, planar runs)."""
+    page, an MCAP recording (``record``, ``.mcap``) and a Rerun one (``.rrd``)."""
     if animate:
         need_matplotlib("an animation")
     if space:
-        if rerun:
-            raise ScenarioError("a Rerun recording (--rerun): not for 3-D scenes yet (they write map.png, map3d.png, "
-                                "coverage.png, an animation, a replay page and an MCAP recording)")
         extras: list[Any] = [_SpaceAnimation()] if animate else []
         if html:
             from .viz.replay_page import SPACE_REPLAY_FRAMES

@@ -1,6 +1,7 @@
-"""MCAP recordings of 3-D runs (:mod:`troopers.space`): ROS 2 messages for Foxglove.
+"""Recordings of 3-D runs (:mod:`troopers.space`): ROS 2 messages in MCAP for Foxglove, or a
+Rerun ``.rrd`` file, with the same content at the same rates.
 
-A :class:`SpaceMcapRecorder` is an ``on_step`` callback of
+A :class:`SpaceMcapRecorder` (or :class:`SpaceRerunRecorder`) is an ``on_step`` callback of
 :meth:`~troopers.space.sim.SpaceSimulation.run`; :meth:`~SpaceMcapRecorder.finish` writes the
 final state and closes the file. It writes, in the ``map`` frame (world metres from the scene's
 corner, z up) and stamped with the simulated time in nanoseconds (t = 0 at the start):
@@ -30,6 +31,12 @@ rarely. The attitude is a turn by the yaw about z, then by the pitch about the t
 axis, nose up for a positive pitch (a ROS body frame: x forward, y left, z up), so the
 quaternion turns ``(1, 0, 0)`` into the cone's axis. Needs the ``mcap`` extra.
 
+The Rerun file (the ``rerun`` extra) has, on the timeline ``sim_time``: ``world/scene`` (the
+surface voxels, static), ``world/mavs`` (points coloured by role, labelled by id),
+``world/mavs/heading`` (an arrow along each cone's axis), ``world/belief/new`` and
+``world/belief/occupied`` (the two clouds above, coloured by sub-team), ``coverage`` (a scalar)
+and ``roles`` (a text log, on change).
+
 The file is written like a run folder: as ``.NAME.XXXXXXXX.tmp`` beside the path (a missing folder
 is made), renamed over the path by :meth:`~SpaceMcapRecorder.finish`; an interrupted or failed run
 (:meth:`~SpaceMcapRecorder.abort`) leaves an earlier file there as it was and no temporary file.
@@ -52,7 +59,8 @@ if TYPE_CHECKING:
     from ..space.sim import SpaceSimulation
     from ..space.world import VoxelWorld
 
-__all__ = ["SpaceMcapRecorder", "SPACE_TOPICS", "attitude_quaternion", "surface_voxels", "voxel_cloud"]
+__all__ = ["SpaceMcapRecorder", "SpaceRerunRecorder", "SPACE_TOPICS", "attitude_quaternion", "surface_voxels",
+           "voxel_cloud"]
 
 #: topic -> (ROS 2 message type, what it carries); ``{i}`` is a MAV.
 SPACE_TOPICS: dict[str, tuple[str, str]] = {
@@ -126,6 +134,8 @@ class SpaceMcapRecorder:
         The ``.mcap`` file, replaced by :meth:`finish` if it exists (until then the recording is a
         temporary file beside it). A path that cannot be written, or a write error such as a full
         disk, raises :class:`~troopers.errors.ScenarioError` naming it, and writes nothing.
+    rerun
+        Write a Rerun ``.rrd`` file instead (:class:`SpaceRerunRecorder`).
     pose_every
         Steps between two samples of the poses, roles and coverage (1: every step).
     cloud_period
@@ -152,7 +162,7 @@ class SpaceMcapRecorder:
     """
 
     def __init__(self, path: str | Path, pose_every: int = 1, cloud_period: float = 2.0, full_period: float = 30.0,
-                 surface: bool = True, compression: str = "zstd") -> None:
+                 surface: bool = True, compression: str = "zstd", rerun: bool = False) -> None:
         if isinstance(pose_every, bool) or not isinstance(pose_every, int) or pose_every < 1:
             raise ValueError(f"pose_every = {pose_every!r}: must be an integer >= 1 (steps)")
         for key, value in (("cloud_period", cloud_period), ("full_period", full_period)):
@@ -163,7 +173,7 @@ class SpaceMcapRecorder:
         self.cloud_period = float(cloud_period)
         self.full_period = float(full_period)
         self.surface = surface
-        self._sink = McapSink(self.path, compression=compression)
+        self._sink: Any = _RerunScene(self.path) if rerun else _McapScene(self.path, compression)
         self._started = False
         self._next_cloud = 0.0
         self._next_full = 0.0
@@ -185,29 +195,20 @@ class SpaceMcapRecorder:
 
     def _start(self, world: "VoxelWorld", summary: dict[str, Any]) -> None:
         self._started = True
-        self._sink._w.add_metadata("troopers", {"scene": world.name, "shape_zyx": json.dumps(list(world.shape)),
-                                                "resolution": f"{world.resolution:g}", "frame": FRAME,
-                                                "time": "simulated seconds since the start, as ns",
-                                                "run": json.dumps(summary, default=str, sort_keys=True)})
+        self._sink.start(world, summary)
         if self.surface:
-            cloud = voxel_cloud(surface_voxels(world.occupied), world.resolution, -1.0)
-            self._sink._send("/scene/surface", "sensor_msgs/msg/PointCloud2", 0, encode.point_cloud(0, FRAME, cloud))
+            self._sink.cloud("/scene/surface", 0, voxel_cloud(surface_voxels(world.occupied), world.resolution, -1.0))
 
     def _state(self, world: "VoxelWorld", step: int, t: float, pos_m: np.ndarray, yaw: np.ndarray,
                pitch: np.ndarray, roles: np.ndarray, teams: np.ndarray, explored: float,
                beliefs: list[tuple[int, np.ndarray]] | None, poses: bool = False, cloud: bool = False) -> None:
         stamp = ns(t)
         if poses or step % self.pose_every == 0:
-            q = attitude_quaternion(yaw, pitch)
-            for i, (p, qi) in enumerate(zip(np.asarray(pos_m, dtype=np.float64), q)):
-                self._sink._send(f"/mav_{i}/pose", "geometry_msgs/msg/PoseStamped", stamp,
-                                 _pose_stamped(stamp, float(p[0]), float(p[1]), float(p[2]), qi))
-            self._sink._send("/coverage", "std_msgs/msg/Float64", stamp, encode.float64(explored))
             info = json.dumps({"roles": role_names(np.asarray(roles).tolist(), self._assigns_roles),
                                "teams": np.asarray(teams).astype(int).tolist()})
-            if info != self._last_roles:
-                self._sink._send("/mavs/roles", "std_msgs/msg/String", stamp, encode.string(info))
-                self._last_roles = info
+            self._sink.poses(stamp, np.asarray(pos_m, dtype=np.float64), yaw, pitch, roles, teams, explored,
+                             info if info != self._last_roles else None)
+            self._last_roles = info
         if beliefs is not None and (cloud or t >= self._next_cloud - 1e-9):
             if self._published is None:
                 self._published = np.zeros(world.shape, dtype=bool)
@@ -216,14 +217,12 @@ class SpaceMcapRecorder:
                 new = (known == 1) & ~self._published
                 self._published |= new
                 parts.append(voxel_cloud(new, world.resolution, float(team)))
-            self._sink._send("/belief/occupied_new", "sensor_msgs/msg/PointCloud2", stamp,
-                             encode.point_cloud(stamp, FRAME, np.concatenate(parts)))
+            self._sink.cloud("/belief/occupied_new", stamp, np.concatenate(parts))
             while self._next_cloud <= t + 1e-9:
                 self._next_cloud += self.cloud_period
         if beliefs is not None and (cloud or t >= self._next_full - 1e-9):
             full = np.concatenate([voxel_cloud(known == 1, world.resolution, float(team)) for team, known in beliefs])
-            self._sink._send("/belief/occupied", "sensor_msgs/msg/PointCloud2", stamp,
-                             encode.point_cloud(stamp, FRAME, full))
+            self._sink.cloud("/belief/occupied", stamp, full)
             while self._next_full <= t + 1e-9:
                 self._next_full += self.full_period
         self._last_step = step
@@ -287,3 +286,97 @@ class SpaceMcapRecorder:
             raise
         self._closed = True
         return self.path
+
+
+class SpaceRerunRecorder(SpaceMcapRecorder):
+    """:class:`SpaceMcapRecorder`'s recording as a Rerun ``.rrd`` file (the module docstring)."""
+
+    def __init__(self, path: str | Path, pose_every: int = 1, cloud_period: float = 2.0, full_period: float = 30.0,
+                 surface: bool = True) -> None:
+        super().__init__(path, pose_every, cloud_period, full_period, surface, rerun=True)
+
+
+class _McapScene:
+    """The ROS 2 messages of a 3-D recording, in an MCAP file."""
+
+    def __init__(self, path: Path, compression: str) -> None:
+        self._mcap = McapSink(path, compression=compression)
+        self.temp, self.counts = self._mcap.temp, self._mcap.counts
+
+    def start(self, world: "VoxelWorld", summary: dict[str, Any]) -> None:
+        self._mcap._w.add_metadata("troopers", {"scene": world.name, "shape_zyx": json.dumps(list(world.shape)),
+                                                "resolution": f"{world.resolution:g}", "frame": FRAME,
+                                                "time": "simulated seconds since the start, as ns",
+                                                "run": json.dumps(summary, default=str, sort_keys=True)})
+
+    def poses(self, stamp: int, pos: np.ndarray, yaw: np.ndarray, pitch: np.ndarray, roles: np.ndarray,
+              teams: np.ndarray, explored: float, roles_changed: str | None) -> None:
+        for i, (p, qi) in enumerate(zip(pos, attitude_quaternion(yaw, pitch))):
+            self._mcap._send(f"/mav_{i}/pose", "geometry_msgs/msg/PoseStamped", stamp,
+                             _pose_stamped(stamp, float(p[0]), float(p[1]), float(p[2]), qi))
+        self._mcap._send("/coverage", "std_msgs/msg/Float64", stamp, encode.float64(explored))
+        if roles_changed is not None:
+            self._mcap._send("/mavs/roles", "std_msgs/msg/String", stamp, encode.string(roles_changed))
+
+    def cloud(self, topic: str, stamp: int, points: np.ndarray) -> None:
+        self._mcap._send(topic, "sensor_msgs/msg/PointCloud2", stamp, encode.point_cloud(stamp, FRAME, points))
+
+    def close(self, summary: dict[str, Any]) -> None:
+        self._mcap.close(summary)
+
+    def commit(self) -> None:
+        self._mcap.commit()
+
+    def discard(self) -> None:
+        self._mcap.discard()
+
+
+_RERUN_ENTITY = {"/scene/surface": "world/scene", "/belief/occupied_new": "world/belief/new",
+                 "/belief/occupied": "world/belief/occupied"}
+
+
+class _RerunScene:
+    """The same recording for the Rerun viewer (:class:`~troopers.recordings.rerun_sink.RerunSink`'s file)."""
+
+    def __init__(self, path: Path) -> None:
+        from .rerun_sink import RerunSink
+
+        self._rr_sink = RerunSink(path)
+        self._rr = self._rr_sink._rr
+        self.temp, self.counts = self._rr_sink._file.temp, self._rr_sink.counts
+        self._resolution = 1.0
+
+    def start(self, world: "VoxelWorld", summary: dict[str, Any]) -> None:
+        self._resolution = world.resolution
+        self._rr_sink._log("run", self._rr.TextDocument(json.dumps(summary, default=str, indent=1, sort_keys=True),
+                                                        media_type="text/plain"), static=True)
+
+    def poses(self, stamp: int, pos: np.ndarray, yaw: np.ndarray, pitch: np.ndarray, roles: np.ndarray,
+              teams: np.ndarray, explored: float, roles_changed: str | None) -> None:
+        from .rerun_sink import _LEADER, _LOST, _TROOPER
+
+        rr, log = self._rr, self._rr_sink._log
+        colours = [_LOST if tm < 0 else _LEADER if r else _TROOPER for r, tm in zip(np.asarray(roles).tolist(),
+                                                                                  np.asarray(teams).tolist())]
+        axis = np.column_stack([np.cos(pitch) * np.cos(yaw), np.cos(pitch) * np.sin(yaw), np.sin(pitch)])
+        log("world/mavs", rr.Points3D(pos, colors=colours, radii=0.4, labels=[str(i) for i in range(len(pos))]), t=stamp)
+        log("world/mavs/heading", rr.Arrows3D(origins=pos, vectors=2.0 * axis, colors=colours), t=stamp)
+        log("coverage", rr.Scalars(explored), t=stamp)
+        if roles_changed is not None:
+            log("roles", rr.TextLog(roles_changed), t=stamp)
+
+    def cloud(self, topic: str, stamp: int, points: np.ndarray) -> None:
+        entity = _RERUN_ENTITY[topic]
+        teams = np.asarray(points[:, 3])
+        self._rr_sink._log(entity, self._rr.Points3D(points[:, :3], class_ids=np.maximum(teams, 0).astype(np.uint16),
+                                                     radii=0.5 * self._resolution),
+                           static=entity == "world/scene", t=None if entity == "world/scene" else stamp)
+
+    def close(self, summary: dict[str, Any]) -> None:
+        self._rr_sink.close(summary)
+
+    def commit(self) -> None:
+        self._rr_sink.commit()
+
+    def discard(self) -> None:
+        self._rr_sink.discard()
