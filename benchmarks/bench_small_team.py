@@ -18,8 +18,8 @@ kernels it calls, in the same process:
 ``metrics``  per-step records, stalls and the end test
 ``other``    the rest of ``Simulation.step``: Python dispatch between the phases
 
-``nearest`` and ``utility`` plan with clearance by default; the ``NAME:clearance=0`` rows are the
-same strategies on plain paths (the reference's, so only those and ``leader`` get a ``ref/inc``).
+``nearest`` and ``utility`` plan plain shortest paths by default (the reference's, so they and
+``leader`` get a ``ref/inc``); ``NAME:clearance=0.4`` rows plan with a clearance cost.
 
 Times are per step in microseconds: ``mean`` (what a mission costs: it includes the rare steps
 that plan) and ``median`` of a run without the phase clocks, and per phase the medians of a
@@ -46,7 +46,7 @@ from troopers.scenario import DEFAULT_SCENARIO, build_simulation
 
 MAP = "gen:rooms:1:width_m=25:height_m=25:resolution=0.1"
 # a strategy, or NAME:KEY=VALUE for one of its parameters (the planned strategies' plain paths)
-STRATEGIES = ("leader", "nearest", "nearest:clearance=0", "utility", "utility:clearance=0", "field")
+STRATEGIES = ("leader", "nearest", "nearest:clearance=0.4", "utility", "utility:clearance=0.4", "field")
 PHASES = ("policy", "sensing", "sharing", "motion", "metrics", "other")
 
 
