@@ -314,3 +314,33 @@ def test_a_3d_run_has_a_page_with_its_top_view_cones_altitudes_and_side_view(bro
         assert not p.errors, p.errors
     finally:
         p.close()
+
+
+def test_the_links_drawn_are_the_runs_record_of_them(browser, tmp_path):
+    """With random link losses and walls that block links, the page and the frames hold the links
+    the run drew at each frame's step (what sub-teams formed from), not the pairs within range."""
+    from troopers.snapshots import Recorder
+
+    sc = Scenario(map="office", robots=5, t_max=20.0, comm_range=6.0, link_loss=0.3, walls_block_links=True)
+    sim = build_simulation(sc)
+    drawn = {}
+    rec = Recorder(max_frames=30)
+
+    def both(s):
+        rec(s)
+        drawn[s.steps] = s.links().tolist()
+
+    result = sim.run(seed=2, on_step=both)
+    drawn[sim.steps] = sim.links().tolist()
+    snaps = rec.finish(result)
+    assert [k.tolist() for k in snaps.links] == [drawn[st] for st in snaps.steps]
+    in_range = [radio_links(result.trajectories[st], result.teams[st], 6.0).tolist() for st in snaps.steps]
+    assert any(a != b for a, b in zip(in_range, (drawn[st] for st in snaps.steps)))  # losses and walls cut some
+    p = Page(browser, write_replay_page(result, snaps, tmp_path / "replay.html"))
+    try:
+        for f in range(0, len(snaps), 5):
+            p.js(f"replay.seek({f})")
+            assert p.js("replay.links()") == drawn[snaps.steps[f]]
+        assert not p.errors, p.errors
+    finally:
+        p.close()

@@ -42,7 +42,9 @@ CHECKED_KEYS = ("termination", "steps", "sim_time", "explored_fraction", "path_l
 class Snapshots:
     """Frames of a run: the step of each and the cells (flat indices) that became known by then;
     ``paths`` (optional) holds, per frame, ``robot -> way points left (k, 2)`` in world metres for
-    the robots that follow a planned path, the last way point being the target.
+    the robots that follow a planned path, the last way point being the target; ``links``
+    (optional) the radio links of the frame's step as the run recorded them
+    (:meth:`troopers.loop.TeamLoop.links`: ``(k, 2)`` pairs ``i < j``).
 
     Examples
     --------
@@ -57,6 +59,7 @@ class Snapshots:
     cells: list[np.ndarray]
     values: list[np.ndarray]
     paths: list[dict[int, np.ndarray]] | None = None
+    links: list[np.ndarray] | None = None
 
     def __len__(self) -> int:
         return len(self.steps)
@@ -77,9 +80,11 @@ class Snapshots:
             raise ValueError("max_frames must be >= 2")
         steps, cells, values = list(self.steps), list(self.cells), list(self.values)
         paths = list(self.paths) if self.paths is not None else [{} for _ in steps]
+        links = list(self.links) if self.links is not None else [_NO_LINKS for _ in steps]
         while len(steps) > max_frames:
-            steps, cells, values, paths = _merge_pairs(steps, cells, values, paths)
-        return Snapshots(self.shape, steps, cells, values, paths if self.paths is not None else None)
+            steps, cells, values, paths, links = _merge_pairs(steps, cells, values, paths, links)
+        return Snapshots(self.shape, steps, cells, values, paths if self.paths is not None else None,
+                         links if self.links is not None else None)
 
     def beliefs(self):
         """Yield the known map (``int8`` -1 / 0 / 1) of every frame in turn (one buffer, updated)."""
@@ -89,18 +94,23 @@ class Snapshots:
             yield known
 
 
+_NO_LINKS = np.zeros((0, 2), dtype=np.int64)
+
+
 def _merge_pairs(steps: list[int], cells: list[np.ndarray], values: list[np.ndarray],
-                 paths: list[dict[int, np.ndarray]]) -> tuple[list, list, list, list]:
+                 paths: list[dict[int, np.ndarray]], links: list[np.ndarray]) -> tuple[list, list, list, list, list]:
     """Frames merged pairwise: each pair becomes its later frame, with the cells of both; the
     frame of t = 0 (step 0) is kept as it is."""
     first = 1 if steps and steps[0] == 0 else 0
-    out: tuple[list, list, list, list] = (steps[:first], cells[:first], values[:first], paths[:first])
+    out: tuple[list, list, list, list, list] = (steps[:first], cells[:first], values[:first], paths[:first],
+                                                links[:first])
     for i in range(first, len(steps), 2):
         j = min(i + 2, len(steps))
         out[0].append(steps[j - 1])
         out[1].append(np.concatenate(cells[i:j]))
         out[2].append(np.concatenate(values[i:j]))
         out[3].append(paths[j - 1])
+        out[4].append(links[j - 1])
     return out
 
 
@@ -137,12 +147,16 @@ class Recorder:
         self._cells: list[np.ndarray] = []
         self._values: list[np.ndarray] = []
         self._paths: list[dict[int, np.ndarray]] = []
+        self._links: list[np.ndarray] = []
+        self._sim: Any = None
 
     def __call__(self, sim: "Simulation") -> None:
+        self._sim = sim  # (its final state gives the last frame's links)
         if sim.steps % self.every == 0 and sim.beliefs:
-            self._capture(sim.steps, union_known(sim.beliefs), planned_paths(sim))
+            self._capture(sim.steps, union_known(sim.beliefs), planned_paths(sim), sim.links())
 
-    def _capture(self, step: int, union: np.ndarray, paths: dict[int, np.ndarray] | None = None) -> None:
+    def _capture(self, step: int, union: np.ndarray, paths: dict[int, np.ndarray] | None = None,
+                 links: np.ndarray | None = None) -> None:
         if self._known is None:
             self._known = np.full(union.shape, -1, dtype=np.int8)
         cells = np.flatnonzero((self._known < 0) & (union >= 0))
@@ -152,13 +166,14 @@ class Recorder:
         self._cells.append(cells)
         self._values.append(values)
         self._paths.append(paths or {})
+        self._links.append(_NO_LINKS if links is None else np.asarray(links, dtype=np.int64).reshape(-1, 2))
         if len(self._steps) > self.max_frames:
             self._thin()
 
     def _thin(self) -> None:
         """Merge frames pairwise and double the interval."""
-        self._steps, self._cells, self._values, self._paths = _merge_pairs(self._steps, self._cells, self._values,
-                                                                           self._paths)
+        self._steps, self._cells, self._values, self._paths, self._links = _merge_pairs(
+            self._steps, self._cells, self._values, self._paths, self._links)
         self.every *= 2
 
     def finish(self, result: "Result") -> Snapshots:
@@ -166,9 +181,11 @@ class Recorder:
         shape = result.grid.shape
         if not self._steps or self._steps[-1] != result.steps:
             final = result.belief if result.belief is not None else self._known
-            self._capture(result.steps, final if final is not None else np.full(shape, -1, dtype=np.int8))
+            sim = self._sim if self._sim is not None and self._sim.steps == result.steps else None
+            self._capture(result.steps, final if final is not None else np.full(shape, -1, dtype=np.int8),
+                          links=None if sim is None else sim.links())
         return Snapshots(shape=shape, steps=list(self._steps), cells=list(self._cells),
-                         values=list(self._values), paths=list(self._paths))
+                         values=list(self._values), paths=list(self._paths), links=list(self._links))
 
 
 def planned_paths(sim: "Simulation") -> dict[int, np.ndarray]:

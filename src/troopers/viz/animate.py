@@ -242,9 +242,11 @@ class FrameCanvas:
         artist.set_offsets(xy[mask].reshape(-1, 2))
         artist.set_facecolors([self._colours[i] for i in np.flatnonzero(mask)])
 
-    def draw(self, step: int, known: np.ndarray, paths: dict[int, np.ndarray] | None = None) -> np.ndarray:
-        """The frame at ``step`` with the team's map ``known`` and the planned ``paths`` (robot ->
-        way points left, world metres) as an ``(h, w, 3)`` ``uint8`` array."""
+    def draw(self, step: int, known: np.ndarray, paths: dict[int, np.ndarray] | None = None,
+             links: np.ndarray | None = None) -> np.ndarray:
+        """The frame at ``step`` with the team's map ``known``, the planned ``paths`` (robot ->
+        way points left, world metres) and the radio ``links`` the run recorded at that step
+        (``(k, 2)`` pairs; None: those of one sub-team within range) as an ``(h, w, 3)`` ``uint8`` array."""
         r = self.result
         step = min(step, len(r.t) - 1)
         t = float(r.t[step])
@@ -274,7 +276,8 @@ class FrameCanvas:
         self._targets.set_offsets(np.array([p[-1] for p in plans.values()]).reshape(-1, 2))
         self._targets.set_edgecolors([self._colours[i] for i in plans])
         if self._comm is not None:
-            self._links.set_segments([xy[[i, j]] for i, j in radio_links(xy, teams, self._comm)])
+            pairs = radio_links(xy, teams, self._comm) if links is None else links
+            self._links.set_segments([xy[[i, j]] for i, j in pairs])
             self._teams.set_text(_subteam_text(teams))
         self._clock.set_text(f"t = {t:6.1f} s")
         self._explored.set_text(f"{100 * r.explored[step]:5.1f} % explored")
@@ -301,8 +304,9 @@ def write_animation(result: "Result", snapshots: "Snapshots", gif: Path | None, 
     # one palette for every frame, from the last frame (every colour in use) and the first
     first = next(snapshots.beliefs()).copy()
     paths = snapshots.paths or [{}] * len(snapshots)
-    sample = np.concatenate([canvas.draw(snapshots.steps[-1], final, paths[-1]),
-                             canvas.draw(snapshots.steps[0], first, paths[0])])
+    links = snapshots.links or [None] * len(snapshots)
+    sample = np.concatenate([canvas.draw(snapshots.steps[-1], final, paths[-1], links[-1]),
+                             canvas.draw(snapshots.steps[0], first, paths[0], links[0])])
     palette = Image.fromarray(sample).quantize(colors=255, dither=Image.Dither.NONE)
 
     writer, mp4_tmp = None, None
@@ -315,8 +319,8 @@ def write_animation(result: "Result", snapshots: "Snapshots", gif: Path | None, 
                                     quality=7, macro_block_size=16, ffmpeg_log_level="error")
     frames = []
     try:
-        for k, (step, known, planned) in enumerate(zip(snapshots.steps, snapshots.beliefs(), paths)):
-            rgb = canvas.draw(step, known, planned)
+        for k, (step, known, planned, linked) in enumerate(zip(snapshots.steps, snapshots.beliefs(), paths, links)):
+            rgb = canvas.draw(step, known, planned, linked)
             if gif is not None:
                 frames.append(Image.fromarray(rgb).quantize(palette=palette, dither=Image.Dither.NONE))
             if writer is not None:

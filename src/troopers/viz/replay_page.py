@@ -29,9 +29,9 @@ inflates them with the browser's ``DecompressionStream``):
   per frame; the planned paths of the robots that follow one, per frame, quantized like the
   positions; the events as JSON.
 
-Communication links are drawn between active robots of one sub-team within the communication
-range: a run records its sub-teams (who shares a map), not the individual radio links, so a link
-the run lost (``link_loss``, walls) may be drawn; with an unlimited range no links are drawn.
+Communication links are the run's own record of each frame's working links
+(:meth:`troopers.loop.TeamLoop.links`: range, walls, the radio model, random loss), kept by the
+frames' recorder; with an unlimited range no links are drawn.
 
 A 3-D run's page (:func:`replay_payload` of its :class:`~troopers.viz.space.SpaceFrames`) is the
 same player over a top view: blocks of columns, a block an obstacle where a building rises into
@@ -226,6 +226,12 @@ def replay_payload(result: "Result", frames: Any) -> dict[str, Any]:
     pts = np.concatenate(points) if points else np.zeros((0, 2))
     pts_q = np.clip(np.rint((pts - np.array([x0, y0])) / quantum), 0, 65535).astype(np.uint16)
 
+    recorded = getattr(frames, "links", None)  # the run's own record of each frame's radio links
+    if recorded is not None and len(recorded) == n_frames:
+        counts = np.array([len(np.asarray(k).reshape(-1, 2)) for k in recorded], dtype=np.int64)
+        extra["link_frame"] = np.concatenate([[0], np.cumsum(counts)]).astype(np.uint32)
+        extra["link_pairs"] = (np.concatenate([np.asarray(k, dtype=np.int64).reshape(-1, 2) for k in recorded])
+                               if counts.sum() else np.zeros((0, 2), dtype=np.int64)).astype(np.uint16)
     events = [{k: (round(v, 4) if isinstance(v, float) else v) for k, v in e.items()} for e in result.events]
     meta = {
         "format": FORMAT,
@@ -261,7 +267,8 @@ def replay_payload(result: "Result", frames: Any) -> dict[str, Any]:
             "path_len": _blob(np.asarray(path_len, dtype="<u4")),
             "path_points": _blob(pts_q.astype("<u2")),               # (P, 2)
             # optional: "yaw" (n, S) uint16 of a turn; in 3-D "heights" uint8 per cell (of meta.top) and
-            # "alt" (n, S) uint16 multiples of meta.alt_quantum
+            # "alt" (n, S) uint16 multiples of meta.alt_quantum; the recorded links: "link_frame"
+            # (F + 1) uint32 offsets into "link_pairs" (L, 2) uint16
             **{k: _blob(v.astype(v.dtype.newbyteorder("<"))) for k, v in extra.items()},
         },
     }

@@ -450,6 +450,9 @@ class SpaceFrames:
     tracks
         ``(steps + 1, n, 3)`` metres: every step's positions, set by :meth:`SpaceRecorder.finish`,
         so the trails are the paths flown, not lines between frames (None: between frames).
+    links
+        ``(k, 2)`` pairs per frame: the radio links the run recorded at the frame's step
+        (:meth:`troopers.loop.TeamLoop.links`).
     """
 
     world: "VoxelWorld"
@@ -465,6 +468,7 @@ class SpaceFrames:
     teams: list[np.ndarray] = field(default_factory=list)
     summary: dict = field(default_factory=dict)
     tracks: np.ndarray | None = None
+    links: list[np.ndarray] = field(default_factory=list)
 
     def __len__(self) -> int:
         return len(self.steps)
@@ -475,7 +479,7 @@ class SpaceFrames:
                    for a in getattr(self, name))
 
 
-_FRAME_LISTS = ("steps", "t", "explored", "known", "pos", "yaw", "pitch", "roles", "teams")
+_FRAME_LISTS = ("steps", "t", "explored", "known", "pos", "yaw", "pitch", "roles", "teams", "links")
 
 
 class SpaceRecorder:
@@ -511,15 +515,17 @@ class SpaceRecorder:
         self.max_columns = max_columns
         self._auto = True
         self.frames: SpaceFrames | None = None
+        self._sim: Any = None
 
     def __call__(self, sim: "SpaceSimulation") -> None:
+        self._sim = sim  # (its final state gives the last frame's links)
         if self.frames is None and self._auto:
             # a run to its time limit thins at most twice: a frame costs a pass over the belief
             self.every = max(self.every, sim.max_steps // (4 * self.max_frames))
             self._auto = False
         if sim.steps % self.every == 0 and sim.beliefs:
             self._capture(sim.world, sim.steps, sim.t, sim.explored_fraction, [b.known for b in sim.beliefs],
-                          sim.pos_m, sim.yaw, sim.pitch, sim.roles, sim.labels)
+                          sim.pos_m, sim.yaw, sim.pitch, sim.roles, sim.labels, sim.links())
             if self.frames is not None and not self.frames.summary:
                 self.frames.summary = {"strategy": sim.policy.name, "map": sim.world.name,
                                        "robots": sim.n_robots, "sensor_range": sim.config.sensor_range,
@@ -527,7 +533,7 @@ class SpaceRecorder:
 
     def _capture(self, world: "VoxelWorld", step: int, t: float, explored: float, beliefs: list[np.ndarray],
                  pos: np.ndarray, yaw: np.ndarray, pitch: np.ndarray, roles: np.ndarray, teams: np.ndarray,
-                 thin: bool = True) -> None:
+                 links: np.ndarray | None, thin: bool = True) -> None:
         if self.frames is None:
             self.frames = SpaceFrames(world, max(1, -(-max(world.shape[1:]) // self.max_columns)))
         f = self.frames
@@ -536,7 +542,9 @@ class SpaceRecorder:
                                               np.round(255 * frac).astype(np.uint8),
                                               np.array(pos, dtype=np.float32), np.array(yaw, dtype=np.float32),
                                               np.array(pitch, dtype=np.float32), np.array(roles, dtype=np.int8),
-                                              np.array(teams, dtype=np.int16))):
+                                              np.array(teams, dtype=np.int16),
+                                              np.zeros((0, 2), np.int64) if links is None
+                                              else np.asarray(links, dtype=np.int64).reshape(-1, 2))):
             getattr(f, name).append(value)
         if thin and len(f) > self.max_frames:  # keep the frames on the doubled interval
             keep = [k for k, st in enumerate(f.steps) if st % (2 * self.every) == 0]
@@ -552,9 +560,10 @@ class SpaceRecorder:
         if self.frames is None or self.frames.steps[-1] != result.steps:
             teams = result.teams[k] if result.teams is not None else np.zeros(result.trajectories.shape[1])
             belief = result.belief if result.belief is not None else np.full(world.shape, -1, np.int8)
+            sim = self._sim if self._sim is not None and self._sim.steps == result.steps else None
             self._capture(world, result.steps, float(result.t[k]), float(result.explored[k]), [belief],
                           result.trajectories[k], result.yaw[k], result.pitch[k], result.roles[k], teams,
-                          thin=False)
+                          None if sim is None else sim.links(), thin=False)
         assert self.frames is not None
         if self.frames.steps[0] == 0:  # the frame of t = 0 was taken before the first decision gave the roles
             self.frames.roles[0] = np.array(result.roles[0], dtype=np.int8)
