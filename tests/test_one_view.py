@@ -217,3 +217,68 @@ def test_clearance_is_refused_in_3d_before_the_run(tmp_path, capsys):
     err = capsys.readouterr().err
     assert "plain shortest paths" in err and "Traceback" not in err
     assert not (tmp_path / "r").exists()
+
+
+def _walls_reference(truth: np.ndarray, p0: np.ndarray, p1: np.ndarray) -> int:
+    """Walls crossed, from every boundary the segment crosses (parameters sorted), the cell at the
+    middle of each piece: an exact count away from ties."""
+    p0, p1 = np.asarray(p0, float), np.asarray(p1, float)
+    ts = [0.0, 1.0]
+    for a in range(len(p0)):
+        lo, hi = sorted((p0[a], p1[a]))
+        for b in range(int(np.floor(lo)) + 1, int(np.floor(hi)) + 1):
+            ts.append((b - p0[a]) / (p1[a] - p0[a]))
+    ts = np.unique(ts)
+    walls, inside = 0, False
+    size = truth.shape[::-1]
+    for t in 0.5 * (ts[:-1] + ts[1:]):
+        c = np.floor(p0 + t * (p1 - p0)).astype(int)
+        occupied = bool((c < 0).any() or (c >= size).any() or truth[tuple(c[::-1])])
+        walls += occupied and not inside
+        inside = occupied
+    return walls
+
+
+@given(st.integers(2, 3), st.integers(0, 2**32 - 1))
+def test_the_walls_crossed_are_those_of_an_exact_reference_in_both_dimensions(d, seed):
+    from troopers.team import pairwise_walls, walls_crossed
+
+    rng = np.random.default_rng(seed)
+    shape = tuple(rng.integers(2, 9, d))
+    truth = (rng.random(shape) < 0.3).astype(np.int8)
+    size = np.array(shape[::-1], float)
+    pts = rng.random((4, d)) * size
+    for i in range(4):
+        for j in range(4):
+            assert walls_crossed(truth, pts[i], pts[j]) == _walls_reference(truth, pts[i], pts[j])
+    w = pairwise_walls(truth, pts)
+    assert (w == w.T).all() and all(w[i, j] == _walls_reference(truth, pts[i], pts[j]) for i in range(4) for j in range(4) if i != j)
+
+
+def test_the_multiwall_radio_in_a_city_links_what_a_direct_path_loss_computation_links():
+    """3-D runs take the multi-wall radio: at every step the recorded links are the pairs whose
+    received power (log-distance loss, a loss per building crossed, shadowing) is above the
+    sensitivity, computed here directly; buildings cut links the disc radio keeps."""
+    from troopers.team import received_power
+
+    sc = Scenario(t_max=30.0, seed=4).with_overrides({"map": "gen:city:3:nx=96:ny=96:nz=32", "robots": 5,
+                                                      "radio": "multiwall", "comm_range": 40.0,
+                                                      "radio_wall_loss": 30.0, "radio_shadowing": 2.0})
+    sim = build_simulation(sc)
+    cut = 0
+
+    def check(s):
+        nonlocal cut
+        n = s.n_robots
+        p = s.pos_m
+        walls = np.array([[_walls_reference(s.truth, s.pos[i], s.pos[j]) if i != j else 0 for j in range(n)]
+                          for i in range(n)])
+        d = np.linalg.norm(p[:, None] - p[None], axis=-1)
+        ok = received_power(d, walls, s.config, s._shadowing) >= s.config.radio_sensitivity
+        expect = [[i, j] for i in range(n) for j in range(i + 1, n)
+                  if ok[i, j] and d[i, j] <= s.config.comm_range and s.labels[i] >= 0 and s.labels[i] == s.labels[j]]
+        assert s.links().tolist() == expect
+        cut += int(((d <= s.config.comm_range) & ~ok & (walls > 0)).sum())
+
+    sim.run(seed=sc.seed, on_step=check)
+    assert cut > 0  # some pair in range was cut by the buildings between them

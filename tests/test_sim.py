@@ -81,8 +81,8 @@ def test_walls_are_counted_along_a_segment():
     truth = np.zeros((10, 20), np.int8)
     truth[:, 5:7] = 1  # one wall two cells thick
     truth[:, 12] = 1
-    assert walls_crossed(truth, 1.5, 1.5, 18.5, 1.5) == 2 and walls_crossed(truth, 1.5, 1.5, 4.5, 8.5) == 0
-    assert walls_crossed(truth, 18.5, 1.5, 1.5, 9.5) == 2  # either way
+    assert walls_crossed(truth, (1.5, 1.5), (18.5, 1.5)) == 2 and walls_crossed(truth, (1.5, 1.5), (4.5, 8.5)) == 0
+    assert walls_crossed(truth, (18.5, 1.5), (1.5, 9.5)) == 2  # either way
     assert pairwise_walls(truth, np.array([[1.5, 1.5], [9.5, 5.5], [18.5, 2.5]])).tolist() == [[0, 1, 2], [1, 0, 1],
                                                                                               [2, 1, 0]]
 
@@ -105,10 +105,9 @@ def test_the_multiwall_radio_links_by_received_power():
     assert len(cut.beliefs) == 2 and cut.team_of.tolist() == [0, 1]
 
 
-def test_the_disc_radio_is_the_default_and_3d_refuses_multiwall():
+def test_the_disc_radio_is_the_default_and_3d_takes_multiwall():
     assert Scenario().radio == "disc"
-    with pytest.raises(ScenarioError, match="team.radio = 'multiwall': 3-D runs have the disc radio only"):
-        Scenario(map="gen:city:1:nx=40:ny=40:nz=12", radio="multiwall")
+    assert Scenario(map="gen:city:1:nx=40:ny=40:nz=12", radio="multiwall").radio == "multiwall"  # (tests/test_one_view.py)
 
 
 def test_the_links_of_a_step_are_those_the_radio_drew():

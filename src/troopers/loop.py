@@ -21,7 +21,7 @@ from .errors import StrategyError
 from .motion import stalled_robots
 from .protocol import Action
 from .strategy_boundary import ask_strategy, check_action, strategy_label
-from .team import components, radio_links
+from .team import components, radio_links, received_power
 from .view import TeamView
 
 __all__ = ["TeamLoop"]
@@ -44,9 +44,17 @@ class TeamLoop:
         """``bool (n, n)``: which robots have a clear line of sight to each other."""
         raise NotImplementedError
 
-    def _radio_pairs(self) -> np.ndarray:
-        """``bool (n, n)``: which robots receive each other above the radio model's sensitivity."""
+    def _walls_between(self) -> np.ndarray:
+        """``int (n, n)``: walls (buildings) the segment between each pair of robots crosses."""
         raise NotImplementedError
+
+    def _radio_pairs(self) -> np.ndarray:
+        """``bool (n, n)``: which robots receive each other above the radio model's sensitivity
+        (the multi-wall model, :func:`troopers.team.received_power`)."""
+        metres = self._metres()
+        distance = np.hypot.reduce(metres[:, None, :] - metres[None, :, :], axis=-1)
+        return received_power(distance, self._walls_between(), self.config, self._shadowing) \
+            >= self.config.radio_sensitivity
 
     def _path_points(self, path: Any) -> np.ndarray:
         """A strategy's path as way points ``(k, d)`` in cells (voxels)."""

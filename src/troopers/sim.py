@@ -33,7 +33,7 @@ from .params import SimConfig
 from .planning import Planner
 from .protocol import Policy
 from .sensing import PlanarSensor, disc_cell_count
-from .team import Deployment, deploy, pairwise_line_of_sight, pairwise_walls, radio_shadowing, reachable_free, received_power
+from .team import Deployment, deploy, pairwise_line_of_sight, pairwise_walls, radio_shadowing, reachable_free
 from .view import Planning, Route
 
 __all__ = ["SimConfig", "Simulation", "memory_estimate", "check_memory", "gib"]
@@ -215,11 +215,8 @@ class Simulation(TeamLoop):
     def _planning_service(self) -> Planning:
         return Planning(self)
 
-    def _radio_pairs(self) -> np.ndarray:
-        walls = pairwise_walls(self.truth, self.xy)
-        metres = self.xy_world
-        distance = np.hypot.reduce(metres[:, None, :] - metres[None, :, :], axis=-1)
-        return received_power(distance, walls, self.config, self._shadowing) >= self.config.radio_sensitivity
+    def _walls_between(self) -> np.ndarray:
+        return pairwise_walls(self.truth, self.xy)
 
     def _path_points(self, path: "Route | np.ndarray") -> np.ndarray:
         """Way points in cell coordinates: a route's own, or an array of world metres converted."""

@@ -117,44 +117,79 @@ def pairwise_line_of_sight(truth: np.ndarray, xy: np.ndarray) -> np.ndarray:
 
 
 @njit(cache=True)
-def walls_crossed(truth: np.ndarray, x0: float, y0: float, x1: float, y1: float) -> int:
-    """Walls (runs of occupied cells, entered from a free one) the segment between two points in
-    cell coordinates crosses: the cells it passes through, in order (Amanatides & Woo)."""
-    cx, cy = int(math.floor(x0)), int(math.floor(y0))
-    ex, ey = int(math.floor(x1)), int(math.floor(y1))
-    sx, tdx, tmx = axis_start(x0, cx, x1 - x0)
-    sy, tdy, tmy = axis_start(y0, cy, y1 - y0)
-    h, w = truth.shape
+def _walls_crossed(flat: np.ndarray, size: np.ndarray, p0: np.ndarray, p1: np.ndarray) -> int:
+    """Walls (runs of occupied cells, entered from a free one; outside counts as occupied) the
+    segment ``p0 -> p1`` (cell coordinates, ``(x, y)`` or ``(x, y, z)``) crosses, through the map
+    ``flat`` of ``size`` cells along x, y (, z): the cells it passes through in order (Amanatides
+    & Woo; at a tie of boundaries, the last axis steps first)."""
+    d = size.shape[0]
+    c = np.empty(d, dtype=np.int64)
+    e = np.empty(d, dtype=np.int64)
+    step = np.empty(d, dtype=np.int64)
+    t_delta = np.empty(d)
+    t_max = np.empty(d)
+    stride = np.ones(d, dtype=np.int64)
+    n_steps = 1
+    for a in range(d):
+        if a > 0:
+            stride[a] = stride[a - 1] * size[a - 1]
+        c[a] = int(math.floor(p0[a]))
+        e[a] = int(math.floor(p1[a]))
+        step[a], t_delta[a], t_max[a] = axis_start(p0[a], c[a], p1[a] - p0[a])
+        n_steps += abs(e[a] - c[a])
     walls = 0
     inside = False
-    for _ in range(abs(ex - cx) + abs(ey - cy) + 1):
-        occupied = cx < 0 or cy < 0 or cx >= w or cy >= h or truth[cy, cx] != 0
+    for _ in range(n_steps):
+        occupied = False
+        index = 0
+        for a in range(d):
+            if c[a] < 0 or c[a] >= size[a]:
+                occupied = True
+            else:
+                index += c[a] * stride[a]
+        occupied = occupied or flat[index] != 0
         if occupied and not inside:
             walls += 1
         inside = occupied
-        if cx == ex and cy == ey:
+        done = True
+        for a in range(d):
+            if c[a] != e[a]:
+                done = False
+        if done:
             break
-        if tmx < tmy:
-            cx += sx
-            tmx += tdx
-        else:
-            cy += sy
-            tmy += tdy
+        best = 0
+        for a in range(1, d):
+            if t_max[a] <= t_max[best]:
+                best = a
+        c[best] += step[best]
+        t_max[best] += t_delta[best]
     return walls
 
 
 @njit(cache=True)
-def pairwise_walls(truth: np.ndarray, xy: np.ndarray) -> np.ndarray:
-    """``(n, n)`` walls crossed between every pair of robots (cell coordinates ``xy``)."""
-    n = xy.shape[0]
+def _pairwise_walls(flat: np.ndarray, size: np.ndarray, cells: np.ndarray) -> np.ndarray:
+    n = cells.shape[0]
     out = np.zeros((n, n), dtype=np.int64)
     for i in range(n):
         for j in range(i + 1, n):
-            k = walls_crossed(truth, xy[i, 0], xy[i, 1], xy[j, 0], xy[j, 1])
+            k = _walls_crossed(flat, size, cells[i], cells[j])
             out[i, j] = k
             out[j, i] = k
     return out
 
+
+def walls_crossed(truth: np.ndarray, p0: Any, p1: Any) -> int:
+    """Walls (runs of occupied cells, entered from a free one) the segment between the points
+    ``p0`` and ``p1`` crosses: cell coordinates ``(x, y)`` on a planar map ``truth [row, col]``,
+    ``(x, y, z)`` in a voxel scene ``truth [z, y, x]`` (the multi-wall radio model's walls)."""
+    return int(_walls_crossed(np.ascontiguousarray(truth).reshape(-1), np.array(truth.shape[::-1], dtype=np.int64),
+                              np.asarray(p0, dtype=np.float64), np.asarray(p1, dtype=np.float64)))
+
+
+def pairwise_walls(truth: np.ndarray, cells: np.ndarray) -> np.ndarray:
+    """``(n, n)`` walls crossed between every pair of robots (cell coordinates ``cells``, ``(n, d)``)."""
+    return _pairwise_walls(np.ascontiguousarray(truth).reshape(-1), np.array(truth.shape[::-1], dtype=np.int64),
+                           np.ascontiguousarray(cells, dtype=np.float64))
 
 def received_power(distance_m: np.ndarray, walls: np.ndarray, config: Any, shadowing_db: np.ndarray | float = 0.0
                    ) -> np.ndarray:

@@ -39,8 +39,6 @@ def check_space_scenario(scenario: "Scenario", where: str = "") -> None:
     if scenario.kinematics != "holonomic":
         raise ScenarioError(f"{where}team.kinematics = {cut(scenario.kinematics)}: MAVs in 3-D are holonomic "
                             "points; leave it out (or holonomic)")
-    if scenario.radio != "disc":
-        raise ScenarioError(f"{where}team.radio = {cut(scenario.radio)}: 3-D runs have the disc radio only so far")
     if not math.isfinite(scenario.turn_rate):
         raise ScenarioError(f"{where}team.turn_rate = {scenario.turn_rate!r}: must be finite in 3-D (degrees/s)")
     try:

@@ -36,6 +36,7 @@ from ..loop import TeamLoop
 from ..metrics import CLEARANCE_CAP, Result, Series, mission_summary
 from ..params import SimConfig
 from ..policies import Policy, make_policy
+from ..team import pairwise_walls, radio_shadowing
 from ..view import Route
 from .belief import VoxelBelief
 from .field import FrontierIndex, closest_obstacle_point3
@@ -137,8 +138,6 @@ class SpaceSimulation(TeamLoop):
         self.world = world
         self.n_robots = int(n_robots)
         self.config = config or SimConfig()
-        if self.config.radio != "disc":
-            raise ScenarioError(f"radio = {self.config.radio!r}: 3-D runs have the disc radio only so far")
         self.h_fov, self.v_fov = check_fov(sensor)
         if isinstance(yaw_rate_deg, bool) or not isinstance(yaw_rate_deg, (int, float)) \
                 or not math.isfinite(yaw_rate_deg) or yaw_rate_deg <= 0:
@@ -234,8 +233,9 @@ class SpaceSimulation(TeamLoop):
         from .sensing import own_bits3d, scan_capacity
 
         self.seed = int(seed)
-        deploy_ss, policy_ss, link_ss = np.random.SeedSequence(self.seed).spawn(3)
+        deploy_ss, policy_ss, link_ss, shadow_ss = np.random.SeedSequence(self.seed).spawn(4)  # (as in the plane)
         self._link_rng = np.random.default_rng(link_ss)
+        self._shadowing = radio_shadowing(self.config, self.n_robots, shadow_ss)
         n = self.n_robots
         w = self.world
         starts = self.starts if self.starts is not None else \
@@ -288,6 +288,9 @@ class SpaceSimulation(TeamLoop):
             for j in range(i + 1, n):
                 usable[i, j] = usable[j, i] = segment_free3(self.truth, 0, top, *self.pos[i], *self.pos[j], EPS_MOVE)
         return usable
+
+    def _walls_between(self) -> np.ndarray:
+        return pairwise_walls(self.truth, self.pos)
 
     def _path_points(self, path: "Route | np.ndarray") -> np.ndarray:
         if isinstance(path, Route) and path._cells is not None:
