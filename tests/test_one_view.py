@@ -282,3 +282,21 @@ def test_the_multiwall_radio_in_a_city_links_what_a_direct_path_loss_computation
 
     sim.run(seed=sc.seed, on_step=check)
     assert cut > 0  # some pair in range was cut by the buildings between them
+
+
+@pytest.mark.parametrize("dimension", [2, 3])
+@pytest.mark.parametrize("strategy", ["leader", "field", "nearest", "utility", "random", "troopers"])
+def test_every_builtin_strategy_gives_the_same_kind_of_result_in_both_dimensions(strategy, dimension):
+    """The invariants of a run, whatever the world: positions of d columns every step, knowledge
+    that only grows, no move into a wall or a building, roles only from strategies that give them,
+    the same run from the same seed."""
+    sc = Scenario(t_max=12.0, seed=5).with_overrides({"map": "paper-fig3" if dimension == 2 else CITY,
+                                                      "strategy": strategy, "robots": 3})
+    a, b = run_scenario(sc), run_scenario(sc)
+    steps = a.summary["steps"]
+    assert a.trajectories.shape == (steps + 1, 3, dimension) and a.yaw.shape == (steps + 1, 3)
+    assert a.pitch is None if dimension == 2 else a.pitch.shape == (steps + 1, 3)  # (no pitch kept in the plane)
+    assert (np.diff(a.explored) >= -1e-12).all() and 0.0 < a.explored[-1] <= 1.0
+    assert a.summary["wall_contacts"] == 0
+    assert (a.roles.max() > 0) == (strategy in ("leader", "troopers"))
+    assert a.trajectories_csv() == b.trajectories_csv()
