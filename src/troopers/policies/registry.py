@@ -13,7 +13,7 @@ registered, in one of three ways:
 
 A strategy written against :class:`~troopers.view.TeamView` alone runs on a planar map and in a
 voxel scene alike. Where one name needs its own implementation in 3-D (the built-in ``leader``,
-``field`` and ``nearest``), ``@register_strategy("name", dimension=3)`` registers it; a 3-D run
+``field``, ``utility`` and ``troopers``), ``@register_strategy("name", dimension=3)`` registers it; a 3-D run
 takes that one, and every other run the general one. A factory whose ``dimensions`` attribute
 does not hold a run's dimension is refused for it (:func:`factory_for`).
 """
