@@ -13,11 +13,14 @@ left (:meth:`TeamLoop._no_reachable_frontier`).
 from __future__ import annotations
 
 import math
+import time
 from typing import Any
 
 import numpy as np
 
+from .belief import union_known
 from .errors import StrategyError
+from .metrics import Result, Series, mission_summary
 from .motion import stalled_robots
 from .protocol import Action
 from .strategy_boundary import ask_strategy, check_action, strategy_label
@@ -73,6 +76,19 @@ class TeamLoop:
         """A callable giving sub-team ``team``'s frontier in the form the force kernel reads, or
         None: the belief's own ``frontier_set``."""
         return None
+
+    def _summary_head(self) -> dict[str, Any]:
+        """What names the run in its summary (strategy, map, seed, team, sensor), first."""
+        raise NotImplementedError
+
+    def _summary_extras(self) -> dict[str, Any]:
+        """Keys a world adds at the end of the summary."""
+        return {}
+
+    def _min_clearance(self, series: Series) -> float | None:
+        """Smallest distance [m] from a field-driven robot, where it arrived, to a wall (up to
+        :data:`~troopers.metrics.CLEARANCE_CAP`); None when the field moved no robot."""
+        raise NotImplementedError
 
     def _maps_regrouped(self) -> None:
         """After the sub-teams' maps changed (merged, copied): a hook for what is kept per map."""
@@ -315,6 +331,18 @@ class TeamLoop:
 
     def _map_changed(self, team: int) -> None:
         """After sub-team ``team``'s map learnt new cells: a hook for what is kept per map."""
+
+    def result(self) -> Result:
+        """The result of the episode so far."""
+        wall = time.perf_counter() - self._wall_start
+        s = self.series
+        t, explored = s.t.copy(), s.explored.copy()
+        summary = mission_summary(self, t, explored, self._summary_head(), self._min_clearance(s), wall)
+        summary.update(self._summary_extras())
+        return Result(summary=summary, t=t, explored=explored, trajectories=s.positions, roles=s.roles.copy(),
+                      teams=s.teams.copy(), belief=union_known(self.beliefs) if self.beliefs else None,
+                      grid=self.world, events=list(self.events), scenario=self.scenario, yaw=s.yaw.copy(),
+                      pitch=None if s.pitch is None else s.pitch.copy())
 
     def _end_step(self, idle: np.ndarray | None) -> bool:
         """A step's end, once the robots moved: the clock, the scan, the radio, stalls, the

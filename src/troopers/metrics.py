@@ -20,14 +20,11 @@ from typing import TYPE_CHECKING, Any, Callable, Iterator
 import numpy as np
 
 from ._files import atomic_write_text
-from .belief import union_known
-from .fields import wall_clearance
 from .grid import Grid
 from .manifest import run_manifest
-from .params import sensor_spec
 
 if TYPE_CHECKING:
-    from .sim import Simulation
+    pass
 
 __all__ = ["Series", "Result", "first_time_at", "mission_summary", "CLEARANCE_CAP"]
 
@@ -171,16 +168,6 @@ def mission_summary(sim: Any, t: np.ndarray, explored: np.ndarray, head: dict[st
     }
 
 
-def _min_clearance(sim: "Simulation", s: Series, xy: np.ndarray) -> float | None:
-    """The smallest distance [m] from a robot the potential field moved to a wall, where it
-    arrived (up to :data:`CLEARANCE_CAP`); None when the field moved no robot."""
-    driven = np.asarray(s.field_driven)
-    if not driven.any():
-        return None
-    points = sim.grid.to_cell_coords(xy[driven])
-    return _num(wall_clearance(sim.truth, points, sim.resolution, CLEARANCE_CAP), 4)
-
-
 @dataclass
 class Result:
     """Everything a run produced.
@@ -234,21 +221,6 @@ class Result:
     def coverage(self) -> tuple[np.ndarray, np.ndarray]:
         """``(t, explored_fraction)`` arrays."""
         return self.t, self.explored
-
-    @classmethod
-    def from_sim(cls, sim: "Simulation", wall_clock_s: float) -> "Result":
-        s = sim.series
-        t = s.t.copy()
-        xy = s.positions  # metres (converted once)
-        ex = s.explored.copy()
-        head = {"strategy": sim.policy.name, "map": sim.grid.name, "seed": sim.seed, "robots": sim.n_robots,
-                "sensor_range": sim.config.sensor_range, "sensor": sensor_spec(sim.config.sensor_fov),
-                "kinematics": sim.config.kinematics}
-        summary = mission_summary(sim, t, ex, head, _min_clearance(sim, s, xy), wall_clock_s)
-        belief = union_known(sim.beliefs) if sim.beliefs else None
-        return cls(summary=summary, t=t, explored=ex, trajectories=xy, roles=s.roles.copy(),
-                   teams=s.teams.copy(), belief=belief, grid=sim.grid, events=list(sim.events),
-                   scenario=sim.scenario, yaw=s.yaw.copy())
 
     def to_frame(self) -> Any:
         """The coverage series as a ``pandas.DataFrame`` (``t``, ``explored_fraction``).

@@ -25,11 +25,12 @@ import numpy as np
 from ._limits import env_limit
 from .belief import BeliefMap
 from .errors import ScenarioError
+from .fields import wall_clearance
 from .grid import Grid
 from .loop import TeamLoop
-from .metrics import Result, Series
+from .metrics import CLEARANCE_CAP, Series
 from .motion import PlanarMotion
-from .params import SimConfig
+from .params import SimConfig, sensor_spec
 from .planning import Planner
 from .protocol import Policy
 from .sensing import PlanarSensor, disc_cell_count
@@ -197,9 +198,17 @@ class Simulation(TeamLoop):
         self._start_strategy(np.random.default_rng(policy_ss))
         self._wall_start = time.perf_counter()
 
-    def result(self) -> Result:
-        """The result of the episode so far."""
-        return Result.from_sim(self, wall_clock_s=time.perf_counter() - self._wall_start)
+    def _summary_head(self) -> dict[str, Any]:
+        return {"strategy": self.policy.name, "map": self.grid.name, "seed": self.seed, "robots": self.n_robots,
+                "sensor_range": self.config.sensor_range, "sensor": sensor_spec(self.config.sensor_fov),
+                "kinematics": self.config.kinematics}
+
+    def _min_clearance(self, series: Series) -> float | None:
+        driven = np.asarray(series.field_driven)
+        if not driven.any():
+            return None
+        points = self.grid.to_cell_coords(series.positions[driven])
+        return round(float(wall_clearance(self.truth, points, self.resolution, CLEARANCE_CAP)), 4)
 
     # ------------------------------------------------------------------------ the pieces
     # ------------------------------------------------------------- what the plane gives the loop

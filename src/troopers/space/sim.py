@@ -30,10 +30,9 @@ from typing import Any
 
 import numpy as np
 
-from ..belief import union_known
 from ..errors import ScenarioError, StartPositionError, cut
 from ..loop import TeamLoop
-from ..metrics import CLEARANCE_CAP, Result, Series, mission_summary
+from ..metrics import CLEARANCE_CAP, Series
 from ..params import SimConfig
 from ..policies import Policy, make_policy
 from ..team import pairwise_walls, radio_shadowing
@@ -339,20 +338,12 @@ class SpaceSimulation(TeamLoop):
                                                      self.resolution)[0])
         return round(math.sqrt(best), 4)
 
-    def result(self) -> Result:
-        """The result of the episode so far."""
-        wall = time.perf_counter() - self._wall_start
-        s = self.series
-        t = s.t.copy()
-        ex = s.explored.copy()
-        head = {"strategy": self.policy.name, "map": self.world.name, "dimension": 3, "seed": self.seed,
+    def _summary_head(self) -> dict[str, Any]:
+        return {"strategy": self.policy.name, "map": self.world.name, "dimension": 3, "seed": self.seed,
                 "robots": self.n_robots, "sensor_range": self.config.sensor_range,
                 "sensor_fov_deg": [self.h_fov, self.v_fov]}
-        summary = mission_summary(self, t, ex, head, self._min_clearance(s), wall)
+
+    def _summary_extras(self) -> dict[str, Any]:
         voxel_m3 = self.resolution ** 3
-        summary["explored_volume_m3"] = round(self.n_explored * voxel_m3, 3)
-        summary["reachable_volume_m3"] = round(self._n_reach * voxel_m3, 3)
-        belief = union_known(self.beliefs)
-        return Result(summary=summary, t=t, explored=ex, trajectories=s.positions,
-                           roles=s.roles.copy(), teams=s.teams.copy(), belief=belief, grid=self.world,
-                           events=list(self.events), scenario=self.scenario, yaw=s.yaw.copy(), pitch=s.pitch.copy())
+        return {"explored_volume_m3": round(self.n_explored * voxel_m3, 3),
+                "reachable_volume_m3": round(self._n_reach * voxel_m3, 3)}
