@@ -1,13 +1,15 @@
-"""The team's bookkeeping that the planar and the 3-D loops share (docs/architecture.md).
+"""The loop of a run, one for the plane and for space (docs/architecture.md).
 
-:class:`TeamLoop` holds what does not depend on the world's dimension: sub-teams formed by the
-radio and the merging and copying of their maps, faults, the record of roles, stalls, the
-way points of the robots on planned paths, and the termination rule (docs/model.md). The
-planar :class:`~troopers.sim.Simulation` and the MAVs' :class:`~troopers.space.sim.SpaceSimulation`
-inherit it (with :meth:`TeamLoop.run` and the end of each step) and add their world: how positions are read (:meth:`TeamLoop._cells`, in cells or
-voxels; :meth:`TeamLoop._metres`), which pairs of robots see each other (:meth:`TeamLoop._sight_pairs`),
-how a path becomes way points (:meth:`TeamLoop._path_points`) and whether a reachable frontier is
-left (:meth:`TeamLoop._no_reachable_frontier`).
+:class:`TeamLoop` holds what does not depend on the world's dimension: the step (the strategy's
+checked action, then the run's kinematics and sensor, :attr:`motion` and :attr:`sensor`),
+sub-teams formed by the radio (the multi-wall model included) and the merging and copying of
+their maps, faults, the record of roles and links, stalls, way points, the termination rule
+(docs/model.md) and the result. The planar :class:`~troopers.sim.Simulation` and the MAVs'
+:class:`~troopers.space.sim.SpaceSimulation` inherit it and add their world: how positions are
+read (:meth:`TeamLoop._cells`, in cells or voxels; :meth:`TeamLoop._metres`), which pairs of robots
+see each other (:meth:`TeamLoop._sight_pairs`) and how many walls lie between them
+(:meth:`TeamLoop._walls_between`), the planner service, whether a reachable frontier is left
+(:meth:`TeamLoop._no_reachable_frontier`) and what names the run in its summary.
 """
 
 from __future__ import annotations
@@ -25,7 +27,7 @@ from .motion import stalled_robots
 from .protocol import Action
 from .strategy_boundary import ask_strategy, check_action, strategy_label
 from .team import components, radio_links, received_power
-from .view import TeamView
+from .view import Route, TeamView
 
 __all__ = ["TeamLoop"]
 
@@ -59,9 +61,14 @@ class TeamLoop:
         return received_power(distance, self._walls_between(), self.config, self._shadowing) \
             >= self.config.radio_sensitivity
 
-    def _path_points(self, path: Any) -> np.ndarray:
-        """A strategy's path as way points ``(k, d)`` in cells (voxels)."""
-        raise NotImplementedError
+    def _path_points(self, path: "Route | np.ndarray") -> np.ndarray:
+        """A strategy's path as way points ``(k, d)`` in cells (voxels): a route's own, or an
+        array of world metres converted."""
+        d = self._wp.shape[1]
+        if isinstance(path, Route) and path._cells is not None:
+            return np.asarray(path._cells, dtype=np.float64).reshape(-1, d)
+        metres = path.waypoints if isinstance(path, Route) else path
+        return self.world.to_cell_coords(np.asarray(metres, dtype=np.float64).reshape(-1, d))
 
     def _no_reachable_frontier(self) -> bool:
         """Whether no sub-team's robots can reach a frontier of its map."""

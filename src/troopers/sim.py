@@ -35,7 +35,7 @@ from .planning import Planner
 from .protocol import Policy
 from .sensing import PlanarSensor, disc_cell_count
 from .team import Deployment, deploy, pairwise_line_of_sight, pairwise_walls, radio_shadowing, reachable_free
-from .view import Planning, Route
+from .view import Planning
 
 __all__ = ["SimConfig", "Simulation", "memory_estimate", "check_memory", "gib"]
 
@@ -226,13 +226,6 @@ class Simulation(TeamLoop):
 
     def _walls_between(self) -> np.ndarray:
         return pairwise_walls(self.truth, self.xy)
-
-    def _path_points(self, path: "Route | np.ndarray") -> np.ndarray:
-        """Way points in cell coordinates: a route's own, or an array of world metres converted."""
-        if isinstance(path, Route) and path._cells is not None:
-            return np.asarray(path._cells, dtype=np.float64).reshape(-1, 2)
-        metres = path.waypoints if isinstance(path, Route) else path
-        return self.grid.to_cell_coords(np.asarray(metres, dtype=np.float64).reshape(-1, 2))
 
     def _no_reachable_frontier(self) -> bool:
         for team, belief in enumerate(self.beliefs):

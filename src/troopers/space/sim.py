@@ -36,7 +36,6 @@ from ..metrics import CLEARANCE_CAP, Series
 from ..params import SimConfig
 from ..policies import Policy, make_policy
 from ..team import pairwise_walls, radio_shadowing
-from ..view import Route
 from .belief import VoxelBelief
 from .field import FrontierIndex, closest_obstacle_point3
 from .motion import YAW_RATE_DEG, MAVMotion
@@ -290,12 +289,6 @@ class SpaceSimulation(TeamLoop):
 
     def _walls_between(self) -> np.ndarray:
         return pairwise_walls(self.truth, self.pos)
-
-    def _path_points(self, path: "Route | np.ndarray") -> np.ndarray:
-        if isinstance(path, Route) and path._cells is not None:
-            return np.asarray(path._cells, dtype=np.float64).reshape(-1, 3)
-        metres = path.waypoints if isinstance(path, Route) else path
-        return self.world.to_cell_coords(np.asarray(metres, dtype=np.float64).reshape(-1, 3))
 
     def _planning_service(self) -> VoxelPlanning:
         return VoxelPlanning(self)
