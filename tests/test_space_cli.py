@@ -101,3 +101,21 @@ def test_compare_runs_3d_strategies_on_the_same_seeds(tmp_path):
     table = compare(sc, ["leader", "nearest"], range(2))
     assert [r["strategy"] for r in table.runs] == ["leader", "leader", "nearest", "nearest"]
     assert all(r["dimension"] == 3 for r in table.runs)
+
+
+def test_a_scenario_file_with_a_3d_scene_takes_the_3d_sensor_range_unless_it_gives_one(tmp_path):
+    """One default for the command line, the Python API and scenario files: 10 m in 3-D."""
+    from troopers.scenario import scenario_toml
+    from troopers.schema import SENSOR_RANGE_3D
+
+    f = tmp_path / "city.toml"
+    f.write_text(f'[map]\nsource = "{SMALL}"\n')
+    sc = load_scenario(f)
+    assert sc.sensor_range == SENSOR_RANGE_3D == Scenario().with_overrides({"map": SMALL}).sensor_range
+    f.write_text(f'[map]\nsource = "{SMALL}"\n[team]\nsensor_range = 3.0\n')
+    assert load_scenario(f).sensor_range == 3.0
+    (tmp_path / "again.toml").write_text(scenario_toml(sc))
+    assert load_scenario(tmp_path / "again.toml").sensor_range == SENSOR_RANGE_3D
+    planar = tmp_path / "plane.toml"
+    planar.write_text('[map]\nsource = "open"\n')
+    assert load_scenario(planar).sensor_range == 2.0

@@ -299,6 +299,8 @@ def parse_scenario(data: dict, where: str, base_dir: Path | None = None) -> Scen
     names = {s.key for s in SETTINGS if s.table == "strategy"}
     kw["params"] = tuple(sorted((k, v) for k, v in sections["strategy"].items() if k not in names))
     scenario = Scenario(source=where, **kw)
+    if scenario.is_3d and "sensor_range" not in kw:  # a file's 3-D scene takes 3-D's range, as with_overrides gives it
+        scenario = dataclasses.replace(scenario, sensor_range=SENSOR_RANGE_3D)  # type: ignore[type-var]
     scenario.check_strategy()  # unknown strategy parameters now, not at the first step
     return scenario
 
