@@ -200,7 +200,7 @@ class TeamLoop:
         """The strategy's action for this step, checked at the boundary (:mod:`troopers.strategy_boundary`)."""
         strategy = self.policy
         action = ask_strategy(strategy, lambda: strategy.act(self.view), self._when)
-        check_action(action, Action, strategy, self.n_robots, self._wp.shape[1], self._when)
+        check_action(action, strategy, self.n_robots, self._wp.shape[1], self._when)
         return action
 
     def _start_strategy(self, rng: np.random.Generator) -> None:

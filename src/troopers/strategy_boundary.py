@@ -19,6 +19,7 @@ from typing import Any, Callable
 import numpy as np
 
 from .errors import StrategyError, TroopersError, cut, cut_text, interruption_behind
+from .protocol import Action
 
 __all__ = ["strategy_label", "ask_strategy", "check_action"]
 
@@ -47,16 +48,15 @@ def ask_strategy(strategy: Any, call: Callable[[], Any], where: Callable[[], str
                             f"{cut_text(str(exc), 200)}") from exc
 
 
-def check_action(action: Any, kind: type, strategy: Any, n: int, dims: int, where: Callable[[], str]) -> None:
-    """Raise :class:`StrategyError` unless ``action`` is a well-formed ``kind`` for ``n`` robots
-    in ``dims`` dimensions (the attributes of :class:`troopers.Action`; ``face_yaw`` and
-    ``face_pitch`` only in 3-D)."""
+def check_action(action: Any, strategy: Any, n: int, dims: int, where: Callable[[], str]) -> None:
+    """Raise :class:`StrategyError` unless ``action`` is a well-formed :class:`troopers.Action` for
+    ``n`` robots in ``dims`` dimensions (``face_yaw`` and ``face_pitch`` only in 3-D)."""
 
     def fail(problem: str) -> None:
         raise StrategyError(f"{strategy_label(strategy)} at {where()}: {problem}")
 
-    if not isinstance(action, kind):
-        fail(f"returned {cut(action)}, not a {kind.__name__}")
+    if not isinstance(action, Action):
+        fail(f"returned {cut(action)}, not a {Action.__name__}")
     _mask(action.follow, "follow", n, fail, required=True)
     _mask(action.idle, "idle", n, fail)
     _mask(getattr(action, "hover", None), "hover", n, fail)

@@ -106,6 +106,17 @@ def assign_roles(
     return out
 
 
+def team_idle(view: "TeamView", planned: np.ndarray, idle: np.ndarray) -> np.ndarray:
+    """Every active robot of a sub-team whose ``planned`` robots (its leaders) all found no
+    reachable frontier (``idle``): the sub-team may be done, and the simulator checks."""
+    out = np.zeros(view.n_robots, dtype=bool)
+    team, active = view.team, view.active
+    for t, mine in by_team(team, planned, view.n_teams):
+        if idle[mine].all():
+            out |= (team == t) & active
+    return out
+
+
 class LeaderTroopers:
     """The paper's strategy; the field parameters are those of :class:`~troopers.fields.FieldParams`.
 
@@ -178,10 +189,5 @@ class LeaderTroopers:
         paths, idle = self._chaser.update(view, leaders)
         self._force[:] = 0.0
         field_forces(view, self.params, troopers, self._force)
-        # a sub-team whose leaders all found no reachable frontier may be done: let the sim check
-        idle_all = np.zeros(view.n_robots, dtype=bool)
-        for t, mine in by_team(team, leaders, view.n_teams):
-            if idle[mine].all():
-                idle_all |= (team == t) & active
-        return Action(follow=(roles == LEADER) & ~idle, force=self._force, paths=paths, idle=idle_all,
+        return Action(follow=(roles == LEADER) & ~idle, force=self._force, paths=paths, idle=team_idle(view, leaders, idle),
                       roles=roles, damping=self.params.damping, guarded=self.params.guarded_move)

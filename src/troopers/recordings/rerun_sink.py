@@ -49,6 +49,12 @@ _TROOPER = (38, 89, 217, 255)
 _LOST = (128, 128, 128, 160)
 
 
+def role_colours(roles: np.ndarray, teams: np.ndarray) -> list[tuple[int, int, int, int]]:
+    """A robot's colour by its role: leader, trooper, or lost (sub-team -1)."""
+    return [_LOST if tm < 0 else _LEADER if r else _TROOPER for r, tm in zip(np.asarray(roles).tolist(),
+                                                                           np.asarray(teams).tolist())]
+
+
 class RerunSink(StagedSink):
     """Writes a run to a Rerun ``.rrd`` file.
 
@@ -145,7 +151,7 @@ class RerunSink(StagedSink):
 
     def poses(self, t: int, xy: np.ndarray, roles: np.ndarray, teams: np.ndarray, heading: np.ndarray) -> None:
         rr = self._rr
-        colors = [_LOST if tm < 0 else _LEADER if r else _TROOPER for r, tm in zip(roles.tolist(), teams.tolist())]
+        colors = role_colours(roles, teams)
         pos = np.column_stack([xy, np.zeros(len(xy))])
         self._log("world/robots", rr.Points3D(pos, colors=colors, radii=0.15,
                                               labels=[str(i) for i in range(len(xy))]), t=t)

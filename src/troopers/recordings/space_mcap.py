@@ -296,12 +296,29 @@ class SpaceRerunRecorder(SpaceMcapRecorder):
         super().__init__(path, pose_every, cloud_period, full_period, surface, rerun=True)
 
 
-class _McapScene:
+class _SceneFile:
+    """A 3-D recording's writer: its file sink (``close``, ``commit``, ``discard``, ``temp``, ``counts``)."""
+
+    def __init__(self, sink: Any) -> None:
+        self._sink = sink
+        self.temp, self.counts = sink.temp, sink.counts
+
+    def close(self, summary: dict[str, Any]) -> None:
+        self._sink.close(summary)
+
+    def commit(self) -> None:
+        self._sink.commit()
+
+    def discard(self) -> None:
+        self._sink.discard()
+
+
+class _McapScene(_SceneFile):
     """The ROS 2 messages of a 3-D recording, in an MCAP file."""
 
     def __init__(self, path: Path, compression: str) -> None:
-        self._mcap = McapSink(path, compression=compression)
-        self.temp, self.counts = self._mcap.temp, self._mcap.counts
+        super().__init__(McapSink(path, compression=compression))
+        self._mcap = self._sink
 
     def start(self, world: "VoxelWorld", summary: dict[str, Any]) -> None:
         self._mcap._w.add_metadata("troopers", {"scene": world.name, "shape_zyx": json.dumps(list(world.shape)),
@@ -321,29 +338,21 @@ class _McapScene:
     def cloud(self, topic: str, stamp: int, points: np.ndarray) -> None:
         self._mcap._send(topic, "sensor_msgs/msg/PointCloud2", stamp, encode.point_cloud(stamp, FRAME, points))
 
-    def close(self, summary: dict[str, Any]) -> None:
-        self._mcap.close(summary)
-
-    def commit(self) -> None:
-        self._mcap.commit()
-
-    def discard(self) -> None:
-        self._mcap.discard()
 
 
 _RERUN_ENTITY = {"/scene/surface": "world/scene", "/belief/occupied_new": "world/belief/new",
                  "/belief/occupied": "world/belief/occupied"}
 
 
-class _RerunScene:
+class _RerunScene(_SceneFile):
     """The same recording for the Rerun viewer (:class:`~troopers.recordings.rerun_sink.RerunSink`'s file)."""
 
     def __init__(self, path: Path) -> None:
         from .rerun_sink import RerunSink
 
-        self._rr_sink = RerunSink(path)
+        super().__init__(RerunSink(path))
+        self._rr_sink = self._sink
         self._rr = self._rr_sink._rr
-        self.temp, self.counts = self._rr_sink._file.temp, self._rr_sink.counts
         self._resolution = 1.0
 
     def start(self, world: "VoxelWorld", summary: dict[str, Any]) -> None:
@@ -353,11 +362,10 @@ class _RerunScene:
 
     def poses(self, stamp: int, pos: np.ndarray, yaw: np.ndarray, pitch: np.ndarray, roles: np.ndarray,
               teams: np.ndarray, explored: float, roles_changed: str | None) -> None:
-        from .rerun_sink import _LEADER, _LOST, _TROOPER
+        from .rerun_sink import role_colours
 
         rr, log = self._rr, self._rr_sink._log
-        colours = [_LOST if tm < 0 else _LEADER if r else _TROOPER for r, tm in zip(np.asarray(roles).tolist(),
-                                                                                  np.asarray(teams).tolist())]
+        colours = role_colours(roles, teams)
         axis = np.column_stack([np.cos(pitch) * np.cos(yaw), np.cos(pitch) * np.sin(yaw), np.sin(pitch)])
         log("world/mavs", rr.Points3D(pos, colors=colours, radii=0.4, labels=[str(i) for i in range(len(pos))]), t=stamp)
         log("world/mavs/heading", rr.Arrows3D(origins=pos, vectors=2.0 * axis, colors=colours), t=stamp)
@@ -371,12 +379,3 @@ class _RerunScene:
         self._rr_sink._log(entity, self._rr.Points3D(points[:, :3], class_ids=np.maximum(teams, 0).astype(np.uint16),
                                                      radii=0.5 * self._resolution),
                            static=entity == "world/scene", t=None if entity == "world/scene" else stamp)
-
-    def close(self, summary: dict[str, Any]) -> None:
-        self._rr_sink.close(summary)
-
-    def commit(self) -> None:
-        self._rr_sink.commit()
-
-    def discard(self) -> None:
-        self._rr_sink.discard()

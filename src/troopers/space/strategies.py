@@ -30,7 +30,7 @@ import numpy as np
 
 from ..errors import ScenarioError
 from ..params import FieldParams
-from ..policies.leader import assign_roles
+from ..policies.leader import assign_roles, team_idle
 from ..policies.planned import FrontierChaser
 from ..policies.random_frontier import check_spacing
 from ..policies.registry import register_strategy
@@ -58,15 +58,6 @@ def _field(view: "TeamView", params: FieldParams, troopers: np.ndarray, out: np.
         trooper_forces3(b.known, k_lo, k_hi, *b.frontier_set, view.xy_cells, view.active, members,
                         view.resolution, params.k_att, params.k_rep_rob, params.rho0_rob, params.k_rep_obs,
                         params.rho0_obs, params.f_max, params.f_att_max, out)
-
-
-def _team_idle(view: "TeamView", planned: np.ndarray, idle: np.ndarray) -> np.ndarray:
-    """Every active MAV of a sub-team whose planned MAVs all found no reachable frontier."""
-    out = np.zeros(view.n_robots, dtype=bool)
-    for t, mine in by_team(view.team, planned, view.n_teams):
-        if idle[mine].all():
-            out |= (view.team == t) & view.active
-    return out
 
 
 class LeaderMAVs:
@@ -120,7 +111,7 @@ class LeaderMAVs:
         self._force[:] = 0.0
         _field(view, self.params, troopers, self._force)
         return Action(follow=(roles == LEADER) & active & ~idle & ~chaser.turning, force=self._force, paths=paths,
-                      idle=_team_idle(view, leaders, idle), roles=roles.copy(), damping=self.params.damping,
+                      idle=team_idle(view, leaders, idle), roles=roles.copy(), damping=self.params.damping,
                       guarded=self.params.guarded_move, **chaser.heading(view, idle))
 
 
