@@ -344,3 +344,9 @@ def test_the_links_drawn_are_the_runs_record_of_them(browser, tmp_path):
         assert not p.errors, p.errors
     finally:
         p.close()
+
+
+def test_a_planar_page_shows_no_side_view(page):
+    """The side view (a 3-D run's altitudes) takes no room on a planar run's page."""
+    assert page.js("getComputedStyle(document.getElementById('side')).display") == "none"
+    assert page.js("replay.sideDraws") == 0
