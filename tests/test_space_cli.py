@@ -85,6 +85,37 @@ def test_maps_commands_generate_show_and_list_cities(tmp_path, capsys):
     assert main(["maps", "list"]) == 0 and "city" in capsys.readouterr().out
     assert main(["maps", "generate", "city", "--out", str(tmp_path / "town.yaml")]) == 2
     assert ".npz" in capsys.readouterr().err
+    again = tmp_path / "again.npz"
+    assert main(["maps", "convert", SMALL, str(again)]) == 0
+    assert np.array_equal(load_scene(again).occupied, load_scene(SMALL).occupied)
+    assert main(["maps", "convert", SMALL, str(tmp_path / "city.yaml")]) == 2
+    assert ".npz" in capsys.readouterr().err and not (tmp_path / "city.yaml").exists()
+
+
+def test_a_3d_summary_has_every_key_of_a_planar_one():
+    """One Result: a sweep's rows, a tuning's objective and compare read the same keys in both dimensions."""
+    flat = build_simulation(Scenario(map="open", t_max=1.0)).run(seed=0).summary
+    space = build_simulation(Scenario(map=SMALL, sensor="cone:90", t_max=1.0)).run(seed=0).summary
+    assert set(flat) <= set(space)
+    assert (space["sensor"], space["kinematics"]) == ("cone:90", "holonomic")
+
+
+def test_a_sweep_and_a_study_over_a_city_and_a_planar_map(tmp_path):
+    from troopers.experiments import load_sweep, read_runs, run_sweep
+    from troopers.tune.study import load_study
+
+    (tmp_path / "sweep.toml").write_text(f'name = "mixed"\nseeds = 1\n[set]\nt_max = 2.0\n'
+                                         f'[vary]\nmap.source = ["{SMALL}", "open"]\n')
+    sweep = load_sweep(tmp_path / "sweep.toml")
+    done = run_sweep(sweep, tmp_path / "out", figures=False)
+    rows = read_runs(tmp_path / "out" / "runs.csv")
+    assert (done.ran, done.errors) == (2, 0)
+    assert sorted(r["sensor_range"] for r in rows) == [2.0, 10.0]  # each dimension's own default
+    (tmp_path / "study.toml").write_text(f'name = "s"\ntrials = 1\n[set]\nt_max = 2.0\nstrategy.name = "field"\n'
+                                         f'[params]\nk_att = {{low = 0.01, high = 0.1}}\n'
+                                         f'[train]\nmaps = ["{SMALL}"]\n[test]\nmaps = ["gen:city:1:nx=3"]\n')
+    with pytest.raises(ScenarioError, match=r"test.maps\[0\].*nx"):  # a bad scene is named when the study is read
+        load_study(tmp_path / "study.toml")
 
 
 def test_the_planar_rl_environments_refuse_a_3d_scene():

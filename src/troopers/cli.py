@@ -601,33 +601,52 @@ def maps_generate(
     _save_ros_map(generate(kind, seed, **{k: v for k, v in sizes.items() if v is not None}), target)
 
 
-def _save_city(out: Path, seed: int, width: float | None, height: float | None, resolution: float | None) -> None:
-    from .space import city, save_voxels
-
+def _voxel_target(out: Path) -> Path:
+    """Check a voxel file to write."""
     if out.suffix.lower() != ".npz":
-        raise _UsageError(f"--out {out}: a city is a voxel file and must end in .npz")
+        raise _UsageError(f"{out}: a 3-D scene is written as a voxel file and must end in .npz")
     check_folder(out, "file")
+    return out
+
+
+def _save_city(out: Path, seed: int, width: float | None, height: float | None, resolution: float | None) -> None:
+    from .space import city
+
+    _voxel_target(out)
     res = 0.5 if resolution is None else resolution
     if not (math.isfinite(res) and res > 0):
         raise _UsageError(f"--resolution {resolution}: must be a number > 0 (metres per voxel)")
     sizes = {k: int(round(v / res)) for k, v in (("nx", width), ("ny", height)) if v is not None}
-    world = city(seed, resolution=res, **sizes)
+    _save_scene(city(seed, resolution=res, **sizes), out)
+
+
+def _save_scene(world: Any, out: Path) -> None:
+    """Write the 3-D scene ``world`` as the voxel file ``out`` (checked: ``.npz``) and say so."""
+    from .space import save_voxels
+
     try:
         save_voxels(world, out)
     except OSError as exc:
         raise _UsageError(f"cannot write to {out}: {exc.strerror or exc}") from None
-    Console().print(f"wrote {out} ({world.shape[2]} x {world.shape[1]} x {world.shape[0]} voxels of {res:g} m)")
+    Console().print(f"wrote {out} ({world.shape[2]} x {world.shape[1]} x {world.shape[0]} voxels of {world.resolution:g} m)")
 
 
 @maps_app.command("convert")
 def maps_convert(
     source: Annotated[str, typer.Argument(help="Map file, built-in name or gen:KIND:SEED.")],
-    out: Annotated[Path, typer.Argument(help="ROS map YAML to write.")],
+    out: Annotated[Path, typer.Argument(help="ROS map YAML to write; for a 3-D scene a voxel file, .npz.")],
     resolution: Annotated[Optional[float], typer.Option(help="Metres per cell, for plain images.", show_default="the map file's")] = None,
 ) -> None:
-    """Convert any map the tool reads into a ROS map (YAML + PNG)."""
+    """Convert any map the tool reads into a ROS map (YAML + PNG); a 3-D scene into a voxel file (.npz)."""
     from .maps import load_map
 
+    if _is_scene(source):
+        from .space import load_scene
+
+        if resolution is not None:
+            raise _UsageError(f"--resolution: applies to plain images only; {source} gives its own")
+        _save_scene(load_scene(source), _voxel_target(out))
+        return
     target = _ros_map_target(out)
     _save_ros_map(load_map(source, resolution=resolution), target)
 

@@ -54,7 +54,6 @@ import numpy as np
 from ._files import atomic_write_text, output_lock
 from ._limits import env_limit
 from .errors import ScenarioError, TroopersError, failed_run_text
-from .maps import load_map
 from .scenario import DEFAULT_SCENARIO, Scenario, overrides_of_paths, parse_scenario, read_toml, resolve_map_source, run_scenario
 from .stats import SUMMARY_COLUMNS, markdown_table, summarize_runs
 from .warmup import warm_up
@@ -196,8 +195,9 @@ def parse_sweep(data: dict, where: str = "sweep", base_dir: Path | None = None) 
             key = json.dumps({"params": params, "seed_index": k, "root_seed": root}, sort_keys=True)
             trials.append(Trial(index=len(trials), trial_id=hashlib.sha1(key.encode()).hexdigest()[:12],
                                 params=params, seed_index=k, seed=seed, scenario=scenario.replace(seed=seed)))
-    for source, resolution in sorted({(t.scenario.map, t.scenario.resolution) for t in trials}, key=str):
-        load_map(source, resolution=resolution)  # a missing or malformed map fails now, not per trial
+    worlds = {(str(t.scenario.map), t.scenario.resolution): t.scenario for t in trials}
+    for key in sorted(worlds, key=str):
+        worlds[key].load_world()  # a missing or malformed map fails now, not per trial
     return Sweep(name=str(name), root_seed=root, seeds=seeds, factors=factors, trials=tuple(trials), source=where)
 
 

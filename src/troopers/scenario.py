@@ -64,6 +64,7 @@ from .team import Deployment
 
 if TYPE_CHECKING:
     from .space.sim import SpaceSimulation
+    from .space.world import VoxelWorld
 
 __all__ = ["Scenario", "DEFAULT_SCENARIO", "SCENARIOS_DIR", "builtin_scenarios", "load_scenario", "parse_scenario", "scenario_toml",
            "overrides_of_paths",
@@ -108,6 +109,24 @@ class _ScenarioRules:
     def is_3d(self) -> bool:
         """Whether the map names a voxel scene: a MAV run (:mod:`troopers.space.scenarios`)."""
         return isinstance(self.map, str) and is_scene_spec(self.map)
+
+    def load_world(self) -> "Grid | VoxelWorld":
+        """The scenario's world: its planar :class:`~troopers.grid.Grid`, or the
+        :class:`~troopers.space.world.VoxelWorld` of a 3-D scene. A map that cannot be read
+        raises :class:`~troopers.errors.MapFormatError` naming the file's ``map.source``."""
+        try:
+            if not self.is_3d:
+                return load_map(self.map, resolution=self.resolution)
+            if self.resolution is not None:
+                raise MapFormatError(f"{cut(self.map)}: a resolution applies to plain images only; a 3-D "
+                                     "scene gives its own (leave --resolution / map.resolution out)")
+            from .space.voxel_file import load_scene
+
+            return load_scene(self.map)
+        except MapFormatError as exc:
+            if self.source is None:
+                raise
+            raise MapFormatError(f"{self.source}: map.source: {exc}") from None
 
     def sim_config(self) -> SimConfig:
         """The simulator's settings of this scenario."""
@@ -364,16 +383,12 @@ def build_simulation(scenario: Scenario) -> "Simulation | SpaceSimulation":
         raise ScenarioError(f"expected a troopers.Scenario, got {type(scenario).__name__} {cut(scenario)}; "
                             "read a scenario file with load_scenario(path)")
     scenario.check_strategy()  # loads its plugins: only now, never when a scenario is read
+    world = scenario.load_world()
     if scenario.is_3d:
         from .space.scenarios import build_space_simulation
 
-        return build_space_simulation(scenario)
-    try:
-        grid = load_map(scenario.map, resolution=scenario.resolution)
-    except MapFormatError as exc:
-        if scenario.source is None:
-            raise
-        raise MapFormatError(f"{scenario.source}: map.source: {exc}") from None
+        return build_space_simulation(scenario, world)
+    grid = world
     starts = scenario.starts or (auto_start(grid),)
     deployment = Deployment(points=starts, robots=scenario.robots, spread=scenario.spread)
     policy = make_policy(scenario.strategy, **dict(scenario.params))

@@ -10,8 +10,8 @@ makes the run a :class:`~troopers.space.sim.SpaceSimulation`. What changes:
   altitude (one voxel above the flight band's floor); none: the scene's default start
   (:func:`~troopers.space.world.default_start`);
 - ``team.kinematics`` must be ``holonomic`` (MAVs are points), ``team.turn_rate`` limits the yaw and
-  the pitch, and ``strategy.name`` names a strategy that runs in 3-D (the built-in ``leader``,
-  ``field`` and ``nearest``, or a plugin's), with its parameters.
+  the pitch, and ``strategy.name`` names a strategy that runs in 3-D (every built-in one, or a
+  plugin's), with its parameters.
 """
 
 from __future__ import annotations
@@ -21,14 +21,14 @@ from typing import TYPE_CHECKING
 
 import numpy as np
 
-from ..errors import MapFormatError, ScenarioError, cut
+from ..errors import ScenarioError, cut
 from ..params import parse_sensor
 from ..policies import make_policy
-from .voxel_file import load_scene
 
 if TYPE_CHECKING:
     from ..scenario import Scenario
     from .sim import SpaceSimulation
+    from .world import VoxelWorld
 
 __all__ = ["check_space_scenario", "build_space_simulation"]
 
@@ -55,19 +55,12 @@ def check_space_scenario(scenario: "Scenario", where: str = "") -> None:
             raise ScenarioError(f"{where}team.start = {cut(list(p))}: must be [x, y, z] or [x, y] (metres)")
 
 
-def build_space_simulation(scenario: "Scenario") -> "SpaceSimulation":
-    """Load the scene and build the MAV simulation of ``scenario``."""
+def build_space_simulation(scenario: "Scenario", world: "VoxelWorld") -> "SpaceSimulation":
+    """Build the MAV simulation of ``scenario`` over its scene ``world`` (:meth:`Scenario.load_world`)."""
     from .sim import SpaceSimulation
     from .world import default_start
 
-    where = f"{scenario.source}: " if scenario.source else ""
-    check_space_scenario(scenario, where)
-    try:
-        world = load_scene(scenario.map)
-    except MapFormatError as exc:
-        if not where:
-            raise
-        raise MapFormatError(f"{where}map.source: {exc}") from None
+    check_space_scenario(scenario, f"{scenario.source}: " if scenario.source else "")
     altitude = default_start(world)[2]
     points = np.array([(*p, altitude)[:3] for p in scenario.starts], dtype=np.float64).reshape(-1, 3)
     single = len(points) == 1 and scenario.robots > 1

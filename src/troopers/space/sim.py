@@ -333,8 +333,8 @@ class SpaceSimulation(TeamLoop):
 
     def _summary_head(self) -> dict[str, Any]:
         return {"strategy": self.policy.name, "map": self.world.name, "dimension": 3, "seed": self.seed,
-                "robots": self.n_robots, "sensor_range": self.config.sensor_range,
-                "sensor_fov_deg": [self.h_fov, self.v_fov]}
+                "robots": self.n_robots, "sensor_range": self.config.sensor_range, "sensor": self.config.sensor,
+                "sensor_fov_deg": [self.h_fov, self.v_fov], "kinematics": self.config.kinematics}
 
     def _summary_extras(self) -> dict[str, Any]:
         voxel_m3 = self.resolution ** 3

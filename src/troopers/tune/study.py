@@ -12,7 +12,6 @@ from typing import Any
 
 from ..errors import ScenarioError, TroopersError, cut, cut_text
 from ..experiments import Trial, check_trial_count, flatten_table, trial_scenario, trial_seeds
-from ..maps import load_map
 from ..scenario import Scenario, read_toml
 
 OBJECTIVES = ("completion-then-time", "multi")
@@ -344,7 +343,7 @@ def parse_study(data: dict, where: str = "study", base_dir: Path | None = None) 
         for i, m in enumerate(which.maps):
             sc = study.scenario({}, m)
             try:
-                load_map(sc.map, resolution=sc.resolution)
+                sc.load_world()
             except TroopersError as exc:
                 raise ScenarioError(f"{where}: {key}.maps[{i}] = {m.source!r}: {_strip(str(exc), where)}") from None
     return study
