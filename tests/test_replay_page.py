@@ -311,6 +311,13 @@ def test_a_3d_run_has_a_page_with_its_top_view_cones_altitudes_and_side_view(bro
         p.js("replay.toggle('sensors', false)")
         assert (p.pixels() != with_cones).any(axis=-1).sum() > 100  # the cones were drawn
         p.js("replay.toggle('sensors', true)")
+        # the leaders' planned paths, recorded per frame, are drawn in the top view
+        assert p.js("replay.meta.paths") == sum(len(planned) for planned in frames.paths) > 0
+        f = next(f for f, planned in enumerate(frames.paths) if planned)
+        p.js(f"replay.seek({f})")
+        with_paths = p.pixels()
+        p.js("replay.toggle('paths', false)")
+        assert (p.pixels() != with_paths).any(axis=-1).sum() > 20
         assert not p.errors, p.errors
     finally:
         p.close()

@@ -26,7 +26,7 @@ from .metrics import Result, Series, mission_summary
 from .motion import stalled_robots
 from .protocol import Action
 from .strategy_boundary import ask_strategy, check_action, strategy_label
-from .team import components, radio_links, received_power
+from .team import components, radio_links, radio_shadowing, received_power
 from .view import Route, TeamView
 
 __all__ = ["TeamLoop"]
@@ -100,7 +100,58 @@ class TeamLoop:
     def _maps_regrouped(self) -> None:
         """After the sub-teams' maps changed (merged, copied): a hook for what is kept per map."""
 
+    def _deploy(self, rng: np.random.Generator) -> None:
+        """Place the team (drawing from ``rng``): positions, velocities at rest and headings."""
+        raise NotImplementedError
+
+    def _fresh_maps(self) -> None:
+        """One sub-team's empty map, the reachable free cells (voxels) and the scans' buffers."""
+        raise NotImplementedError
+
     # ---------------------------------------------------------------------------- the state
+    def reset(self, seed: int = 0) -> None:
+        """Deploy the team (with ``seed``), make the first scan and reset every counter."""
+        self.seed = int(seed)
+        deploy_ss, policy_ss, link_ss, shadow_ss = np.random.SeedSequence(self.seed).spawn(4)
+        self._link_rng = np.random.default_rng(link_ss)
+        n = self.n_robots
+        self._shadowing = radio_shadowing(self.config, n, shadow_ss)
+        self._deploy(np.random.default_rng(deploy_ss))
+        self.active = np.ones(n, dtype=bool)
+        self.team_of = np.zeros(n, dtype=np.int64)
+        self._fresh_maps()
+        self._n_reach = int(self._reach.sum())
+        self._regrouped()
+        self._none_driven = np.zeros(n, dtype=bool)
+        self.field_driven = self._none_driven  # moved by a force in the last step
+        self._reset_counters()
+        self._sense()
+        self._share()
+        dims = self._cells().shape[1]
+        self.series = Series(n, dims, self.world.to_world, pitch=dims == 3)
+        self.series.record(self)
+        self._start_strategy(np.random.default_rng(policy_ss))
+        self._wall_start = time.perf_counter()
+
+    @property
+    def max_steps(self) -> int:
+        """Steps until ``t_max``."""
+        return int(math.ceil(self.config.t_max / self.config.dt - 1e-9))
+
+    @property
+    def path_remaining(self) -> np.ndarray:
+        """Way points left per robot."""
+        return self._wp_end - self._wp_next
+
+    @property
+    def explored_fraction(self) -> float:
+        """The explored share of the free cells (flyable voxels) reachable from the starts, now."""
+        return self.n_explored / self._n_reach if self._n_reach else 1.0
+
+    def belief_of(self, robot: int) -> Any:
+        """The map of ``robot``'s sub-team."""
+        return self.beliefs[self.team_of[robot]]
+
     def _reset_counters(self) -> None:
         """What a reset starts from, once the team is deployed (``_cells`` holds its positions): no
         way point, role, stall, event, contact or sensed cell yet, at ``t = 0``."""
@@ -175,6 +226,13 @@ class TeamLoop:
         ``comm_range`` whose link worked (walls, the radio model and random loss as the step drew
         them), the one record that sub-teams, recordings and views read."""
         return radio_links(self._metres(), self.labels, self.config.comm_range, self._link_mask)
+
+    def planned_paths(self) -> dict[int, np.ndarray]:
+        """``robot -> way points left`` (``(k, d)`` world metres) of every active robot that
+        follows a planned path this step (not moved by the potential field), the last way point
+        being its target: what the figures, the replay page and the recordings draw."""
+        followers = np.flatnonzero(self.active & ~self.field_driven & (self.path_remaining > 0))
+        return {int(i): self.world.to_world(self._wp[self._wp_next[i] : self._wp_end[i]]) for i in followers}
 
     def _every_link_works(self) -> bool:
         """Whether range alone decides the links (no wall, random loss or radio model cuts one)."""

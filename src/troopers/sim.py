@@ -17,7 +17,6 @@ from __future__ import annotations
 
 import math
 import os
-import time
 from typing import Any
 
 import numpy as np
@@ -34,7 +33,7 @@ from .params import SimConfig, sensor_spec
 from .planning import Planner
 from .protocol import Policy
 from .sensing import PlanarSensor, disc_cell_count
-from .team import Deployment, deploy, pairwise_line_of_sight, pairwise_walls, radio_shadowing, reachable_free
+from .team import Deployment, deploy, pairwise_line_of_sight, pairwise_walls, reachable_free
 from .view import Planning
 
 __all__ = ["SimConfig", "Simulation", "memory_estimate", "check_memory", "gib"]
@@ -126,26 +125,6 @@ class Simulation(TeamLoop):
         self.scenario: Any = None  # the Scenario it was built from, if any (a run's manifest.json)
 
     @property
-    def max_steps(self) -> int:
-        """Steps until ``t_max``."""
-        return int(math.ceil(self.config.t_max / self.config.dt - 1e-9))
-
-    # ----------------------------------------------------------------- state a policy may read
-    def belief_of(self, robot: int) -> BeliefMap:
-        """The belief map of ``robot``'s sub-team."""
-        return self.beliefs[self.team_of[robot]]
-
-    @property
-    def path_remaining(self) -> np.ndarray:
-        """Way points left per robot."""
-        return self._wp_end - self._wp_next
-
-    @property
-    def explored_fraction(self) -> float:
-        """The explored fraction of the free cells reachable from the starts, now."""
-        return self.n_explored / self._n_reach
-
-    @property
     def yaw(self) -> np.ndarray:
         """The headings [rad] (a planar robot's heading is its yaw; its pitch is 0)."""
         return self.heading
@@ -165,38 +144,21 @@ class Simulation(TeamLoop):
         """Robot positions in world metres."""
         return self.grid.to_world(self.xy)
 
-    # ---------------------------------------------------------------------------- the loop
-    def reset(self, seed: int = 0) -> None:
-        """Deploy the team (with ``seed``), make the first scan and reset every counter."""
-        self.seed = int(seed)
-        deploy_ss, policy_ss, link_ss, shadow_ss = np.random.SeedSequence(self.seed).spawn(4)
-        self._link_rng = np.random.default_rng(link_ss)
+    # -------------------------------------------------------------- what the plane gives the reset
+    def _deploy(self, rng: np.random.Generator) -> None:
         n = self.n_robots
-        self._shadowing = radio_shadowing(self.config, n, shadow_ss)
-        starts = deploy(self.grid, self.deployment, np.random.default_rng(deploy_ss))
-        self.xy = self.grid.to_cell_coords(starts)
+        self.xy = self.grid.to_cell_coords(deploy(self.grid, self.deployment, rng))
         self.vel = np.zeros((n, 2))
         self.heading = np.zeros(n)  # radians from +x: the team starts facing +x
         self._level = np.zeros(n)  # (the pitches)
-        self.active = np.ones(n, dtype=bool)
-        self.team_of = np.zeros(n, dtype=np.int64)
-        self.beliefs = [BeliefMap(self.grid.shape)]
-        self._regrouped()
-        start_rc = np.floor(self.xy[:, ::-1]).astype(np.int64)
-        self._reach = reachable_free(self.grid, start_rc)
-        self._n_reach = int(self._reach.sum())
-        self._seen = np.zeros(self.grid.shape, dtype=np.uint8)
-        self._own_bits = np.zeros((n, self.grid.shape[0], (self.grid.shape[1] + 7) // 8), dtype=np.uint8)
-        self._new_cells = np.empty(n * disc_cell_count(self.sensor_cells, self.grid.shape), dtype=np.int64)
-        self._none_driven = np.zeros(n, dtype=bool)
-        self.field_driven = self._none_driven  # moved by a force in the last step
-        self._reset_counters()
-        self._sense()
-        self._share()
-        self.series = Series(n, 2, self.grid.to_world)
-        self.series.record(self)
-        self._start_strategy(np.random.default_rng(policy_ss))
-        self._wall_start = time.perf_counter()
+
+    def _fresh_maps(self) -> None:
+        n, shape = self.n_robots, self.grid.shape
+        self.beliefs = [BeliefMap(shape)]
+        self._reach = reachable_free(self.grid, np.floor(self.xy[:, ::-1]).astype(np.int64))
+        self._seen = np.zeros(shape, dtype=np.uint8)
+        self._own_bits = np.zeros((n, shape[0], (shape[1] + 7) // 8), dtype=np.uint8)
+        self._new_cells = np.empty(n * disc_cell_count(self.sensor_cells, shape), dtype=np.int64)
 
     def _summary_head(self) -> dict[str, Any]:
         return {"strategy": self.policy.name, "map": self.grid.name, "seed": self.seed, "robots": self.n_robots,

@@ -31,7 +31,7 @@ if TYPE_CHECKING:
     from .metrics import Result
     from .sim import Simulation
 
-__all__ = ["Snapshots", "Recorder", "planned_paths", "replay_run", "replay_checked", "run_folder_summary",
+__all__ = ["Snapshots", "Recorder", "replay_run", "replay_checked", "run_folder_summary",
            "frame_interval", "ReplayError", "CHECKED_KEYS", "ANIMATION_FRAMES"]
 
 #: Summary fields a replay must reproduce exactly.
@@ -153,7 +153,7 @@ class Recorder:
     def __call__(self, sim: "Simulation") -> None:
         self._sim = sim  # (its final state gives the last frame's links)
         if sim.steps % self.every == 0 and sim.beliefs:
-            self._capture(sim.steps, union_known(sim.beliefs), planned_paths(sim), sim.links())
+            self._capture(sim.steps, union_known(sim.beliefs), sim.planned_paths(), sim.links())
 
     def _capture(self, step: int, union: np.ndarray, paths: dict[int, np.ndarray] | None = None,
                  links: np.ndarray | None = None) -> None:
@@ -187,13 +187,6 @@ class Recorder:
         return Snapshots(shape=shape, steps=list(self._steps), cells=list(self._cells),
                          values=list(self._values), paths=list(self._paths), links=list(self._links))
 
-
-def planned_paths(sim: "Simulation") -> dict[int, np.ndarray]:
-    """``robot -> way points left`` (world metres) of every active robot that follows a planned
-    path this step (not moved by the potential field)."""
-    remaining = sim.path_remaining
-    followers = np.flatnonzero(sim.active & ~sim.field_driven & (remaining > 0))
-    return {int(i): sim.grid.to_world(sim._wp[sim._wp_next[i] : sim._wp_end[i]]) for i in followers}
 
 
 def _summary_of(run_dir: Path) -> dict:

@@ -31,8 +31,6 @@ from typing import TYPE_CHECKING, Any, Callable, Protocol
 
 import numpy as np
 
-from ..snapshots import planned_paths
-
 if TYPE_CHECKING:
     from ..metrics import Result
     from ..sim import Simulation
@@ -410,7 +408,7 @@ class RunRecorder:
         teams = np.where(sim.active, sim.team_of, -1)
         i, j = sim.links().T  # as the step drew them (walls, the radio model, random loss)
         segments = np.stack([xy[i], xy[j]], axis=1)
-        paths = {r: np.vstack([xy[r], wp]) for r, wp in planned_paths(sim).items()}
+        paths = {r: np.vstack([xy[r], wp]) for r, wp in sim.planned_paths().items()}
         for s in self.sinks:
             s.links(t, segments, teams[i])
             s.plans(t, paths)

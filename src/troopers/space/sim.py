@@ -25,7 +25,6 @@ connectivity of the planner's graph, which takes a diagonal step only through fr
 from __future__ import annotations
 
 import math
-import time
 from typing import Any
 
 import numpy as np
@@ -35,7 +34,7 @@ from ..loop import TeamLoop
 from ..metrics import CLEARANCE_CAP, Series
 from ..params import SimConfig
 from ..policies import Policy, make_policy
-from ..team import pairwise_walls, radio_shadowing
+from ..team import pairwise_walls
 from .belief import VoxelBelief
 from .field import FrontierIndex, closest_obstacle_point3
 from .motion import YAW_RATE_DEG, MAVMotion
@@ -193,30 +192,11 @@ class SpaceSimulation(TeamLoop):
                 raise StartPositionError(f"{where} is outside the flight band of scene {w.name!r}")
         return p
 
-    @property
-    def max_steps(self) -> int:
-        """Steps until ``t_max``."""
-        return int(math.ceil(self.config.t_max / self.config.dt - 1e-9))
-
     # -------------------------------------------------------------- state a strategy may read
     @property
     def pos_m(self) -> np.ndarray:
         """MAV positions in metres ``(n, 3)``."""
         return self.pos * self.resolution
-
-    @property
-    def path_remaining(self) -> np.ndarray:
-        """Way points left per MAV."""
-        return self._wp_end - self._wp_next
-
-    @property
-    def explored_fraction(self) -> float:
-        """Known share of the reachable flyable volume."""
-        return self.n_explored / self._n_reach if self._n_reach else 1.0
-
-    def belief_of(self, robot: int) -> VoxelBelief:
-        """The belief of ``robot``'s sub-team."""
-        return self.beliefs[self.team_of[robot]]
 
     def frontier_index(self, team: int) -> FrontierIndex:
         """The bucket index of sub-team ``team``'s frontier, rebuilt when its belief changed."""
@@ -225,33 +205,25 @@ class SpaceSimulation(TeamLoop):
             self._fi_dirty[team] = False
         return self._fi[team]
 
-    # ----------------------------------------------------------------------------- the loop
-    def reset(self, seed: int = 0) -> None:
-        """Deploy the team (with ``seed``), make the first scan and reset every counter."""
-        from .sensing import own_bits3d, scan_capacity
-
-        self.seed = int(seed)
-        deploy_ss, policy_ss, link_ss, shadow_ss = np.random.SeedSequence(self.seed).spawn(4)  # (as in the plane)
-        self._link_rng = np.random.default_rng(link_ss)
-        self._shadowing = radio_shadowing(self.config, self.n_robots, shadow_ss)
-        n = self.n_robots
-        w = self.world
-        starts = self.starts if self.starts is not None else \
-            deploy3d(w, n, np.random.default_rng(deploy_ss), near=self.start, spread=self.spread)
+    # -------------------------------------------------------------- what 3-D gives the reset
+    def _deploy(self, rng: np.random.Generator) -> None:
+        n, w = self.n_robots, self.world
+        starts = self.starts if self.starts is not None else deploy3d(w, n, rng, near=self.start, spread=self.spread)
         self.pos = w.to_cell_coords(starts).copy()
         self.vel = np.zeros((n, 3))
         nz, ny, nx = w.shape
         centre = np.array([nx / 2.0, ny / 2.0])
         self.yaw = np.arctan2(centre[1] - self.pos[:, 1], centre[0] - self.pos[:, 0])  # facing the scene's middle
         self.pitch = np.zeros(n)
-        self.active = np.ones(n, dtype=bool)
-        self.team_of = np.zeros(n, dtype=np.int64)
+
+    def _fresh_maps(self) -> None:
+        from .sensing import own_bits3d, scan_capacity
+
+        n, w = self.n_robots, self.world
         self.beliefs = [VoxelBelief.for_world(w)]
         self._fi = [FrontierIndex(w.shape)]
         self._fi_dirty = [True]
-        self._regrouped()
         self._reach = reachable_flyable(w, np.floor(self.pos).astype(np.int64))
-        self._n_reach = int(self._reach.sum())
         self._seen = np.zeros(w.shape, dtype=np.uint8)
         self._own_bits = own_bits3d(n, w.shape)
         # Map every page of the scene-sized buffers now: np.zeros leaves them to be mapped at
@@ -261,15 +233,6 @@ class SpaceSimulation(TeamLoop):
         for buf in (self._seen, self._own_bits, self.beliefs[0].frontier_bits):
             buf.fill(0)
         self._new_cells = np.empty(n * scan_capacity(self.radius, w.shape), dtype=np.int64)
-        self._none_driven = np.zeros(n, dtype=bool)
-        self.field_driven = self._none_driven
-        self._reset_counters()
-        self._sense()
-        self._share()
-        self.series = Series(n, 3, lambda voxels: voxels * self.resolution, pitch=True)
-        self.series.record(self)
-        self._start_strategy(np.random.default_rng(policy_ss))
-        self._wall_start = time.perf_counter()
 
     # -------------------------------------------------------------- what 3-D gives the loop
     def _cells(self) -> np.ndarray:

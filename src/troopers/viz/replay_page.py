@@ -216,7 +216,7 @@ def replay_payload(result: "Result", frames: Any) -> dict[str, Any]:
     path_robot, path_len, points = [], [], []
     for f, planned in enumerate(paths):
         for i, p in sorted(planned.items()):
-            p = np.asarray(p, dtype=np.float64).reshape(-1, 2)
+            p = np.asarray(p, dtype=np.float64)[:, :2]  # (a 3-D path: its top view)
             if not len(p):
                 continue
             path_robot.append(i)

@@ -453,6 +453,9 @@ class SpaceFrames:
     links
         ``(k, 2)`` pairs per frame: the radio links the run recorded at the frame's step
         (:meth:`troopers.loop.TeamLoop.links`).
+    paths
+        Per frame, ``robot -> way points left (k, 3)`` in metres of the MAVs that follow a planned
+        path (:meth:`troopers.loop.TeamLoop.planned_paths`), the last way point being the target.
     """
 
     world: "VoxelWorld"
@@ -469,6 +472,7 @@ class SpaceFrames:
     summary: dict = field(default_factory=dict)
     tracks: np.ndarray | None = None
     links: list[np.ndarray] = field(default_factory=list)
+    paths: list[dict[int, np.ndarray]] = field(default_factory=list)
 
     def __len__(self) -> int:
         return len(self.steps)
@@ -479,7 +483,7 @@ class SpaceFrames:
                    for a in getattr(self, name))
 
 
-_FRAME_LISTS = ("steps", "t", "explored", "known", "pos", "yaw", "pitch", "roles", "teams", "links")
+_FRAME_LISTS = ("steps", "t", "explored", "known", "pos", "yaw", "pitch", "roles", "teams", "links", "paths")
 
 
 class SpaceRecorder:
@@ -525,7 +529,7 @@ class SpaceRecorder:
             self._auto = False
         if sim.steps % self.every == 0 and sim.beliefs:
             self._capture(sim.world, sim.steps, sim.t, sim.explored_fraction, [b.known for b in sim.beliefs],
-                          sim.pos_m, sim.yaw, sim.pitch, sim.roles, sim.labels, sim.links())
+                          sim.pos_m, sim.yaw, sim.pitch, sim.roles, sim.labels, sim.links(), sim.planned_paths())
             if self.frames is not None and not self.frames.summary:
                 self.frames.summary = {"strategy": sim.policy.name, "map": sim.world.name,
                                        "robots": sim.n_robots, "sensor_range": sim.config.sensor_range,
@@ -533,7 +537,7 @@ class SpaceRecorder:
 
     def _capture(self, world: "VoxelWorld", step: int, t: float, explored: float, beliefs: list[np.ndarray],
                  pos: np.ndarray, yaw: np.ndarray, pitch: np.ndarray, roles: np.ndarray, teams: np.ndarray,
-                 links: np.ndarray | None, thin: bool = True) -> None:
+                 links: np.ndarray | None, paths: dict[int, np.ndarray] | None, thin: bool = True) -> None:
         if self.frames is None:
             self.frames = SpaceFrames(world, max(1, -(-max(world.shape[1:]) // self.max_columns)))
         f = self.frames
@@ -544,7 +548,8 @@ class SpaceRecorder:
                                               np.array(pitch, dtype=np.float32), np.array(roles, dtype=np.int8),
                                               np.array(teams, dtype=np.int16),
                                               np.zeros((0, 2), np.int64) if links is None
-                                              else np.asarray(links, dtype=np.int64).reshape(-1, 2))):
+                                              else np.asarray(links, dtype=np.int64).reshape(-1, 2),
+                                              {} if paths is None else paths)):
             getattr(f, name).append(value)
         if thin and len(f) > self.max_frames:  # keep the frames on the doubled interval
             keep = [k for k, st in enumerate(f.steps) if st % (2 * self.every) == 0]
@@ -563,7 +568,8 @@ class SpaceRecorder:
             sim = self._sim if self._sim is not None and self._sim.steps == result.steps else None
             self._capture(world, result.steps, float(result.t[k]), float(result.explored[k]), [belief],
                           result.trajectories[k], result.yaw[k], result.pitch[k], result.roles[k], teams,
-                          None if sim is None else sim.links(), thin=False)
+                          None if sim is None else sim.links(), None if sim is None else sim.planned_paths(),
+                          thin=False)
         assert self.frames is not None
         if self.frames.steps[0] == 0:  # the frame of t = 0 was taken before the first decision gave the roles
             self.frames.roles[0] = np.array(result.roles[0], dtype=np.int8)
