@@ -94,9 +94,9 @@ def test_leaders_planned_path_and_target_are_recorded_and_drawn(limited):
     assert path.ndim == 2 and path.shape[1] == 2 and len(path) >= 1
     canvas = FrameCanvas(result)
     canvas.draw(snaps.steps[frame], result.belief, snaps.paths[frame])
-    targets = canvas._targets.get_offsets()
+    targets = canvas._plans.targets.get_offsets()
     assert len(targets) == len(snaps.paths[frame]) and np.allclose(targets[0], path[-1])
-    assert np.allclose(canvas._plans.get_segments()[0][0], result.trajectories[snaps.steps[frame], 0])
+    assert np.allclose(canvas._plans.lines.get_segments()[0][0], result.trajectories[snaps.steps[frame], 0])
     assert {"planned path", "target of the path", "leader"} <= legend_labels(canvas)
 
 

@@ -193,6 +193,23 @@ def test_animation_is_a_gif_of_every_frame(run, tmp_path):
         assert im.format == "GIF" and im.size == (640, 448) and im.n_frames == len(frames)
 
 
+def test_a_frame_draws_the_planned_paths_the_run_recorded(run):
+    """The recorder keeps each frame's paths left (the loop's one record of them); the frame
+    draws them from each MAV to its target, and drawing none changes the picture."""
+    import copy
+
+    _, frames = run
+    k = next(k for k, planned in enumerate(frames.paths) if planned)
+    assert all(np.asarray(p).shape[1] == 3 for p in frames.paths[k].values())
+    canvas = sv._SpaceCanvas(frames, (640, 448), 80, inset=False)
+    drawn = canvas.draw(k)
+    targets = canvas._plans.targets.get_offsets()
+    assert np.allclose(targets, [np.asarray(p)[-1, :2] for _, p in sorted(frames.paths[k].items())])
+    bare = copy.copy(frames)
+    bare.paths = [{} for _ in frames.paths]
+    assert (sv._SpaceCanvas(bare, (640, 448), 80, inset=False).draw(k) != drawn).any(axis=-1).sum() > 10
+
+
 def test_animation_from_a_simulation_and_without_inset(tmp_path):
     occ = np.zeros((6, 12, 12), bool)
     occ[0] = True

@@ -28,7 +28,7 @@ import numpy as np
 
 from .._files import atomic_write_bytes, usual_mode
 from ..team import radio_links
-from .figures import FILLED, LEADER_STYLE, PLAIN_STYLE, TROOPER_STYLE, _runs, belief_classes, block_classes, coverage_axes, lost_steps
+from .figures import FILLED, LEADER_STYLE, PLAIN_STYLE, TROOPER_STYLE, PlannedPaths, _runs, belief_classes, block_classes, coverage_axes, lost_steps
 from .style import MAP_LUT, chars_across, layer_handles, line_handle, marker_handle, range_text, robot_colours, wrap
 
 if TYPE_CHECKING:
@@ -184,8 +184,7 @@ class FrameCanvas:
         self._discs = [ax.add_patch(Circle((0, 0), s["sensor_range"], fill=False, lw=0.8, ec=c, alpha=0.45,
                                            zorder=2, clip_on=True)) for c in colours]
         self._links = ax.add_collection(LineCollection([], colors=LINK, linewidths=0.9, alpha=0.8, zorder=3))
-        self._plans = ax.add_collection(LineCollection([], linewidths=1.4, linestyles=(0, (1.0, 1.5)), zorder=3))
-        self._targets = ax.scatter([], [], marker="D", s=46, facecolors="none", linewidths=1.6, zorder=4)
+        self._plans = PlannedPaths(ax, colours)
         starts = ax.scatter(traj[0, :, 0], traj[0, :, 1], c="black", s=12, zorder=3)
         self._troopers = ax.scatter([], [], s=42, edgecolors="black", linewidths=0.7, zorder=5)
         self._leaders = ax.scatter([], [], marker="*", s=200, edgecolors="black", linewidths=0.7, zorder=6)
@@ -194,7 +193,7 @@ class FrameCanvas:
                              bbox={"boxstyle": "round,pad=0.1", "fc": "white", "ec": "none", "alpha": 0.7})
                      for i, c in enumerate(colours)]
         self._id_offset = 0.012 * max(x1 - x0, y1 - y0)
-        for a in (*self._discs, self._links, self._plans, self._targets, *self._ids):
+        for a in (*self._discs, self._links, self._plans.lines, self._plans.targets, *self._ids):
             a.set_clip_path(ax.patch)
 
         self._clock = fig.text(0.71, 0.87, "", fontsize=15, fontweight="bold", family="monospace")
@@ -230,7 +229,7 @@ class FrameCanvas:
         # blitting: draw the static parts once, then only what changes from frame to frame
         self._dynamic = [self._image, *ax.spines.values(), starts, *(ln for lines in self._paths for ln in lines),
                          *self._discs, self._links,
-                         self._plans, self._targets, self._lost_marks, self._troopers, self._leaders, *self._ids,
+                         self._plans.lines, self._plans.targets, self._lost_marks, self._troopers, self._leaders, *self._ids,
                          self._clock, self._explored, self._teams, self._curve, self._now]
         for a in self._dynamic:
             a.set_animated(True)
@@ -270,11 +269,7 @@ class FrameCanvas:
         self._markers(self._troopers, xy, ~leader & ~lost)
         self._markers(self._leaders, xy, leader)
         self._markers(self._lost_marks, xy, lost)
-        plans = {i: p for i, p in (paths or {}).items() if not lost[i] and len(p)}
-        self._plans.set_segments([np.vstack([xy[i], p]) for i, p in plans.items()])
-        self._plans.set_colors([self._colours[i] for i in plans])
-        self._targets.set_offsets(np.array([p[-1] for p in plans.values()]).reshape(-1, 2))
-        self._targets.set_edgecolors([self._colours[i] for i in plans])
+        self._plans.show(xy, paths, lost)
         if self._comm is not None:
             pairs = radio_links(xy, teams, self._comm) if links is None else links
             self._links.set_segments([xy[[i, j]] for i, j in pairs])

@@ -24,7 +24,7 @@ if TYPE_CHECKING:
     from ..grid import Grid
     from ..metrics import Result
 
-__all__ = ["plot_trajectories", "plot_map", "plot_coverage", "coverage_axes", "save_figures", "save_map_preview",
+__all__ = ["PlannedPaths", "plot_trajectories", "plot_map", "plot_coverage", "coverage_axes", "save_figures", "save_map_preview",
            "save_comparison_figure", "map_handles", "map_title", "lost_steps", "belief_classes",
            "block_classes", "map_extent", "MAP_COLOURS", "MAP_LAYERS", "MAP_LUT"]
 
@@ -94,6 +94,28 @@ def _show_classes(ax: Any, grid: Any, classes: np.ndarray) -> tuple[Any, np.ndar
     ax.set_xlabel("x (m)")
     ax.set_ylabel("y (m)")
     return image, blocks
+
+
+class PlannedPaths:
+    """The planned paths left of the robots that follow one, dotted in each robot's colour from
+    the robot to its target, and the target as a diamond: the artists an animation redraws
+    every frame (:meth:`troopers.loop.TeamLoop.planned_paths` gives what they show)."""
+
+    def __init__(self, ax: Any, colours: Sequence[Any]) -> None:
+        from matplotlib.collections import LineCollection
+
+        self.colours = colours
+        self.lines = ax.add_collection(LineCollection([], linewidths=1.4, linestyles=(0, (1.0, 1.5)), zorder=3))
+        self.targets = ax.scatter([], [], marker="D", s=46, facecolors="none", linewidths=1.6, zorder=4)
+
+    def show(self, xy: np.ndarray, paths: dict[int, np.ndarray] | None, lost: np.ndarray) -> None:
+        """Draw ``paths`` (robot -> way points left, metres; only x and y are drawn) from the
+        robots at ``xy``; a lost robot's is not drawn."""
+        plans = {i: np.asarray(p)[:, :2] for i, p in (paths or {}).items() if not lost[i] and len(p)}
+        self.lines.set_segments([np.vstack([xy[i, :2], p]) for i, p in plans.items()])
+        self.lines.set_colors([self.colours[i] for i in plans])
+        self.targets.set_offsets(np.array([p[-1] for p in plans.values()]).reshape(-1, 2))
+        self.targets.set_edgecolors([self.colours[i] for i in plans])
 
 
 def lost_steps(result: "Result") -> np.ndarray:

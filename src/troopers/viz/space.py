@@ -38,7 +38,7 @@ from typing import TYPE_CHECKING, Any, Callable
 
 import numpy as np
 
-from .figures import LEADER_STYLE, PLAIN_STYLE, ROBOT_ENTRIES, TROOPER_STYLE, lost_steps, map_title, plot_trajectories
+from .figures import LEADER_STYLE, PLAIN_STYLE, ROBOT_ENTRIES, TROOPER_STYLE, PlannedPaths, lost_steps, map_title, plot_trajectories
 from .style import chars_across, line_handle, map_layout, marker_handle, new_figure, range_text, robot_colours, save_png, sensor_text, wrap
 
 if TYPE_CHECKING:
@@ -622,6 +622,7 @@ class _SpaceCanvas:
         self._cones = ax.add_collection(PatchCollection(self._wedges, facecolors=colours, edgecolors=colours,
                                                         alpha=0.22, linewidths=0.6, zorder=3))
         self._paths = ax.add_collection(LineCollection([], colors=colours, linewidths=0.9, alpha=0.85, zorder=2))
+        self._plans = PlannedPaths(ax, colours)
         self._troopers = ax.scatter([], [], s=30, edgecolors="black", linewidths=0.6, zorder=5)
         self._leaders = ax.scatter([], [], marker="*", s=150, edgecolors="black", linewidths=0.6, zorder=6)
         self._lost = ax.scatter([], [], marker="X", s=50, edgecolors="black", linewidths=0.6, zorder=5)
@@ -629,7 +630,9 @@ class _SpaceCanvas:
         self._explored = fig.text(0.70, 0.83, "", fontsize=10, family="monospace")
         handles = [Patch(fc=UNSEEN_COLOUR, ec="0.55", lw=0.6, alpha=UNSEEN_ALPHA, label="not yet seen"),
                    Patch(fc="0.6", ec="0.3", alpha=0.5, lw=0.6, label="cone's horizontal field of view"),
-                   marker_handle("o", "trooper", "white", 6), marker_handle("*", "leader", "white", 10)]
+                   marker_handle("o", "trooper", "white", 6), marker_handle("*", "leader", "white", 10),
+                   line_handle("planned path", lw=1.2, ls=(0, (1.0, 1.5))),
+                   marker_handle("D", "target", "none", 5, "0.25")]
         fig.legend(handles=handles, loc="upper left", bbox_to_anchor=(0.69, 0.81), fontsize=7, frameon=False,
                    ncols=2, handlelength=1.4, columnspacing=1.0, labelspacing=0.3)
         self._inset = None
@@ -682,6 +685,7 @@ class _SpaceCanvas:
         self._cones.set_edgecolors([c if not lost[i] else "none" for i, c in enumerate(self._colours)])
         track = self._tracks[: self._upto[k] + 1]
         self._paths.set_segments([track[:, i, :2] for i in range(track.shape[1])])
+        self._plans.show(xy, f.paths[k] if k < len(f.paths) else None, lost)
         for artist, mask in ((self._troopers, ~leader & ~lost), (self._leaders, leader), (self._lost, lost)):
             artist.set_offsets(xy[mask].reshape(-1, 2))
             artist.set_facecolors([self._colours[i] for i in np.flatnonzero(mask)])
