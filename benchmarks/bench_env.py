@@ -29,6 +29,10 @@ Configurations:
     every step changes targets and pays a new search of the planner service (the worst case).
 ``troopers rooms frontier 0``
     the same, every agent always choosing its closest target (a search only when that changes).
+``troopers city`` / ``troopers city frontier 0``
+    MAVs over ``gen:city:3:nx=96:ny=96:nz=32`` (48 m x 48 m x 16 m of 0.5 m voxels) with
+    16 x 16 x 16 crops and 10 m omni sensors: velocity actions, and every agent always choosing
+    its closest frontier target.
 ``mpe simple_spread``
     ``mpe2.simple_spread_v4.parallel_env(N=4, continuous_actions=True)`` with a long
     ``max_cycles`` (the ``mpe2`` package, where PettingZoo >= 1.25 moved MPE: ``pip install mpe2``);
@@ -50,6 +54,7 @@ from troopers.env import parallel_env
 
 TARGET = 2000.0  # env steps per second, 4 agents, 64 x 64 crops, 200 x 200 map
 ROOMS = "gen:rooms:1:width_m=10:height_m=10"
+CITY = "gen:city:3:nx=96:ny=96:nz=32"
 
 
 def _velocity_actions(env: Any, rng: np.random.Generator, n: int) -> list[dict[str, np.ndarray]]:
@@ -118,6 +123,9 @@ def main(argv: list[str] | None = None) -> int:
          lambda: parallel_env(map=ROOMS, robots=4, crop=64, max_steps=long, reward="individual"), _velocity_actions),
         ("troopers rooms frontier", frontier, _discrete_actions),
         ("troopers rooms frontier 0", frontier, _first_choice),
+        ("troopers city", lambda: parallel_env(map=CITY, robots=4, crop=16, max_steps=long), _velocity_actions),
+        ("troopers city frontier 0",
+         lambda: parallel_env(map=CITY, robots=4, crop=16, max_steps=long, action="frontier"), _first_choice),
         ("mpe simple_spread (N=4)", _mpe(), _velocity_actions),
     ]
     print(f"env steps per second: 4 agents, best of {args.repeats} x {args.steps} steps, seed {args.seed}")

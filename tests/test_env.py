@@ -42,7 +42,7 @@ def rollout(env, seed: int, steps: int, action_seed: int = 0):
         if not env.agents:
             break
         if env.config.action == "velocity":
-            actions = {a: rng.uniform(-1, 1, 2).astype(np.float32) for a in env.agents}
+            actions = {a: rng.uniform(-1, 1, env.action_space(a).shape).astype(np.float32) for a in env.agents}
         else:
             actions = {a: int(rng.integers(env.config.k_targets)) for a in env.agents}
         obs, rew, term, trunc, _ = env.step(actions)
@@ -265,6 +265,81 @@ def test_rgb_array_frame():
     quiet.reset(seed=0)
     with pytest.warns(UserWarning, match="render_mode"):
         assert quiet.render() is None
+
+
+# ------------------------------------------------------------------------------ 3-D scenes
+CITY = dict(map="gen:city:2:nx=40:ny=40:nz=12", robots=2, crop=8)
+
+
+@pytest.mark.parametrize("kw", [{}, {"action": "frontier"}])
+def test_the_apis_hold_in_a_3d_scene(kw):
+    parallel_api_test(parallel_env(**CITY, max_steps=40, **kw), num_cycles=40)
+    env = gymnasium.make(ENV_ID, **CITY, max_steps=20, **kw).unwrapped
+    with warnings.catch_warnings():
+        warnings.simplefilter("error")
+        check_env(env)
+    obs, _ = env.reset(seed=0)
+    assert obs["map"].shape == (2, 5, 8, 8, 8) and obs["velocity"].shape == (2, 3)
+
+
+def test_a_3d_crop_is_the_belief_cube_around_the_mav_with_the_band_closed():
+    env = parallel_env(**{**CITY, "robots": 3, "crop": 12}, max_steps=100)
+    rollout(env, seed=2, steps=25)
+    sim = env.sim
+    obs = env._observe(np.arange(3))
+    belief, (k_lo, k_hi) = sim.beliefs[0], sim.band
+    known = belief.known.copy()
+    known[:k_lo] = 1  # below the band's floor and above its ceiling: occupied, as outside the scene
+    known[k_hi + 1:] = 1
+    known = np.pad(known, 12, constant_values=1)
+    frontier = np.pad(belief.frontier_map(), 12, constant_values=False)
+    for i in range(3):
+        k, r, c = np.floor(sim.pos[i, ::-1]).astype(int) - 6 + 12
+        window = known[k: k + 12, r: r + 12, c: c + 12]
+        m = obs[f"robot_{i}"]["map"]
+        assert m.shape == (5, 12, 12, 12) and m.dtype == np.uint8
+        assert np.array_equal(m[0], window == 0) and np.array_equal(m[1], window == 1)
+        assert np.array_equal(m[2], window == -1)
+        assert np.array_equal(m[3], frontier[k: k + 12, r: r + 12, c: c + 12])
+        others = np.zeros((12, 12, 12), bool)
+        for j in set(range(3)) - {i}:
+            a, b, d = np.floor(sim.pos[j, ::-1]).astype(int) + 12 - np.array([k, r, c])
+            if 0 <= a < 12 and 0 <= b < 12 and 0 <= d < 12:
+                others[a, b, d] = True
+        assert np.array_equal(m[4], others)
+        assert m[0, 6, 6, 6] == 1  # the MAV's own voxel, at the centre, is known free
+
+
+def test_a_3d_velocity_command_is_reached_and_the_reward_is_the_new_volume():
+    env = parallel_env(**{**CITY, "robots": 1}, max_steps=20, collision_penalty=0.0)
+    env.reset(seed=0)
+    seen = env.sim.n_seen
+    obs, rew, *_ = env.step({"robot_0": np.array([0.6, -0.2, 0.3], np.float32)})
+    assert np.allclose(env.sim.vel[0], [0.6, -0.2, 0.3]) and np.allclose(obs["robot_0"]["velocity"], [0.6, -0.2, 0.3])
+    assert rew["robot_0"] == pytest.approx((env.sim.n_seen - seen) * env.sim.resolution ** 3)
+    env.step({"robot_0": np.array([1.0, 1.0, 1.0], np.float32)})  # a corner of the box: capped at v_max
+    assert np.linalg.norm(env.sim.vel[0]) == pytest.approx(1.0)
+    with pytest.raises(ValueError, match=r"3 numbers \(vx, vy, vz\)"):
+        env.step({"robot_0": np.array([1.0, 0.0], np.float32)})
+
+
+def test_frontier_agents_explore_a_small_city_completely():
+    env = parallel_env(**{**CITY, "robots": 3}, action="frontier", max_steps=600, render_mode="rgb_array")
+    obs, _ = env.reset(seed=0)
+    assert obs["robot_0"]["targets"].shape == (4, 3)
+    while env.agents:
+        obs, _, term, _, infos = env.step({a: 0 for a in env.agents})
+    assert env.sim.termination == "complete" and all(term.values())
+    state = env.state()
+    assert state.shape == env.state_space.shape == (5, 12, 40, 40) and state in env.state_space
+    assert state[2].sum() == (env.sim.beliefs[0].known < 0).sum()
+    frame = env.render()
+    assert frame.shape == (400, 400, 3) and (frame == [31, 119, 180]).all(axis=2).any()
+
+
+def test_the_individual_reward_is_refused_in_3d_in_one_line():
+    with pytest.raises(ScenarioError, match="individual.*planar maps only"):
+        parallel_env(**CITY, reward="individual")
 
 
 # --------------------------------------------------------------------------- bad input

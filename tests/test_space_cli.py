@@ -118,13 +118,6 @@ def test_a_sweep_and_a_study_over_a_city_and_a_planar_map(tmp_path):
         load_study(tmp_path / "study.toml")
 
 
-def test_the_planar_rl_environments_refuse_a_3d_scene():
-    from troopers.env.config import make_config
-
-    with pytest.raises(ScenarioError, match="3-D scene"):
-        make_config(map=SMALL)
-
-
 def test_compare_runs_3d_strategies_on_the_same_seeds(tmp_path):
     from troopers.compare import compare
 

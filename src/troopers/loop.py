@@ -97,6 +97,10 @@ class TeamLoop:
         :data:`~troopers.metrics.CLEARANCE_CAP`); None when the field moved no robot."""
         raise NotImplementedError
 
+    def memory_estimate(self) -> dict[str, int]:
+        """Bytes the run holds at most, by what holds them (checked when it is built)."""
+        raise NotImplementedError
+
     def _maps_regrouped(self) -> None:
         """After the sub-teams' maps changed (merged, copied): a hook for what is kept per map."""
 
@@ -132,6 +136,16 @@ class TeamLoop:
         self.series.record(self)
         self._start_strategy(np.random.default_rng(policy_ss))
         self._wall_start = time.perf_counter()
+
+    @property
+    def cells(self) -> np.ndarray:
+        """Positions ``(n, d)`` in cell (voxel) coordinates, ``x`` first."""
+        return self._cells()
+
+    @property
+    def dimension(self) -> int:
+        """2 on a planar map, 3 in a voxel scene."""
+        return self.truth.ndim
 
     @property
     def max_steps(self) -> int:

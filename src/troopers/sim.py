@@ -120,7 +120,7 @@ class Simulation(TeamLoop):
                 raise ScenarioError(f"lose {robot}@...: there are only {self.n_robots} robots (0-{self.n_robots - 1})")
         # a stall window longer than the mission never closes: no longer a buffer than the mission
         self._stall_steps = max(1, min(int(round(self.config.stall_time / self.config.dt)), self.max_steps + 1))
-        check_memory(memory_estimate(grid.shape, self.n_robots, self.sensor_cells, self.max_steps))
+        check_memory(self.memory_estimate())
         self.seed: int | None = None
         self.scenario: Any = None  # the Scenario it was built from, if any (a run's manifest.json)
 
@@ -143,6 +143,9 @@ class Simulation(TeamLoop):
     def xy_world(self) -> np.ndarray:
         """Robot positions in world metres."""
         return self.grid.to_world(self.xy)
+
+    def memory_estimate(self) -> dict[str, int]:
+        return memory_estimate(self.grid.shape, self.n_robots, self.sensor_cells, self.max_steps)
 
     # -------------------------------------------------------------- what the plane gives the reset
     def _deploy(self, rng: np.random.Generator) -> None:

@@ -8,6 +8,9 @@ imported, or ``gymnasium.make("troopers.env:troopers/Explore-v0", ...)``). Both 
 keyword arguments: scenario fields (``map``, ``robots``, ``seed``, ``t_max``, ``losses``, ...)
 and the environment's settings (:class:`~troopers.env.config.EnvConfig`).
 
+A map that names a 3-D scene makes the agents MAVs: their crops are cubes, their velocities and
+targets have three components and the reward is the newly known volume (docs/rl.md).
+
 Spaces of one agent (``C`` = 5 channels, :mod:`troopers.env.observe`):
 
 * observation ``Dict(map=Box(0, 1, (C, crop, crop), uint8), velocity=Box(-v_max, v_max, (2,),

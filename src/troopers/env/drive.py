@@ -6,7 +6,7 @@ for them in its decide phase like for any strategy, so dynamics, sensing, sharin
 are exactly the simulator's.
 
 Velocity commands
-    A desired velocity ``v_cmd`` [m/s] is applied as the force ``F = (v_cmd - v) / dt`` with no
+    A desired velocity ``v_cmd`` [m/s] (``(vx, vy)``, in 3-D ``(vx, vy, vz)``) is applied as the force ``F = (v_cmd - v) / dt`` with no
     damping (:func:`velocity_force`): the simulator's semi-implicit Euler step
     ``v' = v + dt (F - nu v)`` (:func:`troopers.motion.integrate_forces`) then gives
     ``v' = v_cmd`` (to rounding) in one step, before its speed cap ``|v'| <= v_max`` (a command
@@ -16,7 +16,8 @@ Frontier choices
     An agent picks one of the ``k`` frontier targets closest to its robot (straight-line
     distance; one target per piece of frontier, :func:`~troopers.policies.frontier_targets`),
     and its robot travels at ``v_max`` along the planner's shortest path to it
-    (the planner service, :meth:`troopers.view.Planning.route_to`).
+    (the planner service, :meth:`troopers.view.Planning.route_to`; in 3-D
+    :class:`~troopers.space.planning.VoxelPlanning`).
     The path is kept while the agent keeps choosing the same cell; a new choice replans.
 """
 
@@ -31,6 +32,7 @@ from ..protocol import Action
 
 if TYPE_CHECKING:
     from ..belief import BeliefMap
+    from ..space.belief import VoxelBelief
     from ..view import Planning, Route, TeamView
 
 __all__ = ["CommandRelay", "velocity_force", "candidate_targets", "frontier_path"]
@@ -83,20 +85,18 @@ def velocity_force(v_cmd: np.ndarray, vel: np.ndarray, dt: float) -> np.ndarray:
     return (v_cmd - vel) / dt
 
 
-def candidate_targets(belief: "BeliefMap", xy: np.ndarray, robots: np.ndarray, k: int,
+def candidate_targets(belief: "BeliefMap | VoxelBelief", cells: np.ndarray, robots: np.ndarray, k: int,
                       spacing_cells: int) -> list[np.ndarray]:
-    """For each of ``robots`` (sharing ``belief``), the flat cells of its ``k`` closest frontier
-    targets by straight-line distance from its position ``xy`` (cell coordinates), closest first
-    (ties: lower cell)."""
+    """For each of ``robots`` (sharing ``belief``), the flat cells (voxels) of its ``k`` closest
+    frontier targets by straight-line distance from its position ``cells`` (cell coordinates,
+    ``x`` first), closest first (ties: lower cell)."""
     targets = frontier_targets(belief, spacing_cells)
     if len(targets) == 0:
         return [targets for _ in robots]
-    w = belief.shape[1]
-    tx = targets % w + 0.5
-    ty = targets // w + 0.5
+    centres = np.stack(np.unravel_index(targets, belief.shape)[::-1], axis=1) + 0.5  # (k, d), x first
     out = []
     for i in robots:
-        d2 = (tx - xy[i, 0]) ** 2 + (ty - xy[i, 1]) ** 2
+        d2 = ((centres - cells[i]) ** 2).sum(axis=1)
         out.append(targets[np.argsort(d2, kind="stable")[:k]])
     return out
 

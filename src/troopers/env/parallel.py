@@ -18,13 +18,12 @@ import numpy as np
 from gymnasium import spaces
 from pettingzoo import ParallelEnv
 
-from ..belief import union_known
 from ..scenario import build_simulation
-from ..sim import Simulation, check_memory, memory_estimate
+from ..sim import Simulation, check_memory
 from .config import EnvConfig
 from .drive import CommandRelay, candidate_targets, frontier_path, velocity_force
-from .observe import N_CHANNELS, global_state, write_crops
-from .render import frame
+from .observe import N_CHANNELS, global_state, write_crops, write_crops3
+from .render import render_frame
 from .reward import AreaCredit
 
 __all__ = ["TroopersParallelEnv", "TERMINAL", "TRUNCATING"]
@@ -40,8 +39,8 @@ def env_memory_estimate(config: EnvConfig, sim: Simulation) -> dict[str, int]:
     """Bytes the environment holds beyond its simulation, at most, by what holds them: the
     crops of a step and the observation spaces (the single-agent wrapper's stacked copies
     included), the global state and its space, and the windows of ``individual`` rewards."""
-    n, crop, cells = sim.n_robots, config.crop, sim.grid.shape[0] * sim.grid.shape[1]
-    out = {"observation crops and spaces": 6 * n * N_CHANNELS * crop * crop + n * config.k_targets * 64,
+    n, crop, cells = sim.n_robots, config.crop, int(np.prod(sim.world.shape))
+    out = {"observation crops and spaces": 6 * n * N_CHANNELS * crop ** sim.dimension + n * config.k_targets * 64,
            "global state and its space": 3 * N_CHANNELS * cells}
     if config.reward == "individual":
         side = 2 * AreaCredit.window_half(sim.grid.shape, sim.sensor_cells, sim.config.v_max * sim.config.dt
@@ -53,8 +52,7 @@ def env_memory_estimate(config: EnvConfig, sim: Simulation) -> dict[str, int]:
 def check_env_memory(config: EnvConfig, sim: Simulation) -> None:
     """Refuse an environment whose buffers and its simulation's together exceed
     ``TROOPERS_MAX_RUN_BYTES`` (default: 80 % of this machine's memory), before allocating them."""
-    estimate = {**memory_estimate(sim.grid.shape, sim.n_robots, sim.sensor_cells, sim.max_steps),
-                **env_memory_estimate(config, sim)}
+    estimate = {**sim.memory_estimate(), **env_memory_estimate(config, sim)}
     check_memory(estimate, "this environment", "crop, the team, the map or t_max / dt")
 
 
@@ -64,7 +62,8 @@ class TroopersParallelEnv(ParallelEnv):
     Parameters
     ----------
     config
-        The scenario and the environment's settings.
+        The scenario and the environment's settings. Its map may be a 3-D scene: the agents are
+        then MAVs, their crops cubes and their velocities and targets three numbers.
     """
 
     metadata = {"name": "troopers_explore_v0", "render_modes": ["rgb_array"], "is_parallelizable": True,
@@ -81,17 +80,18 @@ class TroopersParallelEnv(ParallelEnv):
         self.possible_agents = [f"robot_{i}" for i in range(n)]
         self._index = {a: i for i, a in enumerate(self.possible_agents)}
         self.agents: list[str] = []
+        self._dim = d = sim.dimension
         self._v_max = float(sim.config.v_max)
         self._dt = float(sim.config.dt)
         self.metadata = {**self.metadata, "render_fps": max(1, round(1.0 / self._dt))}  # one frame per step
-        self._area = sim.resolution ** 2
-        self._extent = max(sim.grid.width_m, sim.grid.height_m)
+        self._area = sim.resolution ** d  # of a cell, or the volume of a voxel
+        self._extent = max(sim.world.shape) * sim.resolution
         # squares larger than the map split it as the map-sized one does
-        self._spacing = max(1, int(round(min(config.target_spacing / sim.resolution, max(sim.grid.shape)))))
+        self._spacing = max(1, int(round(min(config.target_spacing / sim.resolution, max(sim.world.shape)))))
         check_env_memory(config, sim)
         self._observation_spaces = {a: self._make_observation_space() for a in self.possible_agents}
         self._action_spaces = {a: self._make_action_space() for a in self.possible_agents}
-        self.state_space = spaces.Box(0, 1, (N_CHANNELS, *sim.grid.shape), np.uint8)
+        self.state_space = spaces.Box(0, 1, (N_CHANNELS, *sim.world.shape), np.uint8)
         self._credit = (AreaCredit(sim.grid.shape, n, sim.sensor_cells, self._v_max * self._dt / sim.resolution)
                         if config.reward == "individual" else None)
         self._np_random: np.random.Generator | None = None
@@ -102,19 +102,20 @@ class TroopersParallelEnv(ParallelEnv):
     # ------------------------------------------------------------------------------ spaces
     def _make_observation_space(self) -> spaces.Dict:
         crop, k = self.config.crop, self.config.k_targets
+        d = self._dim
         parts: dict[str, spaces.Space] = {
-            "map": spaces.Box(0, 1, (N_CHANNELS, crop, crop), np.uint8),
-            "velocity": spaces.Box(-self._v_max, self._v_max, (2,), np.float32),
+            "map": spaces.Box(0, 1, (N_CHANNELS, *(crop,) * d), np.uint8),
+            "velocity": spaces.Box(-self._v_max, self._v_max, (d,), np.float32),
         }
         if self.config.action == "frontier":
-            parts["targets"] = spaces.Box(-1.0, 1.0, (k, 2), np.float32)
+            parts["targets"] = spaces.Box(-1.0, 1.0, (k, d), np.float32)
             parts["action_mask"] = spaces.MultiBinary(k)
         return spaces.Dict(parts)
 
     def _make_action_space(self) -> spaces.Space:
         if self.config.action == "frontier":
             return spaces.Discrete(self.config.k_targets)
-        return spaces.Box(-self._v_max, self._v_max, (2,), np.float32)
+        return spaces.Box(-self._v_max, self._v_max, (self._dim,), np.float32)
 
     def observation_space(self, agent: str) -> spaces.Space:
         return self._observation_spaces[agent]
@@ -156,7 +157,7 @@ class TroopersParallelEnv(ParallelEnv):
                 raise ValueError(f"action for unknown agent {agent!r}; agents: {', '.join(self.possible_agents)}")
         v_cmd = self._command(actions, live)
         if self._credit is not None:
-            self._credit.before_step(sim.beliefs, sim.team_of, sim.xy, sim.active)
+            self._credit.before_step(sim.beliefs, sim.team_of, sim.cells, sim.active)
         contacts, seen = sim.contacts.copy(), sim.n_seen
         sim.step()
 
@@ -168,7 +169,7 @@ class TroopersParallelEnv(ParallelEnv):
         penalty = self.config.collision_penalty
         self.last_team_reward = float(team_area - penalty * blocked.sum())
         if self._credit is not None:
-            base = self._credit.after_step(sim.beliefs, sim.team_of, sim.xy, sim.active) * self._area
+            base = self._credit.after_step(sim.beliefs, sim.team_of, sim.cells, sim.active) * self._area
         else:
             base = np.full(sim.n_robots, team_area)
         end = sim.termination
@@ -188,17 +189,19 @@ class TroopersParallelEnv(ParallelEnv):
         sim = self.sim
         n = sim.n_robots
         if self.config.action == "velocity":
-            v_cmd = np.zeros((n, 2))
+            d = self._dim
+            v_cmd = np.zeros((n, d))
             for i in live:
                 a = actions.get(self.possible_agents[i])
                 if a is None:
                     continue
                 a = np.asarray(a, dtype=np.float64)
-                if a.shape != (2,):
-                    raise ValueError(f"{self.possible_agents[i]}: a velocity action is 2 numbers (vx, vy) [m/s], "
+                if a.shape != (d,):
+                    names = "(vx, vy)" if d == 2 else "(vx, vy, vz)"
+                    raise ValueError(f"{self.possible_agents[i]}: a velocity action is {d} numbers {names} [m/s], "
                                      f"got shape {a.shape}")
                 v_cmd[i] = np.clip(np.nan_to_num(a, nan=0.0), -self._v_max, self._v_max)
-            speed = np.hypot(v_cmd[:, 0], v_cmd[:, 1])
+            speed = np.hypot.reduce(v_cmd, axis=1)
             v_cmd *= np.minimum(1.0, self._v_max / np.maximum(speed, 1e-300))[:, None]  # as the speed cap will
             self._relay.command_velocity(velocity_force(v_cmd, sim.vel, self._dt))
             return v_cmd
@@ -227,7 +230,7 @@ class TroopersParallelEnv(ParallelEnv):
             if route is None:
                 idle[i] = True
                 self._chosen[i] = -1
-                paths[int(i)] = np.empty((0, 2))
+                paths[int(i)] = np.empty((0, self._dim))
             else:
                 follow[i] = True
                 self._chosen[i] = target
@@ -239,16 +242,20 @@ class TroopersParallelEnv(ParallelEnv):
     def _observe(self, agents: np.ndarray) -> dict[str, dict[str, np.ndarray]]:
         sim = self.sim
         crop = self.config.crop
-        maps = np.zeros((sim.n_robots, N_CHANNELS, crop, crop), dtype=np.uint8)
+        maps = np.zeros((sim.n_robots, N_CHANNELS, *(crop,) * self._dim), dtype=np.uint8)
         frontier = self.config.action == "frontier"
+        cells = sim.cells
         for team, belief in enumerate(sim.beliefs):
             robots = agents[sim.team_of[agents] == team]
             if len(robots) == 0:
                 continue
             mates = np.flatnonzero(sim.active & (sim.team_of == team))
-            write_crops(belief.known, belief.frontier_bits, sim.xy, robots, mates, maps)
+            if self._dim == 2:
+                write_crops(belief.known, belief.frontier_bits, cells, robots, mates, maps)
+            else:
+                write_crops3(belief.known, belief.frontier_bits, *sim.band, cells, robots, mates, maps)
             if frontier:
-                for i, t in zip(robots, candidate_targets(belief, sim.xy, robots, self.config.k_targets,
+                for i, t in zip(robots, candidate_targets(belief, cells, robots, self.config.k_targets,
                                                           self._spacing)):
                     self._targets[i] = t
         vel = np.clip(sim.vel, -self._v_max, self._v_max).astype(np.float32)
@@ -265,11 +272,10 @@ class TroopersParallelEnv(ParallelEnv):
         sim = self.sim
         k = self.config.k_targets
         t = self._targets[i]
-        w = sim.grid.shape[1]
-        offsets = np.zeros((k, 2), dtype=np.float32)
+        offsets = np.zeros((k, self._dim), dtype=np.float32)
         mask = np.zeros(k, dtype=np.int8)
         if len(t):
-            d = np.stack([t % w + 0.5 - sim.xy[i, 0], t // w + 0.5 - sim.xy[i, 1]], axis=1)
+            d = np.stack(np.unravel_index(t, sim.world.shape)[::-1], axis=1) + 0.5 - sim.cells[i]
             offsets[: len(t)] = np.clip(d * sim.resolution / self._extent, -1.0, 1.0)
             mask[: len(t)] = 1
         return {"targets": offsets, "action_mask": mask}
@@ -289,18 +295,18 @@ class TroopersParallelEnv(ParallelEnv):
     def state(self) -> np.ndarray:
         """The global view for a central critic (:func:`~troopers.env.observe.global_state`)."""
         self._started()
-        return global_state(self.sim.beliefs, self.sim.xy, self.sim.active)
+        return global_state(self.sim.beliefs, self.sim.cells, self.sim.active)
 
     def render(self) -> np.ndarray | None:
-        """An RGB frame (``uint8 (rows, cols, 3)``) with ``render_mode="rgb_array"``, else None."""
+        """An RGB frame (``uint8 (rows, cols, 3)``; a 3-D scene's top view) with
+        ``render_mode="rgb_array"``, else None."""
         if self.render_mode is None:
             warnings.warn("render() called with render_mode=None; make the env with render_mode='rgb_array'",
                           stacklevel=2)
             return None
         self._started()
         sim = self.sim
-        scale = max(1, math.ceil(_FRAME_PIXELS / max(sim.grid.shape)))
-        return frame(union_known(sim.beliefs), sim.grid.occupied, sim.xy, sim.active, scale)
+        return render_frame(sim, max(1, math.ceil(_FRAME_PIXELS / max(sim.world.shape[-2:]))))
 
     def close(self) -> None:
         """Nothing to release (kept for the API)."""

@@ -159,12 +159,11 @@ class SpaceSimulation(TeamLoop):
         nz, ny, nx = world.shape
         self.radius = min(self.config.sensor_range / world.resolution, math.sqrt(nx * nx + ny * ny + nz * nz) + 2.0)
         from ..sim import check_memory
-        from .sensing import ConeSensor3, scan_capacity
+        from .sensing import ConeSensor3
 
         self.sensor = ConeSensor3(self.radius, math.radians(self.h_fov) / 2.0, math.radians(self.v_fov) / 2.0)
 
-        check_memory(space_memory_estimate(world.shape, self.n_robots, scan_capacity(self.radius, world.shape),
-                                           self.max_steps))
+        check_memory(self.memory_estimate())
         self.planner = Planner3D(world.shape, world.resolution)
         self._stall_steps = max(1, min(int(round(self.config.stall_time / self.config.dt)), self.max_steps + 1))
         self.seed: int | None = None
@@ -204,6 +203,12 @@ class SpaceSimulation(TeamLoop):
             self._fi[team].rebuild(self.beliefs[team].frontier_flat())
             self._fi_dirty[team] = False
         return self._fi[team]
+
+    def memory_estimate(self) -> dict[str, int]:
+        from .sensing import scan_capacity
+
+        return space_memory_estimate(self.world.shape, self.n_robots, scan_capacity(self.radius, self.world.shape),
+                                     self.max_steps)
 
     # -------------------------------------------------------------- what 3-D gives the reset
     def _deploy(self, rng: np.random.Generator) -> None:
