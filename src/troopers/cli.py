@@ -254,6 +254,8 @@ def _print_summary(result: Result, out: Path, console: Console) -> None:
             ("sim time", f"{s['sim_time']:g} s ({s['steps']} steps)"), ("t_90 / t_99", f"{fmt(s['t_90'])} / {fmt(s['t_99'])} s"),
             ("path length", f"{s['path_length_total']:g} m total"), ("overlap rate", fmt(s["overlap_rate"])),
             ("stalls", fmt(s["stalls"])), ("role changes", f"{s['role_changes']} (at most {s['leaders_max']} leaders)"),
+            *([("radio", f"linked {100 * s['link_uptime']:.0f} % of the time, maps {s['knowledge_age_mean']:.1f} s old on average")]
+              if s.get("link_uptime") is not None and s["link_uptime"] < 1.0 else []),
             ("wall contacts", fmt(s["wall_contacts"])),
             ("min clearance", "-" if s["min_clearance"] is None else f"{_short_length(s['min_clearance'])} (robots in the field)"),
             ("wall clock", f"{s['wall_clock_s']:.2f} s"), ("written to", str(out))]

@@ -26,7 +26,7 @@ from .manifest import run_manifest
 if TYPE_CHECKING:
     pass
 
-__all__ = ["Series", "Result", "first_time_at", "mission_summary", "CLEARANCE_CAP"]
+__all__ = ["Series", "Result", "first_time_at", "contact_metrics", "mission_summary", "CLEARANCE_CAP"]
 
 #: ``min_clearance`` is measured up to this distance [m]: a run that never came closer to a wall
 #: reports this value.
@@ -129,6 +129,49 @@ def first_time_at(t: np.ndarray, fraction: np.ndarray, level: float) -> float | 
     return float(t[hit[0]]) if len(hit) else None
 
 
+def contact_metrics(t: np.ndarray, teams: np.ndarray) -> tuple[float | None, float | None]:
+    """How the radio held the team together, from the sub-teams of every step (``teams``:
+    ``(steps + 1, n)`` labels, -1 once lost; robots that share a label share a map):
+
+    - the *link up-time*: each robot's share of its active steps in a sub-team with at least one
+      other active robot, averaged over the robots;
+    - the *mean knowledge age* [s]: over every step and ordered pair of active robots, how long
+      ago the two last shared a sub-team (0 while they do; since the start if never), which is the
+      age of what one knows of the other's map when maps merge on contact.
+
+    Both are None for a one-robot team. The cost follows the changes of sub-teams, not the steps.
+
+    >>> t = np.arange(5) * 1.0
+    >>> teams = np.array([[0, 0], [0, 1], [0, 1], [0, 0], [0, 0]])
+    >>> contact_metrics(t, teams)  # apart at t = 1, 2: ages 1 and 2 s for both ordered pairs
+    (0.6, 0.6)
+    """
+    steps, n = teams.shape
+    if n < 2:
+        return None, None
+    change = np.flatnonzero(np.any(teams[1:] != teams[:-1], axis=1)) + 1
+    others = ~np.eye(n, dtype=bool)
+    last = np.zeros((n, n))  # when each pair last shared a sub-team (0: the start)
+    up = np.zeros(n)
+    alive = np.zeros(n)
+    age_sum, pair_steps = 0.0, 0
+    for s0, s1 in zip(np.concatenate([[0], change]), np.concatenate([change, [steps]])):
+        labels = teams[s0]
+        act = labels >= 0
+        both = act[:, None] & act[None, :] & others
+        together = both & (labels[:, None] == labels[None, :])
+        apart = both & ~together
+        k = int(s1 - s0)
+        up += k * together.any(axis=1)
+        alive += k * act
+        age_sum += float(t[s0:s1].sum()) * int(apart.sum()) - k * float(last[apart].sum())
+        pair_steps += k * int(both.sum())
+        last[together] = t[s1 - 1]
+    seen = alive > 0
+    uptime = float((up[seen] / alive[seen]).mean()) if seen.any() else None
+    return uptime, (age_sum / pair_steps if pair_steps else None)
+
+
 def _num(x: float | None, nd: int = 6) -> float | None:
     return None if x is None else round(float(x), nd)
 
@@ -137,9 +180,11 @@ def mission_summary(sim: Any, t: np.ndarray, explored: np.ndarray, head: dict[st
                     wall_clock_s: float) -> dict[str, Any]:
     """The summary metrics of a run of ``sim`` (planar or 3-D), after ``head`` (what names the
     run: strategy, map, seed, team, sensor): the settings, how it ended, the explored fraction
-    and the times it reached 50, 90 and 99 %, path lengths, overlap, stalls, roles, contacts."""
+    and the times it reached 50, 90 and 99 %, path lengths, overlap, stalls, roles, how the radio
+    held the team together (:func:`contact_metrics`), contacts."""
     own = sim.own_count.astype(np.float64)
     cfg = sim.config
+    uptime, age = contact_metrics(t, sim.series.teams)
     return {
         **head,
         "comm_range": None if math.isinf(cfg.comm_range) else cfg.comm_range,
@@ -161,6 +206,8 @@ def mission_summary(sim: Any, t: np.ndarray, explored: np.ndarray, head: dict[st
         "stall_time_total": _num(sim.stall_time_total()),
         "role_changes": sim.role_changes,
         "leaders_max": sim.leaders_max,
+        "link_uptime": _num(uptime),
+        "knowledge_age_mean": _num(age),
         "wall_contacts": int(sim.contacts.sum()),
         "min_clearance": min_clearance,
         "wall_clock_s": round(wall_clock_s, 4),
