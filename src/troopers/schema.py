@@ -307,6 +307,10 @@ STRATEGY_PARAMETERS: tuple[Setting, ...] = (
     _p("target_spacing", "float", 1.0, "m", "Size of the squares that split the frontier into pieces, one target each.",
        "a few targets along a 10 m wall, below the paper's sensor ranges, so that a scan at a target resolves its piece",
        "baselines", ("utility", "random", "troopers"), low=0, open_low=True),
+    _p("reconnect_after", "float", math.inf, "s", "Out of contact this long, a robot returns to where it last had "
+       "a teammate in reach.", "inf: the baselines as published, which explore on alone; a finite value is the "
+       "reconnection baseline of docs/communication.md", "baselines", ("nearest", "utility", "random"), low=0,
+       open_low=True, inf_ok=True),
     _p("clearance", "float", 0.0, "m", "Inflation radius of the path cost: a cell closer to a known wall costs extra.",
        "0: the paper's plain shortest paths", "paths", _PLANNED, low=0, high=2),
     _p("clearance_weight", "float", 10.0, "-", "Extra cost per metre of path at a wall, falling to 0 at `clearance`.",

@@ -7,7 +7,10 @@ B. Yamauchi, "Frontier-based exploration using multiple robots", Proc. Agents 19
 
 from __future__ import annotations
 
+import math
+
 from .planned import PathOptions, PlannedTeam
+from .reconnect import check_reconnect_after
 
 __all__ = ["NearestFrontier"]
 
@@ -25,10 +28,14 @@ class NearestFrontier(PlannedTeam):
     ----------
     clearance, clearance_weight, view_poses, view_margin
         Path options (:class:`~troopers.policies.planned.PathOptions`, ``docs/parameters.md``).
+    reconnect_after
+        Seconds out of contact after which a robot returns to where it last had a teammate in
+        reach (:mod:`troopers.policies.reconnect`); ``inf`` (the default): never.
     """
 
     name = "nearest"
 
     def __init__(self, clearance: float = 0.0, clearance_weight: float = 10.0, view_poses: bool = False,
-                 view_margin: float = 0.25):
+                 view_margin: float = 0.25, reconnect_after: float = math.inf):
         self.paths = PathOptions(clearance, clearance_weight, view_poses, view_margin)
+        self.reconnect_after = check_reconnect_after(reconnect_after)

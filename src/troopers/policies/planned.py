@@ -29,6 +29,7 @@ from ..planning import PathCost
 from ..protocol import Action
 from ..team import by_team
 from ..view import BeliefView
+from .reconnect import Reconnection
 
 if TYPE_CHECKING:
     from ..view import Route, TeamView
@@ -438,6 +439,7 @@ class PlannedTeam:
 
     name = "planned"
     paths = PathOptions()
+    reconnect_after = math.inf  # s: the reconnection rule (troopers.policies.reconnect); inf: off
 
     def chaser(self, view: "TeamView", rng: np.random.Generator) -> FrontierChaser:
         """The chaser of a new episode."""
@@ -446,9 +448,13 @@ class PlannedTeam:
     def reset(self, view: "TeamView", rng: np.random.Generator) -> None:
         self.paths.cost(view)  # a view margin beyond the sensor range fails here, before the first step
         self._chaser = self.chaser(view, rng)
+        self._back = Reconnection(view.n_robots, self.reconnect_after) if math.isfinite(self.reconnect_after) else None
 
     def act(self, view: "TeamView") -> Action:
         follow = view.active.copy()
         chaser = self._chaser
-        paths, idle = chaser.update(view, np.flatnonzero(follow))
+        routes = {} if self._back is None else self._back.update(view, chaser)
+        explore = follow if self._back is None else follow & ~self._back.returning
+        paths, idle = chaser.update(view, np.flatnonzero(explore))
+        paths.update(routes)
         return Action(follow=follow & ~idle & ~chaser.turning, paths=paths, idle=idle, **chaser.heading(view, idle))

@@ -22,6 +22,7 @@ import numpy as np
 
 from ..errors import ScenarioError
 from .planned import Choice, FrontierChaser, PathOptions, PlannedTeam, frontier_targets, nearest_plan
+from .reconnect import check_reconnect_after
 
 if TYPE_CHECKING:
     from ..view import TeamView
@@ -82,14 +83,18 @@ class RandomFrontier(PlannedTeam):
         1.5-2.5 m, so a target's scan resolves its whole piece).
     clearance, clearance_weight, view_poses, view_margin
         Path options (:class:`~troopers.policies.planned.PathOptions`, ``docs/parameters.md``).
+    reconnect_after
+        Seconds out of contact after which a robot returns to where it last had a teammate in
+        reach (:mod:`troopers.policies.reconnect`); ``inf`` (the default): never.
     """
 
     name = "random"
 
     def __init__(self, target_spacing: float = 1.0, clearance: float = 0.0, clearance_weight: float = 10.0,
-                 view_poses: bool = False, view_margin: float = 0.25):
+                 view_poses: bool = False, view_margin: float = 0.25, reconnect_after: float = math.inf):
         self.target_spacing = check_spacing(target_spacing)
         self.paths = PathOptions(clearance, clearance_weight, view_poses, view_margin)
+        self.reconnect_after = check_reconnect_after(reconnect_after)
 
     def chaser(self, view: "TeamView", rng: np.random.Generator) -> FrontierChaser:
         return RandomChaser(view.n_robots, rng, int(round(self.target_spacing / view.resolution)), self.paths)

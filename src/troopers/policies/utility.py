@@ -43,6 +43,7 @@ from ..errors import ScenarioError
 from ..segment import EPS_PLAN, segment_free
 from .planned import Choice, FrontierChaser, PathOptions, PlannedTeam, frontier_targets, nearest_plan
 from .random_frontier import check_spacing
+from .reconnect import check_reconnect_after
 
 if TYPE_CHECKING:
     from ..view import TeamView
@@ -146,15 +147,20 @@ class CoordinatedUtility(PlannedTeam):
     clearance, clearance_weight, view_poses, view_margin
         Path options (:class:`~troopers.policies.planned.PathOptions`, ``docs/parameters.md``);
         under a clearance cost, ``V`` is that cost (metres of plain path, at least the length).
+    reconnect_after
+        Seconds out of contact after which a robot returns to where it last had a teammate in
+        reach (:mod:`troopers.policies.reconnect`); ``inf`` (the default): never.
     """
 
     name = "utility"
 
     def __init__(self, beta: float = 0.2, target_spacing: float = 1.0, clearance: float = 0.0,
-                 clearance_weight: float = 10.0, view_poses: bool = False, view_margin: float = 0.25):
+                 clearance_weight: float = 10.0, view_poses: bool = False, view_margin: float = 0.25,
+                 reconnect_after: float = math.inf):
         self.beta = check_beta(beta)
         self.target_spacing = check_spacing(target_spacing)
         self.paths = PathOptions(clearance, clearance_weight, view_poses, view_margin)
+        self.reconnect_after = check_reconnect_after(reconnect_after)
 
     def chaser(self, view: "TeamView", rng: np.random.Generator) -> FrontierChaser:
         return UtilityChaser(view.n_robots, self.beta, int(round(self.target_spacing / view.resolution)), self.paths)
