@@ -104,3 +104,105 @@ def test_reconnect_after_is_checked_and_only_planned_baselines_take_it():
             Scenario().with_overrides({"strategy": "nearest", "reconnect_after": bad})
     with pytest.raises(ScenarioError, match="reconnect_after"):
         Scenario().with_overrides({"strategy": "leader", "reconnect_after": 5.0})
+
+
+# ------------------------------------------------------------------ maps sent by messages
+from troopers.exchange import HEADER_BYTES, MAX_RUN, POSE_BYTES, RUN_BYTES, MapExchange, message_bytes  # noqa: E402
+
+
+def _encoded_by_hand(cells) -> int:
+    """Runs of consecutive indices walked one by one."""
+    if len(cells) == 0:
+        return 0
+    s = sorted(cells)
+    runs, length = 1, 1
+    for a, b in zip(s, s[1:]):
+        if b == a + 1 and length < MAX_RUN:
+            length += 1
+        else:
+            runs, length = runs + 1, 1
+    return HEADER_BYTES + RUN_BYTES * runs + (2 * len(s) + 7) // 8
+
+
+@settings(max_examples=200, deadline=None)
+@given(st.sets(st.integers(0, 400), max_size=120))
+def test_message_bytes_is_the_run_length_encoding(cells):
+    assert message_bytes(np.array(sorted(cells), dtype=np.int64)[::-1]) == _encoded_by_hand(cells)
+    assert message_bytes(np.arange(MAX_RUN + 5)) == _encoded_by_hand(range(MAX_RUN + 5))  # a split run
+
+
+def _maps(n: int, size: int) -> list[np.ndarray]:
+    return [np.full(size, -1, dtype=np.int8) for _ in range(n)]
+
+
+def _teach(ex: MapExchange, maps, robot: int, cells, t: float = 0.0) -> None:
+    cells = np.asarray(cells, dtype=np.int64)
+    maps[robot][cells] = cells % 2  # any state: 0 free, 1 occupied
+    ex.learned(robot, cells, t)
+
+
+def test_a_link_carries_what_its_rate_pays_for_and_the_largest_such_prefix():
+    rate, dt = 2000.0, 0.1
+    ex, maps = MapExchange(2, rate, 0.0, dt, 5000), _maps(2, 5000)
+    order = np.random.default_rng(0).permutation(5000)[:3000]
+    _teach(ex, maps, 0, order)
+    for s in range(30):
+        before = int(ex.cursor[0, 1])
+        credit = ex.credit[0, 1] + rate * dt - POSE_BYTES  # what this step may spend on the map
+        ex.step(s * dt, maps, np.array([[0, 1]]), np.ones(2, bool), lambda i, c: None)
+        after = int(ex.cursor[0, 1])
+        chunk = order[before:after]
+        assert message_bytes(chunk) <= credit and ex.credit[0, 1] >= 0  # never more than the link carried
+        if after < len(order):  # and the longest prefix it paid for
+            assert message_bytes(order[before: after + 1]) > credit
+        assert np.array_equal(np.flatnonzero(maps[1] >= 0), np.sort(order[:after]))
+    assert np.array_equal(maps[1][maps[1] >= 0], maps[0][maps[1] >= 0])  # what arrived is what was sent
+
+
+def test_latency_delays_arrival_and_maps_travel_hop_by_hop():
+    ex, maps = MapExchange(3, float("inf"), 0.5, 0.1, 100), _maps(3, 100)
+    _teach(ex, maps, 0, range(10))
+    chain = np.array([[0, 1], [1, 2]])
+    arrived = {}
+    for s in range(20):
+        t = round(s * 0.1, 10)
+        ex.step(t, maps, chain, np.ones(3, bool), lambda i, c: arrived.setdefault(i, t))
+    assert arrived == {1: 0.5, 2: 1.0}  # sent at 0, arrives at 0.5 and is sent on at once: 1.0
+    assert (maps[2][:10] == maps[0][:10]).all()
+    assert ex.cursor[1, 0] == ex.log_length[1]  # robot 1 sent nothing back to robot 0 ...
+    assert ex.cells_sent[1] == 10  # ... only on to robot 2
+
+
+def test_every_map_is_what_its_robot_sensed_and_what_arrived():
+    """The brute-force reference of a whole run with maps sent by messages: each robot's map is
+    the union of the cells it sensed and those that arrived from teammates that knew them, every
+    value the ground truth's, and the unlimited default keeps one merged map."""
+    sc = Scenario(t_max=40.0).with_overrides({"comm_range": 3.0, "r_lead": 3.0, "link_rate": 2000.0,
+                                              "link_latency": 0.3})
+    sim = build_simulation(sc)
+    records: list[tuple[int, np.ndarray, int]] = []
+    sim.reset(sc.seed)
+    ex = sim.exchange
+    learned = ex.learned
+
+    def spy(robot, cells, t, source=-1):
+        assert source < 0 or all(sim.beliefs[source].known.reshape(-1)[cells] >= 0)  # the sender knew them
+        records.append((robot, np.array(cells), source))
+        learned(robot, cells, t, source)
+
+    ex.learned = spy
+    while sim.termination is None:
+        sim.step()
+    truth = sim.truth.reshape(-1)
+    for i, belief in enumerate(sim.beliefs):
+        flat = belief.known.reshape(-1)
+        log = ex.log(i)
+        assert len(np.unique(log)) == len(log)  # each cell learned once
+        assert np.array_equal(np.sort(log), np.flatnonzero(flat >= 0))
+        assert np.array_equal(flat[log], truth[log])
+    received = sum(len(c) for r, c, s in records if s >= 0)
+    assert received == int(ex.cells_received.sum()) > 0
+    s = sim.result().summary
+    assert s["bytes_sent_total"] == int(ex.bytes_sent.sum()) > 0 and len(s["bytes_sent"]) == sim.n_robots
+    plain = build_simulation(Scenario(t_max=5.0)).run(seed=0).summary
+    assert plain["bytes_sent"] is None and plain["bytes_sent_total"] is None

@@ -446,7 +446,7 @@ def test_cem_example_return_rises():
 def test_the_examples_of_docs_rl_run(tmp_path, monkeypatch):
     text = (Path(__file__).resolve().parents[1] / "docs" / "rl.md").read_text(encoding="utf-8")
     blocks = [b.split("```", 1)[0] for b in text.split("```python\n")[1:]]
-    assert len(blocks) == 3
+    assert len(blocks) == 4  # (the 3-D one included)
     monkeypatch.chdir(tmp_path)
     for block in blocks:
         exec(compile(block, "docs/rl.md", "exec"), {})

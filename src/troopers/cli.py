@@ -256,6 +256,7 @@ def _print_summary(result: Result, out: Path, console: Console) -> None:
             ("stalls", fmt(s["stalls"])), ("role changes", f"{s['role_changes']} (at most {s['leaders_max']} leaders)"),
             *([("radio", f"linked {100 * s['link_uptime']:.0f} % of the time, maps {s['knowledge_age_mean']:.1f} s old on average")]
               if s.get("link_uptime") is not None and s["link_uptime"] < 1.0 else []),
+            *([("map messages", f"{s['bytes_sent_total'] / 1e3:,.1f} kB sent")] if s.get("bytes_sent_total") is not None else []),
             ("wall contacts", fmt(s["wall_contacts"])),
             ("min clearance", "-" if s["min_clearance"] is None else f"{_short_length(s['min_clearance'])} (robots in the field)"),
             ("wall clock", f"{s['wall_clock_s']:.2f} s"), ("written to", str(out))]

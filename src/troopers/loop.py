@@ -22,6 +22,7 @@ import numpy as np
 
 from .belief import union_known
 from .errors import StrategyError
+from .exchange import MapExchange
 from .metrics import Result, Series, mission_summary
 from .motion import stalled_robots
 from .protocol import Action
@@ -101,6 +102,14 @@ class TeamLoop:
         """Bytes the run holds at most, by what holds them (checked when it is built)."""
         raise NotImplementedError
 
+    def _exchange_memory(self, cells: int) -> dict[str, int]:
+        """What maps sent by messages (:mod:`troopers.exchange`) add: every robot's own map,
+        frontier and log, about 6 bytes a cell."""
+        cfg = self.config
+        if math.isinf(cfg.link_rate) and cfg.link_latency == 0:
+            return {}
+        return {"each robot's own map and log (link_rate, link_latency)": self.n_robots * cells * 6}
+
     def _maps_regrouped(self) -> None:
         """After the sub-teams' maps changed (merged, copied): a hook for what is kept per map."""
 
@@ -125,6 +134,14 @@ class TeamLoop:
         self.team_of = np.zeros(n, dtype=np.int64)
         self._fresh_maps()
         self._n_reach = int(self._reach.sum())
+        self.exchange = None
+        cfg = self.config
+        if math.isfinite(cfg.link_rate) or cfg.link_latency > 0:  # every robot its own map, sent by messages
+            self.exchange = MapExchange(n, cfg.link_rate, cfg.link_latency, cfg.dt, self.truth.size)
+            self.beliefs += [self.beliefs[0].copy() for _ in range(n - 1)]
+            self.team_of = np.arange(n, dtype=np.int64)
+            self.labels = np.zeros(n, dtype=np.int64)
+            self._maps_regrouped()
         self._regrouped()
         self._none_driven = np.zeros(n, dtype=bool)
         self.field_driven = self._none_driven  # moved by a force in the last step
@@ -199,16 +216,24 @@ class TeamLoop:
 
     # ---------------------------------------------------------------------- sub-teams and maps
     def _regrouped(self) -> None:
-        """After a change of sub-teams or of the active robots: each sub-team's active robots."""
+        """After a change of sub-teams or of the active robots: each map's active robots, and
+        the radio's sub-teams (:attr:`labels`, -1 for a lost robot): those of the maps, unless
+        every robot keeps its own (:attr:`exchange`)."""
         self._members = [np.flatnonzero(self.active & (self.team_of == team)) for team in range(len(self.beliefs))]
-        self.labels = np.where(self.active, self.team_of, -1)
+        self.labels = np.where(self.active, self.team_of if self.exchange is None else self.labels, -1)
 
     def _share(self) -> None:
         """Regroup into sub-teams; merged sub-teams unite their maps, split ones copy them. A team
-        whose every robot is lost keeps its maps as they were."""
+        whose every robot is lost keeps its maps as they were. With :attr:`exchange`, the maps are
+        sent instead (:mod:`troopers.exchange`)."""
         cfg = self.config
         self._link_mask = None  # every link within range works, unless drawn below
         if not self.active.any():
+            return
+        if self.exchange is not None:
+            self._link_mask = self._usable_links()
+            self.labels = components(self._metres(), self.active, cfg.comm_range, self._link_mask)
+            self.exchange.step(self.t, [b.known for b in self.beliefs], self.links(), self.active, self._received)
             return
         if math.isinf(cfg.comm_range) and self._every_link_works() and len(self.beliefs) == 1:
             return  # an unlimited radio keeps one team one (what the regrouping below would find)
@@ -234,6 +259,11 @@ class TeamLoop:
         self.team_of = np.where(live, labels, 0)
         self._maps_regrouped()
         self._regrouped()
+
+    def _received(self, robot: int, cells: np.ndarray) -> None:
+        """Cells a message taught ``robot`` (its map's own, with :attr:`exchange`)."""
+        self.beliefs[robot].mark_changed(cells)
+        self._map_changed(robot)
 
     def links(self) -> np.ndarray:
         """The radio links of the step: ``(k, 2)`` pairs ``i < j`` of active robots within
@@ -403,6 +433,8 @@ class TeamLoop:
             if n_new:
                 belief.mark_changed(self._new_cells, n_new)
                 self._map_changed(team)
+                if self.exchange is not None:
+                    self.exchange.learned(team, self._new_cells[:n_new], self.t)
             self.n_seen += n_seen
             self.n_explored += n_expl
             total += n_new
@@ -469,7 +501,7 @@ class TeamLoop:
         cfg = self.config
         if not self.active.any():
             self.termination = "failed"
-        elif all(b.n_frontier == 0 for b in self.beliefs):
+        elif all(b.n_frontier == 0 for team, b in enumerate(self.beliefs) if len(self._members[team])):
             self.termination = "complete"
         elif idle is not None and idle[self.active].all() and self._no_reachable_frontier():
             self.termination = "complete"

@@ -137,7 +137,9 @@ def contact_metrics(t: np.ndarray, teams: np.ndarray) -> tuple[float | None, flo
       other active robot, averaged over the robots;
     - the *mean knowledge age* [s]: over every step and ordered pair of active robots, how long
       ago the two last shared a sub-team (0 while they do; since the start if never), which is the
-      age of what one knows of the other's map when maps merge on contact.
+      age of what one knows of the other's map when maps merge on contact (when they are sent by
+      messages the summary takes the age of the maps as sent instead,
+      :meth:`troopers.exchange.MapExchange.mean_age`).
 
     Both are None for a one-robot team. The cost follows the changes of sub-teams, not the steps.
 
@@ -181,10 +183,14 @@ def mission_summary(sim: Any, t: np.ndarray, explored: np.ndarray, head: dict[st
     """The summary metrics of a run of ``sim`` (planar or 3-D), after ``head`` (what names the
     run: strategy, map, seed, team, sensor): the settings, how it ended, the explored fraction
     and the times it reached 50, 90 and 99 %, path lengths, overlap, stalls, roles, how the radio
-    held the team together (:func:`contact_metrics`), contacts."""
+    held the team together (:func:`contact_metrics`), the bytes each robot sent when maps are
+    sent by messages (:mod:`troopers.exchange`; None when they merge at once), contacts."""
     own = sim.own_count.astype(np.float64)
     cfg = sim.config
     uptime, age = contact_metrics(t, sim.series.teams)
+    sent = None if sim.exchange is None else sim.exchange.bytes_sent
+    if sim.exchange is not None:  # the age of the maps as sent, not of the last contact
+        age = sim.exchange.mean_age()
     return {
         **head,
         "comm_range": None if math.isinf(cfg.comm_range) else cfg.comm_range,
@@ -208,6 +214,8 @@ def mission_summary(sim: Any, t: np.ndarray, explored: np.ndarray, head: dict[st
         "leaders_max": sim.leaders_max,
         "link_uptime": _num(uptime),
         "knowledge_age_mean": _num(age),
+        "bytes_sent": None if sent is None else [int(v) for v in sent],
+        "bytes_sent_total": None if sent is None else int(sent.sum()),
         "wall_contacts": int(sim.contacts.sum()),
         "min_clearance": min_clearance,
         "wall_clock_s": round(wall_clock_s, 4),

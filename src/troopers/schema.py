@@ -233,6 +233,12 @@ SETTINGS: tuple[Setting, ...] = (
     Setting("radio_shadowing", "team.radio_shadowing", "float", 0.0, "dB", "Standard deviation of log-normal "
             "shadowing, drawn once per pair of robots from the seed (multiwall).", "none: the mean loss",
             low=0, high=30, sim=True, panel="Team"),
+    Setting("link_rate", "team.link_rate", "float", math.inf, "bytes/s", "What a radio link carries: with a "
+            "finite rate (or a latency) each robot keeps its own map and sends its teammates the cells it learned, "
+            "hop by hop (docs/communication.md).", "unlimited: a sub-team's maps merge at once, as the paper's do",
+            low=0, open_low=True, inf_ok=True, sim=True, flag="--link-rate", panel="Team"),
+    Setting("link_latency", "team.link_latency", "float", 0.0, "s", "Time from sending a map message to its "
+            "arrival.", "none, as in the paper", low=0, high=3600, sim=True, flag="--link-latency", panel="Team"),
     Setting("losses", "faults.losses", "losses", (), "-, s", "Faults: robot ROBOT stops, stops sensing and goes "
             "silent at T seconds (ROBOT@T on the command line, repeatable).", "none", sim=True,
             flag="--losses", panel="Team"),

@@ -145,7 +145,8 @@ class Simulation(TeamLoop):
         return self.grid.to_world(self.xy)
 
     def memory_estimate(self) -> dict[str, int]:
-        return memory_estimate(self.grid.shape, self.n_robots, self.sensor_cells, self.max_steps)
+        return {**memory_estimate(self.grid.shape, self.n_robots, self.sensor_cells, self.max_steps),
+                **self._exchange_memory(self.grid.shape[0] * self.grid.shape[1])}
 
     # -------------------------------------------------------------- what the plane gives the reset
     def _deploy(self, rng: np.random.Generator) -> None:

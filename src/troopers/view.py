@@ -322,6 +322,13 @@ class TeamView:
     def n_teams(self) -> int:
         return len(self._sim.beliefs)
 
+    @property
+    def radio_team(self) -> np.ndarray:
+        """``(n,)`` the radio's sub-team of each robot (robots that can talk, directly or through
+        others; -1 once lost): :attr:`team` of the active robots, unless a finite ``link_rate``
+        gives every robot its own map (then :attr:`team` is the robot's own)."""
+        return self._read_only("radio_team", self._sim.labels)
+
     def links(self) -> np.ndarray:
         """``(k, 2)`` pairs ``i < j`` of robots whose radio link worked in the last step (the
         simulator's record: range, walls, the radio model and random loss)."""

@@ -179,7 +179,7 @@ class LeaderTroopers:
         self.roles = np.zeros(view.n_robots, dtype=np.int64)
 
     def act(self, view: "TeamView") -> Action:
-        team, active = view.team, view.active
+        team, active = view.radio_team, view.active
         heard = team if self.detection == "sub-team" else np.zeros_like(team)
         roles = assign_roles(view.xy, active, heard, self.roles, self.r_lead, not self.single_leader)
         leaders = np.flatnonzero(roles == LEADER)

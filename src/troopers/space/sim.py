@@ -207,8 +207,8 @@ class SpaceSimulation(TeamLoop):
     def memory_estimate(self) -> dict[str, int]:
         from .sensing import scan_capacity
 
-        return space_memory_estimate(self.world.shape, self.n_robots, scan_capacity(self.radius, self.world.shape),
-                                     self.max_steps)
+        return {**space_memory_estimate(self.world.shape, self.n_robots, scan_capacity(self.radius, self.world.shape),
+                                        self.max_steps), **self._exchange_memory(int(np.prod(self.world.shape)))}
 
     # -------------------------------------------------------------- what 3-D gives the reset
     def _deploy(self, rng: np.random.Generator) -> None:

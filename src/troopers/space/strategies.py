@@ -101,7 +101,7 @@ class LeaderMAVs:
 
     def act(self, view: "TeamView") -> Action:
         active = view.active
-        roles = assign_roles(view.xy, active, view.team, self.roles, self.r_lead, not self.single_leader)
+        roles = assign_roles(view.xy, active, view.radio_team, self.roles, self.r_lead, not self.single_leader)
         self._chaser.forget(np.flatnonzero(roles != self.roles))
         self.roles = roles
         leaders = np.flatnonzero((roles == LEADER) & active)

@@ -1,0 +1,135 @@
+"""The paper's claim under realistic radio: strategies x radios x scenes x seeds (docs/communication.md).
+
+    python benchmarks/communication.py                    # the table of docs/communication.md
+    python benchmarks/communication.py --seeds 3 --scenes paper-fig3 office
+    python benchmarks/communication.py --store            # also the store, 10 robots, 600 s, 3 seeds
+
+Scenes: the paper's four ready scenarios (their maps, team, starts and sensors) and the built-in
+office with 4 robots and a 2.5 m sensor; with ``--store``, the 196 m x 118 m store of
+``../shared/maps/big-retail.yaml`` with 10 robots. Strategies: ``leader`` (the paper's local
+leaders), ``nearest``, ``utility``, and ``nearest`` with the reconnection rule
+(``reconnect_after`` = 10 s). Radios:
+
+``unlimited``
+    every robot hears every other (the default);
+``disc 3 m``
+    the paper's model with ``comm_range`` = 3 m (and ``r_lead`` = 3 m, condition (9));
+``multiwall``
+    log-distance path loss with 3.4 dB per wall (COST 231), 0 dBm, -90 dBm sensitivity: the
+    documented defaults of a 2.4 GHz low-power radio;
+``multiwall -20 dBm``
+    the same radio at its lowest transmit power.
+
+Each cell of the table: runs, completed runs, the median time to 99 % and to completion
+(over the runs that reached it), the mean link up-time, knowledge age and overlap rate, and the
+most leaders at once. Trials run in a process pool (``--workers``); the numbers do not depend on it.
+"""
+
+from __future__ import annotations
+
+import argparse
+import csv
+import statistics
+import sys
+import time
+from concurrent.futures import ProcessPoolExecutor
+from pathlib import Path
+from typing import Any
+
+from troopers import Scenario, run_scenario
+from troopers.scenario import load_scenario
+
+STORE = Path(__file__).resolve().parents[2] / "shared" / "maps" / "big-retail.yaml"
+SCENES = ("paper-fig2", "paper-fig3", "paper-fig4", "paper-fig6", "office")
+STRATEGIES: dict[str, dict[str, Any]] = {
+    "leader": {"strategy": "leader"},
+    "nearest": {"strategy": "nearest"},
+    "utility": {"strategy": "utility"},
+    "nearest + reconnect 10 s": {"strategy": "nearest", "reconnect_after": 10.0},
+}
+RADIOS: dict[str, dict[str, Any]] = {
+    "unlimited": {},
+    "disc 3 m": {"comm_range": 3.0},
+    "multiwall": {"radio": "multiwall"},
+    "multiwall -20 dBm": {"radio": "multiwall", "radio_tx_power": -20.0},
+}
+KEYS = ("termination", "t_99", "t_complete", "explored_fraction", "link_uptime", "knowledge_age_mean",
+        "overlap_rate", "leaders_max", "wall_clock_s")
+
+
+def base(scene: str) -> Scenario:
+    """The scene's scenario."""
+    if scene == "office":
+        return Scenario(map="office", robots=4, sensor_range=2.5, t_max=600.0)
+    if scene == "store":
+        return Scenario(map=str(STORE), starts=((97.83, 58.83),), robots=10, sensor_range=2.5, t_max=600.0)
+    return load_scenario(scene)
+
+
+def trial(scene: str, strategy: str, radio: str, seed: int) -> dict[str, Any]:
+    changes = {**STRATEGIES[strategy], **RADIOS[radio], "seed": seed}
+    if "comm_range" in changes and changes["strategy"] == "leader":
+        changes["r_lead"] = min(6.0, changes["comm_range"])  # condition (9): R_com >= r_lead
+    s = run_scenario(base(scene).with_overrides(changes)).summary
+    return {"scene": scene, "strategy": strategy, "radio": radio, "seed": seed, **{k: s[k] for k in KEYS}}
+
+
+def _median(values: list) -> str:
+    got = [v for v in values if v is not None]
+    return f"{statistics.median(got):.1f}" if got else "-"
+
+
+def _mean(values: list, fmt: str = "{:.2f}") -> str:
+    got = [v for v in values if v is not None]
+    return fmt.format(statistics.fmean(got)) if got else "-"
+
+
+def table(rows: list[dict[str, Any]], scenes: list[str]) -> str:
+    """One markdown table per radio: scene x strategy."""
+    out = []
+    for radio in RADIOS:
+        out += [f"\n**{radio}**\n", "| scene | strategy | runs | complete | t_99 (s) | t_complete (s) | explored | "
+                "link up-time | knowledge age (s) | overlap | leaders (max) |", "|---|---|---|---|---|---|---|---|---|---|---|"]
+        for scene in scenes:
+            for strategy in STRATEGIES:
+                cell = [r for r in rows if (r["scene"], r["strategy"], r["radio"]) == (scene, strategy, radio)]
+                if not cell:
+                    continue
+                done = sum(r["termination"] == "complete" for r in cell)
+                out.append(f"| {scene} | {strategy} | {len(cell)} | {done} | {_median([r['t_99'] for r in cell])} | "
+                           f"{_median([r['t_complete'] for r in cell])} | "
+                           f"{_mean([r['explored_fraction'] for r in cell], '{:.1%}')} | "
+                           f"{_mean([r['link_uptime'] for r in cell])} | {_mean([r['knowledge_age_mean'] for r in cell], '{:.1f}')} | "
+                           f"{_mean([r['overlap_rate'] for r in cell])} | {max(r['leaders_max'] for r in cell)} |")
+    return "\n".join(out)
+
+
+def main(argv: list[str] | None = None) -> int:
+    ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
+    ap.add_argument("--seeds", type=int, default=10, help="seeds 0 .. N-1 per cell (the store: at most 3)")
+    ap.add_argument("--scenes", nargs="+", default=list(SCENES))
+    ap.add_argument("--store", action="store_true", help="also the store (10 robots, 600 s)")
+    ap.add_argument("--workers", type=int, default=2)
+    ap.add_argument("--csv", type=Path, default=None, help="also write every run's row here")
+    args = ap.parse_args(argv)
+    scenes = list(args.scenes) + (["store"] if args.store else [])
+    if "store" in scenes and not STORE.is_file():
+        print(f"map not found: {STORE} (expected ../shared/maps beside the project)", file=sys.stderr)
+        return 2
+    jobs = [(scene, strategy, radio, seed) for scene in scenes for strategy in STRATEGIES for radio in RADIOS
+            for seed in range(min(args.seeds, 3) if scene == "store" else args.seeds)]
+    t0 = time.perf_counter()
+    with ProcessPoolExecutor(args.workers) as pool:
+        rows = list(pool.map(trial, *zip(*jobs), chunksize=4))
+    print(f"{len(rows)} runs in {time.perf_counter() - t0:.0f} s ({args.workers} workers)")
+    print(table(rows, scenes))
+    if args.csv is not None:
+        with open(args.csv, "w", newline="") as f:
+            writer = csv.DictWriter(f, fieldnames=list(rows[0]))
+            writer.writeheader()
+            writer.writerows(rows)
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
