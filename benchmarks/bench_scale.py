@@ -20,6 +20,11 @@ same run for fewer steps.
 ``map``
     200 x 200, 500 x 500, 1000 x 1000, 2000 x 2000 and 4000 x 4000 maps for 50 robots with a
     50-cell sensor.
+``radio``
+    50 robots on the store (``../shared/maps/big-retail.yaml``, 3912 x 2354 cells) with a 2.5 m
+    sensor and a 10 m radio: the disc model, the multi-wall model, and each with maps sent at
+    10 kB/s a link (``link_rate``, docs/communication.md); ``x disc`` is the median step over the
+    disc's. Target: multi-wall with the rate within 1.5x of the disc. No reference here.
 
 Each configuration is timed ``--repeat`` times (fresh simulator, same seed, so the same
 episode); the table shows the smallest of the per-run medians (the run least disturbed by other
@@ -38,8 +43,12 @@ import os
 import statistics
 import sys
 import time
+from pathlib import Path
 
 from bench_step import STRATEGY_NAMES, FullRecomputeSimulation, Simulation, build, tiled_grid, time_steps, warm_up
+
+from troopers import Scenario
+from troopers.scenario import build_simulation
 
 TEAMS = (1, 5, 10, 20, 50, 100, 200)
 MAP_SIZES = (200, 500, 1000, 2000, 4000)
@@ -47,6 +56,10 @@ RADIUS = 50  # cells: the store's 2.5 m sensor at 0.05 m
 TEAM_MAP = 1000
 MAP_TEAM = 50
 STEP_TARGET_MS = 5.0
+STORE = Path(__file__).resolve().parents[2] / "shared" / "maps" / "big-retail.yaml"
+RADIOS = {"disc": {}, "multiwall": {"radio": "multiwall"}, "disc, 10 kB/s": {"link_rate": 1e4},
+          "multiwall, 10 kB/s": {"radio": "multiwall", "link_rate": 1e4}}
+RADIO_TARGET = 1.5  # multiwall with a rate against the disc
 
 
 def measure(grid, robots: int, args) -> tuple[float, float, float, float]:
@@ -88,10 +101,33 @@ def table(title: str, rows, args) -> dict:
     return out
 
 
+def radio_table(args) -> bool:
+    """The step of 50 robots on the store under each radio (the module docstring)."""
+    print(f"\nper-step cost against the radio ({MAP_TEAM} robots on the store, 10 m radio)")
+    header = f"{'radio':<20} | {'ms':>7} {'spread':>7} | {'x disc':>6} | load"
+    print(header)
+    print("-" * len(header))
+    base = Scenario(map=str(STORE), starts=((97.83, 58.83),), robots=MAP_TEAM, sensor_range=2.5, t_max=600.0,
+                    strategy=args.strategy).with_overrides({"comm_range": 10.0, "r_lead": 6.0}
+                                                            if args.strategy == "leader" else {"comm_range": 10.0})
+    out = {}
+    for name, changes in RADIOS.items():
+        medians = []
+        for _ in range(args.repeat):
+            medians.append(time_steps(build_simulation(base.with_overrides(changes)), args.steps, args.seed).median)
+            gc.collect()
+        out[name] = min(medians)
+        print(f"{name:<20} | {out[name]:7.3f} {max(medians) - min(medians):7.3f} | {out[name] / out['disc']:6.2f} | "
+              f"{os.getloadavg()[0]:.2f}", flush=True)
+    q = out["multiwall, 10 kB/s"] / out["disc"]
+    print(f"multiwall, 10 kB/s / disc <= {RADIO_TARGET:g}: {'PASS' if q <= RADIO_TARGET else 'FAIL'} ({q:.2f}x)")
+    return q <= RADIO_TARGET
+
+
 def main(argv: list[str] | None = None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     ap.add_argument("--strategy", choices=STRATEGY_NAMES, default="leader")
-    ap.add_argument("--table", choices=("team", "map", "both"), default="both")
+    ap.add_argument("--table", choices=("team", "map", "both", "radio"), default="both")
     ap.add_argument("--steps", type=int, default=300, help="incremental steps per run (default 300)")
     ap.add_argument("--ref-steps", type=int, default=10, help="reference steps (default 10)")
     ap.add_argument("--repeat", type=int, default=3, help="incremental runs per configuration (default 3)")
@@ -117,6 +153,11 @@ def main(argv: list[str] | None = None) -> int:
               f"({q:.2f}x)")
         print(f"{MAP_TEAM} robots, radius {RADIUS}: <= {STEP_TARGET_MS:g} ms per step on every map: "
               f"{'PASS' if fast else 'FAIL'} (worst {max(res.values()):.3f} ms)")
+    if args.table == "radio":
+        if not STORE.is_file():
+            print(f"map not found: {STORE} (expected ../shared/maps beside the project)", file=sys.stderr)
+            return 2
+        ok = radio_table(args)
     print(f"total wall time {time.perf_counter() - t0:.0f} s")
     return 0 if ok else 1
 

@@ -1,6 +1,6 @@
 """The paper's claim under realistic radio: strategies x radios x scenes x seeds (docs/communication.md).
 
-    python benchmarks/communication.py                    # the table of docs/communication.md
+    python benchmarks/communication.py                    # the tables of docs/communication.md
     python benchmarks/communication.py --seeds 3 --scenes paper-fig3 office
     python benchmarks/communication.py --store            # also the store, 10 robots, 600 s, 3 seeds
 
@@ -8,21 +8,24 @@ Scenes: the paper's four ready scenarios (their maps, team, starts and sensors) 
 office with 4 robots and a 2.5 m sensor; with ``--store``, the 196 m x 118 m store of
 ``../shared/maps/big-retail.yaml`` with 10 robots. Strategies: ``leader`` (the paper's local
 leaders), ``nearest``, ``utility``, and ``nearest`` with the reconnection rule
-(``reconnect_after`` = 10 s). Radios:
+(``reconnect_after`` = 10 s). Radios (which links work):
 
-``unlimited``
+``any range``
     every robot hears every other (the default);
 ``disc 3 m``
     the paper's model with ``comm_range`` = 3 m (and ``r_lead`` = 3 m, condition (9));
-``multiwall``
-    log-distance path loss with 3.4 dB per wall (COST 231), 0 dBm, -90 dBm sensitivity: the
-    documented defaults of a 2.4 GHz low-power radio;
 ``multiwall -20 dBm``
-    the same radio at its lowest transmit power.
+    log-distance path loss with 3.4 dB per wall (COST 231) and -90 dBm sensitivity, the
+    documented defaults of a 2.4 GHz low-power radio, at its lowest transmit power (at the
+    default 0 dBm it reaches 300 m in free space and never splits a team in these scenes);
 
-Each cell of the table: runs, completed runs, the median time to 99 % and to completion
-(over the runs that reached it), the mean link up-time, knowledge age and overlap rate, and the
-most leaders at once. Trials run in a process pool (``--workers``); the numbers do not depend on it.
+each with the maps merged at once (``unlimited``, the paper's) or sent at 100, 10 or 1 kB/s a
+link (``link_rate``, :mod:`troopers.exchange`).
+
+Each row: runs, completed runs, the median time to 99 % and to completion (over the runs that
+reached it), the mean explored fraction, link up-time, knowledge age, overlap rate and kilobytes
+sent per run, and the most leaders at once. Trials run in a process pool (``--workers``); the
+numbers do not depend on it.
 """
 
 from __future__ import annotations
@@ -47,14 +50,18 @@ STRATEGIES: dict[str, dict[str, Any]] = {
     "utility": {"strategy": "utility"},
     "nearest + reconnect 10 s": {"strategy": "nearest", "reconnect_after": 10.0},
 }
-RADIOS: dict[str, dict[str, Any]] = {
-    "unlimited": {},
+LINKS: dict[str, dict[str, Any]] = {
+    "any range": {},
     "disc 3 m": {"comm_range": 3.0},
-    "multiwall": {"radio": "multiwall"},
     "multiwall -20 dBm": {"radio": "multiwall", "radio_tx_power": -20.0},
 }
+RATES: dict[str, dict[str, Any]] = {
+    "unlimited": {}, "100 kB/s": {"link_rate": 1e5}, "10 kB/s": {"link_rate": 1e4}, "1 kB/s": {"link_rate": 1e3},
+}
+RADIOS: dict[str, dict[str, Any]] = {f"{link}, {rate}": {**lk, **rt} for link, lk in LINKS.items()
+                                     for rate, rt in RATES.items()}
 KEYS = ("termination", "t_99", "t_complete", "explored_fraction", "link_uptime", "knowledge_age_mean",
-        "overlap_rate", "leaders_max", "wall_clock_s")
+        "overlap_rate", "leaders_max", "bytes_sent_total", "wall_clock_s")
 
 
 def base(scene: str) -> Scenario:
@@ -89,7 +96,8 @@ def table(rows: list[dict[str, Any]], scenes: list[str]) -> str:
     out = []
     for radio in RADIOS:
         out += [f"\n**{radio}**\n", "| scene | strategy | runs | complete | t_99 (s) | t_complete (s) | explored | "
-                "link up-time | knowledge age (s) | overlap | leaders (max) |", "|---|---|---|---|---|---|---|---|---|---|---|"]
+                "link up-time | knowledge age (s) | overlap | kB sent | leaders (max) |",
+                "|---|---|---|---|---|---|---|---|---|---|---|---|"]
         for scene in scenes:
             for strategy in STRATEGIES:
                 cell = [r for r in rows if (r["scene"], r["strategy"], r["radio"]) == (scene, strategy, radio)]
@@ -100,13 +108,15 @@ def table(rows: list[dict[str, Any]], scenes: list[str]) -> str:
                            f"{_median([r['t_complete'] for r in cell])} | "
                            f"{_mean([r['explored_fraction'] for r in cell], '{:.1%}')} | "
                            f"{_mean([r['link_uptime'] for r in cell])} | {_mean([r['knowledge_age_mean'] for r in cell], '{:.1f}')} | "
-                           f"{_mean([r['overlap_rate'] for r in cell])} | {max(r['leaders_max'] for r in cell)} |")
+                           f"{_mean([r['overlap_rate'] for r in cell])} | "
+                           f"{_mean([None if r['bytes_sent_total'] is None else r['bytes_sent_total'] / 1e3 for r in cell], '{:.0f}')} | "
+                           f"{max(r['leaders_max'] for r in cell)} |")
     return "\n".join(out)
 
 
 def main(argv: list[str] | None = None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
-    ap.add_argument("--seeds", type=int, default=10, help="seeds 0 .. N-1 per cell (the store: at most 3)")
+    ap.add_argument("--seeds", type=int, default=5, help="seeds 0 .. N-1 per cell (the store: at most 3)")
     ap.add_argument("--scenes", nargs="+", default=list(SCENES))
     ap.add_argument("--store", action="store_true", help="also the store (10 robots, 600 s)")
     ap.add_argument("--workers", type=int, default=2)

@@ -61,13 +61,15 @@ def message_bytes(cells: np.ndarray) -> int:
 
 
 @njit(cache=True)
-def _longest_prefix(pending: np.ndarray, hi: int, credit: float, present: np.ndarray) -> int:
+def _longest_prefix(pending: np.ndarray, hi: int, credit: float, present: np.ndarray) -> tuple[int, int]:
     """The longest prefix of ``pending[:hi]`` (distinct flat cells) whose message costs at most
-    ``credit``, counting runs as cells are added (one pass; a run longer than :data:`MAX_RUN` is
-    not split here, so the caller checks the answer). ``present`` is all False before and after."""
+    ``credit``, and that cost, counting runs as cells are added (one pass; a run longer than
+    :data:`MAX_RUN` is not split here, so the caller checks the answer). ``present`` is all False
+    before and after."""
     n = present.shape[0]
     runs = 0
     best = 0
+    best_size = 0
     for k in range(hi):
         v = pending[k]
         left = v > 0 and present[v - 1]
@@ -77,11 +79,13 @@ def _longest_prefix(pending: np.ndarray, hi: int, credit: float, present: np.nda
         elif not left and not right:
             runs += 1
         present[v] = True
-        if HEADER_BYTES + RUN_BYTES * runs + (2 * (k + 1) + 7) // 8 <= credit:
+        size = HEADER_BYTES + RUN_BYTES * runs + (2 * (k + 1) + 7) // 8
+        if size <= credit:
             best = k + 1
+            best_size = size
     for k in range(hi):
         present[pending[k]] = False
-    return best
+    return best, best_size
 
 
 @njit(cache=True)
@@ -117,8 +121,8 @@ class MapExchange:
         self.dt = float(dt)
         index = np.int32 if cells < 2**31 else np.int64  # 4 bytes a logged cell
         self._logs = [np.empty(1024, dtype=index) for _ in range(n)]
-        # the log in chunks, one per scan or message: where each starts, when, and from whom (-1: a scan)
-        self._chunks: list[list[tuple[int, float, int]]] = [[] for _ in range(n)]
+        self._sources = [np.empty(1024, dtype=np.int16 if n < 2**15 else np.int32) for _ in range(n)]  # -1: a scan
+        self._chunks: list[list[tuple[int, float]]] = [[] for _ in range(n)]  # where each scan or message starts, when
         self._known_to = np.zeros((n, n), dtype=np.int64)  # i knows robot j's log up to this entry
         self._age_sum = 0.0
         self._pair_steps = 0
@@ -147,27 +151,18 @@ class MapExchange:
             return
         n0 = int(self.log_length[robot])
         if n0 + k > len(self._logs[robot]):
-            self._logs[robot] = np.resize(self._logs[robot], max(n0 + k, 2 * len(self._logs[robot])))
+            size = max(n0 + k, 2 * len(self._logs[robot]))
+            self._logs[robot] = np.resize(self._logs[robot], size)
+            self._sources[robot] = np.resize(self._sources[robot], size)
         self._logs[robot][n0: n0 + k] = cells
-        self._chunks[robot].append((n0, t, source))
+        self._sources[robot][n0: n0 + k] = source
+        self._chunks[robot].append((n0, t))
         self.log_length[robot] = n0 + k
-
-    def _not_from(self, robot: int, start: int, end: int, other: int) -> np.ndarray:
-        """Which entries ``start:end`` of ``robot``'s log it did not learn from ``other``."""
-        out = np.ones(end - start, dtype=bool)
-        chunks = self._chunks[robot]
-        first = bisect.bisect_right(chunks, (start, math.inf, 0)) - 1
-        for c in range(max(first, 0), len(chunks)):
-            lo, _, source = chunks[c]
-            hi = chunks[c + 1][0] if c + 1 < len(chunks) else int(self.log_length[robot])
-            if source == other:
-                out[max(lo, start) - start: min(hi, end) - start] = False
-        return out
 
     def _time_of(self, robot: int, entry: int) -> float:
         """When ``robot`` learned its log's ``entry``."""
         chunks = self._chunks[robot]
-        return chunks[bisect.bisect_right(chunks, (entry, math.inf, 0)) - 1][1]
+        return chunks[bisect.bisect_right(chunks, (entry, math.inf)) - 1][1]
 
     def step(self, t: float, maps: list[Any], links: np.ndarray, active: np.ndarray,
              on_new: Callable[[int, np.ndarray], None]) -> None:
@@ -187,16 +182,15 @@ class MapExchange:
             self.bytes_sent[i] += POSE_BYTES
             credit = self.credit[i, j] + budget - POSE_BYTES
             start, end = int(self.cursor[i, j]), int(self.log_length[i])
-            fresh = self._not_from(i, start, end, j)  # (not back to where it came from)
+            fresh = self._sources[i][start:end] != j  # (not back to where it came from)
             if not fresh.any():
                 self.cursor[i, j] = end
                 self.credit[i, j] = min(credit, budget)
                 continue
             pending = self._logs[i][start:end]
-            k = self._affordable(pending[fresh], credit)
+            k, size = self._affordable(pending[fresh], credit)
             if k:
-                cells = pending[fresh][:k].copy()
-                size = message_bytes(cells)
+                cells = pending[fresh][:k].astype(np.int64)
                 credit -= size
                 self.cursor[i, j] = start + (int(np.flatnonzero(fresh)[k - 1]) + 1 if k < fresh.sum() else end - start)
                 self.bytes_sent[i] += size
@@ -227,20 +221,22 @@ class MapExchange:
         """The mean age [s] of what a robot knows of a teammate's map, over the steps so far."""
         return self._age_sum / self._pair_steps if self._pair_steps else None
 
-    def _affordable(self, pending: np.ndarray, credit: float) -> int:
-        """The most cells at the head of ``pending`` whose message the ``credit`` pays for."""
+    def _affordable(self, pending: np.ndarray, credit: float) -> tuple[int, int]:
+        """The most cells at the head of ``pending`` whose message the ``credit`` pays for, and
+        the message's size."""
         if math.isinf(credit):
-            return len(pending)
+            return len(pending), message_bytes(pending)
         if credit < HEADER_BYTES + RUN_BYTES + 1:
-            return 0
+            return 0, 0
         # a message of k cells has one run at least and 2 bits a cell: no more than this many fit
         hi = min(len(pending), int(4 * (credit - HEADER_BYTES - RUN_BYTES)) + 1)
-        if hi == len(pending) and message_bytes(pending) <= credit:
-            return hi
-        k = _longest_prefix(pending, hi, credit, self._present)
-        while k and message_bytes(pending[:k]) > credit:  # (a run split at MAX_RUN costs more)
-            k -= 1
-        return k
+        k, size = _longest_prefix(pending, hi, credit, self._present)
+        if k > MAX_RUN:  # a run split at MAX_RUN costs more than the pass counted
+            size = message_bytes(pending[:k])
+            while k and size > credit:
+                k -= 1
+                size = message_bytes(pending[:k])
+        return k, size
 
     def _deliver(self, t: float, maps: list[Any], active: np.ndarray, on_new: Callable[[int, np.ndarray], None]) -> None:
         while self._flight and self._flight[0][0] <= t + 1e-9:
