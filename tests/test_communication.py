@@ -107,7 +107,7 @@ def test_reconnect_after_is_checked_and_only_planned_baselines_take_it():
 
 
 # ------------------------------------------------------------------ maps sent by messages
-from troopers.exchange import HEADER_BYTES, MAX_RUN, POSE_BYTES, RUN_BYTES, MapExchange, message_bytes  # noqa: E402
+from troopers.exchange import HEADER_BYTES, POSE_BYTES, RUN_BYTES, MapExchange, message_bytes  # noqa: E402
 
 
 def _encoded_by_hand(cells) -> int:
@@ -115,12 +115,7 @@ def _encoded_by_hand(cells) -> int:
     if len(cells) == 0:
         return 0
     s = sorted(cells)
-    runs, length = 1, 1
-    for a, b in zip(s, s[1:]):
-        if b == a + 1 and length < MAX_RUN:
-            length += 1
-        else:
-            runs, length = runs + 1, 1
+    runs = 1 + sum(b != a + 1 for a, b in zip(s, s[1:]))
     return HEADER_BYTES + RUN_BYTES * runs + (2 * len(s) + 7) // 8
 
 
@@ -128,80 +123,78 @@ def _encoded_by_hand(cells) -> int:
 @given(st.sets(st.integers(0, 400), max_size=120))
 def test_message_bytes_is_the_run_length_encoding(cells):
     assert message_bytes(np.array(sorted(cells), dtype=np.int64)[::-1]) == _encoded_by_hand(cells)
-    assert message_bytes(np.arange(MAX_RUN + 5)) == _encoded_by_hand(range(MAX_RUN + 5))  # a split run
 
 
 def _maps(n: int, size: int) -> list[np.ndarray]:
     return [np.full(size, -1, dtype=np.int8) for _ in range(n)]
 
 
-def _teach(ex: MapExchange, maps, robot: int, cells, t: float = 0.0) -> None:
+def _discover(ex: MapExchange, maps, robot: int, cells, t: float = 0.0) -> None:
     cells = np.asarray(cells, dtype=np.int64)
-    maps[robot][cells] = cells % 2  # any state: 0 free, 1 occupied
+    maps[robot][cells] = ex._truth[cells]
     ex.learned(robot, cells, t)
 
 
-def test_a_link_carries_what_its_rate_pays_for_and_the_largest_such_prefix():
+def test_a_link_carries_what_its_rate_pays_for_and_the_longest_such_prefix():
     rate, dt = 2000.0, 0.1
-    ex, maps = MapExchange(2, rate, 0.0, dt, 5000), _maps(2, 5000)
+    truth = (np.arange(5000) % 3 == 0).astype(np.int8)
+    ex, maps = MapExchange(2, rate, 0.0, dt, truth), _maps(2, 5000)
     order = np.random.default_rng(0).permutation(5000)[:3000]
-    _teach(ex, maps, 0, order)
+    _discover(ex, maps, 0, order)
     for s in range(30):
-        before = int(ex.cursor[0, 1])
-        credit = ex.credit[0, 1] + rate * dt - POSE_BYTES  # what this step may spend on the map
+        before = int(ex.have[1, 0])
+        told = 4 * 2 if s == 0 else 0  # the holdings, once
+        credit = ex.credit[0, 1] + rate * dt - POSE_BYTES - told  # what this step may spend on the map
         ex.step(s * dt, maps, np.array([[0, 1]]), np.ones(2, bool), lambda i, c: None)
-        after = int(ex.cursor[0, 1])
-        chunk = order[before:after]
-        assert message_bytes(chunk) <= credit and ex.credit[0, 1] >= 0  # never more than the link carried
+        after = int(ex.have[1, 0])
+        assert message_bytes(order[before:after]) <= credit and ex.credit[0, 1] >= 0  # never more than it carried
         if after < len(order):  # and the longest prefix it paid for
             assert message_bytes(order[before: after + 1]) > credit
         assert np.array_equal(np.flatnonzero(maps[1] >= 0), np.sort(order[:after]))
-    assert np.array_equal(maps[1][maps[1] >= 0], maps[0][maps[1] >= 0])  # what arrived is what was sent
+    assert np.array_equal(maps[1][maps[1] >= 0], truth[maps[1] >= 0])  # what arrived is the truth
 
 
 def test_latency_delays_arrival_and_maps_travel_hop_by_hop():
-    ex, maps = MapExchange(3, float("inf"), 0.5, 0.1, 100), _maps(3, 100)
-    _teach(ex, maps, 0, range(10))
+    truth = np.zeros(100, dtype=np.int8)
+    ex, maps = MapExchange(3, float("inf"), 0.5, 0.1, truth), _maps(3, 100)
+    _discover(ex, maps, 0, range(10))
     chain = np.array([[0, 1], [1, 2]])
     arrived = {}
     for s in range(20):
         t = round(s * 0.1, 10)
         ex.step(t, maps, chain, np.ones(3, bool), lambda i, c: arrived.setdefault(i, t))
     assert arrived == {1: 0.5, 2: 1.0}  # sent at 0, arrives at 0.5 and is sent on at once: 1.0
-    assert (maps[2][:10] == maps[0][:10]).all()
-    assert ex.cursor[1, 0] == ex.log_length[1]  # robot 1 sent nothing back to robot 0 ...
-    assert ex.cells_sent[1] == 10  # ... only on to robot 2
+    assert (maps[2][:10] == 0).all() and ex.have[2, 0] == 10
+    assert ex.cells_sent.tolist() == [10, 10, 0]  # robot 1 sent nothing back to robot 0, only on to 2
+
+
+def test_a_robot_leaves_its_own_discoveries_to_itself_where_it_is_linked():
+    truth = np.zeros(100, dtype=np.int8)
+    ex, maps = MapExchange(3, float("inf"), 0.0, 0.1, truth), _maps(3, 100)
+    _discover(ex, maps, 0, range(10))
+    mesh = np.array([[0, 1], [0, 2], [1, 2]])
+    for s in range(5):
+        ex.step(s * 0.1, maps, mesh, np.ones(3, bool), lambda i, c: None)
+    assert ex.cells_sent.tolist() == [20, 0, 0] and (ex.have[:, 0] == 10).all()  # no cell sent twice
 
 
 def test_every_map_is_what_its_robot_sensed_and_what_arrived():
     """The brute-force reference of a whole run with maps sent by messages: each robot's map is
-    the union of the cells it sensed and those that arrived from teammates that knew them, every
-    value the ground truth's, and the unlimited default keeps one merged map."""
+    the union of its teammates' discoveries up to what it holds of each, every state the ground
+    truth's, and the unlimited default keeps one merged map."""
     sc = Scenario(t_max=40.0).with_overrides({"comm_range": 3.0, "r_lead": 3.0, "link_rate": 2000.0,
                                               "link_latency": 0.3})
     sim = build_simulation(sc)
-    records: list[tuple[int, np.ndarray, int]] = []
-    sim.reset(sc.seed)
+    sim.run(seed=sc.seed)
     ex = sim.exchange
-    learned = ex.learned
-
-    def spy(robot, cells, t, source=-1):
-        assert source < 0 or all(sim.beliefs[source].known.reshape(-1)[cells] >= 0)  # the sender knew them
-        records.append((robot, np.array(cells), source))
-        learned(robot, cells, t, source)
-
-    ex.learned = spy
-    while sim.termination is None:
-        sim.step()
     truth = sim.truth.reshape(-1)
     for i, belief in enumerate(sim.beliefs):
         flat = belief.known.reshape(-1)
-        log = ex.log(i)
-        assert len(np.unique(log)) == len(log)  # each cell learned once
-        assert np.array_equal(np.sort(log), np.flatnonzero(flat >= 0))
-        assert np.array_equal(flat[log], truth[log])
-    received = sum(len(c) for r, c, s in records if s >= 0)
-    assert received == int(ex.cells_received.sum()) > 0
+        held = np.concatenate([ex.discoveries(k)[: ex.have[i, k]] for k in range(sim.n_robots)])
+        assert np.array_equal(np.unique(held), np.flatnonzero(flat >= 0))
+        assert np.array_equal(flat[held], truth[held])
+        assert len(np.unique(ex.discoveries(i))) == ex.log_length[i] == ex.have[i, i]  # each cell once
+    assert ex.cells_received.sum() > 0 and (ex.have < ex.log_length[None, :]).any()  # still on the way
     s = sim.result().summary
     assert s["bytes_sent_total"] == int(ex.bytes_sent.sum()) > 0 and len(s["bytes_sent"]) == sim.n_robots
     plain = build_simulation(Scenario(t_max=5.0)).run(seed=0).summary

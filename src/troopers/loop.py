@@ -137,7 +137,7 @@ class TeamLoop:
         self.exchange = None
         cfg = self.config
         if math.isfinite(cfg.link_rate) or cfg.link_latency > 0:  # every robot its own map, sent by messages
-            self.exchange = MapExchange(n, cfg.link_rate, cfg.link_latency, cfg.dt, self.truth.size)
+            self.exchange = MapExchange(n, cfg.link_rate, cfg.link_latency, cfg.dt, self.truth)
             self.beliefs += [self.beliefs[0].copy() for _ in range(n - 1)]
             self.team_of = np.arange(n, dtype=np.int64)
             self.labels = np.zeros(n, dtype=np.int64)
