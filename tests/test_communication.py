@@ -145,7 +145,7 @@ def test_a_link_carries_what_its_rate_pays_for_and_the_longest_such_prefix():
         before = int(ex.have[1, 0])
         told = 4 * 2 if s == 0 else 0  # the holdings, once
         credit = ex.credit[0, 1] + rate * dt - POSE_BYTES - told  # what this step may spend on the map
-        ex.step(s * dt, maps, np.array([[0, 1]]), np.ones(2, bool), lambda i, c: None)
+        ex.step(s * dt, maps, np.array([[0, 1]]), np.zeros(2, np.int64), lambda i, c: None)
         after = int(ex.have[1, 0])
         assert message_bytes(order[before:after]) <= credit and ex.credit[0, 1] >= 0  # never more than it carried
         if after < len(order):  # and the longest prefix it paid for
@@ -162,7 +162,7 @@ def test_latency_delays_arrival_and_maps_travel_hop_by_hop():
     arrived = {}
     for s in range(20):
         t = round(s * 0.1, 10)
-        ex.step(t, maps, chain, np.ones(3, bool), lambda i, c: arrived.setdefault(i, t))
+        ex.step(t, maps, chain, np.zeros(3, np.int64), lambda i, c: arrived.setdefault(i, t))
     assert arrived == {1: 0.5, 2: 1.0}  # sent at 0, arrives at 0.5 and is sent on at once: 1.0
     assert (maps[2][:10] == 0).all() and ex.have[2, 0] == 10
     assert ex.cells_sent.tolist() == [10, 10, 0]  # robot 1 sent nothing back to robot 0, only on to 2
@@ -174,8 +174,26 @@ def test_a_robot_leaves_its_own_discoveries_to_itself_where_it_is_linked():
     _discover(ex, maps, 0, range(10))
     mesh = np.array([[0, 1], [0, 2], [1, 2]])
     for s in range(5):
-        ex.step(s * 0.1, maps, mesh, np.ones(3, bool), lambda i, c: None)
+        ex.step(s * 0.1, maps, mesh, np.zeros(3, np.int64), lambda i, c: None)
     assert ex.cells_sent.tolist() == [20, 0, 0] and (ex.have[:, 0] == 10).all()  # no cell sent twice
+
+
+def test_the_time_to_merge_is_from_meeting_to_holding_what_either_held():
+    truth = np.zeros(4000, dtype=np.int8)
+    ex, maps = MapExchange(2, 4000.0, 0.0, 0.1, truth), _maps(2, 4000)
+    _discover(ex, maps, 0, range(0, 4000, 2))  # 2000 cells apart from each other: 2000 runs
+    _discover(ex, maps, 1, range(1, 600, 2))
+    apart, met = np.array([0, 1]), np.zeros(2, np.int64)
+    ex.step(0.0, maps, np.empty((0, 2), np.int64), apart, lambda i, c: None)
+    held = None
+    for s in range(1, 1000):  # they meet at t = 0.1
+        ex.step(s * 0.1, maps, np.array([[0, 1]]), met, lambda i, c: None)
+        if held is None and (ex.have == ex.log_length[None, :]).all():
+            held = s * 0.1
+            break
+    assert ex.merge_times == [pytest.approx(held - 0.1)]
+    least = (2000 + 300) * (RUN_BYTES + 0.25) / 2  # bytes a link carries at the least: half the runs each way
+    assert held - 0.1 >= least / 4000 - 0.1  # at 4 kB/s
 
 
 def test_every_map_is_what_its_robot_sensed_and_what_arrived():

@@ -21,6 +21,9 @@ A message of ``k`` cells costs :func:`message_bytes`: a header of :data:`HEADER_
 :data:`RUN_BYTES` per run of consecutive flat cell indices (a 4-byte first index and a 4-byte
 length), and 2 bits per cell for its state (free or occupied).
 
+The *time to merge* after a reconnection: when two robots come into one sub-team again, how long
+until each holds every discovery either held as they met (:attr:`MapExchange.merge_times`).
+
 The *knowledge age* of robot ``i`` about robot ``k`` is the age of the oldest discovery of ``k``
 that ``i`` lacks (0 when it holds them all; the age of information);
 :meth:`MapExchange.mean_age` averages it over every step and ordered pair of active robots.
@@ -202,6 +205,9 @@ class MapExchange:
         self.cells_sent = np.zeros(n, dtype=np.int64)
         self.cells_received = np.zeros(n, dtype=np.int64)  # that were new to the receiver
         self._present = np.zeros(self._truth.size, dtype=np.bool_)  # scratch of the message sizes
+        self._together: np.ndarray | None = None  # the pairs in one sub-team in the last step
+        self._merging: dict[tuple[int, int], tuple[float, np.ndarray]] = {}  # met at t, to hold this
+        self.merge_times: list[float] = []  # [s], one per reconnection whose maps merged
 
     def discoveries(self, robot: int) -> np.ndarray:
         """The cells ``robot``'s own scans discovered, in order (a copy)."""
@@ -225,13 +231,15 @@ class MapExchange:
         self.log_length[robot] = n0 + k
         self.have[robot, robot] = n0 + k
 
-    def step(self, t: float, maps: list[np.ndarray], links: np.ndarray, active: np.ndarray,
+    def step(self, t: float, maps: list[np.ndarray], links: np.ndarray, labels: np.ndarray,
              on_new: Callable[[int, np.ndarray], None]) -> None:
         """One step at time ``t``: deliver the messages due, send over ``links`` (``(k, 2)``
         pairs, both directions) and deliver those already due (no latency). ``maps[i]`` is robot
-        ``i``'s map (``known``, an ``int8`` array); ``on_new(i, cells)`` is called, once per
-        receiver and delivery, with the cells that messages taught robot ``i``, after they were
-        written into its map."""
+        ``i``'s map (``known``, an ``int8`` array); ``labels`` the radio's sub-teams (-1: lost);
+        ``on_new(i, cells)`` is called, once per receiver and delivery, with the cells that
+        messages taught robot ``i``, after they were written into its map."""
+        active = labels >= 0
+        self._meetings(t, labels)
         flat = List([m.reshape(-1) for m in maps])
         while self._flight and self._flight[0][0] <= t + 1e-9:
             self._arrive(self._flight.popleft()[1], flat, active, on_new)
@@ -254,9 +262,27 @@ class MapExchange:
                 self._flight.append((t + self.latency, parts[:n_parts].copy()))
             else:
                 self._arrive(parts[:n_parts], flat, active, on_new)
+        self._merged(t, labels)
         live = np.flatnonzero(active)
         self._age_sum += _ages(live, self.have, self.log_length, self._times, t)
         self._pair_steps += len(live) * (len(live) - 1)
+
+    def _meetings(self, t: float, labels: np.ndarray) -> None:
+        """Start the clock of the pairs that came into one sub-team."""
+        together = (labels[:, None] == labels[None, :]) & (labels >= 0)[:, None]
+        if self._together is not None:
+            for i, j in zip(*np.nonzero(np.triu(together & ~self._together, 1))):
+                self._merging[int(i), int(j)] = (t, np.maximum(self.have[i], self.have[j]))
+        self._together = together
+
+    def _merged(self, t: float, labels: np.ndarray) -> None:
+        """Stop the clock of the pairs that now hold what either held as they met."""
+        for (i, j), (met, target) in list(self._merging.items()):
+            if labels[i] < 0 or labels[j] < 0:
+                del self._merging[i, j]
+            elif (self.have[i] >= target).all() and (self.have[j] >= target).all():
+                self.merge_times.append(t - met)
+                del self._merging[i, j]
 
     def _arrive(self, parts: np.ndarray, flat: Any, active: np.ndarray, on_new: Callable[[int, np.ndarray], None]) -> None:
         size = int(np.sum(parts[:, 4] - parts[:, 3]))

@@ -65,7 +65,7 @@ __all__ = ["Sweep", "Trial", "SweepRun", "load_sweep", "parse_sweep", "trial_see
 #: wall-clock time are left out (the time goes to ``timings.csv``).
 RUN_METRICS = ["strategy", "map", "robots", "sensor_range", "sensor", "kinematics", "comm_range", "dt", "t_max", "termination", "sim_time", "steps",
                "explored_fraction", "t_50", "t_90", "t_99", "t_complete", "path_length", "path_length_total",
-               "overlap_rate", "coverage_spread", "stalls", "stall_time_total", "role_changes", "leaders_max", "link_uptime", "knowledge_age_mean", "bytes_sent", "bytes_sent_total",
+               "overlap_rate", "coverage_spread", "stalls", "stall_time_total", "role_changes", "leaders_max", "link_uptime", "knowledge_age_mean", "bytes_sent", "bytes_sent_total", "merge_time_mean",
                "wall_contacts", "min_clearance"]
 _TEXT = {"trial_id", "status", "error", "strategy", "map", "termination", "sensor", "kinematics", "scenario", "strategy.name", "map.source"}
 _TOP = {"name", "scenario", "seeds", "root_seed", "set", "vary"}

@@ -233,7 +233,7 @@ class TeamLoop:
         if self.exchange is not None:
             self._link_mask = self._usable_links()
             self.labels = components(self._metres(), self.active, cfg.comm_range, self._link_mask)
-            self.exchange.step(self.t, [b.known for b in self.beliefs], self.links(), self.active, self._received)
+            self.exchange.step(self.t, [b.known for b in self.beliefs], self.links(), self.labels, self._received)
             return
         if math.isinf(cfg.comm_range) and self._every_link_works() and len(self.beliefs) == 1:
             return  # an unlimited radio keeps one team one (what the regrouping below would find)

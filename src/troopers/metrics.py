@@ -216,6 +216,8 @@ def mission_summary(sim: Any, t: np.ndarray, explored: np.ndarray, head: dict[st
         "knowledge_age_mean": _num(age),
         "bytes_sent": None if sent is None else [int(v) for v in sent],
         "bytes_sent_total": None if sent is None else int(sent.sum()),
+        "merge_time_mean": None if sim.exchange is None or not sim.exchange.merge_times
+        else _num(float(np.mean(sim.exchange.merge_times))),
         "wall_contacts": int(sim.contacts.sum()),
         "min_clearance": min_clearance,
         "wall_clock_s": round(wall_clock_s, 4),

@@ -405,7 +405,7 @@ class RunRecorder:
         t = ns(sim.t)
         self._t_marker = sim.t
         xy = sim.xy_world
-        teams = np.where(sim.active, sim.team_of, -1)
+        teams = sim.labels  # the radio's sub-teams (with maps sent by messages, not the maps)
         i, j = sim.links().T  # as the step drew them (walls, the radio model, random loss)
         segments = np.stack([xy[i], xy[j]], axis=1)
         paths = {r: np.vstack([xy[r], wp]) for r, wp in sim.planned_paths().items()}
