@@ -118,6 +118,7 @@ def main(argv: list[str] | None = None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     ap.add_argument("--seeds", type=int, default=5, help="seeds 0 .. N-1 per cell (the store: at most 3)")
     ap.add_argument("--scenes", nargs="+", default=list(SCENES))
+    ap.add_argument("--strategies", nargs="+", default=list(STRATEGIES), choices=list(STRATEGIES))
     ap.add_argument("--store", action="store_true", help="also the store (10 robots, 600 s)")
     ap.add_argument("--workers", type=int, default=2)
     ap.add_argument("--csv", type=Path, default=None, help="also write every run's row here")
@@ -126,7 +127,7 @@ def main(argv: list[str] | None = None) -> int:
     if "store" in scenes and not STORE.is_file():
         print(f"map not found: {STORE} (expected ../shared/maps beside the project)", file=sys.stderr)
         return 2
-    jobs = [(scene, strategy, radio, seed) for scene in scenes for strategy in STRATEGIES for radio in RADIOS
+    jobs = [(scene, strategy, radio, seed) for scene in scenes for strategy in args.strategies for radio in RADIOS
             for seed in range(min(args.seeds, 3) if scene == "store" else args.seeds)]
     t0 = time.perf_counter()
     with ProcessPoolExecutor(args.workers) as pool:

@@ -66,12 +66,15 @@ def test_a_team_held_together_has_full_uptime_and_no_age_and_a_short_radio_split
     assert 0.0 < uptime < 1.0 and age > 0.0
 
 
-def test_a_robot_out_of_contact_returns_to_where_it_last_had_a_teammate():
+@pytest.mark.parametrize("maps", [{}, {"link_rate": 1e4}], ids=["merged", "sent"])
+def test_a_robot_out_of_contact_returns_to_where_it_last_had_a_teammate(maps):
     """The reconnection baseline (troopers.policies.reconnect): a robot alone for longer than
     ``reconnect_after`` is sent back along a path that ends at the cell of its last contact, and
-    explores again once it is back in contact or has arrived alone."""
+    explores again once it is back in contact or has arrived alone; with maps merged at once and
+    with maps sent by messages (the radio's sub-teams decide who is alone)."""
     sc = Scenario(map="../shared/maps/dungeon-easy-1.yaml", starts=((26.03, 20.38),), robots=4, sensor_range=2.5,
-                  t_max=120.0).with_overrides({"strategy": "nearest", "comm_range": 3.0, "reconnect_after": 5.0})
+                  t_max=120.0).with_overrides({"strategy": "nearest", "comm_range": 3.0, "reconnect_after": 5.0,
+                                               **maps})
     sim = build_simulation(sc)
     sim.reset(sc.seed)
     rule = sim.policy._back
@@ -79,7 +82,7 @@ def test_a_robot_out_of_contact_returns_to_where_it_last_had_a_teammate():
     was = rule.returning.copy()
     while sim.termination is None:
         alone_since = rule.alone_since.copy()
-        team, active, left = sim.team_of.copy(), sim.active.copy(), sim.path_remaining.copy()
+        team, active, left = sim.labels.copy(), sim.active.copy(), sim.path_remaining.copy()
         sim.step()  # (the rule decides at the step's start, on the state before it)
         started = rule.returning & ~was
         for i in np.flatnonzero(started):

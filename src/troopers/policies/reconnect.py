@@ -60,8 +60,8 @@ class Reconnection:
         now. :attr:`returning` then marks the robots on their way back (the chaser leaves them
         alone); those that start or stop returning lose their chaser's target."""
         active = view.active
-        team = view.team
-        counts = np.bincount(team[active], minlength=view.n_teams)
+        team = np.where(active, view.radio_team, 0)  # (the radio's sub-teams: maps may be sent, not shared)
+        counts = np.bincount(team[active], minlength=view.n_robots)
         alone = active & (counts[team] == 1) & (active.sum() > 1)
         mates = active & ~alone
         cells = np.floor(view.xy_cells).astype(np.int64)[:, ::-1]  # (row, col) or (layer, row, col)
