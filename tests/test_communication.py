@@ -194,7 +194,7 @@ def test_the_time_to_merge_is_from_meeting_to_holding_what_either_held():
         if held is None and (ex.have == ex.log_length[None, :]).all():
             held = s * 0.1
             break
-    assert ex.merge_times == [pytest.approx(held - 0.1)]
+    assert [m[1:3] for m in ex.merges] == [(0, 1)] and ex.merges[0][3] == pytest.approx(held - 0.1)
     least = (2000 + 300) * (RUN_BYTES + 0.25) / 2  # bytes a link carries at the least: half the runs each way
     assert held - 0.1 >= least / 4000 - 0.1  # at 4 kB/s
 

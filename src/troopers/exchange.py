@@ -22,7 +22,7 @@ A message of ``k`` cells costs :func:`message_bytes`: a header of :data:`HEADER_
 length), and 2 bits per cell for its state (free or occupied).
 
 The *time to merge* after a reconnection: when two robots come into one sub-team again, how long
-until each holds every discovery either held as they met (:attr:`MapExchange.merge_times`).
+until each holds every discovery either held as they met (:attr:`MapExchange.merges`).
 
 The *knowledge age* of robot ``i`` about robot ``k`` is the age of the oldest discovery of ``k``
 that ``i`` lacks (0 when it holds them all; the age of information);
@@ -207,7 +207,7 @@ class MapExchange:
         self._present = np.zeros(self._truth.size, dtype=np.bool_)  # scratch of the message sizes
         self._together: np.ndarray | None = None  # the pairs in one sub-team in the last step
         self._merging: dict[tuple[int, int], tuple[float, np.ndarray]] = {}  # met at t, to hold this
-        self.merge_times: list[float] = []  # [s], one per reconnection whose maps merged
+        self.merges: list[tuple[float, int, int, float]] = []  # (t, i, j, seconds) of each reconnection merged
 
     def discoveries(self, robot: int) -> np.ndarray:
         """The cells ``robot``'s own scans discovered, in order (a copy)."""
@@ -281,7 +281,7 @@ class MapExchange:
             if labels[i] < 0 or labels[j] < 0:
                 del self._merging[i, j]
             elif (self.have[i] >= target).all() and (self.have[j] >= target).all():
-                self.merge_times.append(t - met)
+                self.merges.append((t, i, j, t - met))
                 del self._merging[i, j]
 
     def _arrive(self, parts: np.ndarray, flat: Any, active: np.ndarray, on_new: Callable[[int, np.ndarray], None]) -> None:

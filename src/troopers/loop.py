@@ -233,7 +233,10 @@ class TeamLoop:
         if self.exchange is not None:
             self._link_mask = self._usable_links()
             self.labels = components(self._metres(), self.active, cfg.comm_range, self._link_mask)
+            merged = len(self.exchange.merges)
             self.exchange.step(self.t, [b.known for b in self.beliefs], self.links(), self.labels, self._received)
+            for _, i, j, took in self.exchange.merges[merged:]:
+                self.events.append({"t": round(self.t, 9), "kind": "merged", "robot": i, "detail": f"{j} after {took:.6g} s"})
             return
         if math.isinf(cfg.comm_range) and self._every_link_works() and len(self.beliefs) == 1:
             return  # an unlimited radio keeps one team one (what the regrouping below would find)

@@ -216,8 +216,8 @@ def mission_summary(sim: Any, t: np.ndarray, explored: np.ndarray, head: dict[st
         "knowledge_age_mean": _num(age),
         "bytes_sent": None if sent is None else [int(v) for v in sent],
         "bytes_sent_total": None if sent is None else int(sent.sum()),
-        "merge_time_mean": None if sim.exchange is None or not sim.exchange.merge_times
-        else _num(float(np.mean(sim.exchange.merge_times))),
+        "merge_time_mean": None if sim.exchange is None or not sim.exchange.merges
+        else _num(float(np.mean([m[3] for m in sim.exchange.merges]))),
         "wall_contacts": int(sim.contacts.sum()),
         "min_clearance": min_clearance,
         "wall_clock_s": round(wall_clock_s, 4),
@@ -330,10 +330,11 @@ class Result:
             yield "".join(lines)
 
     def events_csv(self) -> str:
-        """One row per event: ``t, kind, robot, detail`` (``lost``, ``stall``, or ``role`` with
-        the new role as detail)."""
+        """One row per event: ``t, kind, robot, detail`` (``lost``, ``stall``, ``role`` with
+        the new role as detail, or ``merged``: two robots' maps agree again after a reconnection,
+        the other robot and the seconds it took as detail, with maps sent by messages)."""
         lines = ["t,kind,robot,detail"]
-        lines += [f"{e['t']:.6g},{e['kind']},{e['robot']},{e.get('role', '')}" for e in self.events]
+        lines += [f"{e['t']:.6g},{e['kind']},{e['robot']},{e.get('role', e.get('detail', ''))}" for e in self.events]
         return "\n".join(lines) + "\n"
 
     def save(self, out_dir: str | Path) -> Path:
