@@ -199,12 +199,15 @@ def test_the_time_to_merge_is_from_meeting_to_holding_what_either_held():
     assert held - 0.1 >= least / 4000 - 0.1  # at 4 kB/s
 
 
-def test_every_map_is_what_its_robot_sensed_and_what_arrived():
+@pytest.mark.parametrize("changes", [
+    {"comm_range": 3.0, "r_lead": 3.0, "link_rate": 2000.0, "link_latency": 0.3},
+    {"map": "gen:city:2:nx=40:ny=40:nz=12", "robots": 3, "comm_range": 8.0, "link_rate": 5000.0, "t_max": 20.0},
+], ids=["plane", "city"])
+def test_every_map_is_what_its_robot_sensed_and_what_arrived(changes):
     """The brute-force reference of a whole run with maps sent by messages: each robot's map is
     the union of its teammates' discoveries up to what it holds of each, every state the ground
     truth's, and the unlimited default keeps one merged map."""
-    sc = Scenario(t_max=40.0).with_overrides({"comm_range": 3.0, "r_lead": 3.0, "link_rate": 2000.0,
-                                              "link_latency": 0.3})
+    sc = Scenario(t_max=40.0).with_overrides(changes)
     sim = build_simulation(sc)
     sim.run(seed=sc.seed)
     ex = sim.exchange
