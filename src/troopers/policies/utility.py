@@ -88,24 +88,32 @@ class UtilityChaser(FrontierChaser):
 
     def choose(self, view: "TeamView", robots: np.ndarray) -> dict[int, Choice]:
         out: dict[int, Choice] = {}
-        for team in np.unique(view.team[robots]):
-            out.update(self._assign(view, int(team), robots[view.team[robots] == team]))
+        radio = view.radio_team
+        for team in np.unique(radio[robots]):
+            out.update(self._assign(view, int(team), robots[radio[robots] == team]))
         return out
 
     def _assign(self, view: "TeamView", team: int, robots: np.ndarray) -> dict[int, Choice]:
-        belief = view.belief(team)
-        known = belief.known
+        """The greedy assignment among ``robots`` of the radio's sub-team ``team``. Its robots
+        share one map unless maps are sent by messages: then each robot's targets and their
+        utilities are those of its own map, and an assigned target (a small message) discounts
+        the utilities of every map of the sub-team."""
         planning = view.planning
-        cands = frontier_targets(belief, self.spacing)
-        utility = np.ones(len(cands))
         sensor_cells = view.sensor_range / view.resolution
-        held = self.target[view.active & (view.team == team) & (self.target >= 0)]
-        for t in held:  # what the other robots of the sub-team are already heading for
-            self.discount(view, known, cands, utility, int(t), sensor_cells)
+        held = self.target[view.active & (view.radio_team == team) & (self.target >= 0)]
+        maps: dict[int, tuple[np.ndarray, np.ndarray, np.ndarray]] = {}  # map -> (known, targets, utility)
+        for m in np.unique(view.team[robots]).tolist():
+            belief = view.belief(m)
+            cands = frontier_targets(belief, self.spacing)
+            utility = np.ones(len(cands))
+            for t in held:  # what the other robots of the sub-team are already heading for
+                self.discount(view, belief.known, cands, utility, int(t), sensor_cells)
+            maps[m] = (belief.known, cands, utility)
         out: dict[int, Choice] = {}
         cost: dict[int, np.ndarray] = {}  # metres, inf beyond the robot's search radius
         slack = 1.0 / self.beta  # metres: the farthest detour U can pay for
         for i in (int(i) for i in robots):
+            cands = maps[int(view.team[i])][1]
             skip = self.skip_of(i)
             banned = None if skip is None else np.isin(cands, skip)
             pool = cands if banned is None else cands[~banned]
@@ -119,14 +127,15 @@ class UtilityChaser(FrontierChaser):
         while cost:
             best = (-math.inf, 0, 0)
             for i, v in cost.items():  # robots in index order: ties go to the lower index
-                score = utility - self.beta * v
+                score = maps[int(view.team[i])][2] - self.beta * v
                 k = int(np.argmax(score))
                 if score[k] > best[0]:
                     best = (float(score[k]), i, k)
             _, i, k = best
             del cost[i]
-            target = int(cands[k])
-            self.discount(view, known, cands, utility, target, sensor_cells)
+            target = int(maps[int(view.team[i])][1][k])
+            for known, cands, utility in maps.values():
+                self.discount(view, known, cands, utility, target, sensor_cells)
             out[i] = (target, planning.route_to(i, target, self.cost))
         return out
 
