@@ -137,22 +137,27 @@ def corridor(length: int = 120) -> BeliefMap:
     return b
 
 
-def team(belief: BeliefMap, xy) -> TeamView:
+def team(belief: BeliefMap, xy, own_maps: bool = False) -> TeamView:
     """The view a chaser reads: one sub-team on ``belief``, robots at ``xy`` (cells), 0.05 m cells,
-    2 m sensors."""
+    2 m sensors; with ``own_maps``, one radio sub-team whose robots each hold a copy of ``belief``
+    (maps sent by messages)."""
     n = len(xy)
     grid = Grid(np.zeros(belief.shape, bool), 0.05)
-    state = SimpleNamespace(n_robots=n, xy=np.asarray(xy, float), team_of=np.zeros(n, np.int64),
-                            active=np.ones(n, bool), beliefs=[belief], planner=Planner(belief.shape),
+    beliefs = [belief] + [belief.copy() for _ in range(n - 1)] if own_maps else [belief]
+    team_of = np.arange(n, dtype=np.int64) if own_maps else np.zeros(n, np.int64)
+    state = SimpleNamespace(n_robots=n, xy=np.asarray(xy, float), team_of=team_of, labels=np.zeros(n, np.int64),
+                            active=np.ones(n, bool), beliefs=beliefs, planner=Planner(belief.shape),
                             resolution=0.05, grid=grid, world=grid, config=SimpleNamespace(sensor_range=2.0),
                             _frontier_kernel_form=lambda team: None)
     state._planning_service = lambda: Planning(state)
     return TeamView(state)
 
 
-def test_nearest_sends_a_pair_to_one_end_and_utility_splits_it():
+@pytest.mark.parametrize("own_maps", [False, True], ids=["one map", "maps sent"])
+def test_nearest_sends_a_pair_to_one_end_and_utility_splits_it(own_maps):
+    """With maps sent by messages each robot has its own; the radio's sub-team still splits the pair."""
     b = corridor()  # from column 50 the left frontier (column 10) is 2 m away, the right (109) 2.95 m
-    sim = team(b, [(50.5, 4.5), (50.7, 4.5)])
+    sim = team(b, [(50.5, 4.5), (50.7, 4.5)], own_maps)
     robots = np.arange(2)
     near = FrontierChaser(2).choose(sim, robots)
     assert near[0][0] % 120 == near[1][0] % 120 == 10
