@@ -135,7 +135,7 @@ def test_a_scenario_file_with_a_3d_scene_takes_the_3d_sensor_range_unless_it_giv
     f = tmp_path / "city.toml"
     f.write_text(f'[map]\nsource = "{SMALL}"\n')
     sc = load_scenario(f)
-    assert sc.sensor_range == SENSOR_RANGE_3D == Scenario().with_overrides({"map": SMALL}).sensor_range
+    assert sc.sensor_range == SENSOR_RANGE_3D == Scenario().with_overrides({"map": SMALL}).sensor_range == Scenario(map=SMALL).sensor_range
     f.write_text(f'[map]\nsource = "{SMALL}"\n[team]\nsensor_range = 3.0\n')
     assert load_scenario(f).sensor_range == 3.0
     (tmp_path / "again.toml").write_text(scenario_toml(sc))

@@ -77,6 +77,8 @@ class _ScenarioRules:
 
     def __post_init__(self) -> None:
         where = f"{self.source}: " if self.source else ""
+        if self.sensor_range is None:  # not given: the dimension's default (2 m, or 10 m in a 3-D scene)
+            object.__setattr__(self, "sensor_range", SENSOR_RANGE_3D if self.is_3d else BY_NAME["sensor_range"].default)
         for s in SETTINGS:
             object.__setattr__(self, s.name, check_value(s, getattr(self, s.name), where))
         if not isinstance(self.params, (tuple, list)) or not all(
@@ -163,7 +165,7 @@ class _ScenarioRules:
         if new.strategy != self.strategy:
             new = dataclasses.replace(new, params=())  # type: ignore[type-var]
         if new.is_3d != self.is_3d and "sensor_range" not in settings:
-            new = dataclasses.replace(new, sensor_range=SENSOR_RANGE_3D if new.is_3d else BY_NAME["sensor_range"].default)  # type: ignore[type-var]
+            new = dataclasses.replace(new, sensor_range=None)  # type: ignore[type-var]  # (the new dimension's)
         if params:
             new = dataclasses.replace(new, params=tuple({**dict(new.params), **params}.items()))  # type: ignore[type-var]
         new.check_strategy()
@@ -199,7 +201,7 @@ class _ScenarioRules:
 #: ``(name, value)`` pairs, and ``source``, the file it was read from (not compared).
 #: ``starts`` empty means: deploy around the most open point of the map's largest free region.
 Scenario = make_dataclass(
-    "Scenario", [(s.name, Any, field(default=s.default)) for s in SETTINGS]
+    "Scenario", [(s.name, Any, field(default=None if s.name == "sensor_range" else s.default)) for s in SETTINGS]
     + [("params", Any, field(default=())), ("source", Any, field(default=None, compare=False))],
     bases=(_ScenarioRules,), frozen=True,
     namespace={"__module__": __name__, "__doc__": "A complete description of one run (the settings of "
@@ -318,8 +320,6 @@ def parse_scenario(data: dict, where: str, base_dir: Path | None = None) -> Scen
     names = {s.key for s in SETTINGS if s.table == "strategy"}
     kw["params"] = tuple(sorted((k, v) for k, v in sections["strategy"].items() if k not in names))
     scenario = Scenario(source=where, **kw)
-    if scenario.is_3d and "sensor_range" not in kw:  # a file's 3-D scene takes 3-D's range, as with_overrides gives it
-        scenario = dataclasses.replace(scenario, sensor_range=SENSOR_RANGE_3D)  # type: ignore[type-var]
     scenario.check_strategy()  # unknown strategy parameters now, not at the first step
     return scenario
 

@@ -189,7 +189,7 @@ SETTINGS: tuple[Setting, ...] = (
     Setting("spread", "team.spread", "float", 1.0, "m", "How far from a single start point the team deploys.",
             "a tight group, as the paper's robots start", low=0, open_low=True, flag="--spread", panel="Team"),
     Setting("sensor_range", "team.sensor_range", "float", 2.0, "m", "Sensor radius.",
-            "the middle of the paper's 1.5 / 2 / 2.5 m (a 3-D scene in a file, or a change to one, takes 10 m)",
+            "the middle of the paper's 1.5 / 2 / 2.5 m (a 3-D scene takes 10 m)",
             low=0, open_low=True, sim=True, flag="--sensor-range"),
     Setting("sensor", "team.sensor", "str", "omni", "-", "omni (all around, the paper's) or cone:DEGREES "
             "(a field of view about the heading); in a 3-D scene cone:HxV (vertical default 60).",
