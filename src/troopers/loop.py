@@ -103,12 +103,16 @@ class TeamLoop:
         raise NotImplementedError
 
     def _exchange_memory(self, cells: int) -> dict[str, int]:
-        """What maps sent by messages (:mod:`troopers.exchange`) add: every robot's own map,
-        frontier and log, about 6 bytes a cell."""
+        """What maps sent by messages (:mod:`troopers.exchange`) add: every robot's own map and
+        frontier (2 bytes a cell), the discovery logs (12 bytes a logged cell; every cell twice,
+        allowing for robots that discover what a teammate has not sent yet) and the holdings
+        told and sent over every link (16 bytes per robot cubed)."""
         cfg = self.config
         if math.isinf(cfg.link_rate) and cfg.link_latency == 0:
             return {}
-        return {"each robot's own map and log (link_rate, link_latency)": self.n_robots * cells * 6}
+        n = self.n_robots
+        return {"each robot's own map (link_rate, link_latency)": n * cells * 2,
+                "discovery logs and holdings (link_rate, link_latency)": 2 * cells * 12 + 16 * n ** 3}
 
     def _maps_regrouped(self) -> None:
         """After the sub-teams' maps changed (merged, copied): a hook for what is kept per map."""

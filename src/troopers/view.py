@@ -314,8 +314,10 @@ class TeamView:
 
     @property
     def team(self) -> np.ndarray:
-        """``(n,)`` sub-team label of each robot (0 .. ``n_teams - 1``; robots that can talk,
-        directly or through others, share a label and a map)."""
+        """``(n,)`` the map each robot plans on (0 .. ``n_teams - 1``): robots that can talk,
+        directly or through others, share a label and a map, unless maps are sent by messages
+        (a finite ``link_rate`` or a ``link_latency``): then each robot has its own, and the
+        radio's sub-teams are :attr:`radio_team`."""
         return self._read_only("team", self._sim.team_of)
 
     @property
