@@ -76,7 +76,7 @@ class FullRecomputeSimulation(SpaceSimulation):
 
     def reset(self, seed: int = 0) -> None:
         self.planner = _FreshPlanner(self.world.shape, self.world.resolution)  # type: ignore[assignment]
-        self._scan = np.empty(scan_capacity(self.radius, self.world.shape), dtype=np.int64)
+        self._scan = np.empty(scan_capacity(self.sensor_cells, self.world.shape), dtype=np.int64)
         super().reset(seed)
 
     def _sense(self) -> int:
@@ -88,7 +88,7 @@ class FullRecomputeSimulation(SpaceSimulation):
             known = belief.known.reshape(-1)
             new_any = False
             for r in self._members[team]:
-                n = traced_voxels3d(self.truth, *self.pos[r], self.yaw[r], self.pitch[r], self.radius,
+                n = traced_voxels3d(self.truth, *self.pos[r], self.yaw[r], self.pitch[r], self.sensor_cells,
                                     self.sensor.h_half, self.sensor.v_half, self._scan)
                 f = self._scan[:n]
                 new = f[known[f] < 0]

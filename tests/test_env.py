@@ -337,9 +337,17 @@ def test_frontier_agents_explore_a_small_city_completely():
     assert frame.shape == (400, 400, 3) and (frame == [31, 119, 180]).all(axis=2).any()
 
 
-def test_the_individual_reward_is_refused_in_3d_in_one_line():
-    with pytest.raises(ScenarioError, match="individual.*planar maps only"):
-        parallel_env(**CITY, reward="individual")
+def test_individual_rewards_add_up_to_the_shared_reward_in_3d_too():
+    """The credit of each new voxel in a MAV's ball, shared out: one sub-team's sum is the team's
+    new volume in every step, and the MAVs' shares differ."""
+    kw = dict(**{**CITY, "robots": 3}, max_steps=40, collision_penalty=0.0)
+    a = rollout(parallel_env(reward="individual", **kw), seed=3, steps=40)
+    b = rollout(parallel_env(reward="shared", **kw), seed=3, steps=40)
+    spread = 0.0
+    for (_, ra, _, _), (_, rb, _, _) in zip(a[1:], b[1:]):
+        assert sum(ra.values()) == pytest.approx(next(iter(rb.values())), abs=1e-9)
+        spread = max(spread, max(ra.values()) - min(ra.values()))
+    assert spread > 0.0
 
 
 # --------------------------------------------------------------------------- bad input
@@ -400,7 +408,7 @@ def test_individual_reward_windows_are_no_larger_than_the_map():
     kw = dict(map="gen:rooms:2:width_m=4:height_m=4", robots=2, crop=8, max_steps=20, sensor_range=1e6,
               collision_penalty=0.0)
     env = parallel_env(reward="individual", **kw)
-    assert env._credit.before.shape[1] <= 2 * max(env.sim.grid.shape) + 1
+    assert env._credit.before.shape[1] <= (2 * max(env.sim.grid.shape) + 1) ** 2
     a = rollout(env, seed=1, steps=20)
     b = rollout(parallel_env(reward="shared", **kw), seed=1, steps=20)
     for (_, ra, _, _), (_, rb, _, _) in zip(a[1:], b[1:]):  # still the shared reward, split

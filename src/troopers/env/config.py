@@ -157,7 +157,4 @@ def make_config(scenario: Scenario | str | Path | None = None, *, max_steps: int
                 raise ScenarioError(f"max_steps = {cut(max_steps)}: too many steps (max_steps * dt is no finite time)")
             kwargs["t_max"] = t_max
     scen = base.with_overrides(kwargs)
-    if scen.is_3d and env_kw.get("reward") == "individual":
-        raise ScenarioError("reward = 'individual': credits the cells of each robot's sensor disc, so planar maps only "
-                            "so far; use 'shared' in a 3-D scene")
     return EnvConfig(scenario=scen, **env_kw)

@@ -43,9 +43,9 @@ def env_memory_estimate(config: EnvConfig, sim: Simulation) -> dict[str, int]:
     out = {"observation crops and spaces": 6 * n * N_CHANNELS * crop ** sim.dimension + n * config.k_targets * 64,
            "global state and its space": 3 * N_CHANNELS * cells}
     if config.reward == "individual":
-        side = 2 * AreaCredit.window_half(sim.grid.shape, sim.sensor_cells, sim.config.v_max * sim.config.dt
+        side = 2 * AreaCredit.window_half(sim.world.shape, sim.sensor_cells, sim.config.v_max * sim.config.dt
                                           / sim.resolution) + 1
-        out["individual-reward windows"] = n * side * side + 4 * cells
+        out["individual-reward windows"] = n * side ** sim.dimension + 4 * cells
     return out
 
 
@@ -92,7 +92,7 @@ class TroopersParallelEnv(ParallelEnv):
         self._observation_spaces = {a: self._make_observation_space() for a in self.possible_agents}
         self._action_spaces = {a: self._make_action_space() for a in self.possible_agents}
         self.state_space = spaces.Box(0, 1, (N_CHANNELS, *sim.world.shape), np.uint8)
-        self._credit = (AreaCredit(sim.grid.shape, n, sim.sensor_cells, self._v_max * self._dt / sim.resolution)
+        self._credit = (AreaCredit(sim.world.shape, n, sim.sensor_cells, self._v_max * self._dt / sim.resolution)
                         if config.reward == "individual" else None)
         self._np_random: np.random.Generator | None = None
         self._targets = [np.empty(0, dtype=np.int64) for _ in range(n)]  # offered frontier targets

@@ -157,11 +157,11 @@ class SpaceSimulation(TeamLoop):
         self.band = world.band
         self.truth = world.truth
         nz, ny, nx = world.shape
-        self.radius = min(self.config.sensor_range / world.resolution, math.sqrt(nx * nx + ny * ny + nz * nz) + 2.0)
+        self.sensor_cells = min(self.config.sensor_range / world.resolution, math.sqrt(nx * nx + ny * ny + nz * nz) + 2.0)
         from ..sim import check_memory
         from .sensing import ConeSensor3
 
-        self.sensor = ConeSensor3(self.radius, math.radians(self.h_fov) / 2.0, math.radians(self.v_fov) / 2.0)
+        self.sensor = ConeSensor3(self.sensor_cells, math.radians(self.h_fov) / 2.0, math.radians(self.v_fov) / 2.0)
 
         check_memory(self.memory_estimate())
         self.planner = Planner3D(world.shape, world.resolution)
@@ -207,7 +207,7 @@ class SpaceSimulation(TeamLoop):
     def memory_estimate(self) -> dict[str, int]:
         from .sensing import scan_capacity
 
-        return {**space_memory_estimate(self.world.shape, self.n_robots, scan_capacity(self.radius, self.world.shape),
+        return {**space_memory_estimate(self.world.shape, self.n_robots, scan_capacity(self.sensor_cells, self.world.shape),
                                         self.max_steps), **self._exchange_memory(int(np.prod(self.world.shape)))}
 
     # -------------------------------------------------------------- what 3-D gives the reset
@@ -237,7 +237,7 @@ class SpaceSimulation(TeamLoop):
         # are all clear at reset: writing zeros changes nothing but the mapping.
         for buf in (self._seen, self._own_bits, self.beliefs[0].frontier_bits):
             buf.fill(0)
-        self._new_cells = np.empty(n * scan_capacity(self.radius, w.shape), dtype=np.int64)
+        self._new_cells = np.empty(n * scan_capacity(self.sensor_cells, w.shape), dtype=np.int64)
 
     # -------------------------------------------------------------- what 3-D gives the loop
     def _cells(self) -> np.ndarray:
