@@ -80,6 +80,10 @@ class TeamLoop:
         or its 3-D form)."""
         raise NotImplementedError
 
+    def _field_forces(self, view: TeamView, params: Any, robots: np.ndarray, out: np.ndarray) -> None:
+        """:meth:`~troopers.view.TeamView.field_forces` with the world's kernel, map by map."""
+        raise NotImplementedError
+
     def _frontier_kernel_form(self, team: int) -> Any:
         """A callable giving sub-team ``team``'s frontier in the form the force kernel reads, or
         None: the belief's own ``frontier_set``."""

@@ -36,6 +36,7 @@ from .team import by_team
 if TYPE_CHECKING:
     from .belief import BeliefMap
     from .loop import TeamLoop
+    from .params import FieldParams
     from .planning import Planner
     from .sim import Simulation
 
@@ -330,6 +331,12 @@ class TeamView:
         others; -1 once lost): :attr:`team` of the active robots, unless a finite ``link_rate``
         gives every robot its own map (then :attr:`team` is the robot's own)."""
         return self._read_only("radio_team", self._sim.labels)
+
+    def field_forces(self, params: "FieldParams", robots: np.ndarray, out: np.ndarray) -> None:
+        """Write the potential field's force [m/s^2] on ``robots`` (Renzaglia & Martinelli, SSRR
+        2010, eqs. (1)-(6)), each from the map it plans on, into ``out`` (``(n, d)``): the world's
+        own kernel (:func:`troopers.fields.trooper_forces`, or its 3-D form)."""
+        self._sim._field_forces(self, params, robots, out)
 
     def links(self) -> np.ndarray:
         """``(k, 2)`` pairs ``i < j`` of robots whose radio link worked in the last step (the

@@ -23,7 +23,6 @@ from ..errors import ScenarioError
 from ..params import R_LEAD, FieldParams
 from ..protocol import LEADER, TROOPER, Action
 from ..team import by_team
-from .field import field_forces
 from .planned import FrontierChaser, PathOptions
 
 if TYPE_CHECKING:
@@ -188,6 +187,6 @@ class LeaderTroopers:
         troopers = np.flatnonzero((roles == TROOPER) & active)
         paths, idle = self._chaser.update(view, leaders)
         self._force[:] = 0.0
-        field_forces(view, self.params, troopers, self._force)
+        view.field_forces(self.params, troopers, self._force)
         return Action(follow=(roles == LEADER) & ~idle, force=self._force, paths=paths, idle=team_idle(view, leaders, idle),
                       roles=roles, damping=self.params.damping, guarded=self.params.guarded_move)

@@ -32,11 +32,11 @@ import numpy as np
 from ..errors import ScenarioError, StartPositionError, cut
 from ..loop import TeamLoop
 from ..metrics import CLEARANCE_CAP, Series
-from ..params import SimConfig
+from ..params import FieldParams, SimConfig
 from ..policies import Policy, make_policy
-from ..team import pairwise_walls
+from ..team import by_team, pairwise_walls
 from .belief import VoxelBelief
-from .field import FrontierIndex, closest_obstacle_point3
+from .field import FrontierIndex, closest_obstacle_point3, trooper_forces3
 from .motion import YAW_RATE_DEG, MAVMotion
 from .planning import EPS_MOVE, PLANNER_BYTES_PER_VOXEL, Planner3D, VoxelPlanning, segment_free3
 from .world import VoxelWorld, deploy3d, reachable_flyable
@@ -260,6 +260,13 @@ class SpaceSimulation(TeamLoop):
 
     def _planning_service(self) -> VoxelPlanning:
         return VoxelPlanning(self)
+
+    def _field_forces(self, view: Any, params: FieldParams, robots: np.ndarray, out: np.ndarray) -> None:
+        for t, members in by_team(self.team_of, robots, len(self.beliefs)):
+            b = view.belief(t)
+            trooper_forces3(b.known, *self.band, *b.frontier_set, self.pos, self.active, members, self.resolution,
+                            params.k_att, params.k_rep_rob, params.rho0_rob, params.k_rep_obs, params.rho0_obs,
+                            params.f_max, params.f_att_max, out)
 
     def _frontier_kernel_form(self, team: int) -> Any:
         def form() -> tuple:

@@ -29,15 +29,14 @@ from typing import TYPE_CHECKING
 import numpy as np
 
 from ..errors import ScenarioError
-from ..params import FieldParams
+from ..policies.field import PotentialField
 from ..policies.leader import assign_roles, team_idle
 from ..policies.planned import FrontierChaser
 from ..policies.random_frontier import check_spacing
 from ..policies.registry import register_strategy
 from ..policies.utility import CoordinatedUtility, UtilityChaser, check_beta
 from ..protocol import LEADER, TROOPER, Action
-from ..team import by_team
-from .field import space_field_params, trooper_forces3
+from .field import space_field_params
 from .planning import discount3
 
 if TYPE_CHECKING:
@@ -48,16 +47,6 @@ __all__ = ["LeaderMAVs", "FieldMAVs", "UtilityMAVs", "CoordinatedMAVs", "STRATEG
 
 R_LEAD_3D = 8.0  # m: default leader detection radius in a city (above rho0_rob = 6 m, eq. 8; docs/3d.md)
 R_COORDINATED_3D = 12.0  # m: the default of ``troopers`` in a city: twice rho0_rob
-
-
-def _field(view: "TeamView", params: FieldParams, troopers: np.ndarray, out: np.ndarray) -> None:
-    """Field force on ``troopers``, each from its own sub-team's belief (one kernel call per sub-team)."""
-    k_lo, k_hi = view.band
-    for t, members in by_team(view.team, troopers, view.n_teams):
-        b = view.belief(t)
-        trooper_forces3(b.known, k_lo, k_hi, *b.frontier_set, view.xy_cells, view.active, members,
-                        view.resolution, params.k_att, params.k_rep_rob, params.rho0_rob, params.k_rep_obs,
-                        params.rho0_obs, params.f_max, params.f_att_max, out)
 
 
 class LeaderMAVs:
@@ -109,14 +98,15 @@ class LeaderMAVs:
         paths, idle = chaser.update(view, leaders)
         troopers = np.flatnonzero((roles == TROOPER) & active)
         self._force[:] = 0.0
-        _field(view, self.params, troopers, self._force)
+        view.field_forces(self.params, troopers, self._force)
         return Action(follow=(roles == LEADER) & active & ~idle & ~chaser.turning, force=self._force, paths=paths,
                       idle=team_idle(view, leaders, idle), roles=roles.copy(), damping=self.params.damping,
                       guarded=self.params.guarded_move, **chaser.heading(view, idle))
 
 
-class FieldMAVs:
-    """Every MAV a trooper in the 3-D potential field, no leader (:mod:`.field`).
+class FieldMAVs(PotentialField):
+    """``field`` (:class:`~troopers.policies.field.PotentialField`) in a voxel scene: every MAV a
+    trooper in the 3-D potential field, with the city's defaults.
 
     Parameters
     ----------
@@ -124,19 +114,8 @@ class FieldMAVs:
         :class:`~troopers.params.FieldParams` (defaults :data:`~troopers.space.field.SPACE_FIELD_DEFAULTS`).
     """
 
-    name = "field"
-
     def __init__(self, **field: float):
         self.params = space_field_params(**field)
-
-    def reset(self, view: "TeamView", rng: np.random.Generator) -> None:
-        self._force = np.zeros((view.n_robots, 3))
-
-    def act(self, view: "TeamView") -> Action:
-        self._force[:] = 0.0
-        _field(view, self.params, np.flatnonzero(view.active), self._force)
-        return Action(follow=np.zeros(view.n_robots, dtype=bool), force=self._force, damping=self.params.damping,
-                      guarded=self.params.guarded_move)
 
 
 class _UtilityChaser3(UtilityChaser):
