@@ -190,12 +190,16 @@ def test_frontier_targets_in_space_split_by_pieces_and_cubes():
 def test_an_unknown_3d_parameter_is_refused_in_one_line(tmp_path, capsys):
     from troopers.cli import main
 
-    assert main(["run", "--map", CITY, "--strategy", "troopers", "--set", "view_poses=true", "--t-max", "5",
-                 "--out", str(tmp_path / "r")]) == 2
-    err = capsys.readouterr().err
-    assert "strategy 'troopers' has no parameter 'view_poses'" in err and "Traceback" not in err
-    assert not (tmp_path / "r").exists()
-    assert troopers.policies.strategy_parameters("leader", 3)[:2] == ["r_lead", "single_leader"]
+    for setting, says in (("colour=red", "strategy 'troopers' has no parameter 'colour'"),
+                          ("view_poses=true", "3-D runs plan plain shortest paths so far")):
+        assert main(["run", "--map", CITY, "--strategy", "troopers", "--set", setting, "--t-max", "5",
+                     "--out", str(tmp_path / "r")]) == 2
+        err = capsys.readouterr().err
+        assert says in err and "Traceback" not in err and len(err.strip().splitlines()) == 1
+        assert not (tmp_path / "r").exists()
+    # the 3-D leaders take the plane's parameters, with their own r_lead first
+    assert troopers.policies.strategy_parameters("leader", 3) == ["r_lead"] + [
+        p for p in troopers.policies.strategy_parameters("leader") if p != "r_lead"]
 
 
 @pytest.mark.parametrize("strategy", ["utility", "random", "nearest", "troopers"])

@@ -144,12 +144,14 @@ class LeaderTroopers:
     """
 
     name = "leader"
+    field_params = staticmethod(FieldParams)  # the field's parameters from the keyword arguments (and defaults)
 
     def __init__(self, r_lead: float = R_LEAD, single_leader: bool = False, always_closest: bool = False,
                  detection: str = "sub-team", clearance: float = 0.0, clearance_weight: float = 10.0,
                  view_poses: bool = False, view_margin: float = 0.25, **field: float):
-        self.params = FieldParams(**field)
-        if not (isinstance(r_lead, (int, float)) and math.isfinite(r_lead) and r_lead > 0):
+        self.params = self.field_params(**field)
+        if not (isinstance(r_lead, (int, float)) and not isinstance(r_lead, bool) and math.isfinite(r_lead)
+                and r_lead > 0):
             raise ScenarioError(f"r_lead = {r_lead!r}: must be a finite number > 0 (metres)")
         if r_lead <= self.params.rho0_rob:
             raise ScenarioError(
@@ -173,9 +175,13 @@ class LeaderTroopers:
                 "(the paper's condition (9): R_com >= r_lead)"
             )
         self.paths.cost(view)  # a view margin beyond the sensor range fails here, before the first step
-        self._chaser = FrontierChaser(view.n_robots, self.paths)
-        self._force = np.zeros((view.n_robots, 2))
+        self._chaser = self.chaser(view)
+        self._force = np.zeros((view.n_robots, view.dimension))
         self.roles = np.zeros(view.n_robots, dtype=np.int64)
+
+    def chaser(self, view: "TeamView") -> FrontierChaser:
+        """The leaders' chaser of a new episode: each takes its closest frontier."""
+        return FrontierChaser(view.n_robots, self.paths)
 
     def act(self, view: "TeamView") -> Action:
         team, active = view.radio_team, view.active
@@ -188,5 +194,7 @@ class LeaderTroopers:
         paths, idle = self._chaser.update(view, leaders)
         self._force[:] = 0.0
         view.field_forces(self.params, troopers, self._force)
-        return Action(follow=(roles == LEADER) & ~idle, force=self._force, paths=paths, idle=team_idle(view, leaders, idle),
-                      roles=roles, damping=self.params.damping, guarded=self.params.guarded_move)
+        chaser = self._chaser  # (in space a leader may turn on the spot to face its target's unknown side)
+        return Action(follow=(roles == LEADER) & ~idle & ~chaser.turning, force=self._force, paths=paths,
+                      idle=team_idle(view, leaders, idle), roles=roles, damping=self.params.damping,
+                      guarded=self.params.guarded_move, **chaser.heading(view, idle))

@@ -22,9 +22,8 @@ from __future__ import annotations
 
 from typing import TYPE_CHECKING, Any
 
-import numpy as np
-
 from .leader import LeaderTroopers
+from .planned import FrontierChaser
 from .random_frontier import check_spacing
 from .utility import UtilityChaser, check_beta
 
@@ -58,7 +57,5 @@ class CoordinatedLeaders(LeaderTroopers):
         self.beta = check_beta(beta)
         self.target_spacing = check_spacing(target_spacing)
 
-    def reset(self, view: "TeamView", rng: np.random.Generator) -> None:
-        super().reset(view, rng)
-        self._chaser = UtilityChaser(view.n_robots, self.beta, int(round(self.target_spacing / view.resolution)),
-                                     self.paths)
+    def chaser(self, view: "TeamView") -> FrontierChaser:
+        return UtilityChaser(view.n_robots, self.beta, int(round(self.target_spacing / view.resolution)), self.paths)

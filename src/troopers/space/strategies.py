@@ -23,19 +23,16 @@ B. Yamauchi, "Frontier-based exploration using multiple robots", Proc. Agents 19
 
 from __future__ import annotations
 
-import math
-from typing import TYPE_CHECKING
+from typing import TYPE_CHECKING, Any
 
 import numpy as np
 
-from ..errors import ScenarioError
 from ..policies.field import PotentialField
-from ..policies.leader import assign_roles, team_idle
+from ..policies.leader import LeaderTroopers
 from ..policies.planned import FrontierChaser
-from ..policies.random_frontier import check_spacing
 from ..policies.registry import register_strategy
-from ..policies.utility import CoordinatedUtility, UtilityChaser, check_beta
-from ..protocol import LEADER, TROOPER, Action
+from ..policies.team import CoordinatedLeaders
+from ..policies.utility import CoordinatedUtility, UtilityChaser
 from .field import space_field_params
 from .planning import discount3
 
@@ -49,59 +46,25 @@ R_LEAD_3D = 8.0  # m: default leader detection radius in a city (above rho0_rob 
 R_COORDINATED_3D = 12.0  # m: the default of ``troopers`` in a city: twice rho0_rob
 
 
-class LeaderMAVs:
-    """The paper's strategy in 3-D: leaders on planned paths, troopers in the potential field.
+class LeaderMAVs(LeaderTroopers):
+    """``leader`` (:class:`~troopers.policies.leader.LeaderTroopers`) in a voxel scene: the
+    paper's leaders on planned paths and troopers in the 3-D potential field, with the city's
+    defaults.
 
     Parameters
     ----------
     r_lead
         Leader detection radius [m] (default :data:`R_LEAD_3D`); must exceed ``rho0_rob``
         (eq. 8) and not exceed the communication range (eq. 9).
-    single_leader
-        Turn local leaders off: the highest-ranked active MAV is the only leader.
-    **field
-        The potential field's parameters (:class:`~troopers.params.FieldParams`; the defaults
-        are :data:`~troopers.space.field.SPACE_FIELD_DEFAULTS`).
+    **rest
+        As in the plane (:class:`~troopers.policies.leader.LeaderTroopers`); the potential
+        field's defaults are :data:`~troopers.space.field.SPACE_FIELD_DEFAULTS`.
     """
 
-    name = "leader"
+    field_params = staticmethod(space_field_params)
 
-    def __init__(self, r_lead: float = R_LEAD_3D, single_leader: bool = False, **field: float):
-        self.params = space_field_params(**field)
-        if not (isinstance(r_lead, (int, float)) and not isinstance(r_lead, bool) and math.isfinite(r_lead)
-                and r_lead > 0):
-            raise ScenarioError(f"r_lead = {r_lead!r}: must be a finite number > 0 (metres)")
-        if r_lead <= self.params.rho0_rob:
-            raise ScenarioError(f"r_lead = {r_lead} m must exceed rho0_rob = {self.params.rho0_rob} m "
-                                "(the paper's condition (8))")
-        if not isinstance(single_leader, bool):
-            raise ScenarioError(f"single_leader = {single_leader!r}: must be true or false")
-        self.r_lead = float(r_lead)
-        self.single_leader = single_leader
-
-    def reset(self, view: "TeamView", rng: np.random.Generator) -> None:
-        if self.r_lead > view.comm_range:
-            raise ScenarioError(f"r_lead = {self.r_lead} m exceeds comm_range = {view.comm_range} m "
-                                "(the paper's condition (9): R_com >= r_lead)")
-        n = view.n_robots
-        self._chaser = FrontierChaser(n)
-        self._force = np.zeros((n, 3))
-        self.roles = np.zeros(n, dtype=np.int64)
-
-    def act(self, view: "TeamView") -> Action:
-        active = view.active
-        roles = assign_roles(view.xy, active, view.radio_team, self.roles, self.r_lead, not self.single_leader)
-        self._chaser.forget(np.flatnonzero(roles != self.roles))
-        self.roles = roles
-        leaders = np.flatnonzero((roles == LEADER) & active)
-        chaser = self._chaser
-        paths, idle = chaser.update(view, leaders)
-        troopers = np.flatnonzero((roles == TROOPER) & active)
-        self._force[:] = 0.0
-        view.field_forces(self.params, troopers, self._force)
-        return Action(follow=(roles == LEADER) & active & ~idle & ~chaser.turning, force=self._force, paths=paths,
-                      idle=team_idle(view, leaders, idle), roles=roles.copy(), damping=self.params.damping,
-                      guarded=self.params.guarded_move, **chaser.heading(view, idle))
+    def __init__(self, r_lead: float = R_LEAD_3D, **rest: Any):
+        super().__init__(r_lead=r_lead, **rest)
 
 
 class FieldMAVs(PotentialField):
@@ -132,7 +95,7 @@ class UtilityMAVs(CoordinatedUtility):
         return _UtilityChaser3(view.n_robots, self.beta, int(round(self.target_spacing / view.resolution)), self.paths)
 
 
-class CoordinatedMAVs(LeaderMAVs):
+class CoordinatedMAVs(CoordinatedLeaders):
     """``troopers`` (:class:`~troopers.policies.team.CoordinatedLeaders`) in a voxel scene: the 3-D
     leaders and troopers of :class:`LeaderMAVs`, whose leaders share out the frontier by cost and
     discounted utility (:class:`UtilityMAVs`' discount).
@@ -142,23 +105,17 @@ class CoordinatedMAVs(LeaderMAVs):
     r_lead
         Leader detection radius [m] (default :data:`R_COORDINATED_3D`: twice the city's
         ``rho0_rob``, as the planar ``troopers`` takes twice the plane's).
-    beta, target_spacing
-        The assignment's weight of path length [1/m] and the size [m] of a piece of frontier.
-    single_leader, **field
-        As :class:`LeaderMAVs`.
+    **rest
+        As in the plane.
     """
 
-    name = "troopers"
+    field_params = staticmethod(space_field_params)
 
-    def __init__(self, r_lead: float = R_COORDINATED_3D, beta: float = 0.2, target_spacing: float = 1.0,
-                 single_leader: bool = False, **field: float):
-        super().__init__(r_lead=r_lead, single_leader=single_leader, **field)
-        self.beta = check_beta(beta)
-        self.target_spacing = check_spacing(target_spacing)
+    def __init__(self, r_lead: float = R_COORDINATED_3D, **rest: Any):
+        super().__init__(r_lead=r_lead, **rest)
 
-    def reset(self, view: "TeamView", rng: np.random.Generator) -> None:
-        super().reset(view, rng)
-        self._chaser = _UtilityChaser3(view.n_robots, self.beta, int(round(self.target_spacing / view.resolution)))
+    def chaser(self, view: "TeamView") -> FrontierChaser:
+        return _UtilityChaser3(view.n_robots, self.beta, int(round(self.target_spacing / view.resolution)), self.paths)
 
 
 #: The 3-D implementations of the built-in strategies: name -> class.
