@@ -155,8 +155,10 @@ def test_complete_terminates_every_agent():
 
 
 # ------------------------------------------------------------------------- observations
-def test_crop_is_the_belief_map_around_the_robot():
-    env = parallel_env(map="paper-fig3", robots=3, crop=24, max_steps=100)
+@pytest.mark.parametrize("map_", ["paper-fig3", "gen:rooms:2:width_m=4.3:height_m=3.1"])
+def test_crop_is_the_belief_map_around_the_robot(map_):
+    """Also on a map whose rows are not whole bytes of frontier bits (86 cells)."""
+    env = parallel_env(map=map_, robots=3, crop=24, max_steps=100)
     rollout(env, seed=2, steps=30)
     sim = env.sim
     obs = env._observe(np.arange(3))

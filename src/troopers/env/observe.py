@@ -31,7 +31,7 @@ from numba import njit
 
 from ..belief import union_known
 
-__all__ = ["CHANNELS", "N_CHANNELS", "write_crops", "write_crops3", "global_state"]
+__all__ = ["CHANNELS", "N_CHANNELS", "write_crops", "global_state"]
 
 #: The names of the channels of a crop, in order.
 CHANNELS = ("free", "occupied", "unknown", "frontier", "robots")
@@ -39,110 +39,92 @@ N_CHANNELS = len(CHANNELS)
 
 
 @njit(cache=True)
-def write_crops(known: np.ndarray, fr_bits: np.ndarray, xy: np.ndarray, robots: np.ndarray, mates: np.ndarray,
-                out: np.ndarray) -> None:
-    """Write the crops of ``robots`` (all of one sub-team's map ``known``) into ``out[robot]``.
+def write_crops(known: np.ndarray, shape: np.ndarray, bits: np.ndarray, bits_row: int, lo0: int, hi0: int,
+                cells: np.ndarray, robots: np.ndarray, mates: np.ndarray, crop: int, out: np.ndarray) -> None:
+    """Write the crops of ``robots`` (all of one sub-team's map) into ``out[robot]``, in either
+    dimension (the module docstring).
 
     Parameters
     ----------
     known
-        The sub-team's ``int8`` map (-1 unknown, 0 free, 1 occupied).
-    fr_bits
-        Its frontier bitmap (:attr:`~troopers.belief.BeliefMap.frontier_bits`).
-    xy
-        ``float64 (n, 2)`` robot positions in cell coordinates.
+        The sub-team's map, flat (``int8``: -1 unknown, 0 free, 1 occupied), of ``shape``
+        (row-major: ``(rows, cols)`` or ``(layers, rows, cols)``).
+    bits, bits_row
+        Its frontier bits: the bit of the cell in column ``x`` of row ``k`` (the ``k``-th run of
+        the last axis, counted over the leading axes) is bit ``k * bits_row + x``
+        (:attr:`~troopers.belief.BeliefMap.frontier_bits` pads its rows to whole bytes; a voxel
+        belief's bits are flat).
+    lo0, hi0
+        The first axis's cells that count as inside (a voxel scene's flight band; the whole
+        axis on a planar map); the others are occupied, as outside the map.
+    cells
+        ``float64 (n, d)`` robot positions in cell coordinates, ``x`` first.
     robots
         The robots whose crops are written.
     mates
         The robots drawn in the robots channel (a robot is never drawn in its own crop).
+    crop
+        The side of a crop [cells].
     out
-        ``uint8 (n, N_CHANNELS, crop, crop)``, all zero where written.
+        ``uint8 (n, N_CHANNELS, crop ** d)``, all zero where written (the crops, flat).
     """
-    h, w = known.shape
-    crop = out.shape[2]
+    d = shape.shape[0]
+    w = shape[d - 1]
     half = crop // 2
+    origin = np.empty(d, dtype=np.int64)
+    idx = np.empty(d, dtype=np.int64)
     for k in range(robots.shape[0]):
         i = robots[k]
-        r0 = int(math.floor(xy[i, 1])) - half
-        c0 = int(math.floor(xy[i, 0])) - half
-        for a in range(crop):
-            r = r0 + a
-            if r < 0 or r >= h:
-                out[i, 1, a, :] = 1
+        for a in range(d):
+            origin[a] = int(math.floor(cells[i, d - 1 - a])) - half
+        c0 = origin[d - 1]
+        lo = min(max(0, -c0), crop)  # the part of a row inside the map along the last axis
+        hi = max(min(crop, w - c0), lo)
+        for q in range(out.shape[2] // crop):
+            rest = q
+            inside = True
+            for a in range(d - 2, -1, -1):
+                idx[a] = origin[a] + rest % crop
+                rest //= crop
+                inside = inside and 0 <= idx[a] < shape[a]
+            inside = inside and lo0 <= idx[0] <= hi0
+            row = q * crop
+            if not inside:
+                for b in range(crop):
+                    out[i, 1, row + b] = 1
                 continue
-            for b in range(crop):
+            line = 0  # the row's index over the leading axes, and its first cell
+            for a in range(d - 1):
+                line = line * shape[a] + idx[a]
+            base = line * w
+            for b in range(lo):  # (beyond the map's sides)
+                out[i, 1, row + b] = 1
+            for b in range(hi, crop):
+                out[i, 1, row + b] = 1
+            for b in range(lo, hi):
                 c = c0 + b
-                if c < 0 or c >= w:
-                    out[i, 1, a, b] = 1
-                    continue
-                v = known[r, c]
+                v = known[base + c]
                 if v == 0:
-                    out[i, 0, a, b] = 1
-                    if (fr_bits[r, c >> 3] >> (c & 7)) & 1:
-                        out[i, 3, a, b] = 1
+                    out[i, 0, row + b] = 1
+                    f = line * bits_row + c
+                    if (bits[f >> 3] >> (f & 7)) & 1:
+                        out[i, 3, row + b] = 1
                 elif v > 0:
-                    out[i, 1, a, b] = 1
+                    out[i, 1, row + b] = 1
                 else:
-                    out[i, 2, a, b] = 1
+                    out[i, 2, row + b] = 1
         for m in range(mates.shape[0]):
             j = mates[m]
             if j == i:
                 continue
-            a = int(math.floor(xy[j, 1])) - r0
-            b = int(math.floor(xy[j, 0])) - c0
-            if 0 <= a < crop and 0 <= b < crop:
-                out[i, 4, a, b] = 1
-
-
-@njit(cache=True)
-def write_crops3(known: np.ndarray, bits: np.ndarray, k_lo: int, k_hi: int, pos: np.ndarray, robots: np.ndarray,
-                 mates: np.ndarray, out: np.ndarray) -> None:
-    """:func:`write_crops` in a voxel scene: the cubes ``out[robot]`` (``(n, N_CHANNELS, crop,
-    crop, crop)``, ``[z, y, x]``) of ``robots`` in their sub-team's belief ``known`` with its flat
-    frontier bits ``bits`` (:attr:`~troopers.space.belief.VoxelBelief.frontier_bits`); layers
-    outside the flight band ``k_lo..k_hi`` are occupied."""
-    nz, ny, nx = known.shape
-    crop = out.shape[2]
-    half = crop // 2
-    for k in range(robots.shape[0]):
-        i = robots[k]
-        z0 = int(math.floor(pos[i, 2])) - half
-        y0 = int(math.floor(pos[i, 1])) - half
-        x0 = int(math.floor(pos[i, 0])) - half
-        for a in range(crop):
-            z = z0 + a
-            if z < k_lo or z > k_hi or z < 0 or z >= nz:
-                out[i, 1, a] = 1
-                continue
-            for b in range(crop):
-                y = y0 + b
-                if y < 0 or y >= ny:
-                    out[i, 1, a, b] = 1
-                    continue
-                for c in range(crop):
-                    x = x0 + c
-                    if x < 0 or x >= nx:
-                        out[i, 1, a, b, c] = 1
-                        continue
-                    v = known[z, y, x]
-                    if v == 0:
-                        out[i, 0, a, b, c] = 1
-                        f = (z * ny + y) * nx + x
-                        if (bits[f >> 3] >> (f & 7)) & 1:
-                            out[i, 3, a, b, c] = 1
-                    elif v > 0:
-                        out[i, 1, a, b, c] = 1
-                    else:
-                        out[i, 2, a, b, c] = 1
-        for m in range(mates.shape[0]):
-            j = mates[m]
-            if j == i:
-                continue
-            a = int(math.floor(pos[j, 2])) - z0
-            b = int(math.floor(pos[j, 1])) - y0
-            c = int(math.floor(pos[j, 0])) - x0
-            if 0 <= a < crop and 0 <= b < crop and 0 <= c < crop:
-                out[i, 4, a, b, c] = 1
+            at = 0
+            seen = True
+            for a in range(d):
+                p = int(math.floor(cells[j, d - 1 - a])) - origin[a]
+                seen = seen and 0 <= p < crop
+                at = at * crop + p
+            if seen:
+                out[i, 4, at] = 1
 
 
 def global_state(beliefs: list, cells: np.ndarray, active: np.ndarray) -> np.ndarray:

@@ -22,7 +22,7 @@ from ..scenario import build_simulation
 from ..sim import Simulation, check_memory
 from .config import EnvConfig
 from .drive import CommandRelay, candidate_targets, frontier_path, velocity_force
-from .observe import N_CHANNELS, global_state, write_crops, write_crops3
+from .observe import N_CHANNELS, global_state, write_crops
 from .render import render_frame
 from .reward import AreaCredit
 
@@ -85,6 +85,11 @@ class TroopersParallelEnv(ParallelEnv):
         self._dt = float(sim.config.dt)
         self.metadata = {**self.metadata, "render_fps": max(1, round(1.0 / self._dt))}  # one frame per step
         self._area = sim.resolution ** d  # of a cell, or the volume of a voxel
+        shape = sim.world.shape
+        self._shape = np.array(shape, dtype=np.int64)
+        # a planar map's frontier bits pad each row to whole bytes; a voxel belief's are flat
+        self._bits_row = 8 * ((shape[-1] + 7) // 8) if d == 2 else shape[-1]
+        self._band = tuple(sim.band) if d == 3 else (0, shape[0] - 1)
         self._extent = max(sim.world.shape) * sim.resolution
         # squares larger than the map split it as the map-sized one does
         self._spacing = max(1, int(round(min(config.target_spacing / sim.resolution, max(sim.world.shape)))))
@@ -243,6 +248,7 @@ class TroopersParallelEnv(ParallelEnv):
         sim = self.sim
         crop = self.config.crop
         maps = np.zeros((sim.n_robots, N_CHANNELS, *(crop,) * self._dim), dtype=np.uint8)
+        flat = maps.reshape(sim.n_robots, N_CHANNELS, -1)  # (a view: the kernel writes the crops flat)
         frontier = self.config.action == "frontier"
         cells = sim.cells
         for team, belief in enumerate(sim.beliefs):
@@ -250,10 +256,8 @@ class TroopersParallelEnv(ParallelEnv):
             if len(robots) == 0:
                 continue
             mates = np.flatnonzero(sim.active & (sim.team_of == team))
-            if self._dim == 2:
-                write_crops(belief.known, belief.frontier_bits, cells, robots, mates, maps)
-            else:
-                write_crops3(belief.known, belief.frontier_bits, *sim.band, cells, robots, mates, maps)
+            write_crops(belief.known.reshape(-1), self._shape, belief.frontier_bits.reshape(-1), self._bits_row,
+                        *self._band, cells, robots, mates, crop, flat)
             if frontier:
                 for i, t in zip(robots, candidate_targets(belief, cells, robots, self.config.k_targets,
                                                           self._spacing)):
