@@ -120,9 +120,13 @@ class FullReplanChaser:
 
     def __init__(self, sim: Simulation):
         self.sim = sim
+        self.turning = np.zeros(sim.n_robots, dtype=bool)  # (planar robots never turn on the spot)
 
     def forget(self, robots: np.ndarray) -> None:
         pass
+
+    def heading(self, view, idle: np.ndarray) -> dict:
+        return {}  # (headings to face: only in space)
 
     def update(self, view, robots: np.ndarray) -> tuple[dict[int, np.ndarray], np.ndarray]:
         sim = self.sim
@@ -167,9 +171,8 @@ class FullReplanLeader(LeaderTroopers):
     name = "leader-full-replan"
     sim: Simulation | None = None  # set by FullRecomputeSimulation
 
-    def reset(self, view, rng: np.random.Generator) -> None:
-        super().reset(view, rng)
-        self._chaser = FullReplanChaser(self.sim)
+    def chaser(self, view) -> FullReplanChaser:
+        return FullReplanChaser(self.sim)
 
 
 def full_replan_policy(policy):

@@ -22,9 +22,10 @@ leaders), ``nearest``, ``utility``, and ``nearest`` with the reconnection rule
 each with the maps merged at once (``unlimited``, the paper's) or sent at 100, 10 or 1 kB/s a
 link (``link_rate``, :mod:`troopers.exchange`).
 
-Each row: runs, completed runs, the median time to 99 % and to completion (over the runs that
-reached it), the mean explored fraction, link up-time, knowledge age, overlap rate and kilobytes
-sent per run, and the most leaders at once. Trials run in a process pool (``--workers``); the
+Each row (the table of docs/communication.md; ``--csv`` keeps every run): completed runs, the
+times to completion and to 99 % as geometric means of the ratio to the same strategy, scene and
+seed with any range and merged maps, the mean link up-time, knowledge age and kilobytes sent per
+run, and the most leaders at once. Trials run in a process pool (``--workers``); the
 numbers do not depend on it.
 """
 
@@ -32,6 +33,7 @@ from __future__ import annotations
 
 import argparse
 import csv
+import math
 import statistics
 import sys
 import time
@@ -58,7 +60,7 @@ LINKS: dict[str, dict[str, Any]] = {
 RATES: dict[str, dict[str, Any]] = {
     "unlimited": {}, "100 kB/s": {"link_rate": 1e5}, "10 kB/s": {"link_rate": 1e4}, "1 kB/s": {"link_rate": 1e3},
 }
-RADIOS: dict[str, dict[str, Any]] = {f"{link}, {rate}": {**lk, **rt} for link, lk in LINKS.items()
+RADIOS: dict[str, dict[str, Any]] = {f"{link}, {rate}": {**lk, **rt} for link, lk in LINKS.items()  # the first: the reference
                                      for rate, rt in RATES.items()}
 KEYS = ("termination", "t_99", "t_complete", "explored_fraction", "link_uptime", "knowledge_age_mean",
         "overlap_rate", "leaders_max", "bytes_sent_total", "wall_clock_s")
@@ -81,37 +83,41 @@ def trial(scene: str, strategy: str, radio: str, seed: int) -> dict[str, Any]:
     return {"scene": scene, "strategy": strategy, "radio": radio, "seed": seed, **{k: s[k] for k in KEYS}}
 
 
-def _median(values: list) -> str:
-    got = [v for v in values if v is not None]
-    return f"{statistics.median(got):.1f}" if got else "-"
+def _ratio(cell: list[dict[str, Any]], base: dict[tuple, dict[str, Any]], key: str) -> str:
+    """The geometric mean over ``cell``'s runs of ``key`` against the same scene and seed in ``base``."""
+    ratios = [r[key] / base[r["scene"], r["seed"]][key] for r in cell
+              if r[key] and base.get((r["scene"], r["seed"]), {}).get(key)]
+    return f"{math.exp(statistics.fmean(math.log(x) for x in ratios)):.2f}x" if ratios else "-"
 
 
-def _mean(values: list, fmt: str = "{:.2f}") -> str:
+def _mean(values: list, fmt: str) -> str:
     got = [v for v in values if v is not None]
     return fmt.format(statistics.fmean(got)) if got else "-"
 
 
-def table(rows: list[dict[str, Any]], scenes: list[str]) -> str:
-    """One markdown table per radio: scene x strategy."""
-    out = []
+def table(rows: list[dict[str, Any]]) -> str:
+    """The table of docs/communication.md: per radio and strategy, the completed runs, ``t_complete``
+    and ``t_99`` as geometric means of the ratio to the same strategy, scene and seed with any range
+    and merged maps, and the means of the link up-time, knowledge age and kilobytes sent."""
+    reference = next(iter(RADIOS))
+    out = ["| links, maps | strategy | complete | t_complete | t_99 | link up-time | knowledge age (s) | kB sent "
+           "| leaders (max) |", "|---|---|---|---|---|---|---|---|---|"]
     for radio in RADIOS:
-        out += [f"\n**{radio}**\n", "| scene | strategy | runs | complete | t_99 (s) | t_complete (s) | explored | "
-                "link up-time | knowledge age (s) | overlap | kB sent | leaders (max) |",
-                "|---|---|---|---|---|---|---|---|---|---|---|---|"]
-        for scene in scenes:
-            for strategy in STRATEGIES:
-                cell = [r for r in rows if (r["scene"], r["strategy"], r["radio"]) == (scene, strategy, radio)]
-                if not cell:
-                    continue
-                done = sum(r["termination"] == "complete" for r in cell)
-                out.append(f"| {scene} | {strategy} | {len(cell)} | {done} | {_median([r['t_99'] for r in cell])} | "
-                           f"{_median([r['t_complete'] for r in cell])} | "
-                           f"{_mean([r['explored_fraction'] for r in cell], '{:.1%}')} | "
-                           f"{_mean([r['link_uptime'] for r in cell])} | {_mean([r['knowledge_age_mean'] for r in cell], '{:.1f}')} | "
-                           f"{_mean([r['overlap_rate'] for r in cell])} | "
-                           f"{_mean([None if r['bytes_sent_total'] is None else r['bytes_sent_total'] / 1e3 for r in cell], '{:.0f}')} | "
-                           f"{max(r['leaders_max'] for r in cell)} |")
-    return "\n".join(out)
+        for strategy in STRATEGIES:
+            cell = [r for r in rows if (r["strategy"], r["radio"]) == (strategy, radio)]
+            if not cell:
+                continue
+            base = {(r["scene"], r["seed"]): r for r in rows if (r["strategy"], r["radio"]) == (strategy, reference)}
+            done = sum(r["termination"] == "complete" for r in cell)
+            kb = [None if r["bytes_sent_total"] is None else r["bytes_sent_total"] / 1e3 for r in cell]
+            out.append(f"| {radio} | {strategy} | {done}/{len(cell)} | {_ratio(cell, base, 't_complete')} | "
+                       f"{_ratio(cell, base, 't_99')} | {_mean([r['link_uptime'] for r in cell], '{:.2f}')} | "
+                       f"{_mean([r['knowledge_age_mean'] for r in cell], '{:.1f}')} | {_mean(kb, '{:.0f}')} | "
+                       f"{max(r['leaders_max'] for r in cell)} |")
+    medians = ", ".join(
+        f"`{s}` {statistics.median(v):.1f} s" for s in STRATEGIES
+        if (v := [r["t_complete"] for r in rows if (r["strategy"], r["radio"]) == (s, reference) and r["t_complete"]]))
+    return "\n".join(out) + f"\n\nMedians with {reference}: {medians} to complete."
 
 
 def main(argv: list[str] | None = None) -> int:
@@ -133,7 +139,7 @@ def main(argv: list[str] | None = None) -> int:
     with ProcessPoolExecutor(args.workers) as pool:
         rows = list(pool.map(trial, *zip(*jobs), chunksize=4))
     print(f"{len(rows)} runs in {time.perf_counter() - t0:.0f} s ({args.workers} workers)")
-    print(table(rows, scenes))
+    print(table(rows))
     if args.csv is not None:
         with open(args.csv, "w", newline="") as f:
             writer = csv.DictWriter(f, fieldnames=list(rows[0]))

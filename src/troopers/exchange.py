@@ -207,6 +207,8 @@ class MapExchange:
         self._present = np.zeros(self._truth.size, dtype=np.bool_)  # scratch of the message sizes
         self._together: np.ndarray | None = None  # the pairs in one sub-team in the last step
         self._merging: dict[tuple[int, int], tuple[float, np.ndarray]] = {}  # met at t, to hold this
+        self._maps: list[np.ndarray] = []  # the maps of the last step, and their flat views
+        self._flat: Any = None
         self.merges: list[tuple[float, int, int, float]] = []  # (t, i, j, seconds) of each reconnection merged
 
     def discoveries(self, robot: int) -> np.ndarray:
@@ -240,7 +242,7 @@ class MapExchange:
         messages taught robot ``i``, after they were written into its map."""
         active = labels >= 0
         self._meetings(t, labels)
-        flat = List([m.reshape(-1) for m in maps])
+        flat = self._flat_maps(maps)
         while self._flight and self._flight[0][0] <= t + 1e-9:
             self._arrive(self._flight.popleft()[1], flat, active, on_new)
         up = np.zeros((self.n, self.n), dtype=bool)
@@ -266,6 +268,14 @@ class MapExchange:
         live = np.flatnonzero(active)
         self._age_sum += _ages(live, self.have, self.log_length, self._times, t)
         self._pair_steps += len(live) * (len(live) - 1)
+
+    def _flat_maps(self, maps: list[np.ndarray]) -> Any:
+        """The maps as the compiled loops take them (a typed list of flat views), made again only
+        when a map was replaced (the maps of a run keep their arrays)."""
+        if len(self._maps) != len(maps) or any(a is not b for a, b in zip(self._maps, maps)):
+            self._maps = list(maps)
+            self._flat = List([m.reshape(-1) for m in maps])
+        return self._flat
 
     def _meetings(self, t: float, labels: np.ndarray) -> None:
         """Start the clock of the pairs that came into one sub-team."""
