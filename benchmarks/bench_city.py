@@ -22,7 +22,7 @@ by a warm-up episode on a small city first.
 The reference (``FullRecomputeSimulation``, in the same process) does each step's work the
 naive way: every MAV's cone is rescanned whole, nothing remembered between steps
 (``troopers.space.sensing.traced_voxels3d``), the frontier is recomputed from the whole belief
-(``VoxelBelief.rebuild``, i.e. ``frontier_oracle`` over the scene), and every search of the
+(``BeliefMap.rebuild_frontiers``, i.e. ``frontier_mask`` over the scene), and every search of the
 planner starts on fresh buffers of the scene's size, filled before use. Its beliefs, and so its
 trajectories, are those of the real loop (checked at the end of each pair of runs), so the two
 columns time the same work.
@@ -99,7 +99,7 @@ class FullRecomputeSimulation(SpaceSimulation):
                 self.n_explored += int(reach[fresh].sum())
                 total += len(new)
                 new_any |= len(new) > 0
-            belief.rebuild()  # the whole scene's frontier
+            belief.rebuild_frontiers()  # the whole scene's frontier
             self._fi_dirty[team] = True
         return total
 

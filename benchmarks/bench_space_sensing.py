@@ -5,9 +5,9 @@ sees the same streets in a scene four times larger), against a full-recompute re
 Each MAV flies a seeded random walk through the flyable voxels (0.1 m a step, the yaw along its
 velocity, the pitch wandering in [-0.3, 0.3] rad) and scans with a 10 m range and a frustum of
 45 x 30 degrees half-widths. A step of the incremental code is :func:`~troopers.space.sensing.sense3d`
-for the team plus :meth:`~troopers.space.belief.VoxelBelief.mark_changed`; a step of the reference
+for the team plus :meth:`~troopers.belief.BeliefMap.mark_changed`; a step of the reference
 traces every voxel of each cone box (:func:`~troopers.space.sensing.traced_voxels3d`, nothing
-remembered) and recomputes the whole frontier (:func:`~troopers.space.belief.frontier_oracle`).
+remembered) and recomputes the whole frontier (:func:`~troopers.belief.frontier_mask`).
 The two run in the same process on the same poses; the first steps (compilation) are not timed,
 and the arrays are written once before the steps (no first page faults in the timings).
 
@@ -23,7 +23,8 @@ import time
 
 import numpy as np
 
-from troopers.space import VoxelBelief, VoxelWorld, city, deploy3d, frontier_oracle, reachable_flyable
+from troopers.belief import BeliefMap, frontier_mask
+from troopers.space import VoxelWorld, city, deploy3d, reachable_flyable
 from troopers.space.sensing import own_bits3d, scan_capacity, sense3d, traced_voxels3d
 
 RANGE_M = 10.0
@@ -62,7 +63,7 @@ def run(world, walk, reference: bool):
     truth = world.truth
     shape = world.shape
     radius = RANGE_M / world.resolution
-    belief = VoxelBelief.for_world(world)
+    belief = BeliefMap.for_world(world)
     seen = np.zeros(shape, np.uint8)
     start = np.floor(walk[0][0]).astype(np.int64)
     reach = reachable_flyable(world, start)
@@ -86,7 +87,7 @@ def run(world, walk, reference: bool):
                 new = cells[flat_known[cells] < 0]
                 flat_known[new] = flat_truth[new]
             t1 = time.perf_counter()
-            frontier = frontier_oracle(belief.known, belief.band)
+            frontier = frontier_mask(belief.known, belief.band)
             n_frontier = int(frontier.sum())
         else:
             n, _, _ = sense3d(truth, belief.known, seen, reach, own, count, pos, yaw, pitch, robots, radius, H_HALF,

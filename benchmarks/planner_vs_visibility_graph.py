@@ -240,7 +240,7 @@ def path_length_scene(scene: str, pairs: int, seed: int, offset: float) -> PathS
             continue
         start, goal = cell_centre(a, w), cell_centre(b, w)
         goal_bits = bitmap((h, w))
-        set_bit(goal_bits, b // w, b % w)
+        set_bit(goal_bits, b)
         target, waypoints = Planner((h, w)).plan(known, goal_bits, start)
         if target != b or waypoints is None:
             raise RuntimeError(f"{scene}: the planner did not reach cell {b} from {a}")

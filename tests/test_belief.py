@@ -15,7 +15,7 @@ from .conftest import random_truth
 
 
 def frontier_set(b: BeliefMap) -> set[tuple[int, int]]:
-    return {tuple(rc) for rc in b.frontier_rc().tolist()}
+    return {tuple(rc) for rc in b.frontier_index().tolist()}
 
 
 @pytest.mark.parametrize("seed", [0, 1, 2])

@@ -25,9 +25,9 @@ def force_on(xy_m, known=None, frontier=(), params=FieldParams(), active=None, s
     b.known[...] = known
     fr = np.asarray(frontier, np.int32)
     w = known.shape[1]
-    set_bits(b.frontier_bits, fr // w, fr % w)  # the given cells as frontier
+    set_bits(b.frontier_bits, fr)  # the given cells as frontier
     b._fr_list[: len(fr)] = fr
-    np.add.at(b._counts, (fr // w // BUCKET, fr % w // BUCKET), 1)
+    np.add.at(b._counts[0], (fr // w // BUCKET, fr % w // BUCKET), 1)
     b._n_list = b.n_frontier = len(fr)
     out = np.zeros((len(xy), 2))
     trooper_forces(b.known, *b.frontier_set, xy, active, np.array([0]), RES, params.k_att, params.k_rep_rob,

@@ -12,13 +12,13 @@ from hypothesis import strategies as st
 
 import troopers
 from troopers import Scenario
+from troopers.belief import BeliefMap
 from troopers.errors import ScenarioError, StrategyError
 from troopers.params import SimConfig
 from troopers.policies import Action, make_policy, register_strategy
 from troopers.policies.planned import _frontier_targets, _frontier_targets_nd, frontier_targets
 from troopers.scenario import build_simulation, run_scenario
 from troopers.space import VoxelWorld
-from troopers.space.belief import VoxelBelief
 from troopers.space.sim import SpaceSimulation
 
 EXAMPLE = Path(__file__).resolve().parents[1] / "examples" / "gain_frontier.py"
@@ -175,7 +175,7 @@ def test_the_general_frontier_targets_kernel_is_the_planar_one_in_the_plane(h, w
 
 
 def test_frontier_targets_in_space_split_by_pieces_and_cubes():
-    b = VoxelBelief((6, 8, 8), band=(0, 5))
+    b = BeliefMap((6, 8, 8), band=(0, 5))
     b.known[:] = 1
     b.known[1:5, 1:7, 1:7] = -1
     b.known[2, 2:6, 2:6] = 0  # a floor of 4 x 4 free voxels, all frontier (unknown above and below)

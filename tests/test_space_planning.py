@@ -193,10 +193,10 @@ from troopers.space.motion import follow_paths3, integrate_forces3, move_clipped
 
 
 def _forces(known, band, pos, troopers, res, p: FieldParams, frontier=None):
-    from troopers.space.belief import frontier_oracle
+    from troopers.belief import frontier_mask
 
     idx = FrontierIndex(known.shape)
-    idx.rebuild(np.flatnonzero(frontier_oracle(known, band)) if frontier is None else frontier)
+    idx.rebuild(np.flatnonzero(frontier_mask(known, band)) if frontier is None else frontier)
     out = np.zeros((len(pos), 3))
     trooper_forces3(known, band[0], band[1], idx.items, idx.n, idx.starts, idx.bshape, np.asarray(pos, float),
                     np.ones(len(pos), bool), np.asarray(troopers, np.int64), res, p.k_att, p.k_rep_rob, p.rho0_rob,

@@ -9,7 +9,8 @@ import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
-from troopers.space import VoxelBelief, city, deploy3d, reachable_flyable
+from troopers.belief import BeliefMap
+from troopers.space import city, deploy3d, reachable_flyable
 from troopers.space.sensing import FACE_INSET, cone_box, own_bits3d, scan_capacity, scan_counts3d, sense3d, sight3, traced_voxels3d, visible_voxels_oracle
 
 
@@ -319,7 +320,7 @@ def test_sub_teams_share_seen_and_keep_their_beliefs():
     own = own_bits3d(2, w.shape)
     count = np.zeros(2, np.int64)
     buf = np.empty(scan_capacity(8.0, w.shape), np.int64)
-    beliefs = [VoxelBelief.for_world(w), VoxelBelief.for_world(w)]
+    beliefs = [BeliefMap.for_world(w), BeliefMap.for_world(w)]
     n_seen = 0
     for r in (0, 1):  # robot r alone in sub-team r, same pose: the second sees nothing new to `seen`
         n, s, e = sense3d(truth, beliefs[r].known, seen, reach, own, count, pos[[0, 0]], np.zeros(2), np.zeros(2),

@@ -9,11 +9,12 @@ import math
 import numpy as np
 import pytest
 
+from troopers.belief import frontier_mask
 from troopers.errors import ScenarioError, StartPositionError
 from troopers.metrics import Result
 from troopers.params import SimConfig
 from troopers.policies import make_policy
-from troopers.space import VoxelWorld, city, frontier_oracle
+from troopers.space import VoxelWorld, city
 from troopers.space.planning import Planner3D
 from troopers.space.sim import SpaceSimulation
 from troopers.space.strategies import STRATEGIES
@@ -71,7 +72,7 @@ def test_invariants_hold_every_step(small_city, strategy):
     known = b.known
     seen = known >= 0
     assert np.array_equal(known[seen], small_city.truth[seen])  # what is known is the truth
-    np.testing.assert_array_equal(b.frontier_map(), frontier_oracle(known, small_city.band))
+    np.testing.assert_array_equal(b.frontier_map(), frontier_mask(known, small_city.band))
     assert sim.n_explored == int((seen & sim._reach).sum())  # the explored count, recounted
     r = sim.result()
     assert r.is_finite() and r.summary["wall_contacts"] == 0

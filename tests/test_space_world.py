@@ -10,8 +10,9 @@ import pytest
 from hypothesis import assume, given, settings
 from hypothesis import strategies as st
 
+from troopers.belief import BeliefMap, frontier_mask
 from troopers.errors import MapFormatError, ScenarioError, StartPositionError
-from troopers.space import VoxelBelief, VoxelWorld, city, default_start, deploy3d, frontier_oracle, is_scene_spec, load_scene, load_voxels, reachable_flyable, save_voxels
+from troopers.space import VoxelWorld, city, default_start, deploy3d, is_scene_spec, load_scene, load_voxels, reachable_flyable, save_voxels
 
 
 def box(nz=8, ny=6, nx=10, **kw):
@@ -297,7 +298,7 @@ def _reveal(belief, truth, flat):
 
 
 def _check(belief):
-    oracle = frontier_oracle(belief.known, belief.band)
+    oracle = frontier_mask(belief.known, belief.band)
     assert np.array_equal(belief.frontier_map(), oracle)
     assert belief.n_frontier == oracle.sum()
     flat = belief.frontier_flat()
@@ -310,7 +311,7 @@ def test_incremental_frontier_matches_the_oracle(seed, nz, ny, nx):
     rng = np.random.default_rng(seed)
     truth = (rng.random((nz, ny, nx)) < 0.3).astype(np.int8)
     k_lo = int(rng.integers(0, nz))
-    b = VoxelBelief((nz, ny, nx), (k_lo, int(rng.integers(k_lo, nz))))
+    b = BeliefMap((nz, ny, nx), (k_lo, int(rng.integers(k_lo, nz))))
     for _ in range(6):
         _reveal(b, truth, rng.choice(truth.size, int(rng.integers(1, truth.size + 1)), replace=True))
         _check(b)
@@ -323,8 +324,8 @@ def test_merge_equals_the_oracle_of_the_union(seed):
     rng = np.random.default_rng(seed)
     shape = (6, 7, 8)
     truth = (rng.random(shape) < 0.25).astype(np.int8)
-    a = VoxelBelief(shape, (1, 4))
-    b = VoxelBelief(shape, (1, 4))
+    a = BeliefMap(shape, (1, 4))
+    b = BeliefMap(shape, (1, 4))
     _reveal(a, truth, rng.choice(truth.size, 120))
     _reveal(b, truth, rng.choice(truth.size, 120))
     union = np.maximum(a.known, b.known)
@@ -336,18 +337,18 @@ def test_merge_equals_the_oracle_of_the_union(seed):
     assert (before.known <= a.known).all()
 
 
-def test_belief_copy_and_xyz():
-    b = VoxelBelief((3, 4, 5), (0, 2))
+def test_belief_copy_and_index():
+    b = BeliefMap((3, 4, 5), (0, 2))
     b.known[1, 2, 3] = 0
     b.mark_changed(np.array([(1 * 4 + 2) * 5 + 3]))
-    assert b.frontier_xyz().tolist() == [[3, 2, 1]]
+    assert b.frontier_index().tolist() == [[1, 2, 3]]
     c = b.copy()
     c.known[1, 2, 4] = 0
     c.mark_changed(np.array([(1 * 4 + 2) * 5 + 4]))
     assert b.n_frontier == 1 and c.n_frontier == 2
-    b.rebuild()
+    b.rebuild_frontiers()
     _check(b)
-    assert VoxelBelief.for_world(box(floor=1.0)).band == (2, 7)
+    assert BeliefMap.for_world(box(floor=1.0)).band == (2, 7)
 
 
 def _pair(lo, hi):

@@ -1,21 +1,28 @@
-"""A sub-team's belief map with an incrementally maintained frontier set.
+"""What a sub-team knows, in any dimension: its belief map with an incrementally kept frontier set.
 
 Cells are unknown / free / occupied (``int8`` -1 / 0 / 1, docs/model.md). A *frontier cell* is
-a known-free cell with at least one unknown 8-neighbour (Yamauchi 1997; Renzaglia & Martinelli
-2010, section II) through which a robot could pass: a diagonal unknown neighbour whose two side
-cells are both known occupied does not count. Robots never cut corners, so such a cell (the inside
-corner of an L-shaped wall, say) can neither be entered nor seen from the free cell; counting it
-would leave a frontier in every concave corner that only a robot standing in the corner could
-resolve. Cells outside the map are known occupied.
+a known-free cell with an unknown neighbour through which a robot could pass (Yamauchi 1997;
+Renzaglia & Martinelli 2010, section II). Which neighbours count is the world's:
 
-The frontier set is a bitmap (one bit per cell, :mod:`troopers.bitmap`) with a list of its cells,
+- in the plane, the 8 neighbours of a cell ``[row, col]``, but a diagonal unknown neighbour whose
+  two side cells are both known occupied does not count. Robots never cut corners, so such a cell
+  (the inside corner of an L-shaped wall, say) can neither be entered nor seen from the free cell;
+  counting it would leave a frontier in every concave corner that only a robot standing in the
+  corner could resolve;
+- in space, the 6 face neighbours of a voxel ``[z, y, x]`` (a MAV passes from voxel to voxel
+  through faces), and only voxels inside the flight band (layers ``k_lo .. k_hi``) are frontiers.
+
+Cells outside the map are known occupied. One kernel serves both, on flat indices with a table
+of neighbour offsets (the plane is a scene one layer deep).
+
+The frontier set is a bit set (one bit per cell, :mod:`troopers.bitmap`) with a list of its cells,
 so that adding, removing and listing cost only the cells touched: after a scan only the newly
-known cells and their 8 neighbours are re-tested. A cell that stops being a frontier never
+known cells and their neighbours are re-tested. A cell that stops being a frontier never
 becomes one again (knowledge only grows), so its list entry is left in place and dropped when the
-list is next compacted. A coarse count of frontier cells per :data:`BUCKET` x :data:`BUCKET`
-block lets :func:`nearest_frontier` search outward from a point and stop early, so a query costs
-what lies near the point, not the size of the frontier set. A sub-team's map thus holds 1 byte
-(the map) and 1 bit (the frontier) per cell.
+list is next compacted. A coarse count of frontier cells per block of :data:`BUCKET` cells a side
+lets :func:`nearest_frontier` search outward from a point and stop early, so a query costs what
+lies near the point, not the size of the frontier set. A sub-team's map thus holds 1 byte (the
+map) and 1 bit (the frontier) per cell.
 """
 
 from __future__ import annotations
@@ -33,79 +40,104 @@ __all__ = ["union_known", "BeliefMap", "frontier_mask", "nearest_frontier", "BUC
 BUCKET = 8  # cells per side of the blocks whose frontier cells are counted
 _BRUTE_MAX = 512  # up to this many frontier cells a query scans the list instead
 _LIST_MIN = 1 << 12  # first capacity of the frontier list
-_CHUNK = 1 << 12  # changed cells re-tested per kernel call
+_CHUNK = 1 << 13  # changed cells re-tested per kernel call
+
+# Per dimension: the cells re-tested around a changed one (offsets dx, dy, dz, in the order their
+# new frontier cells join the list), and the neighbours of the frontier test: offset, then the
+# offsets of the two side cells that seal a diagonal when both are occupied (a side (0, 0, 0), the
+# free cell itself, never seals: a face neighbour always counts).
+_RETEST = {
+    2: np.array([(dx, dy, 0) for dy in (-1, 0, 1) for dx in (-1, 0, 1)], dtype=np.int64),
+    3: np.array([(0, 0, 0), (-1, 0, 0), (1, 0, 0), (0, -1, 0), (0, 1, 0), (0, 0, -1), (0, 0, 1)], dtype=np.int64),
+}
+_NEIGHBOURS = {
+    2: np.array([(dx, dy, 0, dx * (dx != 0 and dy != 0), 0, 0, 0, dy * (dx != 0 and dy != 0), 0)
+                 for dy in (-1, 0, 1) for dx in (-1, 0, 1) if (dx, dy) != (0, 0)], dtype=np.int64),
+    3: np.array([(*d, 0, 0, 0, 0, 0, 0) for d in _RETEST[3][1:].tolist()], dtype=np.int64),
+}
 
 
 @njit(cache=True)
-def _occupied_or_outside(known: np.ndarray, r: int, c: int) -> bool:
-    h, w = known.shape
-    return r < 0 or r >= h or c < 0 or c >= w or known[r, c] == 1
+def _occupied_or_outside(known: np.ndarray, nx: int, ny: int, nz: int, x: int, y: int, z: int) -> bool:
+    return x < 0 or x >= nx or y < 0 or y >= ny or z < 0 or z >= nz or known[(z * ny + y) * nx + x] == 1
 
 
 @njit(cache=True)
-def _is_frontier(known: np.ndarray, r: int, c: int) -> bool:
-    if known[r, c] != 0:
+def _is_frontier(known: np.ndarray, nx: int, ny: int, nz: int, k_lo: int, k_hi: int, nbrs: np.ndarray,
+                 offs: np.ndarray, f: int, x: int, y: int, z: int) -> bool:
+    """Whether the cell ``f`` at ``(x, y, z)`` is a frontier cell (``offs``: the flat offsets of
+    the neighbours ``nbrs`` and of their side cells)."""
+    if z < k_lo or z > k_hi or known[f] != 0:
         return False
-    h, w = known.shape
-    for dr in range(-1, 2):
-        rr = r + dr
-        if rr < 0 or rr >= h:
+    if 0 < x < nx - 1 and 0 < y < ny - 1 and (nz == 1 or 0 < z < nz - 1):  # inside: flat offsets alone
+        for t in range(nbrs.shape[0]):
+            if known[f + offs[t, 0]] < 0 and not (known[f + offs[t, 1]] == 1 and known[f + offs[t, 2]] == 1):
+                return True
+        return False
+    for t in range(nbrs.shape[0]):
+        xx = x + nbrs[t, 0]
+        yy = y + nbrs[t, 1]
+        zz = z + nbrs[t, 2]
+        if xx < 0 or xx >= nx or yy < 0 or yy >= ny or zz < 0 or zz >= nz or known[f + offs[t, 0]] >= 0:
             continue
-        for dc in range(-1, 2):
-            cc = c + dc
-            if cc < 0 or cc >= w or known[rr, cc] >= 0:
-                continue
-            if dr == 0 or dc == 0:
-                return True
-            if not (_occupied_or_outside(known, r, cc) and _occupied_or_outside(known, rr, c)):
-                return True
+        if not (_occupied_or_outside(known, nx, ny, nz, x + nbrs[t, 3], y + nbrs[t, 4], z + nbrs[t, 5])
+                and _occupied_or_outside(known, nx, ny, nz, x + nbrs[t, 6], y + nbrs[t, 7], z + nbrs[t, 8])):
+            return True
     return False
 
 
 @njit(cache=True)
-def _retest(known: np.ndarray, fr_bits: np.ndarray, fr_list: np.ndarray, counts: np.ndarray, n_list: int,
-            r: int, c: int) -> tuple[int, int]:
-    """Re-test ``[r, c]``; returns the change of (list entries, frontier cells)."""
-    now = _is_frontier(known, r, c)
-    was = bit(fr_bits, r, c)
-    if now and not was:
-        set_bit(fr_bits, r, c)
-        fr_list[n_list] = r * known.shape[1] + c
-        counts[r // BUCKET, c // BUCKET] += 1
-        return 1, 1
-    if was and not now:  # its list entry stays until the list is compacted
-        clear_bit(fr_bits, r, c)
-        counts[r // BUCKET, c // BUCKET] -= 1
-        return 0, -1
-    return 0, 0
-
-
-@njit(cache=True)
 def update_frontiers(
-    known: np.ndarray, fr_bits: np.ndarray, fr_list: np.ndarray, counts: np.ndarray, n_list: int, n_fr: int,
+    known: np.ndarray, dims: np.ndarray, band: np.ndarray, retest: np.ndarray, nbrs: np.ndarray,
+    fr_bits: np.ndarray, fr_list: np.ndarray, counts: np.ndarray, n_list: int, n_fr: int,
     cells: np.ndarray, n_cells: int,
 ) -> tuple[int, int]:
-    """Re-test the frontier status of ``cells[:n_cells]`` (flat indices) and their neighbours;
+    """Re-test the frontier status of ``cells[:n_cells]`` (flat indices into the flat map
+    ``known`` of ``dims = (nx, ny, nz)`` cells) and of the cells around them (``retest``);
     returns the new numbers of list entries and of frontier cells."""
-    h, w = known.shape
+    nx, ny, nz = dims[0], dims[1], dims[2]
+    k_lo, k_hi = band[0], band[1]
+    bx = (nx + BUCKET - 1) // BUCKET
+    by = (ny + BUCKET - 1) // BUCKET
+    offs = np.empty((nbrs.shape[0], 3), dtype=np.int64)  # flat offsets of each neighbour and its two sides
+    for t in range(nbrs.shape[0]):
+        for s in range(3):
+            offs[t, s] = (nbrs[t, 3 * s + 2] * ny + nbrs[t, 3 * s + 1]) * nx + nbrs[t, 3 * s]
     for k in range(n_cells):
-        r0 = cells[k] // w
-        c0 = cells[k] % w
-        for r in range(max(0, r0 - 1), min(h, r0 + 2)):
-            for c in range(max(0, c0 - 1), min(w, c0 + 2)):
-                d_list, d_fr = _retest(known, fr_bits, fr_list, counts, n_list, r, c)
-                n_list += d_list
-                n_fr += d_fr
+        row = cells[k] // nx
+        x0 = cells[k] - row * nx
+        z0 = row // ny
+        y0 = row - z0 * ny
+        for t in range(retest.shape[0]):
+            x = x0 + retest[t, 0]
+            y = y0 + retest[t, 1]
+            z = z0 + retest[t, 2]
+            if x < 0 or x >= nx or y < 0 or y >= ny or z < 0 or z >= nz:
+                continue
+            f = (z * ny + y) * nx + x
+            now = _is_frontier(known, nx, ny, nz, k_lo, k_hi, nbrs, offs, f, x, y, z)
+            was = bit(fr_bits, f)
+            block = ((z // BUCKET) * by + y // BUCKET) * bx + x // BUCKET
+            if now and not was:
+                set_bit(fr_bits, f)
+                fr_list[n_list] = f
+                counts[block] += 1
+                n_list += 1
+                n_fr += 1
+            elif was and not now:  # its list entry stays until the list is compacted
+                clear_bit(fr_bits, f)
+                counts[block] -= 1
+                n_fr -= 1
     return n_list, n_fr
 
 
 @njit(cache=True)
-def _compact(fr_bits: np.ndarray, fr_list: np.ndarray, n_list: int, w: int) -> int:
+def _compact(fr_bits: np.ndarray, fr_list: np.ndarray, n_list: int) -> int:
     """Drop the entries of cells that are no longer frontiers, keeping the order; returns the count."""
     n = 0
     for k in range(n_list):
         f = fr_list[k]
-        if bit(fr_bits, f // w, f % w):
+        if bit(fr_bits, f):
             fr_list[n] = f
             n += 1
     return n
@@ -113,23 +145,21 @@ def _compact(fr_bits: np.ndarray, fr_list: np.ndarray, n_list: int, w: int) -> i
 
 @njit(cache=True)
 def _union(dst: np.ndarray, src: np.ndarray) -> np.ndarray:
-    """Take into ``dst`` what only ``src`` knows; returns the flat indices of the cells taken."""
-    h, w = dst.shape
+    """Take into ``dst`` (flat) what only ``src`` knows; returns the flat indices of the cells taken."""
     changed = np.empty(64, dtype=np.int64)
     n = 0
-    for r in range(h):
-        for c in range(w):
-            if dst[r, c] < 0 and src[r, c] >= 0:
-                dst[r, c] = src[r, c]
-                if n == changed.shape[0]:
-                    changed = np.concatenate((changed, np.empty(n, dtype=np.int64)))
-                changed[n] = r * w + c
-                n += 1
+    for f in range(dst.shape[0]):
+        if dst[f] < 0 and src[f] >= 0:
+            dst[f] = src[f]
+            if n == changed.shape[0]:
+                changed = np.concatenate((changed, np.empty(n, dtype=np.int64)))
+            changed[n] = f
+            n += 1
     return changed[:n]
 
 
 @njit(cache=True)
-def nearest_frontier(fr_bits: np.ndarray, fr_list: np.ndarray, n_list: int, counts: np.ndarray, w: int,
+def nearest_frontier(fr_bits: np.ndarray, fr_list: np.ndarray, n_list: int, counts: np.ndarray, h: int, w: int,
                      qx: float, qy: float, resolution: float) -> int:
     """The frontier cell whose centre is closest to the point ``(qx, qy)`` [m], or -1 if none;
     of equally close ones the lowest flat index.
@@ -139,13 +169,12 @@ def nearest_frontier(fr_bits: np.ndarray, fr_list: np.ndarray, n_list: int, coun
     frontiers) is scanned; otherwise the blocks are visited ring by ring outward from the point's
     block, skipping empty blocks, until no unvisited block can hold a closer cell.
     """
-    h = fr_bits.shape[0]
     best = np.inf
     best_f = -1
     if n_list <= _BRUTE_MAX:
         for k in range(n_list):
             f = fr_list[k]
-            if not bit(fr_bits, f // w, f % w):
+            if not bit(fr_bits, f):
                 continue
             d2 = ((f % w + 0.5) * resolution - qx) ** 2 + ((f // w + 0.5) * resolution - qy) ** 2
             if d2 < best or (d2 == best and f < best_f):
@@ -176,10 +205,10 @@ def nearest_frontier(fr_bits: np.ndarray, fr_list: np.ndarray, n_list: int, coun
                 for r in range(j * BUCKET, min((j + 1) * BUCKET, h)):
                     py = (r + 0.5) * resolution
                     for c in range(i * BUCKET, min((i + 1) * BUCKET, w)):
-                        if not bit(fr_bits, r, c):
+                        f = r * w + c
+                        if not bit(fr_bits, f):
                             continue
                         d2 = ((c + 0.5) * resolution - qx) ** 2 + (py - qy) ** 2
-                        f = r * w + c
                         if d2 < best or (d2 == best and f < best_f):
                             best = d2
                             best_f = f
@@ -187,66 +216,97 @@ def nearest_frontier(fr_bits: np.ndarray, fr_list: np.ndarray, n_list: int, coun
 
 
 class BeliefMap:
-    """What one sub-team knows: the ``int8`` map and its frontier set.
+    """What one sub-team knows: the ``int8`` map and its frontier set, in the plane or in space.
+
+    Parameters
+    ----------
+    shape
+        ``(rows, cols)`` of a planar map or ``(nz, ny, nx)`` of a voxel scene.
+    band
+        In space, ``(k_lo, k_hi)``: the layers of the flight band (inclusive;
+        :attr:`~troopers.space.world.VoxelWorld.band`); the whole scene when not given.
 
     Examples
     --------
     >>> b = BeliefMap((3, 4))
     >>> b.known[1, 1] = 0
     >>> b.mark_changed(np.array([1 * 4 + 1]))
-    >>> b.frontier_rc().tolist()
+    >>> b.frontier_index().tolist()
     [[1, 1]]
+    >>> v = BeliefMap((3, 3, 4), band=(0, 2))
+    >>> v.known[1, 1, 1] = 0
+    >>> v.mark_changed(np.array([(1 * 3 + 1) * 4 + 1]))
+    >>> v.n_frontier, v.frontier_flat().tolist()
+    (1, [17])
     """
 
-    def __init__(self, shape: tuple[int, int]):
-        h, w = shape
-        self.known = np.full((h, w), UNKNOWN, dtype=np.int8)
-        self._fr_bits = bitmap((h, w))
-        self._fr_list = np.empty(min(h * w, _LIST_MIN), dtype=np.int32)  # grows as needed
+    def __init__(self, shape: tuple[int, ...], band: tuple[int, int] | None = None):
+        shape = tuple(int(v) for v in shape)
+        if len(shape) not in (2, 3):
+            raise ValueError(f"a belief map has 2 or 3 dimensions, not shape {shape}")
+        depth = shape[0] if len(shape) == 3 else 1
+        k_lo, k_hi = (0, depth - 1) if band is None else (int(band[0]), int(band[1]))
+        if not 0 <= k_lo <= k_hi < depth:
+            raise ValueError(f"band {band} must satisfy 0 <= k_lo <= k_hi < nz = {depth}")
+        self.known = np.full(shape, UNKNOWN, dtype=np.int8)
+        self.band = (k_lo, k_hi)
+        self._dims = np.array([shape[-1], shape[-2], depth], dtype=np.int64)  # (nx, ny, nz)
+        self._band = np.array(self.band, dtype=np.int64)
+        self._fr_bits = bitmap(shape)
+        self._fr_list = np.empty(min(self.known.size, _LIST_MIN), dtype=np.int32)  # grows as needed
         self._n_list = 0  # entries of the list, some of cells no longer frontiers
-        self._counts = np.zeros(((h + BUCKET - 1) // BUCKET, (w + BUCKET - 1) // BUCKET), dtype=np.int32)
+        self._counts = np.zeros(tuple(-(-n // BUCKET) for n in self._dims[::-1]), dtype=np.int32)
         self.n_frontier = 0
 
+    @classmethod
+    def for_world(cls, world: object) -> "BeliefMap":
+        """An all-unknown belief for a world (a :class:`~troopers.grid.Grid` or a
+        :class:`~troopers.space.world.VoxelWorld`)."""
+        return cls(world.shape, getattr(world, "band", None))  # type: ignore[attr-defined]
+
     @property
-    def shape(self) -> tuple[int, int]:
-        return self.known.shape  # type: ignore[return-value]
+    def shape(self) -> tuple[int, ...]:
+        return self.known.shape
 
     def mark_changed(self, cells: np.ndarray, n: int | None = None) -> None:
-        """Re-test the frontier around flat cell indices that just became known."""
-        n = len(cells) if n is None else n
+        """Re-test the frontier around flat cell indices ``cells[:n]`` that just became known."""
+        n = len(cells) if n is None else int(n)
         if self._n_list > 2 * self.n_frontier + _LIST_MIN:
             self._compact()
+        retest, nbrs = _RETEST[self.known.ndim], _NEIGHBOURS[self.known.ndim]
+        cells = np.asarray(cells, dtype=np.int64)
         for lo in range(0, n, _CHUNK):  # (in chunks, so that the list grows with the frontier only)
             k = min(_CHUNK, n - lo)
-            self._reserve(self._n_list + 9 * k)  # each re-tested cell can add at most itself
-            self._n_list, self.n_frontier = update_frontiers(self.known, self._fr_bits, self._fr_list, self._counts,
-                                                             self._n_list, self.n_frontier, cells[lo:], k)
+            self._reserve(self._n_list + len(retest) * k)  # each re-tested cell can add at most itself
+            self._n_list, self.n_frontier = update_frontiers(
+                self.known.reshape(-1), self._dims, self._band, retest, nbrs, self._fr_bits, self._fr_list,
+                self._counts.reshape(-1), self._n_list, self.n_frontier, cells[lo:], k)
 
-    def is_frontier(self, rows: np.ndarray, cols: np.ndarray) -> np.ndarray:
-        """Frontier status of the given cells (vectorised look-up)."""
-        return bits_at(self._fr_bits, rows, cols)
+    def is_frontier(self, *index: np.ndarray) -> np.ndarray:
+        """Frontier status of the cells ``(rows, cols)`` (in space ``(layers, rows, cols)``)."""
+        return self.frontier_at(np.ravel_multi_index(tuple(np.asarray(i) for i in index), self.shape))
 
     def frontier_at(self, flat: np.ndarray) -> np.ndarray:
-        """Frontier status of the flat cells ``flat`` (``row * cols + col``)."""
-        flat = np.asarray(flat, dtype=np.int64)
-        w = self.known.shape[1]
-        return bits_at(self._fr_bits, flat // w, flat % w)
+        """Frontier status of the flat cells ``flat``."""
+        return bits_at(self._fr_bits, flat)
 
     @property
     def frontier_bits(self) -> np.ndarray:
-        """``uint8 [row, col // 8]``: bit ``col % 8`` set for frontier cells (:mod:`troopers.bitmap`)."""
+        """The frontier as a flat bit set (:mod:`troopers.bitmap`; a view, for kernels; do not modify)."""
         return self._fr_bits
 
     def frontier_map(self) -> np.ndarray:
-        """``bool [row, col]``: the frontier cells (a new array)."""
-        return unpack(self._fr_bits, self.shape[1])
+        """``bool`` of the map's shape: the frontier cells (a new array)."""
+        return unpack(self._fr_bits, self.shape)
 
     @property
     def frontier_set(self) -> tuple[np.ndarray, np.ndarray, int, np.ndarray]:
         """``(frontier bits, list, entries, block counts)``: the arrays kernels such as
         :func:`nearest_frontier` read (views; do not modify); the list's first ``entries`` hold
-        every frontier cell, and may hold cells that are no longer frontiers."""
-        return self._fr_bits, self._fr_list, self._n_list, self._counts
+        every frontier cell, and may hold cells that are no longer frontiers. The counts are per
+        block ``[row // BUCKET, col // BUCKET]`` (in space ``[z // BUCKET, ...]``)."""
+        counts = self._counts[0] if self.known.ndim == 2 else self._counts
+        return self._fr_bits, self._fr_list, self._n_list, counts
 
     def frontier_flat(self) -> np.ndarray:
         """Flat indices of the frontier cells, in the order they became frontiers (a view; do
@@ -254,20 +314,20 @@ class BeliefMap:
         self._compact()
         return self._fr_list[: self.n_frontier]
 
-    def frontier_rc(self) -> np.ndarray:
-        """``(n, 2)`` array of ``(row, col)`` of the frontier cells."""
-        flat = self.frontier_flat()
-        w = self.shape[1]
-        return np.stack([flat // w, flat % w], axis=1)
+    def frontier_index(self) -> np.ndarray:
+        """``(n, ndim)`` array indices (``(row, col)``, in space ``(z, y, x)``) of the frontier cells."""
+        return np.stack(np.unravel_index(self.frontier_flat(), self.shape), axis=1)
 
     def nearest(self, qx: float, qy: float, resolution: float) -> int:
-        """Flat index of the frontier cell closest to ``(qx, qy)`` [m] (:func:`nearest_frontier`)."""
-        return int(nearest_frontier(self._fr_bits, self._fr_list, self._n_list, self._counts, self.shape[1],
+        """Flat index of the frontier cell closest to ``(qx, qy)`` [m] (:func:`nearest_frontier`;
+        planar maps)."""
+        h, w = self.shape
+        return int(nearest_frontier(self._fr_bits, self._fr_list, self._n_list, self._counts[0], h, w,
                                     qx, qy, resolution))
 
     def _compact(self) -> None:
         if self._n_list > self.n_frontier:
-            self._n_list = _compact(self._fr_bits, self._fr_list, self._n_list, self.shape[1])
+            self._n_list = _compact(self._fr_bits, self._fr_list, self._n_list)
 
     def _reserve(self, n: int) -> None:
         """Make room for ``n`` list entries (at most one per map cell)."""
@@ -280,46 +340,62 @@ class BeliefMap:
     def merge(self, other: "BeliefMap") -> None:
         """Union of knowledge: take every cell ``other`` knows and this map does not, and re-test
         the frontier around those cells only."""
-        self.mark_changed(_union(self.known, other.known))
+        if other.shape != self.shape:
+            raise ValueError(f"cannot merge belief maps of shapes {other.shape} and {self.shape}")
+        self.mark_changed(_union(self.known.reshape(-1), other.known.reshape(-1)))
 
     def rebuild_frontiers(self) -> None:
         """Recompute the frontier set from the whole map with :func:`frontier_mask` (a reference)."""
-        mask = frontier_mask(self.known)
+        mask = frontier_mask(self.known, self.band)
         flat = np.flatnonzero(mask).astype(np.int32)
         self._fr_bits[...] = pack(mask)
         self._n_list = self.n_frontier = 0
         self._reserve(len(flat))
         self._fr_list[: len(flat)] = flat
         self._counts[...] = 0
-        np.add.at(self._counts, (flat // self.shape[1] // BUCKET, flat % self.shape[1] // BUCKET), 1)
+        index = np.unravel_index(flat, self.shape)
+        if self.known.ndim == 2:
+            index = (np.zeros_like(flat),) + index
+        np.add.at(self._counts, tuple(i // BUCKET for i in index), 1)
         self._n_list = self.n_frontier = len(flat)
 
     def copy(self) -> "BeliefMap":
+        """An independent copy."""
         self._compact()
         new = BeliefMap.__new__(BeliefMap)
+        new.__dict__.update(self.__dict__)
         new.known = self.known.copy()
         new._fr_bits = self._fr_bits.copy()
         new._fr_list = self._fr_list[: max(self._n_list, min(_LIST_MIN, len(self._fr_list)))].copy()
-        new._n_list = self._n_list
         new._counts = self._counts.copy()
-        new.n_frontier = self.n_frontier
         return new
 
 
-def frontier_mask(known: np.ndarray) -> np.ndarray:
-    """Full-map reference: boolean mask of frontier cells of an ``int8`` belief (tests only)."""
-    h, w = known.shape
+def frontier_mask(known: np.ndarray, band: tuple[int, int] | None = None) -> np.ndarray:
+    """Full-map reference: the ``bool`` mask of the frontier cells of an ``int8`` belief, planar
+    or (with its flight ``band``) voxel (tests and references only)."""
     unknown = np.pad(known < 0, 1, constant_values=False)
+    inner = tuple(slice(1, 1 + n) for n in known.shape)
+    near = np.zeros(known.shape, dtype=bool)
+    if known.ndim == 3:
+        for axis in range(3):
+            for step in (-1, 1):
+                sl = list(inner)
+                sl[axis] = slice(1 + step, 1 + step + known.shape[axis])
+                near |= unknown[tuple(sl)]
+        layers = np.zeros(known.shape[0], dtype=bool)
+        layers[slice(None) if band is None else slice(band[0], band[1] + 1)] = True
+        return (known == 0) & near & layers[:, None, None]
+    h, w = known.shape
     blocked = np.pad(known == 1, 1, constant_values=True)
-    out = np.zeros((h, w), dtype=bool)
     for dr in (-1, 0, 1):
         for dc in (-1, 0, 1):
             u = unknown[1 + dr : 1 + dr + h, 1 + dc : 1 + dc + w]
             if dr and dc:
                 sealed = blocked[1 : 1 + h, 1 + dc : 1 + dc + w] & blocked[1 + dr : 1 + dr + h, 1 : 1 + w]
                 u = u & ~sealed
-            out |= u
-    return (known == 0) & out
+            near |= u
+    return (known == 0) & near
 
 
 def union_known(beliefs: list) -> np.ndarray:

@@ -116,7 +116,7 @@ def trooper_forces(
     positions in cell coordinates and ``active`` says which can be sensed. With ``use_sight``, robot
     ``j`` repels trooper ``i`` only where ``sight[i, j]`` (the trooper's sensor sees it).
     """
-    w = known.shape[1]
+    h, w = known.shape
     n = xy.shape[0]
     win = int(math.ceil(rho0_obs / resolution)) + 1
     for k in range(troopers.shape[0]):
@@ -142,7 +142,7 @@ def trooper_forces(
             fx += ax
             fy += ay
         # attraction to the closest frontier cell (Euclidean), eq. (6)
-        f = nearest_frontier(fr_bits, fr_list, n_list, fr_counts, w, qx, qy, resolution)
+        f = nearest_frontier(fr_bits, fr_list, n_list, fr_counts, h, w, qx, qy, resolution)
         if f >= 0:
             gx = (f % w + 0.5) * resolution
             gy = (f // w + 0.5) * resolution

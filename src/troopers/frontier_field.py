@@ -89,7 +89,7 @@ def descend(codes: np.ndarray, fr_bits: np.ndarray, start: int, w: int) -> np.nd
     while codes[v] != SOURCE:
         v += _offset(codes[v], w)
         n += 1
-    if not bit(fr_bits, v // w, v % w):
+    if not bit(fr_bits, v):
         return np.empty(0, dtype=np.int64)
     out = np.empty(n, dtype=np.int64)
     v = start

@@ -170,11 +170,11 @@ def _search_cells(
             r = u // w
             c = u - r * w
             if goals > 1:
-                if bit(goal, r, c):
+                if bit(goal, u):
                     n_goals += 1
                 if n_goals == goals or n_settled >= budget:
                     return n_goals, n_settled
-            elif goals == 1 and bit(goal, r, c) and (best < 0 or du < dist[best] or (du == dist[best] and u < best)):
+            elif goals == 1 and bit(goal, u) and (best < 0 or du < dist[best] or (du == dist[best] and u < best)):
                 best = u
             if best >= 0:
                 continue  # the rest of this bucket is settled only to compare it with the best
@@ -257,7 +257,7 @@ def _search_guided(
             du = dist[u]
             r = u // w
             c = u - r * w
-            if bit(goal, r, c):
+            if bit(goal, u):
                 state[u] = expanded
                 if best < 0 or du < dist[best] or (du == dist[best] and u < best):
                     best = u

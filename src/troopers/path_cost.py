@@ -199,7 +199,7 @@ def _search_costed(
         state[u] = settled
         r = u // w
         c = u - r * w
-        if goals == 1 and bit(goal, r, c):
+        if goals == 1 and bit(goal, u):
             return u, n_expanded
         n_expanded += 1
         m, m_straight = _neighbours(kf, u, r, c, h, w, cand)
@@ -273,7 +273,7 @@ def _search_costed_dial(
             state[u] = settled
             r = u // w
             c = u - r * w
-            if goals == 1 and bit(goal, r, c) and (best < 0 or du < dist[best] or (du == dist[best] and u < best)):
+            if goals == 1 and bit(goal, u) and (best < 0 or du < dist[best] or (du == dist[best] and u < best)):
                 best = u
             if best >= 0:
                 continue  # the rest of the bucket is settled only to compare it with the best

@@ -69,17 +69,16 @@ def _shared_search(
     cells; each settled robot descends its parents to its closest frontier cell (its target and
     way points are written, and it is no longer pending). Returns the cells settled and the
     robots answered."""
-    w = known.shape[1]
     n = robots.shape[0]
     goals = np.int64(0)  # (typed: a literal would compile _search_cells once more)
     for k in range(n):
-        if pending[k] and not bit(mark, starts[k] // w, starts[k] % w):
-            set_bit(mark, starts[k] // w, starts[k] % w)
+        if pending[k] and not bit(mark, starts[k]):
+            set_bit(mark, starts[k])
             goals += 1
     _, settled = _search_cells(known, mark, sources, goals, dist, parent, state, base, queue, np.inf, budget)
     answered = 0
     for k in range(n):
-        clear_bit(mark, starts[k] // w, starts[k] % w)
+        clear_bit(mark, starts[k])
         if pending[k] and state[starts[k]] == base - 1:
             cells = _trace(parent, starts[k])[::-1].copy()  # the robot's cell up to its source
             targets[k] = cells[-1]
@@ -326,7 +325,7 @@ class Planner:
         of the cost to a closest frontier by the argument of :mod:`troopers.frontier_field`; a
         descent that still costs its bound is then a cheapest path. Its costs guide A* after."""
         if frontier_cells is None:
-            frontier_cells = np.flatnonzero(unpack(fr_bits, self.shape[1]))
+            frontier_cells = np.flatnonzero(unpack(fr_bits, self.shape))
         key = (cost.radius, cost.weight)
         _, size = self._search_cost(rec.known, fr_bits, np.asarray(frontier_cells, dtype=np.int64), 0, cost)
         old = rec.costed.get(key)
@@ -406,7 +405,7 @@ class Planner:
     def _build_field(self, rec: "_FieldRecord", fr_bits: np.ndarray, frontier_cells: np.ndarray | None) -> None:
         """Search from every frontier cell of ``rec.known`` at once and keep the result."""
         if frontier_cells is None:
-            frontier_cells = np.flatnonzero(unpack(fr_bits, self.shape[1]))
+            frontier_cells = np.flatnonzero(unpack(fr_bits, self.shape))
         starts = np.asarray(frontier_cells, dtype=np.int64)
         base = self._next_base()
         _, size = _search_cells(rec.known, fr_bits, starts, 0, self._dist, self._parent, self._state, base,
@@ -500,9 +499,8 @@ class Planner:
         search stops at the first target it settles; :meth:`distance_to` and
         :meth:`waypoints_to` then read it."""
         mark = self._marks()
-        w = self.shape[1]
         targets = np.asarray(targets, dtype=np.int64)
-        set_bits(mark, targets // w, targets % w)
+        set_bits(mark, targets)
         try:
             if cost is not None and not cost.plain:
                 found = self._search_cost(np.ascontiguousarray(known), mark, self._start(xy), 1, cost)[0]
@@ -510,7 +508,7 @@ class Planner:
                 found = self._search(known, mark, self._start(xy), True)
             return -1 if found < 0 else int(np.flatnonzero(targets == found)[0])
         finally:
-            mark[targets // w, (targets % w) >> 3] = 0
+            mark[targets >> 3] = 0
 
     def distances_within(
         self, known: np.ndarray, targets: np.ndarray, xy: tuple[float, float], radius: float = math.inf,

@@ -32,7 +32,6 @@ from ..protocol import Action
 
 if TYPE_CHECKING:
     from ..belief import BeliefMap
-    from ..space.belief import VoxelBelief
     from ..view import Planning, Route, TeamView
 
 __all__ = ["CommandRelay", "velocity_force", "candidate_targets", "frontier_path"]
@@ -85,7 +84,7 @@ def velocity_force(v_cmd: np.ndarray, vel: np.ndarray, dt: float) -> np.ndarray:
     return (v_cmd - vel) / dt
 
 
-def candidate_targets(belief: "BeliefMap | VoxelBelief", cells: np.ndarray, robots: np.ndarray, k: int,
+def candidate_targets(belief: "BeliefMap", cells: np.ndarray, robots: np.ndarray, k: int,
                       spacing_cells: int) -> list[np.ndarray]:
     """For each of ``robots`` (sharing ``belief``), the flat cells (voxels) of its ``k`` closest
     frontier targets by straight-line distance from its position ``cells`` (cell coordinates,

@@ -14,7 +14,7 @@ lowest. It has :data:`N_CHANNELS` channels of 0/1 (``uint8``):
 ``2`` unknown
     not known yet;
 ``3`` frontier
-    a frontier cell of the sub-team's map (:mod:`troopers.belief`, :mod:`troopers.space.belief`);
+    a frontier cell of the sub-team's map (:mod:`troopers.belief`);
 ``4`` robots
     the cells of the other active robots of the agent's sub-team (those it shares a map with).
 
@@ -39,7 +39,7 @@ N_CHANNELS = len(CHANNELS)
 
 
 @njit(cache=True)
-def write_crops(known: np.ndarray, shape: np.ndarray, bits: np.ndarray, bits_row: int, lo0: int, hi0: int,
+def write_crops(known: np.ndarray, shape: np.ndarray, bits: np.ndarray, lo0: int, hi0: int,
                 cells: np.ndarray, robots: np.ndarray, mates: np.ndarray, crop: int, out: np.ndarray) -> None:
     """Write the crops of ``robots`` (all of one sub-team's map) into ``out[robot]``, in either
     dimension (the module docstring).
@@ -49,11 +49,8 @@ def write_crops(known: np.ndarray, shape: np.ndarray, bits: np.ndarray, bits_row
     known
         The sub-team's map, flat (``int8``: -1 unknown, 0 free, 1 occupied), of ``shape``
         (row-major: ``(rows, cols)`` or ``(layers, rows, cols)``).
-    bits, bits_row
-        Its frontier bits: the bit of the cell in column ``x`` of row ``k`` (the ``k``-th run of
-        the last axis, counted over the leading axes) is bit ``k * bits_row + x``
-        (:attr:`~troopers.belief.BeliefMap.frontier_bits` pads its rows to whole bytes; a voxel
-        belief's bits are flat).
+    bits
+        Its frontier bits, flat (:attr:`~troopers.belief.BeliefMap.frontier_bits`).
     lo0, hi0
         The first axis's cells that count as inside (a voxel scene's flight band; the whole
         axis on a planar map); the others are occupied, as outside the map.
@@ -106,7 +103,7 @@ def write_crops(known: np.ndarray, shape: np.ndarray, bits: np.ndarray, bits_row
                 v = known[base + c]
                 if v == 0:
                     out[i, 0, row + b] = 1
-                    f = line * bits_row + c
+                    f = base + c
                     if (bits[f >> 3] >> (f & 7)) & 1:
                         out[i, 3, row + b] = 1
                 elif v > 0:

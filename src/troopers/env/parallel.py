@@ -87,8 +87,6 @@ class TroopersParallelEnv(ParallelEnv):
         self._area = sim.resolution ** d  # of a cell, or the volume of a voxel
         shape = sim.world.shape
         self._shape = np.array(shape, dtype=np.int64)
-        # a planar map's frontier bits pad each row to whole bytes; a voxel belief's are flat
-        self._bits_row = 8 * ((shape[-1] + 7) // 8) if d == 2 else shape[-1]
         self._band = tuple(sim.band) if d == 3 else (0, shape[0] - 1)
         self._extent = max(sim.world.shape) * sim.resolution
         # squares larger than the map split it as the map-sized one does
@@ -256,7 +254,7 @@ class TroopersParallelEnv(ParallelEnv):
             if len(robots) == 0:
                 continue
             mates = np.flatnonzero(sim.active & (sim.team_of == team))
-            write_crops(belief.known.reshape(-1), self._shape, belief.frontier_bits.reshape(-1), self._bits_row,
+            write_crops(belief.known.reshape(-1), self._shape, belief.frontier_bits,
                         *self._band, cells, robots, mates, crop, flat)
             if frontier:
                 for i, t in zip(robots, candidate_targets(belief, cells, robots, self.config.k_targets,

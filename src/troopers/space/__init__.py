@@ -21,10 +21,9 @@ multi-robot team", IEEE SSRR 2010, section V (conclusion and future works).
 
 from __future__ import annotations
 
-from .belief import VoxelBelief, frontier_oracle
 from .city import CITY_DEFAULTS, city
 from .voxel_file import is_scene_spec, load_scene, load_voxels, save_voxels
 from .world import VoxelWorld, default_start, deploy3d, reachable_flyable
 
 __all__ = ["VoxelWorld", "reachable_flyable", "deploy3d", "default_start", "city", "CITY_DEFAULTS",
-           "load_scene", "is_scene_spec", "load_voxels", "save_voxels", "VoxelBelief", "frontier_oracle"]
+           "load_scene", "is_scene_spec", "load_voxels", "save_voxels"]

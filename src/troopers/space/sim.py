@@ -6,7 +6,7 @@ the termination rule are the planar loop's own (:class:`troopers.loop.TeamLoop`)
 view about their yaw and pitch, radius ``sensor_range``), since the paper's future work asks for
 "a cone of visibility for each robot, instead of an omnidirectional vision" (Renzaglia &
 Martinelli, SSRR 2010, section V). Sub-teams form by ``comm_range`` (:func:`troopers.team.components`
-on 3-D positions) and merge their beliefs (:class:`~troopers.space.belief.VoxelBelief`). The
+on 3-D positions) and merge their beliefs (:class:`~troopers.belief.BeliefMap`). The
 termination reasons are those of the plane:
 
 ``complete``
@@ -29,13 +29,13 @@ from typing import Any
 
 import numpy as np
 
+from ..belief import BeliefMap
 from ..errors import ScenarioError, StartPositionError, cut
 from ..loop import TeamLoop
 from ..metrics import CLEARANCE_CAP, Series
 from ..params import FieldParams, SimConfig
 from ..policies import Policy, make_policy
 from ..team import by_team, pairwise_walls
-from .belief import VoxelBelief
 from .field import FrontierIndex, closest_obstacle_point3, trooper_forces3
 from .motion import YAW_RATE_DEG, MAVMotion
 from .planning import EPS_MOVE, PLANNER_BYTES_PER_VOXEL, Planner3D, VoxelPlanning, segment_free3
@@ -225,7 +225,7 @@ class SpaceSimulation(TeamLoop):
         from .sensing import own_bits3d, scan_capacity
 
         n, w = self.n_robots, self.world
-        self.beliefs = [VoxelBelief.for_world(w)]
+        self.beliefs = [BeliefMap.for_world(w)]
         self._fi = [FrontierIndex(w.shape)]
         self._fi_dirty = [True]
         self._reach = reachable_flyable(w, np.floor(self.pos).astype(np.int64))
