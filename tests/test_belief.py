@@ -4,6 +4,8 @@ from __future__ import annotations
 
 import numpy as np
 import pytest
+from hypothesis import given, settings
+from hypothesis import strategies as st
 
 from troopers.belief import BUCKET, BeliefMap, frontier_mask
 from troopers.grid import Grid
@@ -95,3 +97,92 @@ def test_outside_of_the_map_is_not_unknown():
     b.known[:] = 0
     b.mark_changed(np.arange(9))
     assert b.n_frontier == 0
+
+
+# ------------------------------------------------------------- any dimension: plane and space
+def _reveal(belief, truth, flat):
+    k = belief.known.reshape(-1)
+    flat = flat[k[flat] < 0]
+    k[flat] = truth.reshape(-1)[flat]
+    belief.mark_changed(flat, len(flat))
+    return flat
+
+
+def _counts_of(mask):
+    """Frontier cells per block of BUCKET cells a side, in the belief's layout (planar maps one layer deep)."""
+    m = mask[None] if mask.ndim == 2 else mask
+    padded = np.zeros(tuple(-(-n // BUCKET) * BUCKET for n in m.shape), int)
+    padded[tuple(slice(0, n) for n in m.shape)] = m
+    nz, ny, nx = (n // BUCKET for n in padded.shape)
+    return padded.reshape(nz, BUCKET, ny, BUCKET, nx, BUCKET).sum(axis=(1, 3, 5))
+
+
+def _check(belief):
+    oracle = frontier_mask(belief.known, belief.band)
+    assert np.array_equal(belief.frontier_map(), oracle)
+    assert belief.n_frontier == oracle.sum()
+    flat = belief.frontier_flat()
+    assert len(set(flat.tolist())) == len(flat) and np.array_equal(np.sort(flat), np.flatnonzero(oracle))
+    assert np.array_equal(belief._counts, _counts_of(oracle))
+    assert np.array_equal(belief.frontier_at(np.arange(belief.known.size)), oracle.reshape(-1))
+
+
+def _random_belief(rng, shape):
+    if len(shape) == 2:
+        return BeliefMap(shape)
+    k_lo = int(rng.integers(0, shape[0]))
+    return BeliefMap(shape, (k_lo, int(rng.integers(k_lo, shape[0]))))
+
+
+@pytest.mark.parametrize("dimension", [2, 3])
+@settings(max_examples=25, deadline=None)
+@given(seed=st.integers(0, 10_000), sides=st.lists(st.integers(2, 19), min_size=3, max_size=3))
+def test_incremental_frontier_matches_the_oracle(dimension, seed, sides):
+    rng = np.random.default_rng(seed)
+    shape = tuple(sides[:dimension])
+    truth = (rng.random(shape) < 0.3).astype(np.int8)
+    b = _random_belief(rng, shape)
+    for _ in range(6):
+        _reveal(b, truth, rng.choice(truth.size, int(rng.integers(1, truth.size + 1)), replace=True))
+        _check(b)
+        assert (b.known[b.known >= 0] == truth[b.known >= 0]).all()
+
+
+@pytest.mark.parametrize("shape", [(17, 23), (6, 7, 8)])
+@settings(max_examples=20, deadline=None)
+@given(seed=st.integers(0, 10_000))
+def test_merge_equals_the_oracle_of_the_union(shape, seed):
+    rng = np.random.default_rng(seed)
+    truth = (rng.random(shape) < 0.25).astype(np.int8)
+    a = _random_belief(rng, shape)
+    b = BeliefMap(shape, a.band if len(shape) == 3 else None)
+    _reveal(a, truth, rng.choice(truth.size, 120))
+    _reveal(b, truth, rng.choice(truth.size, 120))
+    union = np.maximum(a.known, b.known)
+    before = a.copy()
+    a.merge(b)
+    assert np.array_equal(a.known, union)
+    _check(a)
+    _check(before)  # the copy is independent
+    assert (before.known <= a.known).all()
+
+
+@pytest.mark.parametrize("shape", [(3, 4), (3, 4, 5)])
+def test_copy_index_and_rebuild(shape):
+    b = BeliefMap(shape)
+    cell = tuple(n // 2 for n in shape)
+    b.known[cell] = 0
+    b.mark_changed(np.array([np.ravel_multi_index(cell, shape)]))
+    assert b.frontier_index().tolist() == [list(cell)]
+    c = b.copy()
+    nxt = cell[:-1] + (cell[-1] + 1,)
+    c.known[nxt] = 0
+    c.mark_changed(np.array([np.ravel_multi_index(nxt, shape)]))
+    assert b.n_frontier == 1 and c.n_frontier == 2
+    c.rebuild_frontiers()
+    _check(c)
+
+
+def test_a_belief_refuses_a_band_outside_the_scene():
+    with pytest.raises(ValueError, match="band"):
+        BeliefMap((4, 5, 6), (2, 4))

@@ -10,7 +10,7 @@ import pytest
 from hypothesis import assume, given, settings
 from hypothesis import strategies as st
 
-from troopers.belief import BeliefMap, frontier_mask
+from troopers.belief import BeliefMap
 from troopers.errors import MapFormatError, ScenarioError, StartPositionError
 from troopers.space import VoxelWorld, city, default_start, deploy3d, is_scene_spec, load_scene, load_voxels, reachable_flyable, save_voxels
 
@@ -286,68 +286,7 @@ def test_deploy3d_errors_name_the_point(near, n, match):
         deploy3d(w, n, np.random.default_rng(0), near=near)
 
 
-# --------------------------------------------------------------------------- belief
-
-
-def _reveal(belief, truth, flat):
-    k = belief.known.reshape(-1)
-    flat = flat[k[flat] < 0]
-    k[flat] = truth.reshape(-1)[flat]
-    belief.mark_changed(flat, len(flat))
-    return flat
-
-
-def _check(belief):
-    oracle = frontier_mask(belief.known, belief.band)
-    assert np.array_equal(belief.frontier_map(), oracle)
-    assert belief.n_frontier == oracle.sum()
-    flat = belief.frontier_flat()
-    assert len(set(flat.tolist())) == len(flat) and np.array_equal(np.sort(flat), np.flatnonzero(oracle))
-
-
-@settings(max_examples=25, deadline=None)
-@given(st.integers(0, 10_000), st.integers(2, 9), st.integers(2, 9), st.integers(2, 9))
-def test_incremental_frontier_matches_the_oracle(seed, nz, ny, nx):
-    rng = np.random.default_rng(seed)
-    truth = (rng.random((nz, ny, nx)) < 0.3).astype(np.int8)
-    k_lo = int(rng.integers(0, nz))
-    b = BeliefMap((nz, ny, nx), (k_lo, int(rng.integers(k_lo, nz))))
-    for _ in range(6):
-        _reveal(b, truth, rng.choice(truth.size, int(rng.integers(1, truth.size + 1)), replace=True))
-        _check(b)
-        assert (b.known[b.known >= 0] == truth[b.known >= 0]).all()
-
-
-@settings(max_examples=20, deadline=None)
-@given(st.integers(0, 10_000))
-def test_merge_equals_the_oracle_of_the_union(seed):
-    rng = np.random.default_rng(seed)
-    shape = (6, 7, 8)
-    truth = (rng.random(shape) < 0.25).astype(np.int8)
-    a = BeliefMap(shape, (1, 4))
-    b = BeliefMap(shape, (1, 4))
-    _reveal(a, truth, rng.choice(truth.size, 120))
-    _reveal(b, truth, rng.choice(truth.size, 120))
-    union = np.maximum(a.known, b.known)
-    before = a.copy()
-    a.merge(b)
-    assert np.array_equal(a.known, union)
-    _check(a)
-    _check(before)  # the copy is independent
-    assert (before.known <= a.known).all()
-
-
-def test_belief_copy_and_index():
-    b = BeliefMap((3, 4, 5), (0, 2))
-    b.known[1, 2, 3] = 0
-    b.mark_changed(np.array([(1 * 4 + 2) * 5 + 3]))
-    assert b.frontier_index().tolist() == [[1, 2, 3]]
-    c = b.copy()
-    c.known[1, 2, 4] = 0
-    c.mark_changed(np.array([(1 * 4 + 2) * 5 + 4]))
-    assert b.n_frontier == 1 and c.n_frontier == 2
-    b.rebuild_frontiers()
-    _check(b)
+def test_a_belief_for_the_world_takes_its_band():
     assert BeliefMap.for_world(box(floor=1.0)).band == (2, 7)
 
 
