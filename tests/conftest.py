@@ -83,3 +83,32 @@ def shared_maps() -> Path:
     if not SHARED_MAPS.is_dir():
         shared_maps_missing(SHARED_MAPS)
     return SHARED_MAPS
+
+
+def field_force(known: np.ndarray, pos, troopers, res: float, params, frontier=None, band=None, active=None,
+                sight=None) -> np.ndarray:
+    """The field force (``(n, d)``) of :func:`troopers.fields.trooper_forces` on ``troopers`` at the
+    cell positions ``pos`` over the map ``known`` whose frontier is exactly the flat cells
+    ``frontier`` (default: its frontier by :func:`troopers.belief.frontier_mask`)."""
+    from troopers.belief import BeliefMap, frontier_mask
+    from troopers.bitmap import set_bits
+    from troopers.fields import as_layers, trooper_forces
+
+    b = BeliefMap(known.shape, band)
+    b.known[...] = known
+    fr = np.flatnonzero(frontier_mask(known, b.band)) if frontier is None else np.asarray(frontier, np.int64)
+    set_bits(b.frontier_bits, fr)
+    b._fr_list[: len(fr)] = fr
+    index = np.unravel_index(fr, known.shape)
+    index = index if known.ndim == 3 else (np.zeros_like(fr),) + index
+    np.add.at(b._counts, tuple(i // 8 for i in index), 1)
+    b._n_list = b.n_frontier = len(fr)
+    pos = np.asarray(pos, float)
+    out = np.zeros(pos.shape)
+    occ, layers = as_layers(b.known)
+    active = np.ones(len(pos), bool) if active is None else np.asarray(active)
+    trooper_forces(occ, *b.band, layers, *b.frontier_set, pos, active, np.asarray(troopers, np.int64), res,
+                   params.k_att, params.k_rep_rob, params.rho0_rob, params.k_rep_obs, params.rho0_obs, params.f_max,
+                   params.f_att_max, np.zeros((0, 0), bool) if sight is None else np.asarray(sight),
+                   sight is not None, out)
+    return out

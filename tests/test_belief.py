@@ -37,7 +37,7 @@ def test_incremental_frontiers_equal_full_recompute_every_step(seed):
             ref = frontier_mask(b.known)
             assert frontier_set(b) == {tuple(rc) for rc in np.argwhere(ref).tolist()}
             assert b.n_frontier == ref.sum()
-            assert np.array_equal(b.frontier_set[3], block_counts(ref))
+            assert np.array_equal(b.frontier_set[3][0], block_counts(ref))
         known = sim.beliefs[0].known
         assert ((previous >= 0) <= (known >= 0)).all()  # knowledge is monotone
         assert np.array_equal(known[previous >= 0], previous[previous >= 0])
@@ -74,7 +74,7 @@ def test_nearest_frontier_equals_a_scan_of_the_whole_list(n_cells):
     queries = [(rng.uniform(-2, w + 2), rng.uniform(-2, h + 2)) for _ in range(200)]
     queries += [(c + 0.5, r + 0.5) for r, c in rng.integers(0, (h, w), size=(100, 2))]  # many exact ties
     for x, y in queries:
-        assert b.nearest(x * res, y * res, res) == brute_nearest(b, x * res, y * res, res), (x, y)
+        assert b.nearest((x * res, y * res), res) == brute_nearest(b, x * res, y * res, res), (x, y)
 
 
 def test_merge_is_a_union_and_keeps_frontiers_exact():
@@ -89,7 +89,7 @@ def test_merge_is_a_union_and_keeps_frontiers_exact():
     a.merge(b)
     assert np.array_equal(a.known >= 0, ma | mb)
     assert frontier_set(a) == {tuple(rc) for rc in np.argwhere(frontier_mask(a.known)).tolist()}
-    assert np.array_equal(a.frontier_set[3], block_counts(frontier_mask(a.known)))
+    assert np.array_equal(a.frontier_set[3][0], block_counts(frontier_mask(a.known)))
 
 
 def test_outside_of_the_map_is_not_unknown():
@@ -186,3 +186,18 @@ def test_copy_index_and_rebuild(shape):
 def test_a_belief_refuses_a_band_outside_the_scene():
     with pytest.raises(ValueError, match="band"):
         BeliefMap((4, 5, 6), (2, 4))
+
+
+@pytest.mark.parametrize("n_cells", [5, 300, 3000])
+def test_nearest_frontier_voxel_equals_a_scan_of_the_whole_list(n_cells):
+    rng = np.random.default_rng(11)
+    shape, res = (17, 40, 33), 0.5
+    b = BeliefMap(shape)
+    flat = rng.choice(b.known.size, n_cells, replace=False)
+    b.known.reshape(-1)[flat] = 0  # isolated free voxels in unknown space: every one is a frontier
+    b.mark_changed(flat)
+    z, y, x = np.unravel_index(flat, shape)
+    centres = (np.stack([x, y, z], axis=1) + 0.5) * res
+    for q in rng.uniform(-1, 1.1, (60, 3)) * np.array(shape[::-1]) * res:
+        d2 = ((centres - q) ** 2).sum(axis=1)
+        assert b.nearest(tuple(q), res) == flat[d2 == d2.min()].min()

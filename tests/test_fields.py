@@ -9,31 +9,17 @@ import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
-from troopers.belief import BUCKET, BeliefMap
-from troopers.bitmap import set_bits
 from troopers.errors import ScenarioError
-from troopers.fields import FieldParams, trooper_forces, wall_clearance
+from troopers.fields import FieldParams, wall_clearance
+
+from .conftest import field_force
 
 RES = 0.05
 
 
 def force_on(xy_m, known=None, frontier=(), params=FieldParams(), active=None, sight=None):
     known = np.zeros((200, 200), np.int8) if known is None else known
-    xy = np.asarray(xy_m, float) / RES
-    active = np.ones(len(xy), bool) if active is None else active
-    b = BeliefMap(known.shape)
-    b.known[...] = known
-    fr = np.asarray(frontier, np.int32)
-    w = known.shape[1]
-    set_bits(b.frontier_bits, fr)  # the given cells as frontier
-    b._fr_list[: len(fr)] = fr
-    np.add.at(b._counts[0], (fr // w // BUCKET, fr % w // BUCKET), 1)
-    b._n_list = b.n_frontier = len(fr)
-    out = np.zeros((len(xy), 2))
-    trooper_forces(b.known, *b.frontier_set, xy, active, np.array([0]), RES, params.k_att, params.k_rep_rob,
-                   params.rho0_rob, params.k_rep_obs, params.rho0_obs, params.f_max, params.f_att_max,
-                   np.zeros((0, 0), bool) if sight is None else np.asarray(sight), sight is not None, out)
-    return out[0]
+    return field_force(known, np.asarray(xy_m, float) / RES, [0], RES, params, frontier, active=active, sight=sight)[0]
 
 
 def test_robot_repulsion_follows_equation_2():

@@ -185,23 +185,16 @@ def test_segment_hit_parameter_lies_on_the_blocking_boundary(start):
 
 
 # ------------------------------------------------------------------------------- the field
-from troopers.belief import BeliefMap  # noqa: E402
-from troopers.fields import trooper_forces  # noqa: E402
+from troopers.belief import frontier_mask  # noqa: E402
+from troopers.fields import closest_obstacle_point  # noqa: E402
 from troopers.params import FieldParams  # noqa: E402
-from troopers.space.field import FrontierIndex, closest_obstacle_point3, trooper_forces3  # noqa: E402
 from troopers.space.motion import follow_paths3, integrate_forces3, move_clipped3, turn_heading  # noqa: E402
+
+from .conftest import field_force  # noqa: E402
 
 
 def _forces(known, band, pos, troopers, res, p: FieldParams, frontier=None):
-    from troopers.belief import frontier_mask
-
-    idx = FrontierIndex(known.shape)
-    idx.rebuild(np.flatnonzero(frontier_mask(known, band)) if frontier is None else frontier)
-    out = np.zeros((len(pos), 3))
-    trooper_forces3(known, band[0], band[1], idx.items, idx.n, idx.starts, idx.bshape, np.asarray(pos, float),
-                    np.ones(len(pos), bool), np.asarray(troopers, np.int64), res, p.k_att, p.k_rep_rob, p.rho0_rob,
-                    p.k_rep_obs, p.rho0_obs, p.f_max, p.f_att_max, out)
-    return out
+    return field_force(known, pos, troopers, res, p, frontier, band)
 
 
 def test_force_points_away_from_a_close_robot_and_a_wall_and_towards_a_frontier():
@@ -242,43 +235,24 @@ def test_one_layer_of_the_plane_gives_the_planar_force():
     h, w, nz, res = 24, 30, 21, 0.05
     plane = np.where(rng.random((h, w)) < 0.15, 1, 0).astype(np.int8)
     plane[rng.random((h, w)) < 0.3] = -1
-    b = BeliefMap((h, w))
-    b.known[:] = plane
-    b.mark_changed(np.arange(h * w))
     known = np.repeat(plane[None], nz, axis=0)
     free = np.argwhere(plane == 0)
     pick = free[rng.choice(len(free), 4, replace=False)]
     xy = np.stack([pick[:, 1] + rng.random(4), pick[:, 0] + rng.random(4)], axis=1)
     p = FieldParams()
-    out2 = np.zeros((4, 2))
-    trooper_forces(b.known, *b.frontier_set, xy, np.ones(4, bool), np.arange(4), res, p.k_att, p.k_rep_rob,
-                   p.rho0_rob, p.k_rep_obs, p.rho0_obs, p.f_max, p.f_att_max, np.ones((0, 0), bool), False, out2)
+    out2 = field_force(plane, xy, np.arange(4), res, p)
     pos = np.column_stack([xy, np.full(4, nz / 2)])  # the middle layer: floor and ceiling 0.5 m away
-    out3 = _forces(known, (0, nz - 1), pos, np.arange(4), res, p)
+    mid = nz // 2  # the planar frontier, in the middle layer
+    fr2 = np.flatnonzero(frontier_mask(plane))
+    out3 = _forces(known, (0, nz - 1), pos, np.arange(4), res, p, mid * h * w + fr2)
     np.testing.assert_allclose(out3[:, :2], out2, rtol=1e-9, atol=1e-9)
     np.testing.assert_allclose(out3[:, 2], 0.0, atol=1e-9)
-
-
-def test_frontier_index_matches_a_scan_of_the_list():
-    rng = np.random.default_rng(11)
-    shape = (17, 40, 33)
-    for n in (5, 300, 3000):
-        cells = rng.choice(np.prod(shape), n, replace=False).astype(np.int64)
-        idx = FrontierIndex(shape)
-        idx.rebuild(cells)
-        z, rem = np.divmod(cells, shape[1] * shape[2])
-        y, x = np.divmod(rem, shape[2])
-        centres = np.stack([x, y, z], axis=1) + 0.5
-        for q in rng.random((20, 3)) * np.array(shape[::-1]):
-            d2 = ((centres - q) ** 2).sum(axis=1)
-            best = cells[d2 == d2.min()].min()
-            assert idx.nearest(q) == best
 
 
 def test_closest_obstacle_point_is_on_the_voxel_cube():
     known = np.zeros((5, 5, 5), dtype=np.int8)
     known[2, 2, 3] = 1
-    d2, x, y, z = closest_obstacle_point3(known, 0, 4, 2.5, 2.5, 2.5, 2, 1.0)
+    d2, x, y, z = closest_obstacle_point(known, 0, 4, 2.5, 2.5, 2.5, 2, 2, 1.0)
     assert math.isclose(d2, 0.25) and (x, y, z) == (3.0, 2.5, 2.5)
 
 

@@ -147,8 +147,7 @@ def team(belief: BeliefMap, xy, own_maps: bool = False) -> TeamView:
     team_of = np.arange(n, dtype=np.int64) if own_maps else np.zeros(n, np.int64)
     state = SimpleNamespace(n_robots=n, xy=np.asarray(xy, float), team_of=team_of, labels=np.zeros(n, np.int64),
                             active=np.ones(n, bool), beliefs=beliefs, planner=Planner(belief.shape),
-                            resolution=0.05, grid=grid, world=grid, config=SimpleNamespace(sensor_range=2.0),
-                            _frontier_kernel_form=lambda team: None)
+                            resolution=0.05, grid=grid, world=grid, config=SimpleNamespace(sensor_range=2.0))
     state._planning_service = lambda: Planning(state)
     return TeamView(state)
 

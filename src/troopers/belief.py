@@ -159,59 +159,72 @@ def _union(dst: np.ndarray, src: np.ndarray) -> np.ndarray:
 
 
 @njit(cache=True)
-def nearest_frontier(fr_bits: np.ndarray, fr_list: np.ndarray, n_list: int, counts: np.ndarray, h: int, w: int,
-                     qx: float, qy: float, resolution: float) -> int:
-    """The frontier cell whose centre is closest to the point ``(qx, qy)`` [m], or -1 if none;
-    of equally close ones the lowest flat index.
+def nearest_frontier(fr_bits: np.ndarray, fr_list: np.ndarray, n_list: int, counts: np.ndarray,
+                     nx: int, ny: int, nz: int, qx: float, qy: float, qz: float, resolution: float) -> int:
+    """The frontier cell whose centre is closest to the point ``(qx, qy, qz)`` [m], or -1 if
+    none; of equally close ones the lowest flat index. A planar map is one layer deep: give it
+    ``qz = resolution / 2``, the layer's middle.
 
     The same cell as a scan of the whole frontier that computes the squared distance in metres
     the same way: a short list (``fr_list[:n_list]``, which may hold cells that are no longer
-    frontiers) is scanned; otherwise the blocks are visited ring by ring outward from the point's
-    block, skipping empty blocks, until no unvisited block can hold a closer cell.
+    frontiers) is scanned; otherwise the blocks (``counts``, ``[z // BUCKET, y // BUCKET,
+    x // BUCKET]``) are visited shell by shell outward from the point's block, skipping empty
+    blocks, until no unvisited block can hold a closer cell.
     """
     best = np.inf
     best_f = -1
+    plane = nx * ny
     if n_list <= _BRUTE_MAX:
         for k in range(n_list):
             f = fr_list[k]
             if not bit(fr_bits, f):
                 continue
-            d2 = ((f % w + 0.5) * resolution - qx) ** 2 + ((f // w + 0.5) * resolution - qy) ** 2
+            z = f // plane
+            y = (f - z * plane) // nx
+            x = f - z * plane - y * nx
+            d2 = ((x + 0.5) * resolution - qx) ** 2 + ((y + 0.5) * resolution - qy) ** 2 \
+                + ((z + 0.5) * resolution - qz) ** 2
             if d2 < best or (d2 == best and f < best_f):
                 best = d2
                 best_f = f
         return best_f
-    bh, bw = counts.shape
+    bnz, bny, bnx = counts.shape
     side = BUCKET * resolution
-    bx = min(max(int(math.floor(qx / side)), 0), bw - 1)
-    by = min(max(int(math.floor(qy / side)), 0), bh - 1)
-    for ring in range(max(bh, bw) + 1):
+    bx = min(max(int(math.floor(qx / side)), 0), bnx - 1)
+    by = min(max(int(math.floor(qy / side)), 0), bny - 1)
+    bz = min(max(int(math.floor(qz / side)), 0), bnz - 1)
+    for ring in range(max(bnx, bny, bnz) + 1):
         if ring > 0 and best_f >= 0:
-            # every block of this ring lies at least this far (less a rounding margin) from q
+            # every block of this shell lies at least this far (less a rounding margin) from q
             gap = min(qx - (bx - ring + 1) * side, (bx + ring) * side - qx,
                       qy - (by - ring + 1) * side, (by + ring) * side - qy)
+            if bnz > 1:  # (one layer of blocks is all visited at ring 0)
+                gap = min(gap, qz - (bz - ring + 1) * side, (bz + ring) * side - qz)
             if gap > 0 and gap * gap > best * (1 + 1e-9) + 1e-12:
                 break
-        if bx - ring < 0 and by - ring < 0 and bx + ring >= bw and by + ring >= bh:
+        if bx - ring < 0 and by - ring < 0 and bz - ring < 0 and bx + ring >= bnx and by + ring >= bny \
+                and bz + ring >= bnz:
             break
-        for j in range(by - ring, by + ring + 1):
-            if j < 0 or j >= bh:
-                continue
-            edge = j == by - ring or j == by + ring
-            step = 1 if edge else 2 * ring
-            for i in range(bx - ring, bx + ring + 1, max(step, 1)):
-                if i < 0 or i >= bw or counts[j, i] == 0:
-                    continue
-                for r in range(j * BUCKET, min((j + 1) * BUCKET, h)):
-                    py = (r + 0.5) * resolution
-                    for c in range(i * BUCKET, min((i + 1) * BUCKET, w)):
-                        f = r * w + c
-                        if not bit(fr_bits, f):
-                            continue
-                        d2 = ((c + 0.5) * resolution - qx) ** 2 + (py - qy) ** 2
-                        if d2 < best or (d2 == best and f < best_f):
-                            best = d2
-                            best_f = f
+        for k in range(max(bz - ring, 0), min(bz + ring, bnz - 1) + 1):
+            for j in range(max(by - ring, 0), min(by + ring, bny - 1) + 1):
+                face = k == bz - ring or k == bz + ring or j == by - ring or j == by + ring
+                step = 1 if face or ring == 0 else 2 * ring
+                for i in range(bx - ring, bx + ring + 1, step):
+                    if i < 0 or i >= bnx or counts[k, j, i] == 0:
+                        continue
+                    for z in range(k * BUCKET, min((k + 1) * BUCKET, nz)):
+                        dz2 = ((z + 0.5) * resolution - qz) ** 2
+                        for y in range(j * BUCKET, min((j + 1) * BUCKET, ny)):
+                            py = (y + 0.5) * resolution
+                            row = (z * ny + y) * nx
+                            for x in range(i * BUCKET, min((i + 1) * BUCKET, nx)):
+                                f = row + x
+                                if not bit(fr_bits, f):
+                                    continue
+                                d2 = ((x + 0.5) * resolution - qx) ** 2 + (py - qy) ** 2 + dz2
+                                if d2 < best or (d2 == best and f < best_f):
+                                    best = d2
+                                    best_f = f
     return best_f
 
 
@@ -304,9 +317,8 @@ class BeliefMap:
         """``(frontier bits, list, entries, block counts)``: the arrays kernels such as
         :func:`nearest_frontier` read (views; do not modify); the list's first ``entries`` hold
         every frontier cell, and may hold cells that are no longer frontiers. The counts are per
-        block ``[row // BUCKET, col // BUCKET]`` (in space ``[z // BUCKET, ...]``)."""
-        counts = self._counts[0] if self.known.ndim == 2 else self._counts
-        return self._fr_bits, self._fr_list, self._n_list, counts
+        block ``[z // BUCKET, y // BUCKET, x // BUCKET]`` (a planar map is one layer deep)."""
+        return self._fr_bits, self._fr_list, self._n_list, self._counts
 
     def frontier_flat(self) -> np.ndarray:
         """Flat indices of the frontier cells, in the order they became frontiers (a view; do
@@ -318,12 +330,13 @@ class BeliefMap:
         """``(n, ndim)`` array indices (``(row, col)``, in space ``(z, y, x)``) of the frontier cells."""
         return np.stack(np.unravel_index(self.frontier_flat(), self.shape), axis=1)
 
-    def nearest(self, qx: float, qy: float, resolution: float) -> int:
-        """Flat index of the frontier cell closest to ``(qx, qy)`` [m] (:func:`nearest_frontier`;
-        planar maps)."""
-        h, w = self.shape
-        return int(nearest_frontier(self._fr_bits, self._fr_list, self._n_list, self._counts[0], h, w,
-                                    qx, qy, resolution))
+    def nearest(self, q: tuple[float, ...], resolution: float) -> int:
+        """Flat index of the frontier cell closest to the point ``q`` [m] (``(x, y)``, in space
+        ``(x, y, z)``; :func:`nearest_frontier`), -1 if none."""
+        nx, ny, nz = (int(v) for v in self._dims)
+        qz = q[2] if len(q) == 3 else 0.5 * resolution
+        return int(nearest_frontier(self._fr_bits, self._fr_list, self._n_list, self._counts, nx, ny, nz,
+                                    float(q[0]), float(q[1]), float(qz), resolution))
 
     def _compact(self) -> None:
         if self._n_list > self.n_frontier:

@@ -34,67 +34,103 @@ from numba import njit
 from .belief import nearest_frontier
 from .params import FieldParams
 
-__all__ = ["FieldParams", "trooper_forces", "closest_obstacle_point", "wall_clearance", "RHO_MIN"]
+__all__ = ["FieldParams", "trooper_forces", "closest_obstacle_point", "wall_clearance", "as_layers", "RHO_MIN"]
 
 RHO_MIN = 1e-3  # m: distances below this are treated as this (singularity guard)
 
 
 @njit(cache=True)
-def _repulse(k: float, rho0: float, rho: float, dx: float, dy: float, f_max: float) -> tuple[float, float]:
+def _repulse(k: float, rho0: float, rho: float, dx: float, dy: float, dz: float,
+             f_max: float) -> tuple[float, float, float]:
     r = max(rho, RHO_MIN)
     mag = k * (1.0 / r - 1.0 / rho0) / (r * r)  # |(q - q_i) / rho^3| = 1 / rho^2
     mag = min(mag, f_max)
     if rho < RHO_MIN:
-        return mag, 0.0  # coincident points: push along +x, deterministically
-    return mag * dx / rho, mag * dy / rho
+        return mag, 0.0, 0.0  # coincident points: push along +x, deterministically
+    return mag * dx / rho, mag * dy / rho, mag * dz / rho
 
 
 @njit(cache=True)
-def closest_obstacle_point(occ: np.ndarray, x: float, y: float, win: int, resolution: float) -> tuple[float, float, float]:
-    """The closest point of an occupied cell (``occ == 1``; cells outside the map count) to the
-    point ``(x, y)`` (cell coordinates) among the cells within ``win`` cells of its own: the
-    squared distance and the point, in metres (``inf`` when there is none)."""
-    h, w = occ.shape
+def closest_obstacle_point(occ: np.ndarray, k_lo: int, k_hi: int, x: float, y: float, z: float, win: int,
+                           win_z: int, resolution: float) -> tuple[float, float, float, float]:
+    """The closest point of a blocking cell to the point ``(x, y, z)`` (cell coordinates) among
+    the cells within ``win`` cells of its own (``win_z`` across layers): a cell of ``occ``
+    (``[z, y, x]``; a planar map is one layer deep, ``win_z`` 0) that is occupied (``== 1``),
+    outside the map, or outside the layers ``k_lo..k_hi`` (a flight band's floor and ceiling).
+    Returns the squared distance and the point, in metres (``inf`` when there is none)."""
+    nz, ny, nx = occ.shape
     qx = x * resolution
     qy = y * resolution
+    qz = z * resolution
     cx = int(math.floor(x))
     cy = int(math.floor(y))
+    cz = int(math.floor(z))
     best = np.inf
     bx = 0.0
     by = 0.0
-    for r in range(cy - win, cy + win + 1):
-        for c in range(cx - win, cx + win + 1):
-            if 0 <= r < h and 0 <= c < w and occ[r, c] != 1:
+    bz = 0.0
+    for k in range(cz - win_z, cz + win_z + 1):
+        band_out = k < k_lo or k > k_hi or k < 0 or k >= nz
+        pz = min(max(qz, k * resolution), (k + 1) * resolution)
+        dz2 = (qz - pz) ** 2
+        if dz2 >= best:
+            continue
+        for j in range(cy - win, cy + win + 1):
+            py = min(max(qy, j * resolution), (j + 1) * resolution)
+            dyz2 = dz2 + (qy - py) ** 2
+            if dyz2 >= best:
                 continue
-            px = min(max(qx, c * resolution), (c + 1) * resolution)
-            py = min(max(qy, r * resolution), (r + 1) * resolution)
-            d2 = (qx - px) ** 2 + (qy - py) ** 2
-            if d2 < best:
-                best = d2
-                bx = px
-                by = py
-    return best, bx, by
+            for i in range(cx - win, cx + win + 1):
+                if not (band_out or i < 0 or j < 0 or i >= nx or j >= ny) and occ[k, j, i] != 1:
+                    continue
+                px = min(max(qx, i * resolution), (i + 1) * resolution)
+                d2 = dyz2 + (qx - px) ** 2
+                if d2 < best:
+                    best = d2
+                    bx = px
+                    by = py
+                    bz = pz
+    return best, bx, by, bz
+
+
+def as_layers(known: np.ndarray) -> tuple[np.ndarray, int]:
+    """A map as the kernels here read it, ``[z, y, x]`` (a planar one as one layer, a view),
+    and the window across layers to search (0 for a planar map)."""
+    return (known[None], 0) if known.ndim == 2 else (known, 1)
+
+
+def wall_clearance(truth: np.ndarray, points: np.ndarray, resolution: float, cap: float,
+                   band: tuple[int, int] | None = None) -> float:
+    """The smallest distance [m] from any of ``points`` (``(k, d)`` cell coordinates) to an
+    occupied cell (or in space the flight ``band``'s limits), capped at ``cap`` [m]."""
+    occ, layers = as_layers(truth)
+    k_lo, k_hi = band if band is not None else (0, occ.shape[0] - 1)
+    return float(_clearance(occ, k_lo, k_hi, np.ascontiguousarray(points, dtype=np.float64), layers, resolution, cap))
 
 
 @njit(cache=True)
-def wall_clearance(truth: np.ndarray, points: np.ndarray, resolution: float, cap: float) -> float:
-    """The smallest distance [m] from any of ``points`` (``(k, 2)`` cell coordinates) to an
-    occupied cell, capped at ``cap`` [m]."""
+def _clearance(occ: np.ndarray, k_lo: int, k_hi: int, points: np.ndarray, layers: int, resolution: float,
+               cap: float) -> float:
     win = int(math.ceil(cap / resolution)) + 1
-    out = cap
+    best = cap * cap
     for k in range(points.shape[0]):
-        out = min(out, math.sqrt(closest_obstacle_point(truth, points[k, 0], points[k, 1], win, resolution)[0]))
-    return out
+        z = points[k, 2] if points.shape[1] == 3 else 0.5
+        best = min(best, closest_obstacle_point(occ, k_lo, k_hi, points[k, 0], points[k, 1], z, win, win * layers,
+                                                resolution)[0])
+    return math.sqrt(best)
 
 
 @njit(cache=True)
 def trooper_forces(
     known: np.ndarray,
+    k_lo: int,
+    k_hi: int,
+    layers: int,
     fr_bits: np.ndarray,
     fr_list: np.ndarray,
     n_list: int,
     fr_counts: np.ndarray,
-    xy: np.ndarray,
+    pos: np.ndarray,
     active: np.ndarray,
     troopers: np.ndarray,
     resolution: float,
@@ -109,47 +145,63 @@ def trooper_forces(
     use_sight: bool,
     out: np.ndarray,
 ) -> None:
-    """Write the field force [m/s^2] on each robot of ``troopers`` into ``out``.
+    """Write the field force [m/s^2] on each robot of ``troopers`` into ``out`` (``(n, d)``), in
+    the plane or in space.
 
-    ``known`` and its frontier set (``fr_bits``, ``fr_list[:n_list]``, ``fr_counts``: see
-    :attr:`~troopers.belief.BeliefMap.frontier_set`) are the troopers' sub-team map; ``xy`` are all robots'
-    positions in cell coordinates and ``active`` says which can be sensed. With ``use_sight``, robot
-    ``j`` repels trooper ``i`` only where ``sight[i, j]`` (the trooper's sensor sees it).
+    ``known`` (``[z, y, x]``: a planar map one layer deep, :func:`as_layers`; ``layers`` 0 there,
+    1 in space) and its frontier set (``fr_bits``, ``fr_list[:n_list]``, ``fr_counts``: see
+    :attr:`~troopers.belief.BeliefMap.frontier_set`) are the troopers' sub-team map, with the
+    flight band ``k_lo..k_hi``; ``pos`` are all robots' positions in cell coordinates (``(n, d)``)
+    and ``active`` says which can be sensed. With ``use_sight``, robot ``j`` repels trooper ``i``
+    only where ``sight[i, j]`` (the trooper's sensor sees it).
     """
-    h, w = known.shape
-    n = xy.shape[0]
+    nz, ny, nx = known.shape
+    n, d = pos.shape
     win = int(math.ceil(rho0_obs / resolution)) + 1
     for k in range(troopers.shape[0]):
         i = troopers[k]
-        qx = xy[i, 0] * resolution
-        qy = xy[i, 1] * resolution
+        z = pos[i, 2] if d == 3 else 0.5  # (a planar robot stands in its one layer's middle)
+        qx = pos[i, 0] * resolution
+        qy = pos[i, 1] * resolution
+        qz = z * resolution
         fx = 0.0
         fy = 0.0
+        fz = 0.0
         for j in range(n):
             if j == i or not active[j]:
                 continue
-            dx = qx - xy[j, 0] * resolution
-            dy = qy - xy[j, 1] * resolution
-            rho = math.sqrt(dx * dx + dy * dy)
+            dx = qx - pos[j, 0] * resolution
+            dy = qy - pos[j, 1] * resolution
+            dz = qz - (pos[j, 2] if d == 3 else 0.5) * resolution
+            rho = math.sqrt(dx * dx + dy * dy + dz * dz)
             if rho <= rho0_rob and (not use_sight or sight[i, j]):
-                ax, ay = _repulse(k_rep_rob, rho0_rob, rho, dx, dy, f_max)
+                ax, ay, az = _repulse(k_rep_rob, rho0_rob, rho, dx, dy, dz, f_max)
                 fx += ax
                 fy += ay
-        best, bx, by = closest_obstacle_point(known, xy[i, 0], xy[i, 1], win, resolution)
+                fz += az
+        best, bx, by, bz = closest_obstacle_point(known, k_lo, k_hi, pos[i, 0], pos[i, 1], z, win, win * layers,
+                                                  resolution)
         rho = math.sqrt(best)
         if rho <= rho0_obs:
-            ax, ay = _repulse(k_rep_obs, rho0_obs, rho, qx - bx, qy - by, f_max)
+            ax, ay, az = _repulse(k_rep_obs, rho0_obs, rho, qx - bx, qy - by, qz - bz, f_max)
             fx += ax
             fy += ay
-        # attraction to the closest frontier cell (Euclidean), eq. (6)
-        f = nearest_frontier(fr_bits, fr_list, n_list, fr_counts, h, w, qx, qy, resolution)
+            fz += az
+        # attraction to the closest frontier cell (Euclidean), eq. (6), capped at f_att_max
+        f = nearest_frontier(fr_bits, fr_list, n_list, fr_counts, nx, ny, nz, qx, qy, qz, resolution)
         if f >= 0:
-            gx = (f % w + 0.5) * resolution
-            gy = (f // w + 0.5) * resolution
-            best = (gx - qx) ** 2 + (gy - qy) ** 2
+            cz = f // (nx * ny)
+            cy = (f - cz * nx * ny) // nx
+            gx = (f - cz * nx * ny - cy * nx + 0.5) * resolution - qx
+            gy = (cy + 0.5) * resolution - qy
+            gz = (cz + 0.5) * resolution - qz
+            best = gx * gx + gy * gy + gz * gz
             rho = math.sqrt(best)
             scale = min(k_att * best, f_att_max / rho) if rho > 0 else 0.0
-            fx += scale * (gx - qx)
-            fy += scale * (gy - qy)
+            fx += scale * gx
+            fy += scale * gy
+            fz += scale * gz
         out[i, 0] = fx
         out[i, 1] = fy
+        if d == 3:
+            out[i, 2] = fz

@@ -23,15 +23,19 @@ import numpy as np
 from .belief import union_known
 from .errors import StrategyError
 from .exchange import MapExchange
+from .fields import as_layers, trooper_forces
 from .metrics import Result, Series, mission_summary
 from .motion import stalled_robots
 from .protocol import Action
 from .strategy_boundary import ask_strategy, check_action, strategy_label
-from .team import components, radio_links, radio_shadowing, received_power
+from .team import by_team, components, radio_links, radio_shadowing, received_power
 from .view import Route, TeamView
 
 __all__ = ["TeamLoop"]
 
+
+_ALL_SEEN = np.ones((0, 0), dtype=np.bool_)  # read only when the repulsion needs sight
+_ALL_SEEN.flags.writeable = False
 
 class TeamLoop:
     """Sub-teams, faults, roles, stalls, way points and termination of a run (a mixin: the
@@ -81,13 +85,16 @@ class TeamLoop:
         raise NotImplementedError
 
     def _field_forces(self, view: TeamView, params: Any, robots: np.ndarray, out: np.ndarray) -> None:
-        """:meth:`~troopers.view.TeamView.field_forces` with the world's kernel, map by map."""
-        raise NotImplementedError
-
-    def _frontier_kernel_form(self, team: int) -> Any:
-        """A callable giving sub-team ``team``'s frontier in the form the force kernel reads, or
-        None: the belief's own ``frontier_set``."""
-        return None
+        """:meth:`~troopers.view.TeamView.field_forces`: :func:`~troopers.fields.trooper_forces`,
+        map by map."""
+        sight = view.sensed_robots() if params.sensed_robots_only else _ALL_SEEN
+        cells = self._cells()
+        for t, members in by_team(self.team_of, robots, len(self.beliefs)):
+            b = view.belief(t)
+            known, layers = as_layers(b.known)
+            trooper_forces(known, *self.beliefs[t].band, layers, *b.frontier_set, cells, self.active, members,
+                           self.resolution, params.k_att, params.k_rep_rob, params.rho0_rob, params.k_rep_obs,
+                           params.rho0_obs, params.f_max, params.f_att_max, sight, params.sensed_robots_only, out)
 
     def _summary_head(self) -> dict[str, Any]:
         """What names the run in its summary (strategy, map, seed, team, sensor), first."""
@@ -118,9 +125,6 @@ class TeamLoop:
         return {"each robot's own map (link_rate, link_latency)": n * cells * 2,
                 "discovery logs and holdings (link_rate, link_latency)": 2 * cells * 12 + 16 * n ** 3}
 
-    def _maps_regrouped(self) -> None:
-        """After the sub-teams' maps changed (merged, copied): a hook for what is kept per map."""
-
     def _deploy(self, rng: np.random.Generator) -> None:
         """Place the team (drawing from ``rng``): positions, velocities at rest and headings."""
         raise NotImplementedError
@@ -149,7 +153,6 @@ class TeamLoop:
             self.beliefs += [self.beliefs[0].copy() for _ in range(n - 1)]
             self.team_of = np.arange(n, dtype=np.int64)
             self.labels = np.zeros(n, dtype=np.int64)
-            self._maps_regrouped()
         self._regrouped()
         self._none_driven = np.zeros(n, dtype=bool)
         self.field_driven = self._none_driven  # moved by a force in the last step
@@ -268,13 +271,11 @@ class TeamLoop:
             beliefs.append(belief)
         self.beliefs = beliefs
         self.team_of = np.where(live, labels, 0)
-        self._maps_regrouped()
         self._regrouped()
 
     def _received(self, robot: int, cells: np.ndarray) -> None:
         """Cells a message taught ``robot`` (its map's own, with :attr:`exchange`)."""
         self.beliefs[robot].mark_changed(cells)
-        self._map_changed(robot)
 
     def links(self) -> np.ndarray:
         """The radio links of the step: ``(k, 2)`` pairs ``i < j`` of active robots within
@@ -443,16 +444,12 @@ class TeamLoop:
                                                      self._new_cells)
             if n_new:
                 belief.mark_changed(self._new_cells, n_new)
-                self._map_changed(team)
                 if self.exchange is not None:
                     self.exchange.learned(team, self._new_cells[:n_new], self.t)
             self.n_seen += n_seen
             self.n_explored += n_expl
             total += n_new
         return total
-
-    def _map_changed(self, team: int) -> None:
-        """After sub-team ``team``'s map learnt new cells: a hook for what is kept per map."""
 
     def result(self) -> Result:
         """The result of the episode so far."""

@@ -24,22 +24,20 @@ import numpy as np
 from ._limits import env_limit
 from .belief import BeliefMap
 from .errors import ScenarioError
-from .fields import trooper_forces, wall_clearance
+from .fields import wall_clearance
 from .grid import Grid
 from .loop import TeamLoop
 from .metrics import CLEARANCE_CAP, Series
 from .motion import PlanarMotion
-from .params import FieldParams, SimConfig, sensor_spec
+from .params import SimConfig, sensor_spec
 from .planning import Planner
 from .protocol import Policy
 from .sensing import PlanarSensor, disc_cell_count
-from .team import Deployment, by_team, deploy, pairwise_line_of_sight, pairwise_walls, reachable_free
-from .view import Planning, TeamView
+from .team import Deployment, deploy, pairwise_line_of_sight, pairwise_walls, reachable_free
+from .view import Planning
 
 __all__ = ["SimConfig", "Simulation", "memory_estimate", "check_memory", "gib"]
 
-_ALL_SEEN = np.ones((0, 0), dtype=np.bool_)  # read only when the repulsion needs sight
-_ALL_SEEN.flags.writeable = False
 
 
 
@@ -189,14 +187,6 @@ class Simulation(TeamLoop):
 
     def _sight_pairs(self) -> np.ndarray:
         return pairwise_line_of_sight(self.truth, self.xy)
-
-    def _field_forces(self, view: TeamView, params: FieldParams, robots: np.ndarray, out: np.ndarray) -> None:
-        sight = view.sensed_robots() if params.sensed_robots_only else _ALL_SEEN
-        for t, members in by_team(self.team_of, robots, len(self.beliefs)):
-            b = view.belief(t)
-            trooper_forces(b.known, *b.frontier_set, self.xy, self.active, members, self.resolution, params.k_att,
-                           params.k_rep_rob, params.rho0_rob, params.k_rep_obs, params.rho0_obs, params.f_max,
-                           params.f_att_max, sight, params.sensed_robots_only, out)
 
     def _planning_service(self) -> Planning:
         return Planning(self)

@@ -24,7 +24,7 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass, field
-from typing import TYPE_CHECKING, Any
+from typing import TYPE_CHECKING
 
 import numpy as np
 
@@ -88,9 +88,8 @@ class BeliefView:
     frontier (known-free cells with an unknown 8-neighbour; in space, known-free voxels of the
     flight band with an unknown face neighbour)."""
 
-    def __init__(self, belief: "BeliefMap", kernel_form: Any = None):
+    def __init__(self, belief: "BeliefMap"):
         self._b = belief
-        self._kernel_form = kernel_form
 
     @property
     def known(self) -> np.ndarray:
@@ -120,13 +119,9 @@ class BeliefView:
 
     @property
     def frontier_set(self) -> tuple:
-        """The frontier's compiled-kernel form, read-only: in the plane
-        :attr:`~troopers.belief.BeliefMap.frontier_set`, in space the arrays of the bucket index
-        the 3-D field reads (:class:`~troopers.space.field.FrontierIndex`)."""
-        if self._kernel_form is None:
-            bits, cells, n, counts = self._b.frontier_set
-            return read_only(bits), read_only(cells), n, read_only(counts)
-        return tuple(read_only(a) if isinstance(a, np.ndarray) else a for a in self._kernel_form())
+        """The frontier's compiled-kernel form, read-only (:attr:`~troopers.belief.BeliefMap.frontier_set`)."""
+        bits, cells, n, counts = self._b.frontier_set
+        return read_only(bits), read_only(cells), n, read_only(counts)
 
 
 class Planning:
@@ -335,7 +330,7 @@ class TeamView:
     def field_forces(self, params: "FieldParams", robots: np.ndarray, out: np.ndarray) -> None:
         """Write the potential field's force [m/s^2] on ``robots`` (Renzaglia & Martinelli, SSRR
         2010, eqs. (1)-(6)), each from the map it plans on, into ``out`` (``(n, d)``): the world's
-        own kernel (:func:`troopers.fields.trooper_forces`, or its 3-D form)."""
+        kernel for every world, :func:`troopers.fields.trooper_forces`."""
         self._sim._field_forces(self, params, robots, out)
 
     def links(self) -> np.ndarray:
@@ -348,7 +343,7 @@ class TeamView:
         b = self._sim.beliefs[team]
         held = self._belief_views.get(team)
         if held is None or held._b is not b:  # (made again only when the sub-teams' maps changed)
-            held = self._belief_views[team] = BeliefView(b, self._sim._frontier_kernel_form(team))
+            held = self._belief_views[team] = BeliefView(b)
         return held
 
     def belief_of(self, robot: int) -> BeliefView:

@@ -31,12 +31,12 @@ import numpy as np
 
 from ..belief import BeliefMap
 from ..errors import ScenarioError, StartPositionError, cut
+from ..fields import wall_clearance
 from ..loop import TeamLoop
 from ..metrics import CLEARANCE_CAP, Series
-from ..params import FieldParams, SimConfig
+from ..params import SimConfig
 from ..policies import Policy, make_policy
-from ..team import by_team, pairwise_walls
-from .field import FrontierIndex, closest_obstacle_point3, trooper_forces3
+from ..team import pairwise_walls
 from .motion import YAW_RATE_DEG, MAVMotion
 from .planning import EPS_MOVE, PLANNER_BYTES_PER_VOXEL, Planner3D, VoxelPlanning, segment_free3
 from .world import VoxelWorld, deploy3d, reachable_flyable
@@ -197,13 +197,6 @@ class SpaceSimulation(TeamLoop):
         """MAV positions in metres ``(n, 3)``."""
         return self.pos * self.resolution
 
-    def frontier_index(self, team: int) -> FrontierIndex:
-        """The bucket index of sub-team ``team``'s frontier, rebuilt when its belief changed."""
-        if self._fi_dirty[team]:
-            self._fi[team].rebuild(self.beliefs[team].frontier_flat())
-            self._fi_dirty[team] = False
-        return self._fi[team]
-
     def memory_estimate(self) -> dict[str, int]:
         from .sensing import scan_capacity
 
@@ -226,8 +219,6 @@ class SpaceSimulation(TeamLoop):
 
         n, w = self.n_robots, self.world
         self.beliefs = [BeliefMap.for_world(w)]
-        self._fi = [FrontierIndex(w.shape)]
-        self._fi_dirty = [True]
         self._reach = reachable_flyable(w, np.floor(self.pos).astype(np.int64))
         self._seen = np.zeros(w.shape, dtype=np.uint8)
         self._own_bits = own_bits3d(n, w.shape)
@@ -261,26 +252,6 @@ class SpaceSimulation(TeamLoop):
     def _planning_service(self) -> VoxelPlanning:
         return VoxelPlanning(self)
 
-    def _field_forces(self, view: Any, params: FieldParams, robots: np.ndarray, out: np.ndarray) -> None:
-        for t, members in by_team(self.team_of, robots, len(self.beliefs)):
-            b = view.belief(t)
-            trooper_forces3(b.known, *self.band, *b.frontier_set, self.pos, self.active, members, self.resolution,
-                            params.k_att, params.k_rep_rob, params.rho0_rob, params.k_rep_obs, params.rho0_obs,
-                            params.f_max, params.f_att_max, out)
-
-    def _frontier_kernel_form(self, team: int) -> Any:
-        def form() -> tuple:
-            idx = self.frontier_index(team)
-            return idx.items, idx.n, idx.starts, idx.bshape
-        return form
-
-    def _map_changed(self, team: int) -> None:
-        self._fi_dirty[team] = True
-
-    def _maps_regrouped(self) -> None:
-        self._fi = [FrontierIndex(self.world.shape) for _ in self.beliefs]
-        self._fi_dirty = [True] * len(self.beliefs)
-
     def _no_reachable_frontier(self) -> bool:
         for team, belief in enumerate(self.beliefs):
             robots = self._members[team]
@@ -297,14 +268,7 @@ class SpaceSimulation(TeamLoop):
         driven = np.asarray(s.field_driven)
         if not driven.any():
             return None
-        pts = s.cells[driven]
-        win = int(math.ceil(CLEARANCE_CAP / self.resolution)) + 1
-        k_lo, k_hi = self.band
-        best = CLEARANCE_CAP ** 2
-        for p in pts:
-            best = min(best, closest_obstacle_point3(self.truth, k_lo, k_hi, p[0], p[1], p[2], win,
-                                                     self.resolution)[0])
-        return round(math.sqrt(best), 4)
+        return round(wall_clearance(self.truth, s.cells[driven], self.resolution, CLEARANCE_CAP, self.band), 4)
 
     def _summary_head(self) -> dict[str, Any]:
         return {"strategy": self.policy.name, "map": self.world.name, "dimension": 3, "seed": self.seed,

@@ -1,6 +1,6 @@
 """The 3-D implementations of the built-in ``leader``, ``field``, ``utility`` and ``troopers`` (registered with
 ``dimension=3``, :mod:`troopers.policies.registry`): the city's field defaults
-(:data:`~troopers.space.field.SPACE_FIELD_DEFAULTS`) and kernel, and the utility's discount with
+(:data:`SPACE_FIELD_DEFAULTS`), and the utility's discount with
 line of sight through the flight band. Like every strategy they read a
 :class:`~troopers.view.TeamView` of the run and return an :class:`~troopers.policies.Action`;
 ``nearest`` and ``random`` need no 3-D form of their own (their planned MAVs turn their cones at
@@ -10,7 +10,7 @@ a target not yet resolved: :class:`~troopers.policies.planned.FrontierChaser`).
     Renzaglia & Martinelli (SSRR 2010): roles by the fixed hierarchy of section III-C
     (:func:`troopers.policies.leader.assign_roles` with ``r_lead``, on 3-D positions); leaders
     fly shortest paths to their closest frontier voxel (:mod:`.planning`), troopers follow the
-    3-D potential field (:mod:`.field`).
+    potential field with 3-D distances (:func:`troopers.fields.trooper_forces`).
 ``field``
     every MAV a trooper in the field, no leader (the paper's comparison, after its ref. [5]).
 
@@ -27,23 +27,43 @@ from typing import TYPE_CHECKING, Any
 
 import numpy as np
 
+from ..errors import ScenarioError
+from ..params import FieldParams
 from ..policies.field import PotentialField
 from ..policies.leader import LeaderTroopers
 from ..policies.planned import FrontierChaser
 from ..policies.registry import register_strategy
 from ..policies.team import CoordinatedLeaders
 from ..policies.utility import CoordinatedUtility, UtilityChaser
-from .field import space_field_params
 from .planning import discount3
 
 if TYPE_CHECKING:
     from ..view import TeamView
 
 __all__ = ["LeaderMAVs", "FieldMAVs", "UtilityMAVs", "CoordinatedMAVs", "STRATEGIES", "R_LEAD_3D",
-           "R_COORDINATED_3D"]
+           "R_COORDINATED_3D", "SPACE_FIELD_DEFAULTS", "space_field_params"]
 
 R_LEAD_3D = 8.0  # m: default leader detection radius in a city (above rho0_rob = 6 m, eq. 8; docs/3d.md)
 R_COORDINATED_3D = 12.0  # m: the default of ``troopers`` in a city: twice rho0_rob
+
+#: Field defaults for MAVs in a city (the planar defaults, made for 10 m rooms, scaled up): a
+#: repulsion range of 6 m between MAVs and 1 m from obstacles, with the gains scaled by the
+#: cube of the length scale so that attraction and repulsion balance at the same fraction of the
+#: ranges as in the plane (a force of eq. (2) or (6) scales with the cube of a length).
+SPACE_FIELD_DEFAULTS: dict[str, float] = {
+    "k_att": 1.0 / 64.0, "k_rep_rob": 64.0, "rho0_rob": 6.0, "k_rep_obs": 4.7, "rho0_obs": 1.0,
+}
+
+
+def space_field_params(**overrides: float) -> FieldParams:
+    """:class:`~troopers.params.FieldParams` with the 3-D defaults :data:`SPACE_FIELD_DEFAULTS`,
+    overridden by ``overrides`` (validated as in the plane: e.g. ``rho0_obs < rho0_rob``; the
+    repulsion of only the MAVs a sensor sees is planar so far, and refused)."""
+    params = FieldParams(**{**SPACE_FIELD_DEFAULTS, **overrides})
+    if params.sensed_robots_only:
+        raise ScenarioError("sensed_robots_only = true: in 3-D every MAV within rho0_rob repels so far "
+                            "(leave it off)")
+    return params
 
 
 class LeaderMAVs(LeaderTroopers):
@@ -58,7 +78,7 @@ class LeaderMAVs(LeaderTroopers):
         (eq. 8) and not exceed the communication range (eq. 9).
     **rest
         As in the plane (:class:`~troopers.policies.leader.LeaderTroopers`); the potential
-        field's defaults are :data:`~troopers.space.field.SPACE_FIELD_DEFAULTS`.
+        field's defaults are :data:`SPACE_FIELD_DEFAULTS`.
     """
 
     field_params = staticmethod(space_field_params)
@@ -74,7 +94,7 @@ class FieldMAVs(PotentialField):
     Parameters
     ----------
     **field
-        :class:`~troopers.params.FieldParams` (defaults :data:`~troopers.space.field.SPACE_FIELD_DEFAULTS`).
+        :class:`~troopers.params.FieldParams` (defaults :data:`SPACE_FIELD_DEFAULTS`).
     """
 
     def __init__(self, **field: float):
