@@ -47,7 +47,7 @@ def test_a_scenario_file_names_a_voxel_file_relative_to_itself(tmp_path):
 @pytest.mark.parametrize("change, says", [
     (dict(kinematics="unicycle"), "holonomic"), (dict(strategy="nobody"), "unknown"),
     (dict(sensor="cone:90x0"), "team.sensor"), (dict(starts=((1.0, 2.0, 3.0, 4.0),)), "team.start"),
-    (dict(params=(("r_lead", -1.0),)), "r_lead"), (dict(params=(("sensed_robots_only", True),)), "sensed_robots_only")])
+    (dict(params=(("r_lead", -1.0),)), "r_lead")])
 def test_what_a_3d_scenario_cannot_take_is_named(change, says):
     with pytest.raises(ScenarioError, match=says):
         Scenario(map=SMALL, **change)

@@ -230,6 +230,25 @@ def test_no_nan_at_zero_distance():
     assert np.abs(f).max() <= 3 * p.f_max + p.f_att_max  # two robots and a wall, each capped
 
 
+def test_a_mav_behind_a_wall_repels_only_without_sensed_robots_only():
+    """With ``sight`` (what ``sensed_robots_only`` passes: TeamView.sensed_robots), a MAV the
+    trooper's sensor does not see exerts no force; without it, it repels through the wall."""
+    p = FieldParams(rho0_rob=0.5, k_rep_rob=1.0)
+    known = np.zeros((20, 20, 20), dtype=np.int8)
+    pos = [[10.0, 10.0, 10.0], [13.0, 10.0, 10.0]]  # 0.3 m apart in +x
+    through = field_force(known, pos, [0], 0.1, p, np.empty(0, np.int64), (0, 19))
+    unseen = field_force(known, pos, [0], 0.1, p, np.empty(0, np.int64), (0, 19), sight=np.zeros((2, 2), bool))
+    assert through[0, 0] < 0 and unseen[0, 0] == 0.0
+
+
+def test_sensed_robots_only_runs_in_a_city():
+    from troopers.scenario import Scenario, build_simulation
+
+    sim = build_simulation(Scenario(map="gen:city:2:nx=40:ny=40:nz=12", robots=4, strategy="field", t_max=3.0,
+                                    params=(("sensed_robots_only", True),)))
+    assert sim.run(seed=0).summary["steps"] > 0
+
+
 def test_one_layer_of_the_plane_gives_the_planar_force():
     rng = np.random.default_rng(5)
     h, w, nz, res = 24, 30, 21, 0.05

@@ -27,7 +27,6 @@ from typing import TYPE_CHECKING, Any
 
 import numpy as np
 
-from ..errors import ScenarioError
 from ..params import FieldParams
 from ..policies.field import PotentialField
 from ..policies.leader import LeaderTroopers
@@ -57,13 +56,8 @@ SPACE_FIELD_DEFAULTS: dict[str, float] = {
 
 def space_field_params(**overrides: float) -> FieldParams:
     """:class:`~troopers.params.FieldParams` with the 3-D defaults :data:`SPACE_FIELD_DEFAULTS`,
-    overridden by ``overrides`` (validated as in the plane: e.g. ``rho0_obs < rho0_rob``; the
-    repulsion of only the MAVs a sensor sees is planar so far, and refused)."""
-    params = FieldParams(**{**SPACE_FIELD_DEFAULTS, **overrides})
-    if params.sensed_robots_only:
-        raise ScenarioError("sensed_robots_only = true: in 3-D every MAV within rho0_rob repels so far "
-                            "(leave it off)")
-    return params
+    overridden by ``overrides`` (validated as in the plane: e.g. ``rho0_obs < rho0_rob``)."""
+    return FieldParams(**{**SPACE_FIELD_DEFAULTS, **overrides})
 
 
 class LeaderMAVs(LeaderTroopers):
