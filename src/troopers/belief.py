@@ -275,7 +275,7 @@ class BeliefMap:
     def for_world(cls, world: object) -> "BeliefMap":
         """An all-unknown belief for a world (a :class:`~troopers.grid.Grid` or a
         :class:`~troopers.space.world.VoxelWorld`)."""
-        return cls(world.shape, getattr(world, "band", None))  # type: ignore[attr-defined]
+        return cls(world.shape, world.band)  # type: ignore[attr-defined]
 
     @property
     def shape(self) -> tuple[int, ...]:

@@ -69,6 +69,11 @@ class Grid:
         return self.occupied.shape  # type: ignore[return-value]
 
     @property
+    def band(self) -> None:
+        """A planar map has no flight band (a voxel scene's :attr:`~troopers.space.world.VoxelWorld.band`)."""
+        return None
+
+    @property
     def width_m(self) -> float:
         return self.occupied.shape[1] * self.resolution
 

@@ -23,8 +23,8 @@ import numpy as np
 from .belief import union_known
 from .errors import StrategyError
 from .exchange import MapExchange
-from .fields import as_layers, trooper_forces
-from .metrics import Result, Series, mission_summary
+from .fields import as_layers, trooper_forces, wall_clearance
+from .metrics import CLEARANCE_CAP, Result, Series, mission_summary
 from .motion import stalled_robots
 from .protocol import Action
 from .strategy_boundary import ask_strategy, check_action, strategy_label
@@ -105,9 +105,14 @@ class TeamLoop:
         return {}
 
     def _min_clearance(self, series: Series) -> float | None:
-        """Smallest distance [m] from a field-driven robot, where it arrived, to a wall (up to
-        :data:`~troopers.metrics.CLEARANCE_CAP`); None when the field moved no robot."""
-        raise NotImplementedError
+        """Smallest distance [m] from a field-driven robot, where it arrived, to a wall (in space
+        also the flight band's floor and ceiling; up to :data:`~troopers.metrics.CLEARANCE_CAP`);
+        None when the field moved no robot."""
+        driven = np.asarray(series.field_driven)
+        if not driven.any():
+            return None
+        return round(wall_clearance(self.truth, series.cells[driven], self.resolution, CLEARANCE_CAP,
+                                    self.world.band), 4)
 
     def memory_estimate(self) -> dict[str, int]:
         """Bytes the run holds at most, by what holds them (checked when it is built)."""

@@ -24,10 +24,8 @@ import numpy as np
 from ._limits import env_limit
 from .belief import BeliefMap
 from .errors import ScenarioError
-from .fields import wall_clearance
 from .grid import Grid
 from .loop import TeamLoop
-from .metrics import CLEARANCE_CAP, Series
 from .motion import PlanarMotion
 from .params import SimConfig, sensor_spec
 from .planning import Planner
@@ -169,13 +167,6 @@ class Simulation(TeamLoop):
         return {"strategy": self.policy.name, "map": self.grid.name, "seed": self.seed, "robots": self.n_robots,
                 "sensor_range": self.config.sensor_range, "sensor": sensor_spec(self.config.sensor_fov),
                 "kinematics": self.config.kinematics}
-
-    def _min_clearance(self, series: Series) -> float | None:
-        driven = np.asarray(series.field_driven)
-        if not driven.any():
-            return None
-        points = self.grid.to_cell_coords(series.positions[driven])
-        return round(float(wall_clearance(self.truth, points, self.resolution, CLEARANCE_CAP)), 4)
 
     # ------------------------------------------------------------------------ the pieces
     # ------------------------------------------------------------- what the plane gives the loop

@@ -400,7 +400,7 @@ class TeamView:
     def band(self) -> tuple[int, int] | None:
         """In space, the flight band's layers ``(lowest, highest)`` (the MAVs fly only there);
         None in the plane."""
-        return getattr(self._sim.world, "band", None)
+        return self._sim.world.band
 
     @property
     def origin(self) -> tuple[float, ...]:

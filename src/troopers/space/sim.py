@@ -31,9 +31,7 @@ import numpy as np
 
 from ..belief import BeliefMap
 from ..errors import ScenarioError, StartPositionError, cut
-from ..fields import wall_clearance
 from ..loop import TeamLoop
-from ..metrics import CLEARANCE_CAP, Series
 from ..params import SimConfig
 from ..policies import Policy, make_policy
 from ..team import pairwise_walls
@@ -261,15 +259,6 @@ class SpaceSimulation(TeamLoop):
         return True
 
     # ---------------------------------------------------------------------------- the result
-    def _min_clearance(self, s: Series) -> float | None:
-        """Smallest distance [m] from a field-driven MAV, where it arrived, to an occupied voxel or
-        the band's limits (up to :data:`~troopers.metrics.CLEARANCE_CAP`); None when the field
-        moved no MAV."""
-        driven = np.asarray(s.field_driven)
-        if not driven.any():
-            return None
-        return round(wall_clearance(self.truth, s.cells[driven], self.resolution, CLEARANCE_CAP, self.band), 4)
-
     def _summary_head(self) -> dict[str, Any]:
         return {"strategy": self.policy.name, "map": self.world.name, "dimension": 3, "seed": self.seed,
                 "robots": self.n_robots, "sensor_range": self.config.sensor_range, "sensor": self.config.sensor,
