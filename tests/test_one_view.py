@@ -257,6 +257,10 @@ def test_the_walls_crossed_are_those_of_an_exact_reference_in_both_dimensions(d,
             assert walls_crossed(truth, pts[i], pts[j]) == _walls_reference(truth, pts[i], pts[j])
     w = pairwise_walls(truth, pts)
     assert (w == w.T).all() and all(w[i, j] == _walls_reference(truth, pts[i], pts[j]) for i in range(4) for j in range(4) if i != j)
+    within = float(rng.uniform(0, 6))  # pairs farther apart are not asked for: 0
+    near = pairwise_walls(truth, pts, within)
+    apart = np.linalg.norm(pts[:, None] - pts[None], axis=-1) > within
+    assert (near[apart] == 0).all() and (near[~apart] == w[~apart]).all()
 
 
 def test_the_multiwall_radio_in_a_city_links_what_a_direct_path_loss_computation_links():

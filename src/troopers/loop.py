@@ -7,8 +7,7 @@ their maps, faults, the record of roles and links, stalls, way points, the termi
 (docs/model.md) and the result. The planar :class:`~troopers.sim.Simulation` and the MAVs'
 :class:`~troopers.space.sim.SpaceSimulation` inherit it and add their world: how positions are
 read (:meth:`TeamLoop._cells`, in cells or voxels; :meth:`TeamLoop._metres`), which pairs of robots
-see each other (:meth:`TeamLoop._sight_pairs`) and how many walls lie between them
-(:meth:`TeamLoop._walls_between`), the planner service, whether a reachable frontier is left
+see each other (:meth:`TeamLoop._sight_pairs`), the planner service, whether a reachable frontier is left
 (:meth:`TeamLoop._no_reachable_frontier`) and what names the run in its summary.
 """
 
@@ -28,7 +27,7 @@ from .metrics import CLEARANCE_CAP, Result, Series, mission_summary
 from .motion import stalled_robots
 from .protocol import Action
 from .strategy_boundary import ask_strategy, check_action, strategy_label
-from .team import by_team, components, radio_links, radio_shadowing, received_power
+from .team import by_team, components, pairwise_walls, radio_links, radio_shadowing, received_power
 from .view import Route, TeamView
 
 __all__ = ["TeamLoop"]
@@ -55,8 +54,10 @@ class TeamLoop:
         raise NotImplementedError
 
     def _walls_between(self) -> np.ndarray:
-        """``int (n, n)``: walls (buildings) the segment between each pair of robots crosses."""
-        raise NotImplementedError
+        """``int (n, n)``: walls (buildings) the segment between each pair of robots within
+        radio range crosses (0 for pairs out of range, whose link is not asked for)."""
+        # (range in cells, with a margin: the links' own test is in metres)
+        return pairwise_walls(self.truth, self._cells(), self.config.comm_range / self.resolution * (1 + 1e-9) + 1e-9)
 
     def _radio_pairs(self) -> np.ndarray:
         """``bool (n, n)``: which robots receive each other above the radio model's sensitivity

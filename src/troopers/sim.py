@@ -31,7 +31,7 @@ from .params import SimConfig, sensor_spec
 from .planning import Planner
 from .protocol import Policy
 from .sensing import PlanarSensor, disc_cell_count
-from .team import Deployment, deploy, pairwise_line_of_sight, pairwise_walls, reachable_free
+from .team import Deployment, deploy, pairwise_line_of_sight, reachable_free
 from .view import Planning
 
 __all__ = ["SimConfig", "Simulation", "memory_estimate", "check_memory", "gib"]
@@ -181,9 +181,6 @@ class Simulation(TeamLoop):
 
     def _planning_service(self) -> Planning:
         return Planning(self)
-
-    def _walls_between(self) -> np.ndarray:
-        return pairwise_walls(self.truth, self.xy)
 
     def _no_reachable_frontier(self) -> bool:
         for team, belief in enumerate(self.beliefs):

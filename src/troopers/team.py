@@ -167,11 +167,16 @@ def _walls_crossed(flat: np.ndarray, size: np.ndarray, p0: np.ndarray, p1: np.nd
 
 
 @njit(cache=True)
-def _pairwise_walls(flat: np.ndarray, size: np.ndarray, cells: np.ndarray) -> np.ndarray:
-    n = cells.shape[0]
+def _pairwise_walls(flat: np.ndarray, size: np.ndarray, cells: np.ndarray, within: float) -> np.ndarray:
+    n, d = cells.shape
     out = np.zeros((n, n), dtype=np.int64)
     for i in range(n):
         for j in range(i + 1, n):
+            d2 = 0.0
+            for a in range(d):
+                d2 += (cells[i, a] - cells[j, a]) ** 2
+            if d2 > within * within:
+                continue
             k = _walls_crossed(flat, size, cells[i], cells[j])
             out[i, j] = k
             out[j, i] = k
@@ -186,10 +191,11 @@ def walls_crossed(truth: np.ndarray, p0: Any, p1: Any) -> int:
                               np.asarray(p0, dtype=np.float64), np.asarray(p1, dtype=np.float64)))
 
 
-def pairwise_walls(truth: np.ndarray, cells: np.ndarray) -> np.ndarray:
-    """``(n, n)`` walls crossed between every pair of robots (cell coordinates ``cells``, ``(n, d)``)."""
+def pairwise_walls(truth: np.ndarray, cells: np.ndarray, within: float = math.inf) -> np.ndarray:
+    """``(n, n)`` walls crossed between every pair of robots (cell coordinates ``cells``, ``(n, d)``)
+    at most ``within`` cells apart (0 for the pairs farther apart: no radio link is asked of them)."""
     return _pairwise_walls(np.ascontiguousarray(truth).reshape(-1), np.array(truth.shape[::-1], dtype=np.int64),
-                           np.ascontiguousarray(cells, dtype=np.float64))
+                           np.ascontiguousarray(cells, dtype=np.float64), float(within))
 
 def received_power(distance_m: np.ndarray, walls: np.ndarray, config: Any, shadowing_db: np.ndarray | float = 0.0
                    ) -> np.ndarray:

@@ -34,7 +34,6 @@ from ..errors import ScenarioError, StartPositionError, cut
 from ..loop import TeamLoop
 from ..params import SimConfig
 from ..policies import Policy, make_policy
-from ..team import pairwise_walls
 from .motion import YAW_RATE_DEG, MAVMotion
 from .planning import EPS_MOVE, PLANNER_BYTES_PER_VOXEL, Planner3D, VoxelPlanning, segment_free3
 from .world import VoxelWorld, deploy3d, reachable_flyable
@@ -243,9 +242,6 @@ class SpaceSimulation(TeamLoop):
             for j in range(i + 1, n):
                 usable[i, j] = usable[j, i] = segment_free3(self.truth, 0, top, *self.pos[i], *self.pos[j], EPS_MOVE)
         return usable
-
-    def _walls_between(self) -> np.ndarray:
-        return pairwise_walls(self.truth, self.pos)
 
     def _planning_service(self) -> VoxelPlanning:
         return VoxelPlanning(self)
