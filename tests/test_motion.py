@@ -34,7 +34,7 @@ def test_random_forces_never_enter_walls(seed, walls_known, unicycle):
     for _ in range(60):
         force = rng.normal(0, 20, (n, 2))
         before = xy.copy()
-        integrate_forces(truth, known, xy, vel, force, np.arange(n), 2.0, True, 1.0, 0.1, 0.05, contacts, travelled,
+        integrate_forces(truth[None], known[None], 0, 0, xy, vel, force, np.arange(n), 2.0, True, 1.0, 0.1, 0.05, contacts, travelled,
                          heading, unicycle, 0.3)
         assert (np.hypot(vel[:, 0], vel[:, 1]) <= 1.0 + 1e-9).all()
         if unicycle:  # along the heading, forwards (a contact may zero one component)
@@ -42,7 +42,7 @@ def test_random_forces_never_enter_walls(seed, walls_known, unicycle):
         cells = np.floor(xy).astype(int)
         assert (truth[cells[:, 1], cells[:, 0]] == 0).all()
         for (ax, ay), (bx, by) in zip(before, xy):  # the straight move itself crossed no wall
-            assert move_clipped(truth, ax, ay, bx, by)[2] == -1
+            assert move_clipped(truth[None], 0, 0, ax, ay, 0.5, bx, by, 0.5)[3] == 0
     if walls_known:
         assert contacts.sum() == 0 and travelled.sum() > 0
     else:
@@ -55,7 +55,7 @@ def test_clipped_move_stops_before_the_wall_and_zeroes_normal_velocity():
     xy = np.array([[5.5, 2.5]])
     vel = np.array([[1.0, 0.5]])
     contacts = np.zeros(1, np.int64)
-    integrate_forces(truth, np.zeros_like(truth), xy, vel, np.zeros((1, 2)), np.array([0]), 0.0, True, 10.0, 1.0, 0.05, contacts,
+    integrate_forces(truth[None], np.zeros_like(truth)[None], 0, 0, xy, vel, np.zeros((1, 2)), np.array([0]), 0.0, True, 10.0, 1.0, 0.05, contacts,
                      np.zeros(1), np.zeros(1), False, 0.0)
     assert xy[0, 0] < 6.0 and contacts[0] == 1
     assert vel[0, 0] == 0.0 and vel[0, 1] == 0.5
@@ -68,7 +68,7 @@ def test_guarded_move_stops_short_of_unknown_cells_unless_turned_off():
     for guarded, reach in [(True, 6.0 - 0.02 / 0.05), (False, 5.5 + 1.0 * 1.0 / 0.05)]:
         xy, vel = np.array([[5.5, 2.5]]), np.array([[1.0, 0.0]])
         contacts = np.zeros(1, np.int64)
-        integrate_forces(truth, known, xy, vel, np.zeros((1, 2)), np.array([0]), 0.0, guarded, 1.0, 1.0, 0.05,
+        integrate_forces(truth[None], known[None], 0, 0, xy, vel, np.zeros((1, 2)), np.array([0]), 0.0, guarded, 1.0, 1.0, 0.05,
                          contacts, np.zeros(1), np.zeros(1), False, 0.0)
         assert xy[0, 0] == pytest.approx(reach) and contacts[0] == 0
         assert vel[0, 0] == (0.0 if guarded else 1.0)
@@ -86,7 +86,7 @@ def test_path_follower_moves_along_polyline_at_v_max():
     total = math.dist((2.5, 2.5), (4.5, 10.5)) + 2.0 + math.dist((6.5, 10.5), (8.5, 2.5))
     steps = 0
     while nxt[0] < end[0]:
-        follow_paths(truth, xy, vel, wp, nxt, end, np.array([0]), 1.0, 0.1, 0.05, contacts, travelled, np.zeros(1), False, 0.0)
+        follow_paths(truth[None], 0, 0, xy, vel, wp, nxt, end, np.array([0]), 1.0, 0.1, 0.05, contacts, travelled, np.zeros(1), False, 0.0)
         steps += 1
         assert truth[int(xy[0, 1]), int(xy[0, 0])] == 0
     assert contacts[0] == 0
@@ -122,7 +122,7 @@ def test_following_a_planned_path_never_touches_a_wall(seed, unicycle):
     for _ in range(10_000):
         if nxt[0] >= end[0]:
             break
-        follow_paths(truth, xy, np.zeros((1, 2)), wps, nxt, end, np.array([0]), 1.0, 0.1, 0.05, contacts, np.zeros(1),
+        follow_paths(truth[None], 0, 0, xy, np.zeros((1, 2)), wps, nxt, end, np.array([0]), 1.0, 0.1, 0.05, contacts, np.zeros(1),
                      heading, unicycle, math.pi)
     assert contacts[0] == 0 and nxt[0] == end[0]
 
@@ -137,7 +137,7 @@ def test_a_unicycle_turns_in_place_then_drives_along_its_path():
     rate = math.radians(90.0)
     steps = 0
     while nxt[0] < end[0]:
-        follow_paths(truth, xy, vel, wp, nxt, end, np.array([0]), 1.0, 0.1, 0.05, contacts, travelled, heading, True, rate)
+        follow_paths(truth[None], 0, 0, xy, vel, wp, nxt, end, np.array([0]), 1.0, 0.1, 0.05, contacts, travelled, heading, True, rate)
         steps += 1
         assert abs(xy[0, 1] - 2.5) < 1e-9 or abs(xy[0, 0] - 10.5) < 1e-9  # on the polyline
         if steps <= 20:  # 180 degrees at 90 degrees/s: 2 s of turning without moving
@@ -152,7 +152,7 @@ def test_a_unicycle_turns_towards_its_force_at_the_turn_rate_and_does_not_revers
     xy, vel, heading = np.array([[20.5, 20.5]]), np.zeros((1, 2)), np.array([0.0])
     force = np.array([[-5.0, 0.0]])  # straight behind it
     for k in range(10):
-        integrate_forces(truth, truth, xy, vel, force, np.array([0]), 2.0, True, 1.0, 0.1, 0.05, np.zeros(1, np.int64),
+        integrate_forces(truth[None], truth[None], 0, 0, xy, vel, force, np.array([0]), 2.0, True, 1.0, 0.1, 0.05, np.zeros(1, np.int64),
                          np.zeros(1), heading, True, math.radians(9.0))
         assert math.isclose(abs(heading[0]), math.radians(9.0 * (k + 1)))
         assert vel[0] @ (math.cos(heading[0]), math.sin(heading[0])) >= 0.0

@@ -7,7 +7,7 @@ import pytest
 from hypothesis import example, given, settings
 from hypothesis import strategies as st
 
-from troopers.segment import EPS_MOVE, EPS_PLAN, NO_HIT, segment_free, segment_hit
+from troopers.segment import EPS_MOVE, EPS_PLAN, NO_HIT, segment_free, segment_hit, segment_hit3
 
 from .conftest import random_truth
 
@@ -159,3 +159,23 @@ def test_specialised_line_of_sight_agrees_with_the_one_exact_test(seed, x0, y0, 
         x0, y0 = np.floor(x0) + 0.5, np.floor(y0) + 0.5
     x1, y1 = tc + 0.5, tr + 0.5
     assert segment_sight(grid, x0, y0, x1, y1, EPS_MOVE) == (segment_hit(grid, x0, y0, x1, y1, True, EPS_MOVE)[0] == NO_HIT)
+
+
+_AXES = {0: 1, 1: 2, 2: 3}  # the planar blocked axis as the bits of the general traversal
+
+
+@settings(max_examples=300, deadline=None)
+@given(st.integers(0, 2**32 - 1), st.booleans(), st.booleans())
+def test_the_general_traversal_on_one_layer_takes_the_planar_decisions(seed, on_grid, skip_last):
+    """segment_hit3 (voxels, any band) on a planar map as one layer: the same hit parameter, last
+    free cell and blocked axes as segment_hit, so the motion of both worlds is clipped by one kernel."""
+    rng = np.random.default_rng(seed)
+    h, w = (int(v) for v in rng.integers(2, 12, 2))
+    grid = (rng.random((h, w)) < 0.3).astype(np.int8)
+    p = rng.integers(0, [w + 1, h + 1, w + 1, h + 1]) + rng.choice([0.0, 0.5], 4) if on_grid \
+        else rng.random(4) * [w, h, w, h]  # (grid-aligned points: corners and boundaries exactly)
+    for eps in (EPS_MOVE, EPS_PLAN):
+        t, axis, cx, cy = segment_hit(grid, *p, skip_last, eps)
+        t3, axes, cx3, cy3, cz3 = segment_hit3(grid[None], 0, 0, p[0], p[1], 0.5, p[2], p[3], 0.5, eps, not skip_last)
+        assert (t3, cx3, cy3, cz3) == (t, cx, cy, 0)
+        assert axes == (_AXES[axis] if axis >= 0 else (7 if t == 0.0 else 0))

@@ -8,7 +8,8 @@ import numpy as np
 import pytest
 from scipy.sparse.csgraph import dijkstra
 
-from troopers.space.planning import EPS_MOVE, NO_HIT, Planner3D, is_frontier3, neighbour_graph, segment_free3, segment_hit3, shorten3
+from troopers.segment import EPS_MOVE, NO_HIT, segment_free3, segment_hit3
+from troopers.space.planning import Planner3D, is_frontier3, neighbour_graph, shorten3
 
 
 def _flat(shape, x, y, z):
@@ -187,8 +188,9 @@ def test_segment_hit_parameter_lies_on_the_blocking_boundary(start):
 # ------------------------------------------------------------------------------- the field
 from troopers.belief import frontier_mask  # noqa: E402
 from troopers.fields import closest_obstacle_point  # noqa: E402
+from troopers.motion import follow_paths, integrate_forces, move_clipped  # noqa: E402
 from troopers.params import FieldParams  # noqa: E402
-from troopers.space.motion import follow_paths3, integrate_forces3, move_clipped3, turn_heading  # noqa: E402
+from troopers.space.motion import turn_heading  # noqa: E402
 
 from .conftest import field_force  # noqa: E402
 
@@ -286,8 +288,8 @@ def test_move_stops_before_the_first_occupied_voxel_and_counts_contacts():
     travelled = np.zeros(1)
     known = truth.copy()
     for _ in range(30):
-        integrate_forces3(truth, known, 0, 3, pos, vel, force, np.array([0]), 2.0, False, 1.0, 0.1, 0.1,
-                          contacts, travelled)
+        integrate_forces(truth, known, 0, 3, pos, vel, force, np.array([0]), 2.0, False, 1.0, 0.1, 0.1,
+                         contacts, travelled, np.zeros(1), False, 0.0)
         assert truth[int(pos[0, 2]), int(pos[0, 1]), int(pos[0, 0])] == 0
     assert pos[0, 0] < 5.0 and contacts[0] > 0 and vel[0, 0] == 0.0
 
@@ -301,16 +303,16 @@ def test_guarded_move_stops_short_of_unknown():
     force = np.array([[50.0, 0.0, 0.0]])
     contacts = np.zeros(1, np.int64)
     for _ in range(30):
-        integrate_forces3(truth, known, 0, 3, pos, vel, force, np.array([0]), 2.0, True, 1.0, 0.1, 0.1,
-                          contacts, np.zeros(1))
+        integrate_forces(truth, known, 0, 3, pos, vel, force, np.array([0]), 2.0, True, 1.0, 0.1, 0.1,
+                         contacts, np.zeros(1), np.zeros(1), False, 0.0)
     assert 4.5 < pos[0, 0] < 5.0 and contacts[0] == 0
 
 
 def test_band_clips_the_motion():
     truth = np.zeros((10, 3, 3), dtype=np.int8)
-    x, y, z, axes = move_clipped3(truth, 2, 6, 1.5, 1.5, 6.5, 1.5, 1.5, 9.0)
+    x, y, z, axes = move_clipped(truth, 2, 6, 1.5, 1.5, 6.5, 1.5, 1.5, 9.0)
     assert axes == 4 and 6.0 < z < 7.0
-    x, y, z, axes = move_clipped3(truth, 2, 6, 1.5, 1.5, 2.5, 1.5, 1.5, 0.5)
+    x, y, z, axes = move_clipped(truth, 2, 6, 1.5, 1.5, 2.5, 1.5, 1.5, 0.5)
     assert axes == 4 and 2.0 <= z < 3.0
 
 
@@ -322,13 +324,13 @@ def test_path_follower_flies_at_v_max_and_drops_reached_way_points():
     nxt, end = np.array([0]), np.array([2])
     travelled = np.zeros(1)
     for _ in range(5):
-        follow_paths3(truth, 0, 3, pos, vel, wp, nxt, end, np.array([0]), 1.0, 0.1, 0.1, np.zeros(1, np.int64),
-                      travelled)
+        follow_paths(truth, 0, 3, pos, vel, wp, nxt, end, np.array([0]), 1.0, 0.1, 0.1, np.zeros(1, np.int64),
+                     travelled, np.zeros(1), False, 0.0)
     np.testing.assert_allclose(pos[0], [5.5, 0.5, 0.5])
     assert math.isclose(np.linalg.norm(vel[0]), 1.0) and math.isclose(travelled[0], 0.5)
     for _ in range(20):
-        follow_paths3(truth, 0, 3, pos, vel, wp, nxt, end, np.array([0]), 1.0, 0.1, 0.1, np.zeros(1, np.int64),
-                      travelled)
+        follow_paths(truth, 0, 3, pos, vel, wp, nxt, end, np.array([0]), 1.0, 0.1, 0.1, np.zeros(1, np.int64),
+                     travelled, np.zeros(1), False, 0.0)
     assert nxt[0] == 2 and np.allclose(pos[0], wp[1]) and not vel.any()
 
 
@@ -358,7 +360,7 @@ def test_clipped_moves_never_enter_a_blocked_voxel():
         b = a + rng.normal(scale=2.0, size=3)
         if rng.random() < 0.3:  # through voxel edges and corners exactly
             b = a + rng.integers(-3, 4, size=3).astype(float)
-        cx, cy, cz, axes = move_clipped3(truth, band[0], band[1], *a, *b)
+        cx, cy, cz, axes = move_clipped(truth, band[0], band[1], *a, *b)
         end = np.array([cx, cy, cz])
         for t in np.linspace(0.0, 1.0, 101):  # the stretch flown lies in free band voxels
             i, j, k = np.floor(a + t * (end - a)).astype(int)

@@ -257,7 +257,8 @@ def test_sight_never_sees_through_occupied_voxels():
 
 
 def test_sight_agrees_with_the_motion_traversal():
-    planning = pytest.importorskip("troopers.space.planning")
+    from troopers import segment
+
     rng = np.random.default_rng(9)
     for _ in range(400):
         truth = (rng.random((5, 6, 7)) < 0.25).astype(np.int8)
@@ -265,7 +266,7 @@ def test_sight_agrees_with_the_motion_traversal():
         b = np.floor(rng.uniform(0, [7, 6, 5])) + rng.choice([0.0, 0.5, rng.random()], 3)
         end = tuple(np.floor(b).astype(int)[::-1])
         truth[end] = 0  # a free end voxel: then sight is the motion's "segment free"
-        free = planning.segment_free3(truth, 0, 4, *a, *b, planning.EPS_MOVE)
+        free = segment.segment_free3(truth, 0, 4, *a, *b, segment.EPS_MOVE)
         assert sight3(truth, *a, *b) == free, (a, b)
 
 

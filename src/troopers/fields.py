@@ -33,6 +33,7 @@ from numba import njit
 
 from .belief import nearest_frontier
 from .params import FieldParams
+from .segment import as_layers
 
 __all__ = ["FieldParams", "trooper_forces", "closest_obstacle_point", "wall_clearance", "as_layers", "RHO_MIN"]
 
@@ -91,12 +92,6 @@ def closest_obstacle_point(occ: np.ndarray, k_lo: int, k_hi: int, x: float, y: f
                     by = py
                     bz = pz
     return best, bx, by, bz
-
-
-def as_layers(known: np.ndarray) -> tuple[np.ndarray, int]:
-    """A map as the kernels here read it, ``[z, y, x]`` (a planar one as one layer, a view),
-    and the window across layers to search (0 for a planar map)."""
-    return (known[None], 0) if known.ndim == 2 else (known, 1)
 
 
 def wall_clearance(truth: np.ndarray, points: np.ndarray, resolution: float, cap: float,

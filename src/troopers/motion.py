@@ -2,9 +2,10 @@
 
 Troopers (Renzaglia & Martinelli 2010, eq. 7, unit mass) obey ``dv/dt = F - nu * v`` with
 ``|v| <= v_max``; planned robots (the leader, the ``nearest`` baseline) travel along a polyline of
-way points at ``v_max``. Both are integrated for all robots in one compiled kernel per step, and
-both clip every move with the exact segment test of :mod:`troopers.segment` against the ground
-truth: a move that would enter an occupied cell stops at the last free point, the velocity into
+way points at ``v_max``. Both are integrated for all robots in one compiled kernel per step, in
+the plane and in space (a planar map is read as one layer, :func:`~troopers.segment.as_layers`;
+a voxel scene with its flight band), and both clip every move with the exact segment test
+:func:`~troopers.segment.segment_hit3` against the ground truth: a move that would enter an occupied cell stops at the last free point, the velocity into
 the wall is zeroed, and the contact is counted. Force-driven robots also have a guarded move, as a
 robot's low-level controller would: a step is cut :data:`GUARD_M` short of the first cell that is
 not known free in the robot's map (a known wall or unknown space), with the velocity into it
@@ -31,7 +32,7 @@ from typing import Any
 import numpy as np
 from numba import njit
 
-from .segment import EPS_MOVE, NO_HIT, segment_hit
+from .segment import EPS_MOVE, NO_HIT, as_layers, segment_hit3
 
 __all__ = ["integrate_forces", "follow_paths", "move_clipped", "stalled_robots", "turn_headings", "PlanarMotion",
            "GUARD_M", "LOOK_SPEED"]
@@ -41,19 +42,28 @@ GUARD_M = 0.02  # m: how far short of a cell not known free a guarded move stops
 
 
 @njit(cache=True)
-def move_clipped(truth: np.ndarray, x0: float, y0: float, x1: float, y1: float) -> tuple[float, float, int]:
-    """Move from ``(x0, y0)`` towards ``(x1, y1)``; stop before the first occupied cell.
+def move_clipped(truth: np.ndarray, k_lo: int, k_hi: int, x0: float, y0: float, z0: float,
+                 x1: float, y1: float, z1: float) -> tuple[float, float, float, int]:
+    """Move from ``(x0, y0, z0)`` towards ``(x1, y1, z1)`` over the layers ``truth`` (``[z, y, x]``,
+    :func:`~troopers.segment.as_layers`; a planar robot at ``z = 0.5`` of its one layer); stop
+    before the first cell that is occupied or outside the band ``k_lo..k_hi``.
 
-    Returns the reached point and the blocked axis (-1: no contact; 0: x; 1: y; 2: both).
+    Returns the reached point and the blocked axes as bits (1 x, 2 y, 4 z; 0: no contact).
     """
-    t, axis, cx, cy = segment_hit(truth, x0, y0, x1, y1, False, EPS_MOVE)
+    t, axes, cx, cy, cz = segment_hit3(truth, k_lo, k_hi, x0, y0, z0, x1, y1, z1, EPS_MOVE)
     if t == NO_HIT:
-        return x1, y1, -1
-    x = x0 + t * (x1 - x0)
-    y = y0 + t * (y1 - y0)
-    x = min(max(x, cx + _EPS), cx + 1 - _EPS)
-    y = min(max(y, cy + _EPS), cy + 1 - _EPS)
-    return x, y, axis if axis >= 0 else 2
+        return x1, y1, z1, 0
+    x = min(max(x0 + t * (x1 - x0), cx + _EPS), cx + 1 - _EPS)
+    y = min(max(y0 + t * (y1 - y0), cy + _EPS), cy + 1 - _EPS)
+    z = min(max(z0 + t * (z1 - z0), cz + _EPS), cz + 1 - _EPS)
+    return x, y, z, axes if axes != 0 else 7
+
+
+@njit(cache=True, inline="always")
+def _norm(dx: float, dy: float, dz: float, d: int) -> float:
+    """The length of a move in ``d`` dimensions: ``hypot`` in the plane, the root of the sum of
+    squares in space (each world's own rounding, kept so that its runs stay as they were)."""
+    return math.hypot(dx, dy) if d == 2 else math.sqrt(dx * dx + dy * dy + dz * dz)
 
 
 @njit(cache=True, inline="always")
@@ -125,7 +135,9 @@ def turn_headings(known: np.ndarray, xy: np.ndarray, vel: np.ndarray, heading: n
 def integrate_forces(
     truth: np.ndarray,
     known: np.ndarray,
-    xy: np.ndarray,
+    k_lo: int,
+    k_hi: int,
+    pos: np.ndarray,
     vel: np.ndarray,
     force: np.ndarray,
     robots: np.ndarray,
@@ -140,16 +152,21 @@ def integrate_forces(
     unicycle: bool,
     max_turn: float,
 ) -> None:
-    """One semi-implicit Euler step of ``dv/dt = F - nu v``, ``|v| <= v_max``, for ``robots``.
+    """One semi-implicit Euler step of ``dv/dt = F - nu v``, ``|v| <= v_max``, for ``robots``, in
+    the plane or in space.
 
-    ``known`` is the robots' belief map (the guard's; ``guarded`` False turns the guard off);
-    updates ``xy`` (cells), ``vel`` (m/s), ``contacts`` and ``travelled`` (metres) in place. A
-    ``unicycle`` first turns its ``heading`` towards the force by at most ``max_turn`` (radians),
-    then moves along it (the module docstring); a holonomic robot's heading is left as it is.
+    ``truth`` and ``known`` (the robots' belief map, the guard's; ``guarded`` False turns the guard
+    off) are layers (:func:`~troopers.segment.as_layers`) with the band ``k_lo..k_hi``; updates
+    ``pos`` (cells, ``(n, d)``), ``vel`` (m/s), ``contacts`` and ``travelled`` (metres) in place.
+    A planar ``unicycle`` first turns its ``heading`` towards the force by at most ``max_turn``
+    (radians), then moves along it (the module docstring); a holonomic robot's heading is left as
+    it is.
     """
+    d = pos.shape[1]
     guard = GUARD_M / resolution
     for k in range(robots.shape[0]):
         i = robots[k]
+        vz = 0.0
         if unicycle:
             if force[i, 0] != 0.0 or force[i, 1] != 0.0:
                 heading[i] = _turned(heading[i], math.atan2(force[i, 1], force[i, 0]), max_turn)
@@ -163,45 +180,56 @@ def integrate_forces(
         else:
             vx = vel[i, 0] + dt * (force[i, 0] - nu * vel[i, 0])
             vy = vel[i, 1] + dt * (force[i, 1] - nu * vel[i, 1])
-            if not (math.isfinite(vx) and math.isfinite(vy)):
+            if d == 3:
+                vz = vel[i, 2] + dt * (force[i, 2] - nu * vel[i, 2])
+            if not (math.isfinite(vx) and math.isfinite(vy) and math.isfinite(vz)):
                 vx = 0.0
                 vy = 0.0
-            speed = math.hypot(vx, vy)
+                vz = 0.0
+            speed = _norm(vx, vy, vz, d)
             if speed > v_max:
                 vx *= v_max / speed
                 vy *= v_max / speed
-        x0 = xy[i, 0]
-        y0 = xy[i, 1]
+                vz *= v_max / speed
+        x0 = pos[i, 0]
+        y0 = pos[i, 1]
+        z0 = pos[i, 2] if d == 3 else 0.5
         x1 = x0 + vx * dt / resolution
         y1 = y0 + vy * dt / resolution
-        t, axis, cx, cy = segment_hit(known, x0, y0, x1, y1, False, EPS_MOVE) if guarded else (NO_HIT, -1, 0, 0)
-        if t != NO_HIT:  # the guarded move: stop short of what is not known free
-            length = math.hypot(x1 - x0, y1 - y0)
-            ts = max(0.0, t - guard / length) if length > 0 else 0.0  # a point of the free part
-            x1 = x0 + ts * (x1 - x0)
-            y1 = y0 + ts * (y1 - y0)
-            if axis != 1:
-                vx = 0.0
-            if axis != 0:
-                vy = 0.0
-        x, y, axis = move_clipped(truth, x0, y0, x1, y1)
-        if axis >= 0:
+        z1 = z0 + vz * dt / resolution
+        if guarded:
+            t, axes, _, _, _ = segment_hit3(known, k_lo, k_hi, x0, y0, z0, x1, y1, z1, EPS_MOVE)
+            if t != NO_HIT:  # the guarded move: stop short of what is not known free
+                length = _norm(x1 - x0, y1 - y0, z1 - z0, d)
+                ts = max(0.0, t - guard / length) if length > 0 else 0.0  # a point of the free part
+                x1 = x0 + ts * (x1 - x0)
+                y1 = y0 + ts * (y1 - y0)
+                z1 = z0 + ts * (z1 - z0)
+                vx = 0.0 if axes & 1 else vx
+                vy = 0.0 if axes & 2 else vy
+                vz = 0.0 if axes & 4 else vz
+        x, y, z, axes = move_clipped(truth, k_lo, k_hi, x0, y0, z0, x1, y1, z1)
+        if axes != 0:
             contacts[i] += 1
-            if axis != 1:
-                vx = 0.0
-            if axis != 0:
-                vy = 0.0
-        travelled[i] += math.hypot(x - x0, y - y0) * resolution
-        xy[i, 0] = x
-        xy[i, 1] = y
+            vx = 0.0 if axes & 1 else vx
+            vy = 0.0 if axes & 2 else vy
+            vz = 0.0 if axes & 4 else vz
+        travelled[i] += _norm(x - x0, y - y0, z - z0, d) * resolution
+        pos[i, 0] = x
+        pos[i, 1] = y
         vel[i, 0] = vx
         vel[i, 1] = vy
+        if d == 3:
+            pos[i, 2] = z
+            vel[i, 2] = vz
 
 
 @njit(cache=True)
 def follow_paths(
     truth: np.ndarray,
-    xy: np.ndarray,
+    k_lo: int,
+    k_hi: int,
+    pos: np.ndarray,
     vel: np.ndarray,
     wp: np.ndarray,
     wp_next: np.ndarray,
@@ -216,26 +244,32 @@ def follow_paths(
     unicycle: bool,
     turn_rate: float,
 ) -> None:
-    """Move ``robots`` along their way points ``wp[wp_next[i]:wp_end[i]]`` by ``v_max * dt``.
+    """Move ``robots`` along their way points ``wp[wp_next[i]:wp_end[i]]`` (cells, ``(k, d)``) by
+    ``v_max * dt``, over the layers ``truth`` with the band ``k_lo..k_hi`` (:func:`move_clipped`).
 
     Every way point reached is dropped (``wp_next`` advances), so a robot never aims behind
     itself. A blocked move (impossible on a path planned over known-free cells, but checked) stops
-    the robot, drops its remaining way points and counts a contact. A ``unicycle`` turns its
+    the robot, drops its remaining way points and counts a contact. ``vel`` is set to the velocity
+    moved (m/s), zero when the robot has no way point left. A planar ``unicycle`` turns its
     ``heading`` in place (at ``turn_rate``, rad/s) to face each way point before it drives there,
     from the same time budget.
     """
+    d = pos.shape[1]
     for k in range(robots.shape[0]):
         i = robots[k]
         budget = v_max * dt / resolution
-        x = xy[i, 0]
-        y = xy[i, 1]
+        x = pos[i, 0]
+        y = pos[i, 1]
+        z = pos[i, 2] if d == 3 else 0.5
         vx = 0.0
         vy = 0.0
+        vz = 0.0
         while budget > 1e-12 and wp_next[i] < wp_end[i]:
             tx = wp[wp_next[i], 0]
             ty = wp[wp_next[i], 1]
-            d = math.hypot(tx - x, ty - y)
-            if unicycle and d > 0:
+            tz = wp[wp_next[i], 2] if d == 3 else 0.5
+            dist = _norm(tx - x, ty - y, tz - z, d)
+            if unicycle and dist > 0:
                 target = math.atan2(ty - y, tx - x)
                 err = abs(math.atan2(math.sin(target - heading[i]), math.cos(target - heading[i])))
                 turn_budget = budget * resolution / v_max * turn_rate  # radians left in this step
@@ -244,32 +278,38 @@ def follow_paths(
                     budget = 0.0
                     break
                 budget -= err / turn_rate * v_max / resolution
-            if d <= budget:
-                nx, ny = tx, ty
+            if dist <= budget:
+                nx, ny, nz = tx, ty, tz
             else:
-                nx = x + (tx - x) * budget / d
-                ny = y + (ty - y) * budget / d
-            if d > 0:
-                vx = (tx - x) / d * v_max
-                vy = (ty - y) / d * v_max
-            cx, cy, axis = move_clipped(truth, x, y, nx, ny)
-            travelled[i] += math.hypot(cx - x, cy - y) * resolution
-            x, y = cx, cy
-            if axis >= 0:
+                nx = x + (tx - x) * budget / dist
+                ny = y + (ty - y) * budget / dist
+                nz = z + (tz - z) * budget / dist
+            if dist > 0:
+                vx = (tx - x) / dist * v_max
+                vy = (ty - y) / dist * v_max
+                vz = (tz - z) / dist * v_max
+            cx, cy, cz, axes = move_clipped(truth, k_lo, k_hi, x, y, z, nx, ny, nz)
+            travelled[i] += _norm(cx - x, cy - y, cz - z, d) * resolution
+            x, y, z = cx, cy, cz
+            if axes != 0:
                 contacts[i] += 1
                 wp_next[i] = wp_end[i]
                 vx = 0.0
                 vy = 0.0
+                vz = 0.0
                 break
-            if d <= budget:
+            if dist <= budget:
                 wp_next[i] += 1
-                budget -= d
+                budget -= dist
             else:
                 budget = 0.0
-        xy[i, 0] = x
-        xy[i, 1] = y
+        pos[i, 0] = x
+        pos[i, 1] = y
         vel[i, 0] = vx
         vel[i, 1] = vy
+        if d == 3:
+            pos[i, 2] = z
+            vel[i, 2] = vz
 
 
 @njit(cache=True)
@@ -304,16 +344,17 @@ class PlanarMotion:
     def follow(self, sim: Any, robots: np.ndarray) -> None:
         """Move ``robots`` along their way points."""
         cfg = sim.config
-        follow_paths(sim.truth, sim.xy, sim.vel, sim._wp, sim._wp_next, sim._wp_end, robots, cfg.v_max, cfg.dt,
-                     sim.resolution, sim.contacts, sim.travelled, sim.heading, self.unicycle, self.turn_rate)
+        follow_paths(as_layers(sim.truth)[0], 0, 0, sim.xy, sim.vel, sim._wp, sim._wp_next, sim._wp_end, robots,
+                     cfg.v_max, cfg.dt, sim.resolution, sim.contacts, sim.travelled, sim.heading, self.unicycle,
+                     self.turn_rate)
 
     def push(self, sim: Any, known: np.ndarray, force: np.ndarray, robots: np.ndarray, damping: float,
              guarded: bool) -> None:
         """Integrate ``force`` for ``robots`` of the map ``known``."""
         cfg = sim.config
-        integrate_forces(sim.truth, known, sim.xy, sim.vel, force, robots, damping, guarded, cfg.v_max, cfg.dt,
-                         sim.resolution, sim.contacts, sim.travelled, sim.heading, self.unicycle,
-                         self.turn_rate * cfg.dt)
+        integrate_forces(as_layers(sim.truth)[0], as_layers(known)[0], 0, 0, sim.xy, sim.vel, force, robots, damping,
+                         guarded, cfg.v_max, cfg.dt, sim.resolution, sim.contacts, sim.travelled, sim.heading,
+                         self.unicycle, self.turn_rate * cfg.dt)
 
     def turn(self, sim: Any, action: Any, force: np.ndarray | None) -> None:
         """Turn the headings towards the motion asked for (``action``'s ``face_*`` are refused in

@@ -1,4 +1,5 @@
-"""The one exact segment-against-grid test, shared by sensing, path shortening and motion.
+"""The exact segment-against-grid test, shared by sensing, path shortening and motion, in the
+plane and in space.
 
 A segment between two points in cell coordinates (see :mod:`troopers.grid`) is traversed cell by
 cell with the algorithm of Amanatides & Woo (1987). Cell boundaries are integers, so the cells a
@@ -20,6 +21,12 @@ planned way blocked at a corner. Grids are ``int8`` and a cell blocks when its v
 this serves the ground truth (0 free, 1 occupied) and a belief map (-1 unknown, 0 free,
 1 occupied) alike. Cells outside the array block.
 
+The same traversal on three axes, :func:`segment_hit3`, walks a voxel scene ``[z, y, x]`` with
+a flight band, and a planar map as a scene one layer deep (:func:`as_layers`): on one layer it
+takes the planar decisions at every cell (a test compares them), so the motion of either world
+is clipped by it; :func:`segment_hit` and :func:`sight_blocker` are its planar specialisations,
+kept where they measure faster (path validation, line of sight: 1.5 times fewer cycles).
+
 References
 ----------
 J. Amanatides and A. Woo, "A fast voxel traversal algorithm for ray tracing", Eurographics 1987.
@@ -32,8 +39,8 @@ import math
 import numpy as np
 from numba import njit
 
-__all__ = ["segment_hit", "segment_free", "segment_sight", "sight_blocker", "crosses_inside", "NO_HIT",
-           "EPS_MOVE", "EPS_PLAN"]
+__all__ = ["segment_hit", "segment_free", "segment_sight", "sight_blocker", "crosses_inside", "segment_hit3",
+           "segment_free3", "as_layers", "NO_HIT", "EPS_MOVE", "EPS_PLAN"]
 
 NO_HIT = 2.0  # returned as the hit parameter when nothing blocks
 EPS_MOVE = 1e-9  # cells: corner tolerance of motion and sensing
@@ -51,8 +58,7 @@ def _blocks(grid: np.ndarray, cx: int, cy: int) -> bool:
 @njit(cache=True)
 def axis_start(p0: float, c: int, d: float) -> tuple[int, float, float]:
     """Step sign, parameter per cell and parameter of the first boundary crossing on one axis of
-    a grid or voxel traversal (Amanatides & Woo 1987; :func:`troopers.space.planning.segment_hit3`
-    walks three axes with it)."""
+    a grid or voxel traversal (Amanatides & Woo 1987; :func:`segment_hit3` walks three axes with it)."""
     if d > 0:
         return 1, 1.0 / d, (c + 1 - p0) / d
     if d < 0:
@@ -216,6 +222,131 @@ def segment_sight(grid: np.ndarray, x0: float, y0: float, x1: float, y1: float, 
     if _blocks(grid, cx, cy):
         return False
     return sight_blocker(grid, x0, y0, cx, cy, x1, y1, int(np.floor(x1)), int(np.floor(y1)), corner_eps) == -1
+
+
+# ------------------------------------------------------ any dimension: a map as layers
+def as_layers(known: np.ndarray) -> tuple[np.ndarray, int]:
+    """A map as the kernels on layers read it, ``[z, y, x]`` (a planar one as one layer, a view),
+    and the window across layers to search (0 for a planar map)."""
+    return (known[None], 0) if known.ndim == 2 else (known, 1)
+
+
+@njit(cache=True)
+def _blocks3(grid: np.ndarray, k_lo: int, k_hi: int, x: int, y: int, z: int) -> bool:
+    nz, ny, nx = grid.shape
+    if x < 0 or y < 0 or z < 0 or x >= nx or y >= ny or z >= nz or z < k_lo or z > k_hi:
+        return True
+    return grid[z, y, x] != 0
+
+
+@njit(cache=True)
+def segment_hit3(
+    grid: np.ndarray, k_lo: int, k_hi: int,
+    x0: float, y0: float, z0: float, x1: float, y1: float, z1: float, corner_eps: float, end_blocks: bool = True,
+) -> tuple[float, int, int, int, int]:
+    """Traverse the segment ``(x0, y0, z0) -> (x1, y1, z1)`` voxel by voxel and find the first
+    blocking voxel.
+
+    Parameters
+    ----------
+    grid
+        ``int8`` (or bool) array ``[z, y, x]``; a non-zero voxel blocks, as do voxels outside the
+        array or outside the layers ``k_lo..k_hi``. It serves the ground truth (0 free,
+        1 occupied) and a belief (-1 unknown, 0 free, 1 occupied) alike.
+    k_lo, k_hi
+        The flight band (inclusive layer range).
+    x0, y0, z0, x1, y1, z1
+        End points in voxel coordinates.
+    corner_eps
+        Distance in voxels within which two or three boundary crossings count as one edge or
+        corner crossing; then every voxel beside the edge or corner must be free too, so a point
+        cannot slip between voxels that touch only along an edge or at a corner.
+    end_blocks
+        False: the voxel holding the end point is not tested (a line of sight to a point inside
+        an obstacle, :func:`troopers.space.sensing.sight3`); the voxels beside an edge or corner
+        crossed on the way into it still are.
+
+    Returns
+    -------
+    t, axes, cx, cy, cz
+        ``t`` is the segment parameter in ``[0, 1]`` at which the first blocking voxel is
+        entered (:data:`NO_HIT` when none); ``axes`` the crossed boundaries there as bits
+        (1: x, 2: y, 4: z; 7 when the start voxel blocks; 0 when nothing does); ``(cx, cy, cz)``
+        the last free voxel (the end voxel when nothing blocks). As in the planar test
+        (:func:`segment_hit`), the traversal makes exactly ``|floor(x1) - floor(x0)|`` steps
+        in x (and likewise in y and z), so it always ends in the voxel holding the end point.
+
+    Examples
+    --------
+    >>> g = np.zeros((1, 1, 4), dtype=np.int8)
+    >>> g[0, 0, 2] = 1
+    >>> t, axes, cx, cy, cz = segment_hit3(g, 0, 0, 0.5, 0.5, 0.5, 3.5, 0.5, 0.5, EPS_MOVE)
+    >>> round(t, 6), axes, (cx, cy, cz)
+    (0.5, 1, (1, 0, 0))
+    """
+    cx = int(np.floor(x0))
+    cy = int(np.floor(y0))
+    cz = int(np.floor(z0))
+    if _blocks3(grid, k_lo, k_hi, cx, cy, cz):
+        return 0.0, 7, cx, cy, cz
+    dx = x1 - x0
+    dy = y1 - y0
+    dz = z1 - z0
+    sx, tdx, tmx = axis_start(x0, cx, dx)
+    sy, tdy, tmy = axis_start(y0, cy, dy)
+    sz, tdz, tmz = axis_start(z0, cz, dz)
+    length = math.hypot(math.hypot(dx, dy), dz)  # (hypot(h, 0) = h: on one layer, the planar length exactly)
+    teps = corner_eps / length if length > 0 else 0.0
+    kx = abs(int(np.floor(x1)) - cx) if sx != 0 else 0  # (bounded, as in segment_hit)
+    ky = abs(int(np.floor(y1)) - cy) if sy != 0 else 0
+    kz = abs(int(np.floor(z1)) - cz) if sz != 0 else 0
+    while kx > 0 or ky > 0 or kz > 0:
+        t = np.inf
+        if kx > 0:
+            t = tmx
+        if ky > 0 and tmy < t:
+            t = tmy
+        if kz > 0 and tmz < t:
+            t = tmz
+        mx = kx > 0 and tmx - t <= teps
+        my = ky > 0 and tmy - t <= teps
+        mz = kz > 0 and tmz - t <= teps
+        axes = (1 if mx else 0) | (2 if my else 0) | (4 if mz else 0)
+        m = int(mx) + int(my) + int(mz)
+        if m >= 2:  # an edge or corner crossing: the voxels beside it must be free too
+            for a in range(2):
+                for b in range(2):
+                    for c in range(2):
+                        if (a == 1 and not mx) or (b == 1 and not my) or (c == 1 and not mz):
+                            continue
+                        if a + b + c == 0 or a + b + c == m:
+                            continue
+                        if _blocks3(grid, k_lo, k_hi, cx + a * sx, cy + b * sy, cz + c * sz):
+                            return min(t, 1.0), axes, cx, cy, cz
+        nx = cx + sx if mx else cx
+        ny = cy + sy if my else cy
+        nz = cz + sz if mz else cz
+        if mx:
+            tmx += tdx
+            kx -= 1
+        if my:
+            tmy += tdy
+            ky -= 1
+        if mz:
+            tmz += tdz
+            kz -= 1
+        if (end_blocks or kx > 0 or ky > 0 or kz > 0) and _blocks3(grid, k_lo, k_hi, nx, ny, nz):
+            return min(t, 1.0), axes, cx, cy, cz
+        cx, cy, cz = nx, ny, nz
+    return NO_HIT, 0, cx, cy, cz
+
+
+@njit(cache=True)
+def segment_free3(grid: np.ndarray, k_lo: int, k_hi: int, x0: float, y0: float, z0: float,
+                  x1: float, y1: float, z1: float, corner_eps: float) -> bool:
+    """True when no voxel the segment passes through blocks (end voxel included)."""
+    return segment_hit3(grid, k_lo, k_hi, x0, y0, z0, x1, y1, z1, corner_eps)[0] == NO_HIT
+
 
 
 INSIDE_MARGIN = 1e-4  # cells: how deep inside a cell a segment must pass for crosses_inside

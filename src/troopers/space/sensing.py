@@ -29,7 +29,7 @@ Voxels outside the scene block.
 
 The traversal (Amanatides & Woo) makes exactly ``|floor(x1) - floor(x0)|`` steps in x (likewise
 y and z), so it ends in the voxel holding the end point, and takes the same decisions as
-:func:`troopers.space.planning.segment_hit3` with the whole scene as band: where two or three
+:func:`troopers.segment.segment_hit3` with the whole scene as band: where two or three
 boundary crossings come within :data:`EPS_MOVE` voxels of each other the segment passes through
 an edge or a corner, and then every voxel beside that edge or corner (the face and edge
 neighbours between the two voxels it joins) must be free too: a line of sight cannot slip
@@ -55,7 +55,7 @@ import math
 import numpy as np
 from numba import njit
 
-from .planning import EPS_MOVE, NO_HIT, segment_hit3
+from ..segment import EPS_MOVE, NO_HIT, segment_hit3
 
 __all__ = ["sense3d", "ConeSensor3", "scan_counts3d", "scan_capacity", "own_bits3d", "visible_voxels_oracle", "traced_voxels3d",
            "sight3", "in_view", "cone_params", "cone_box", "FACE_INSET", "EPS_MOVE"]
@@ -68,7 +68,7 @@ _BOX_MARGIN = 1e-6  # voxels: slack of the cone's box against the rounding of th
 def sight3(truth: np.ndarray, x0: float, y0: float, z0: float, x1: float, y1: float, z1: float) -> bool:
     """Line of sight from ``(x0, y0, z0)`` to the point ``(x1, y1, z1)`` (voxel coordinates): the
     start voxel is free and no voxel the segment passes through blocks, except the voxel holding
-    the end point, which is not tested (the motion's traversal, :func:`~troopers.space.planning.segment_hit3`,
+    the end point, which is not tested (the motion's traversal, :func:`~troopers.segment.segment_hit3`,
     over the whole scene's height; outside the scene blocks).
 
     Examples

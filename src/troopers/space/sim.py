@@ -34,8 +34,9 @@ from ..errors import ScenarioError, StartPositionError, cut
 from ..loop import TeamLoop
 from ..params import SimConfig
 from ..policies import Policy, make_policy
+from ..segment import EPS_MOVE, segment_free3
 from .motion import YAW_RATE_DEG, MAVMotion
-from .planning import EPS_MOVE, PLANNER_BYTES_PER_VOXEL, Planner3D, VoxelPlanning, segment_free3
+from .planning import PLANNER_BYTES_PER_VOXEL, Planner3D, VoxelPlanning
 from .world import VoxelWorld, deploy3d, reachable_flyable
 
 __all__ = ["SpaceSimulation", "check_fov", "space_memory_estimate"]
