@@ -308,3 +308,21 @@ def test_every_builtin_strategy_gives_the_same_kind_of_result_in_both_dimensions
     assert a.summary["wall_contacts"] == 0
     assert (a.roles.max() > 0) == (strategy in ("leader", "troopers"))
     assert a.trajectories_csv() == b.trajectories_csv()
+
+
+@given(st.integers(2, 3), st.integers(0, 2**32 - 1))
+def test_robots_see_each_other_where_the_segment_test_finds_nothing_in_both_dimensions(d, seed):
+    from troopers.segment import EPS_MOVE, segment_free, segment_free3
+    from troopers.team import pairwise_line_of_sight
+
+    rng = np.random.default_rng(seed)
+    shape = tuple(int(v) for v in rng.integers(2, 9, d))
+    truth = (rng.random(shape) < 0.25).astype(np.int8)
+    pts = rng.random((4, d)) * np.array(shape[::-1], float)
+    seen = pairwise_line_of_sight(truth, pts)
+    for i in range(4):
+        for j in range(4):
+            if i != j:
+                free = segment_free(truth, *pts[i], *pts[j], EPS_MOVE) if d == 2 else \
+                    segment_free3(truth, 0, shape[0] - 1, *pts[i], *pts[j], EPS_MOVE)
+                assert seen[i, j] == free

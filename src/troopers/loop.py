@@ -6,8 +6,8 @@ sub-teams formed by the radio (the multi-wall model included) and the merging an
 their maps, faults, the record of roles and links, stalls, way points, the termination rule
 (docs/model.md) and the result. The planar :class:`~troopers.sim.Simulation` and the MAVs'
 :class:`~troopers.space.sim.SpaceSimulation` inherit it and add their world: how positions are
-read (:meth:`TeamLoop._cells`, in cells or voxels; :meth:`TeamLoop._metres`), which pairs of robots
-see each other (:meth:`TeamLoop._sight_pairs`), the planner service, whether a reachable frontier is left
+read (:meth:`TeamLoop._cells`, in cells or voxels; :meth:`TeamLoop._metres`), the planner
+service, whether a reachable frontier is left
 (:meth:`TeamLoop._no_reachable_frontier`) and what names the run in its summary.
 """
 
@@ -27,7 +27,7 @@ from .metrics import CLEARANCE_CAP, Result, Series, mission_summary
 from .motion import stalled_robots
 from .protocol import Action
 from .strategy_boundary import ask_strategy, check_action, strategy_label
-from .team import by_team, components, pairwise_walls, radio_links, radio_shadowing, received_power
+from .team import by_team, components, pairwise_line_of_sight, pairwise_walls, radio_links, radio_shadowing, received_power
 from .view import Route, TeamView
 
 __all__ = ["TeamLoop"]
@@ -51,7 +51,7 @@ class TeamLoop:
 
     def _sight_pairs(self) -> np.ndarray:
         """``bool (n, n)``: which robots have a clear line of sight to each other."""
-        raise NotImplementedError
+        return pairwise_line_of_sight(self.truth, self._cells())
 
     def _walls_between(self) -> np.ndarray:
         """``int (n, n)``: walls (buildings) the segment between each pair of robots within

@@ -31,7 +31,7 @@ from .params import SimConfig, sensor_spec
 from .planning import Planner
 from .protocol import Policy
 from .sensing import PlanarSensor, disc_cell_count
-from .team import Deployment, deploy, pairwise_line_of_sight, reachable_free
+from .team import Deployment, deploy, reachable_free
 from .view import Planning
 
 __all__ = ["SimConfig", "Simulation", "memory_estimate", "check_memory", "gib"]
@@ -175,9 +175,6 @@ class Simulation(TeamLoop):
 
     def _metres(self) -> np.ndarray:
         return self.xy_world
-
-    def _sight_pairs(self) -> np.ndarray:
-        return pairwise_line_of_sight(self.truth, self.xy)
 
     def _planning_service(self) -> Planning:
         return Planning(self)

@@ -18,7 +18,7 @@ from scipy import ndimage
 
 from .errors import StartPositionError
 from .grid import Grid
-from .segment import EPS_MOVE, NO_HIT, axis_start, segment_hit
+from .segment import EPS_MOVE, NO_HIT, axis_start, segment_hit, segment_hit3
 
 __all__ = ["Deployment", "deploy", "reachable_free", "components", "radio_links", "pairwise_line_of_sight", "by_team",
            "walls_crossed", "pairwise_walls", "received_power", "radio_shadowing"]
@@ -103,14 +103,37 @@ def reachable_free(grid: Grid, starts_rc: np.ndarray) -> np.ndarray:
     return np.isin(labels, keep[keep > 0])
 
 
+def pairwise_line_of_sight(truth: np.ndarray, cells: np.ndarray) -> np.ndarray:
+    """``(n, n)`` mask of robot pairs (cell coordinates ``cells``, ``(n, d)``) whose segment
+    crosses no occupied cell of ``truth`` (a planar map or a voxel scene, whose every layer
+    counts: radio and sight are not held to the flight band)."""
+    cells = np.ascontiguousarray(cells, dtype=np.float64)
+    if truth.ndim == 2:  # (the planar traversal, where it measures faster)
+        return _sight_plane(truth, cells)
+    return _sight_layers(truth, cells)
+
+
 @njit(cache=True)
-def pairwise_line_of_sight(truth: np.ndarray, xy: np.ndarray) -> np.ndarray:
-    """``(n, n)`` mask of robot pairs (cell coordinates ``xy``) whose segment crosses no wall."""
+def _sight_plane(truth: np.ndarray, xy: np.ndarray) -> np.ndarray:
     n = xy.shape[0]
     out = np.ones((n, n), dtype=np.bool_)
     for i in range(n):
         for j in range(i + 1, n):
             free = segment_hit(truth, xy[i, 0], xy[i, 1], xy[j, 0], xy[j, 1], False, EPS_MOVE)[0] == NO_HIT
+            out[i, j] = free
+            out[j, i] = free
+    return out
+
+
+@njit(cache=True)
+def _sight_layers(truth: np.ndarray, p: np.ndarray) -> np.ndarray:
+    n = p.shape[0]
+    top = truth.shape[0] - 1
+    out = np.ones((n, n), dtype=np.bool_)
+    for i in range(n):
+        for j in range(i + 1, n):
+            free = segment_hit3(truth, 0, top, p[i, 0], p[i, 1], p[i, 2], p[j, 0], p[j, 1], p[j, 2], EPS_MOVE)[0] \
+                == NO_HIT
             out[i, j] = free
             out[j, i] = free
     return out

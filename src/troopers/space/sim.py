@@ -34,7 +34,6 @@ from ..errors import ScenarioError, StartPositionError, cut
 from ..loop import TeamLoop
 from ..params import SimConfig
 from ..policies import Policy, make_policy
-from ..segment import EPS_MOVE, segment_free3
 from .motion import YAW_RATE_DEG, MAVMotion
 from .planning import PLANNER_BYTES_PER_VOXEL, Planner3D, VoxelPlanning
 from .world import VoxelWorld, deploy3d, reachable_flyable
@@ -234,15 +233,6 @@ class SpaceSimulation(TeamLoop):
 
     def _metres(self) -> np.ndarray:
         return self.pos_m
-
-    def _sight_pairs(self) -> np.ndarray:
-        n = self.n_robots
-        usable = np.ones((n, n), dtype=bool)
-        top = self.world.shape[0] - 1
-        for i in range(n):
-            for j in range(i + 1, n):
-                usable[i, j] = usable[j, i] = segment_free3(self.truth, 0, top, *self.pos[i], *self.pos[j], EPS_MOVE)
-        return usable
 
     def _planning_service(self) -> VoxelPlanning:
         return VoxelPlanning(self)
