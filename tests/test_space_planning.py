@@ -138,13 +138,22 @@ def test_search_stops_at_the_closest_frontier_and_reuses_buffers():
     assert p.dist is dist  # the same buffers
 
 
+def _belief(known, band):
+    from troopers.belief import BeliefMap
+
+    b = BeliefMap(known.shape, band)
+    b.known[...] = known
+    b.mark_changed(np.arange(known.size))
+    return b
+
+
 def test_no_reachable_frontier_and_skip():
     known = np.zeros((3, 3, 3), dtype=np.int8)
     p = Planner3D(known.shape)
     assert p.closest_frontier(known, (0, 2), np.array([1.5, 1.5, 1.5])) is None
-    assert not p.any_reachable_frontier(known, (0, 2), np.array([[1.5, 1.5, 1.5]]))
+    assert not p.any_reachable_frontier(_belief(known, (0, 2)), np.array([[1.5, 1.5, 1.5]]))
     known[2, 2, 2] = -1
-    assert p.any_reachable_frontier(known, (0, 2), np.array([[0.5, 0.5, 0.5]]))
+    assert p.any_reachable_frontier(_belief(known, (0, 2)), np.array([[0.5, 0.5, 0.5]]))
     r = p.closest_frontier(known, (0, 2), np.array([0.5, 0.5, 0.5]))
     r2 = p.closest_frontier(known, (0, 2), np.array([0.5, 0.5, 0.5]), skip=np.array([r.target]))
     assert r2.target != r.target and is_frontier3(known, 0, 2, r2.target % 3, (r2.target // 3) % 3, r2.target // 9)

@@ -88,7 +88,7 @@ def test_leader_completes_a_small_city(small_city):
     assert s["leaders_max"] >= 1 and s["wall_contacts"] == 0
     # complete means: no frontier voxel reachable from any MAV in the team's belief
     b = sim.beliefs[0]
-    assert not Planner3D(small_city.shape).any_reachable_frontier(b.known, small_city.band, sim.pos)
+    assert not Planner3D(small_city.shape).any_reachable_frontier(b, sim.pos)
 
 
 def test_same_seed_same_run(small_city):

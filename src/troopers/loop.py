@@ -7,8 +7,8 @@ their maps, faults, the record of roles and links, stalls, way points, the termi
 (docs/model.md) and the result. The planar :class:`~troopers.sim.Simulation` and the MAVs'
 :class:`~troopers.space.sim.SpaceSimulation` inherit it and add their world: how positions are
 read (:meth:`TeamLoop._cells`, in cells or voxels; :meth:`TeamLoop._metres`), the planner
-service, whether a reachable frontier is left
-(:meth:`TeamLoop._no_reachable_frontier`) and what names the run in its summary.
+service (whose ``any_reachable_frontier`` decides completion) and what names the run in its
+summary.
 """
 
 from __future__ import annotations
@@ -78,7 +78,12 @@ class TeamLoop:
 
     def _no_reachable_frontier(self) -> bool:
         """Whether no sub-team's robots can reach a frontier of its map."""
-        raise NotImplementedError
+        cells = self._cells()
+        for team, belief in enumerate(self.beliefs):
+            robots = self._members[team]
+            if len(robots) and belief.n_frontier and self.planner.any_reachable_frontier(belief, cells[robots]):
+                return False
+        return True
 
     def _planning_service(self) -> Any:
         """The planner service of :class:`~troopers.view.TeamView` (:class:`~troopers.view.Planning`

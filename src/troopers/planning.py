@@ -31,6 +31,7 @@ B. Yamauchi, "Frontier-based exploration using multiple robots", Agents 1998.
 from __future__ import annotations
 
 import math
+from typing import TYPE_CHECKING
 
 import numpy as np
 from numba import njit
@@ -39,6 +40,9 @@ from .bitmap import bit, bitmap, clear_bit, set_bit, set_bits, unpack
 from .frontier_field import FrontierField, descend, encode_field
 from .grid_search import _UNBOUNDED, _dijkstra, _search_cells, _search_guided, _trace, shorten
 from .path_cost import PathCost, _path_cost, _search_costed, _search_costed_dial, _view_pose, disc_offsets, shorten_clear
+
+if TYPE_CHECKING:
+    from .belief import BeliefMap
 
 __all__ = ["Planner", "PathCost", "shorten", "shorten_clear"]
 
@@ -359,10 +363,11 @@ class Planner:
         """Flat index of the frontier cell closest by path length from ``start_rc``, or -1."""
         return self._search(known, fr_bits, np.array([start_rc[0] * self.shape[1] + start_rc[1]]), True)
 
-    def any_reachable_frontier(self, known: np.ndarray, fr_bits: np.ndarray, cells_rc: np.ndarray) -> bool:
-        """True when some frontier cell can be reached from any of the cells ``cells_rc (n, 2)``."""
-        starts = np.asarray(cells_rc[:, 0] * self.shape[1] + cells_rc[:, 1], dtype=np.int64)
-        return self._search(known, fr_bits, starts, True) >= 0
+    def any_reachable_frontier(self, belief: "BeliefMap", positions: np.ndarray) -> bool:
+        """True when some frontier cell of ``belief`` can be reached from any of ``positions``
+        (``(n, 2)`` cell coordinates; the termination test)."""
+        cells = np.floor(positions).astype(np.int64)
+        return self._search(belief.known, belief.frontier_bits, cells[:, 1] * self.shape[1] + cells[:, 0], True) >= 0
 
     def path_to(self, target: int) -> np.ndarray:
         """Flat cell indices from the last search's start to ``target`` (inclusive)."""

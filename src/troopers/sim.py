@@ -179,12 +179,3 @@ class Simulation(TeamLoop):
     def _planning_service(self) -> Planning:
         return Planning(self)
 
-    def _no_reachable_frontier(self) -> bool:
-        for team, belief in enumerate(self.beliefs):
-            robots = self._members[team]
-            if len(robots) == 0 or belief.n_frontier == 0:
-                continue
-            cells = np.floor(self.xy[robots][:, ::-1]).astype(np.int64)
-            if self.planner.any_reachable_frontier(belief.known, belief.frontier_bits, cells):
-                return False
-        return True

@@ -45,7 +45,7 @@ if TYPE_CHECKING:
     from scipy.sparse import csr_matrix
 
 __all__ = ["shorten3", "is_frontier3", "Planner3D", "Route3",
-           "any_reachable_frontier", "neighbour_graph", "NO_HIT", "EPS_MOVE", "EPS_PLAN",
+           "neighbour_graph", "NO_HIT", "EPS_MOVE", "EPS_PLAN",
            "PLANNER_BYTES_PER_VOXEL", "VoxelPlanning", "discount3"]
 
 # The 26 steps ordered by their number of non-zero components (faces, edges, corners), so that the
@@ -398,21 +398,16 @@ class Planner3D:
         found = self.search(known, band, position, True, skip)
         return None if found < 0 else self.route(known, band, position, found, shorten)
 
-    def any_reachable_frontier(self, known: np.ndarray, band: tuple[int, int], positions: np.ndarray) -> bool:
-        """Whether a frontier voxel is reachable from any of ``positions`` (the termination test)."""
-        return self.search(known, band, positions, True) >= 0
+    def any_reachable_frontier(self, belief: Any, positions: np.ndarray) -> bool:
+        """Whether a frontier voxel of ``belief`` (a :class:`~troopers.belief.BeliefMap`) is
+        reachable from any of ``positions`` (``(n, 3)`` voxel coordinates; the termination test)."""
+        return self.search(belief.known, belief.band, positions, True) >= 0
 
     def distances(self, known: np.ndarray, band: tuple[int, int], positions: np.ndarray) -> np.ndarray:
         """Path lengths [m] from ``positions`` to every voxel (``inf``: unreachable), shaped like
         ``known``: a full search, for tests and figures (it costs the whole reachable volume)."""
         self.search(known, band, positions, False)
         return self.settled(np.arange(self.dist.size)).reshape(self.shape)
-
-
-def any_reachable_frontier(planner: Planner3D, known: np.ndarray, band: tuple[int, int], positions: np.ndarray) -> bool:
-    """Whether a frontier voxel of ``known`` is reachable from any of ``positions`` through
-    known-free band voxels (:meth:`Planner3D.any_reachable_frontier`)."""
-    return planner.any_reachable_frontier(known, band, positions)
 
 
 def neighbour_graph(known: np.ndarray, band: tuple[int, int], resolution: float = 1.0) -> "csr_matrix":

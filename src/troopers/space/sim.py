@@ -237,14 +237,6 @@ class SpaceSimulation(TeamLoop):
     def _planning_service(self) -> VoxelPlanning:
         return VoxelPlanning(self)
 
-    def _no_reachable_frontier(self) -> bool:
-        for team, belief in enumerate(self.beliefs):
-            robots = self._members[team]
-            if len(robots) and belief.n_frontier and \
-                    self.planner.any_reachable_frontier(belief.known, self.band, self.pos[robots]):
-                return False
-        return True
-
     # ---------------------------------------------------------------------------- the result
     def _summary_head(self) -> dict[str, Any]:
         return {"strategy": self.policy.name, "map": self.world.name, "dimension": 3, "seed": self.seed,
