@@ -60,6 +60,25 @@ def move_clipped(truth: np.ndarray, k_lo: int, k_hi: int, x0: float, y0: float, 
 
 
 @njit(cache=True, inline="always")
+def _stopped(vx: float, vy: float, vz: float, axes: int) -> tuple[float, float, float]:
+    """The velocity with its components along the blocked ``axes`` (bits 1 x, 2 y, 4 z) zeroed."""
+    return 0.0 if axes & 1 else vx, 0.0 if axes & 2 else vy, 0.0 if axes & 4 else vz
+
+
+@njit(cache=True, inline="always")
+def _store(pos: np.ndarray, vel: np.ndarray, i: int, x: float, y: float, z: float, vx: float, vy: float,
+           vz: float) -> None:
+    """Write robot ``i``'s position and velocity (their first ``d`` components)."""
+    pos[i, 0] = x
+    pos[i, 1] = y
+    vel[i, 0] = vx
+    vel[i, 1] = vy
+    if pos.shape[1] == 3:
+        pos[i, 2] = z
+        vel[i, 2] = vz
+
+
+@njit(cache=True, inline="always")
 def _norm(dx: float, dy: float, dz: float, d: int) -> float:
     """The length of a move in ``d`` dimensions: ``hypot`` in the plane, the root of the sum of
     squares in space (each world's own rounding, kept so that its runs stay as they were)."""
@@ -205,23 +224,13 @@ def integrate_forces(
                 x1 = x0 + ts * (x1 - x0)
                 y1 = y0 + ts * (y1 - y0)
                 z1 = z0 + ts * (z1 - z0)
-                vx = 0.0 if axes & 1 else vx
-                vy = 0.0 if axes & 2 else vy
-                vz = 0.0 if axes & 4 else vz
+                vx, vy, vz = _stopped(vx, vy, vz, axes)
         x, y, z, axes = move_clipped(truth, k_lo, k_hi, x0, y0, z0, x1, y1, z1)
         if axes != 0:
             contacts[i] += 1
-            vx = 0.0 if axes & 1 else vx
-            vy = 0.0 if axes & 2 else vy
-            vz = 0.0 if axes & 4 else vz
+            vx, vy, vz = _stopped(vx, vy, vz, axes)
         travelled[i] += _norm(x - x0, y - y0, z - z0, d) * resolution
-        pos[i, 0] = x
-        pos[i, 1] = y
-        vel[i, 0] = vx
-        vel[i, 1] = vy
-        if d == 3:
-            pos[i, 2] = z
-            vel[i, 2] = vz
+        _store(pos, vel, i, x, y, z, vx, vy, vz)
 
 
 @njit(cache=True)
@@ -303,13 +312,7 @@ def follow_paths(
                 budget -= dist
             else:
                 budget = 0.0
-        pos[i, 0] = x
-        pos[i, 1] = y
-        vel[i, 0] = vx
-        vel[i, 1] = vy
-        if d == 3:
-            pos[i, 2] = z
-            vel[i, 2] = vz
+        _store(pos, vel, i, x, y, z, vx, vy, vz)
 
 
 @njit(cache=True)

@@ -168,7 +168,6 @@ class Simulation(TeamLoop):
                 "sensor_range": self.config.sensor_range, "sensor": sensor_spec(self.config.sensor_fov),
                 "kinematics": self.config.kinematics}
 
-    # ------------------------------------------------------------------------ the pieces
     # ------------------------------------------------------------- what the plane gives the loop
     def _cells(self) -> np.ndarray:
         return self.xy
