@@ -86,7 +86,6 @@ class FullRecomputeSimulation(SpaceSimulation):
         total = 0
         for team, belief in enumerate(self.beliefs):
             known = belief.known.reshape(-1)
-            new_any = False
             for r in self._members[team]:
                 n = traced_voxels3d(self.truth, *self.pos[r], self.yaw[r], self.pitch[r], self.sensor_cells,
                                     self.sensor.h_half, self.sensor.v_half, self._scan)
@@ -98,9 +97,7 @@ class FullRecomputeSimulation(SpaceSimulation):
                 self.n_seen += len(fresh)
                 self.n_explored += int(reach[fresh].sum())
                 total += len(new)
-                new_any |= len(new) > 0
             belief.rebuild_frontiers()  # the whole scene's frontier
-            self._fi_dirty[team] = True
         return total
 
 
