@@ -173,15 +173,15 @@ def nearest_frontier(fr_bits: np.ndarray, fr_list: np.ndarray, n_list: int, coun
     """
     best = np.inf
     best_f = -1
-    plane = nx * ny
     if n_list <= _BRUTE_MAX:
         for k in range(n_list):
             f = fr_list[k]
             if not bit(fr_bits, f):
                 continue
-            z = f // plane
-            y = (f - z * plane) // nx
-            x = f - z * plane - y * nx
+            row = f // nx
+            x = f - row * nx
+            z = row // ny if nz > 1 else 0  # (one division fewer on a planar map)
+            y = row - z * ny
             d2 = ((x + 0.5) * resolution - qx) ** 2 + ((y + 0.5) * resolution - qy) ** 2 \
                 + ((z + 0.5) * resolution - qz) ** 2
             if d2 < best or (d2 == best and f < best_f):
