@@ -34,6 +34,7 @@ from numba import njit
 
 from .bitmap import bit, bitmap, bits_at, clear_bit, pack, set_bit, unpack
 from .grid import UNKNOWN
+from .segment import as_layers
 
 __all__ = ["union_known", "BeliefMap", "frontier_mask", "nearest_frontier", "BUCKET"]
 
@@ -270,6 +271,13 @@ class BeliefMap:
         self._n_list = 0  # entries of the list, some of cells no longer frontiers
         self._counts = np.zeros(tuple(-(-n // BUCKET) for n in self._dims[::-1]), dtype=np.int32)
         self.n_frontier = 0
+        self._tables = _RETEST[len(shape)], _NEIGHBOURS[len(shape)]
+        self._flat_views()
+
+    def _flat_views(self) -> None:
+        self._known_flat = self.known.reshape(-1)  # (views the kernels take, made once)
+        self._counts_flat = self._counts.reshape(-1)
+        self.layers = as_layers(self.known)  # the map as layers, and the window across them (troopers.segment)
 
     @classmethod
     def for_world(cls, world: object) -> "BeliefMap":
@@ -286,14 +294,15 @@ class BeliefMap:
         n = len(cells) if n is None else int(n)
         if self._n_list > 2 * self.n_frontier + _LIST_MIN:
             self._compact()
-        retest, nbrs = _RETEST[self.known.ndim], _NEIGHBOURS[self.known.ndim]
-        cells = np.asarray(cells, dtype=np.int64)
+        retest, nbrs = self._tables
+        if not isinstance(cells, np.ndarray) or cells.dtype != np.int64:
+            cells = np.asarray(cells, dtype=np.int64)
         for lo in range(0, n, _CHUNK):  # (in chunks, so that the list grows with the frontier only)
             k = min(_CHUNK, n - lo)
             self._reserve(self._n_list + len(retest) * k)  # each re-tested cell can add at most itself
             self._n_list, self.n_frontier = update_frontiers(
-                self.known.reshape(-1), self._dims, self._band, retest, nbrs, self._fr_bits, self._fr_list,
-                self._counts.reshape(-1), self._n_list, self.n_frontier, cells[lo:], k)
+                self._known_flat, self._dims, self._band, retest, nbrs, self._fr_bits, self._fr_list,
+                self._counts_flat, self._n_list, self.n_frontier, cells[lo:] if lo else cells, k)
 
     def is_frontier(self, *index: np.ndarray) -> np.ndarray:
         """Frontier status of the cells ``(rows, cols)`` (in space ``(layers, rows, cols)``)."""
@@ -381,6 +390,7 @@ class BeliefMap:
         new._fr_bits = self._fr_bits.copy()
         new._fr_list = self._fr_list[: max(self._n_list, min(_LIST_MIN, len(self._fr_list)))].copy()
         new._counts = self._counts.copy()
+        new._flat_views()
         return new
 
 

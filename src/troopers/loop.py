@@ -22,7 +22,7 @@ import numpy as np
 from .belief import union_known
 from .errors import StrategyError
 from .exchange import MapExchange
-from .fields import as_layers, trooper_forces, wall_clearance
+from .fields import trooper_forces, wall_clearance
 from .metrics import CLEARANCE_CAP, Result, Series, mission_summary
 from .motion import stalled_robots
 from .protocol import Action
@@ -96,9 +96,9 @@ class TeamLoop:
         sight = view.sensed_robots() if params.sensed_robots_only else _ALL_SEEN
         cells = self._cells()
         for t, members in by_team(self.team_of, robots, len(self.beliefs)):
-            b = view.belief(t)
-            known, layers = as_layers(b.known)
-            trooper_forces(known, *self.beliefs[t].band, layers, *b.frontier_set, cells, self.active, members,
+            b = self.beliefs[t]  # (the kernel only reads it)
+            known, layers = b.layers
+            trooper_forces(known, *b.band, layers, *b.frontier_set, cells, self.active, members,
                            self.resolution, params.k_att, params.k_rep_rob, params.rho0_rob, params.k_rep_obs,
                            params.rho0_obs, params.f_max, params.f_att_max, sight, params.sensed_robots_only, out)
 
