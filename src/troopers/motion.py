@@ -59,13 +59,13 @@ def move_clipped(truth: np.ndarray, k_lo: int, k_hi: int, x0: float, y0: float, 
     return x, y, z, axes if axes != 0 else 7
 
 
-@njit(cache=True, inline="always")
+@njit(cache=True)
 def _stopped(vx: float, vy: float, vz: float, axes: int) -> tuple[float, float, float]:
     """The velocity with its components along the blocked ``axes`` (bits 1 x, 2 y, 4 z) zeroed."""
     return 0.0 if axes & 1 else vx, 0.0 if axes & 2 else vy, 0.0 if axes & 4 else vz
 
 
-@njit(cache=True, inline="always")
+@njit(cache=True)
 def _store(pos: np.ndarray, vel: np.ndarray, i: int, x: float, y: float, z: float, vx: float, vy: float,
            vz: float) -> None:
     """Write robot ``i``'s position and velocity (their first ``d`` components)."""
@@ -78,7 +78,7 @@ def _store(pos: np.ndarray, vel: np.ndarray, i: int, x: float, y: float, z: floa
         vel[i, 2] = vz
 
 
-@njit(cache=True, inline="always")
+@njit(cache=True)
 def _norm(dx: float, dy: float, dz: float, d: int) -> float:
     """The length of a move in ``d`` dimensions: ``hypot`` in the plane, the root of the sum of
     squares in space (each world's own rounding, kept so that its runs stay as they were)."""
