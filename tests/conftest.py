@@ -92,7 +92,8 @@ def field_force(known: np.ndarray, pos, troopers, res: float, params, frontier=N
     ``frontier`` (default: its frontier by :func:`troopers.belief.frontier_mask`)."""
     from troopers.belief import BeliefMap, frontier_mask
     from troopers.bitmap import set_bits
-    from troopers.fields import as_layers, trooper_forces
+    from troopers.fields import trooper_forces
+    from troopers.segment import as_layers
 
     b = BeliefMap(known.shape, band)
     b.known[...] = known

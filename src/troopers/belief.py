@@ -89,15 +89,13 @@ def _is_frontier(known: np.ndarray, nx: int, ny: int, nz: int, k_lo: int, k_hi: 
 
 @njit(cache=True)
 def update_frontiers(
-    known: np.ndarray, dims: np.ndarray, band: np.ndarray, retest: np.ndarray, nbrs: np.ndarray,
+    known: np.ndarray, nx: int, ny: int, nz: int, k_lo: int, k_hi: int, retest: np.ndarray, nbrs: np.ndarray,
     fr_bits: np.ndarray, fr_list: np.ndarray, counts: np.ndarray, n_list: int, n_fr: int,
     cells: np.ndarray, n_cells: int,
 ) -> tuple[int, int]:
     """Re-test the frontier status of ``cells[:n_cells]`` (flat indices into the flat map
-    ``known`` of ``dims = (nx, ny, nz)`` cells) and of the cells around them (``retest``);
-    returns the new numbers of list entries and of frontier cells."""
-    nx, ny, nz = dims[0], dims[1], dims[2]
-    k_lo, k_hi = band[0], band[1]
+    ``known`` of ``(nx, ny, nz)`` cells, frontiers only in the layers ``k_lo..k_hi``) and of the
+    cells around them (``retest``); returns the new numbers of list entries and of frontier cells."""
     bx = (nx + BUCKET - 1) // BUCKET
     by = (ny + BUCKET - 1) // BUCKET
     offs = np.empty((nbrs.shape[0], 3), dtype=np.int64)  # flat offsets of each neighbour and its two sides
@@ -264,8 +262,7 @@ class BeliefMap:
             raise ValueError(f"band {band} must satisfy 0 <= k_lo <= k_hi < nz = {depth}")
         self.known = np.full(shape, UNKNOWN, dtype=np.int8)
         self.band = (k_lo, k_hi)
-        self._dims = np.array([shape[-1], shape[-2], depth], dtype=np.int64)  # (nx, ny, nz)
-        self._band = np.array(self.band, dtype=np.int64)
+        self._dims = (shape[-1], shape[-2], depth)  # (nx, ny, nz)
         self._fr_bits = bitmap(shape)
         self._fr_list = np.empty(min(self.known.size, _LIST_MIN), dtype=np.int32)  # grows as needed
         self._n_list = 0  # entries of the list, some of cells no longer frontiers
@@ -301,7 +298,7 @@ class BeliefMap:
             k = min(_CHUNK, n - lo)
             self._reserve(self._n_list + len(retest) * k)  # each re-tested cell can add at most itself
             self._n_list, self.n_frontier = update_frontiers(
-                self._known_flat, self._dims, self._band, retest, nbrs, self._fr_bits, self._fr_list,
+                self._known_flat, *self._dims, *self.band, retest, nbrs, self._fr_bits, self._fr_list,
                 self._counts_flat, self._n_list, self.n_frontier, cells[lo:] if lo else cells, k)
 
     def is_frontier(self, *index: np.ndarray) -> np.ndarray:
@@ -342,7 +339,7 @@ class BeliefMap:
     def nearest(self, q: tuple[float, ...], resolution: float) -> int:
         """Flat index of the frontier cell closest to the point ``q`` [m] (``(x, y)``, in space
         ``(x, y, z)``; :func:`nearest_frontier`), -1 if none."""
-        nx, ny, nz = (int(v) for v in self._dims)
+        nx, ny, nz = self._dims
         qz = q[2] if len(q) == 3 else 0.5 * resolution
         return int(nearest_frontier(self._fr_bits, self._fr_list, self._n_list, self._counts, nx, ny, nz,
                                     float(q[0]), float(q[1]), float(qz), resolution))

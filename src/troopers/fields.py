@@ -35,7 +35,7 @@ from .belief import nearest_frontier
 from .params import FieldParams
 from .segment import as_layers
 
-__all__ = ["FieldParams", "trooper_forces", "closest_obstacle_point", "wall_clearance", "as_layers", "RHO_MIN"]
+__all__ = ["FieldParams", "trooper_forces", "closest_obstacle_point", "wall_clearance", "RHO_MIN"]
 
 RHO_MIN = 1e-3  # m: distances below this are treated as this (singularity guard)
 

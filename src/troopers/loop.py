@@ -36,6 +36,7 @@ __all__ = ["TeamLoop"]
 _ALL_SEEN = np.ones((0, 0), dtype=np.bool_)  # read only when the repulsion needs sight
 _ALL_SEEN.flags.writeable = False
 
+
 class TeamLoop:
     """Sub-teams, faults, roles, stalls, way points and termination of a run (a mixin: the
     simulation sets the state in its ``reset``)."""

@@ -38,14 +38,14 @@ import numpy as np
 from numba import njit
 
 from ..errors import ScenarioError
-from ..segment import EPS_MOVE, EPS_PLAN, NO_HIT, segment_free3
+from ..segment import EPS_PLAN, segment_free3
 from ..view import Route, read_only
 
 if TYPE_CHECKING:
     from scipy.sparse import csr_matrix
 
 __all__ = ["shorten3", "is_frontier3", "Planner3D", "Route3",
-           "neighbour_graph", "NO_HIT", "EPS_MOVE", "EPS_PLAN",
+           "neighbour_graph",
            "PLANNER_BYTES_PER_VOXEL", "VoxelPlanning", "discount3"]
 
 # The 26 steps ordered by their number of non-zero components (faces, edges, corners), so that the
